@@ -1,0 +1,65 @@
+"""The ``epiopt`` command.
+
+Each subcommand lives in its own module ``epiopt/commands/<name>.py`` with two
+functions, ``add_arguments(parser)`` and ``run(args) -> int``; this module only
+collects them. Errors a user's input can cause (:class:`epiopt.EpioptError`) are
+printed as one line, ``epiopt: error: ...``, with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from . import __version__
+from .errors import EpioptError
+
+#: Subcommands in the order ``epiopt --help`` lists them: (name, module, help line).
+COMMANDS = [
+    ("render", "epiopt.commands.render", "render a camera image of a scene from a pose"),
+    ("estimate", "epiopt.commands.estimate", "estimate the epipoles of two views"),
+    ("simulate", "epiopt.commands.simulate", "run a visual-servoing scenario"),
+    ("reproduce", "epiopt.commands.reproduce", "regenerate the paper's figures"),
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="epiopt",
+        description="Epipole-based visual servoing for mobile robots from apparent "
+        "contours (a reproduction and extension of the paper).",
+    )
+    parser.add_argument("--version", action="version", version=f"epiopt {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, module_name, help_line in COMMANDS:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name != module_name:
+                raise
+            continue
+        p = sub.add_parser(name, help=help_line, description=(module.__doc__ or help_line))
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "_run", None) is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(args._run(args) or 0)
+    except EpioptError as exc:
+        print(f"epiopt: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("epiopt: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,436 @@
+r"""Cameras, planar poses and the exact epipolar geometry of two planar views.
+
+Conventions (used everywhere in epiopt; the README repeats them)
+----------------------------------------------------------------
+World frame
+    X and Y span the motion plane, Z points up. Every camera centre lies in the plane
+    Z = 0, so objects on a floor below the camera have negative Z. Metres.
+Planar pose ``(x, y, alpha)``
+    Camera centre ``(x, y, 0)`` and heading ``alpha``: the angle of the optical axis
+    from the world X axis, counter-clockwise (seen from above) positive, radians.
+Camera frame (as in OpenCV)
+    ``z_c = (cos alpha, sin alpha, 0)`` is the optical axis, ``x_c = (sin alpha,
+    -cos alpha, 0)`` points to the image right, ``y_c = z_c x x_c = (0, 0, -1)`` points
+    to the image bottom (down in the world). A camera-frame point ``(x, y, z)``
+    projects to pixels ``u = fu x / z + u0``, ``v = fv y / z + v0``.
+Epipoles
+    ``e_a`` is the image of the desired centre in the actual camera, ``e_d`` the image
+    of the actual centre in the desired camera. For planar motion both lie on the
+    horizon ``v = v0``. Their displacements Eq. (8) are ``de = u_e - u0`` (pixels),
+    and the inverse displacements ``rho = 1 / de`` (1/pixel) are finite, and zero,
+    when an epipole is at infinity.
+Relative configuration ``(theta, p)``
+    ``theta = alpha_d - alpha_a`` wrapped to (-pi, pi] is the angle between the optical
+    axes; ``o`` is the point where the two optical axes meet, ``r_act`` and ``r_des``
+    the signed distances of the centres from ``o`` measured against the viewing
+    direction (positive when ``o`` is in front of the camera), and ``p = r_act /
+    r_des``. For the circular configuration of the paper's Fig. 3 and Fig. 9 (both
+    cameras on a circle about ``o``, looking at ``o``, at polar angles ``phi_a`` and
+    ``phi_d``) this gives ``theta = phi_d - phi_a`` and ``p = 1``.
+
+With these conventions (see ``tests/test_paper_equations.py``)
+
+.. math::
+
+    \delta e_a = f_u \frac{\sin\theta}{p - \cos\theta}, \qquad
+    \delta e_d = -f_u \frac{\sin\theta}{1/p - \cos\theta},
+
+so the paper's Eq. (4) and its F matrix of Section 3.2 hold as printed while its
+Eq. (6) has ``alpha_a`` and ``alpha_d`` exchanged (the README's "Errata and readings").
+
+Numeric and symbolic use
+------------------------
+Every function below accepts plain numbers *or* CasADi ``SX``/``MX`` expressions in
+the pose fields (``PlanarPose(x, y, alpha)`` with symbolic fields), and returns numpy
+values or CasADi expressions accordingly, from one implementation. Input checks and
+the special values at infinity are applied on the numeric path only; the symbolic
+path returns the raw rational expressions (for example ``rho = z / (fu x)``), which
+are smooth wherever the numeric ones are finite.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .errors import DegenerateGeometryError, EpioptError
+
+__all__ = [
+    "Camera",
+    "PlanarPose",
+    "baseline_in_camera",
+    "camera_rotation",
+    "circular_pose",
+    "epipole_displacements",
+    "epipoles",
+    "essential_matrix",
+    "fundamental_matrix",
+    "inverse_displacements",
+    "projection_matrix",
+    "relative_configuration",
+    "symmetry_measures",
+    "wrap_angle",
+]
+
+#: Relative size below which a camera-frame baseline component is taken as exactly 0
+#: on the numeric path (an epipole at infinity, or at the principal point).
+ZERO_TOL = 1e-12
+
+_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+
+
+def _is_symbolic(*values: Any) -> bool:
+    return any(isinstance(v, (ca.SX, ca.MX)) for v in values)
+
+
+def _lib(*values: Any):
+    """The namespace (casadi or numpy) that the inputs call for."""
+    return ca if _is_symbolic(*values) else np
+
+
+def _check_finite(name: str, value: Any) -> float:
+    if isinstance(value, _CASADI_TYPES):
+        return value
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise EpioptError(f"{name} must be a real number, got {value!r}") from exc
+    if not math.isfinite(v):
+        raise EpioptError(f"{name} must be finite, got {v}")
+    return v
+
+
+def wrap_angle(angle):
+    """Wrap an angle (radians) to the interval (-pi, pi]."""
+    lib = _lib(angle)
+    if lib is ca:
+        return ca.atan2(ca.sin(angle), ca.cos(angle))
+    wrapped = np.arctan2(np.sin(angle), np.cos(angle))
+    # arctan2 returns -pi for sin = -0.0; map it into (-pi, pi].
+    return np.where(wrapped <= -np.pi, np.pi, wrapped) if np.ndim(wrapped) else (
+        math.pi if wrapped <= -math.pi else float(wrapped)
+    )
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Pinhole intrinsics, Eq. (2).
+
+    Parameters
+    ----------
+    fu, fv : float
+        Focal lengths in pixels (``f kappa_u``, ``f kappa_v``); positive.
+    u0, v0 : float
+        Principal point, pixels; the only intrinsics the servoing law needs.
+    width, height : int
+        Image size in pixels.
+    """
+
+    fu: float
+    fv: float
+    u0: float
+    v0: float
+    width: int = 320
+    height: int = 240
+
+    def __post_init__(self) -> None:
+        for name in ("fu", "fv", "u0", "v0"):
+            v = _check_finite(f"Camera.{name}", getattr(self, name))
+            object.__setattr__(self, name, v)
+        if self.fu <= 0 or self.fv <= 0:
+            raise EpioptError(
+                f"focal lengths must be positive, got fu={self.fu}, fv={self.fv}"
+            )
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or int(v) != v or int(v) <= 0:
+                raise EpioptError(f"Camera.{name} must be a positive integer, got {v!r}")
+            object.__setattr__(self, name, int(v))
+
+    @property
+    def K(self) -> np.ndarray:
+        """The 3x3 intrinsic matrix of Eq. (2)."""
+        return np.array(
+            [[self.fu, 0.0, self.u0], [0.0, self.fv, self.v0], [0.0, 0.0, 1.0]]
+        )
+
+    @property
+    def principal_point(self) -> tuple[float, float]:
+        """``(u0, v0)`` in pixels."""
+        return (self.u0, self.v0)
+
+
+@dataclass(frozen=True)
+class PlanarPose:
+    """A planar camera pose: centre ``(x, y, 0)`` in metres, heading ``alpha`` in radians.
+
+    The fields may be CasADi symbols; the finiteness check applies to numbers only.
+    """
+
+    x: Any
+    y: Any
+    alpha: Any
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "alpha"):
+            object.__setattr__(
+                self, name, _check_finite(f"PlanarPose.{name}", getattr(self, name))
+            )
+
+    @classmethod
+    def from_degrees(cls, x: float, y: float, alpha_deg: float) -> PlanarPose:
+        """A pose with the heading given in degrees."""
+        return cls(x, y, math.radians(_check_finite("alpha_deg", alpha_deg)))
+
+    @property
+    def is_symbolic(self) -> bool:
+        return _is_symbolic(self.x, self.y, self.alpha)
+
+    @property
+    def alpha_deg(self) -> float:
+        return math.degrees(self.alpha)
+
+    @property
+    def position(self):
+        """Centre ``(x, y)`` in the world plane, metres."""
+        if self.is_symbolic:
+            return ca.vertcat(self.x, self.y)
+        return np.array([self.x, self.y])
+
+    def as_array(self) -> np.ndarray:
+        """``[x, y, alpha]`` as a numpy array (numeric poses only)."""
+        return np.array([self.x, self.y, self.alpha], dtype=float)
+
+
+def camera_rotation(alpha) -> Any:
+    """Camera-to-world rotation ``R_wc = [x_c, y_c, z_c]`` (columns) for heading alpha."""
+    lib = _lib(alpha)
+    c, s = lib.cos(alpha), lib.sin(alpha)
+    if lib is ca:
+        return ca.vertcat(
+            ca.horzcat(s, 0, c), ca.horzcat(-c, 0, s), ca.horzcat(0, -1, 0)
+        )
+    return np.array([[s, 0.0, c], [-c, 0.0, s], [0.0, -1.0, 0.0]])
+
+
+def projection_matrix(camera: Camera, pose: PlanarPose) -> np.ndarray:
+    """The 3x4 camera matrix ``P = K R_wc^T [I | -C]`` (world metres to pixels)."""
+    R = camera_rotation(pose.alpha)
+    C = np.array([pose.x, pose.y, 0.0])
+    return camera.K @ R.T @ np.hstack([np.eye(3), -C[:, None]])
+
+
+def _baseline_components(self_pose: PlanarPose, other_pose: PlanarPose):
+    """``(x, z)``: the other centre minus this centre, in this camera's frame (metres).
+
+    The y component is always 0 (both centres in the plane Z = 0).
+    """
+    lib = _lib(self_pose.x, self_pose.y, self_pose.alpha,
+               other_pose.x, other_pose.y, other_pose.alpha)
+    dx = other_pose.x - self_pose.x
+    dy = other_pose.y - self_pose.y
+    c, s = lib.cos(self_pose.alpha), lib.sin(self_pose.alpha)
+    return dx * s - dy * c, dx * c + dy * s
+
+
+def baseline_in_camera(actual: PlanarPose, desired: PlanarPose):
+    """Baseline components in each camera frame.
+
+    Returns
+    -------
+    (xa, za), (xd, zd)
+        ``(xa, za)``: the desired centre relative to the actual one, in the actual
+        camera frame (image-right and optical-axis components, metres);
+        ``(xd, zd)``: the actual centre relative to the desired one, in the desired
+        camera frame.
+
+    Raises
+    ------
+    DegenerateGeometryError
+        (numeric path) if the camera centres coincide.
+    """
+    a = _baseline_components(actual, desired)
+    d = _baseline_components(desired, actual)
+    if not (actual.is_symbolic or desired.is_symbolic):
+        if math.hypot(a[0], a[1]) == 0.0 or math.hypot(a[0], a[1]) < ZERO_TOL * max(
+            1.0, abs(actual.x), abs(actual.y), abs(desired.x), abs(desired.y)
+        ):
+            raise DegenerateGeometryError(
+                "the camera centres coincide (no baseline): the epipoles are undefined"
+            )
+        a = tuple(float(v) for v in _snap(*a))
+        d = tuple(float(v) for v in _snap(*d))
+    return a, d
+
+
+def _snap(x: float, z: float) -> tuple[float, float]:
+    """Set to 0 a component that is zero up to rounding (relative ZERO_TOL)."""
+    n = math.hypot(x, z)
+    return (0.0 if abs(x) < ZERO_TOL * n else x, 0.0 if abs(z) < ZERO_TOL * n else z)
+
+
+def epipoles(camera: Camera, actual: PlanarPose, desired: PlanarPose):
+    """Homogeneous epipoles ``(e_a, e_d)`` in pixels, Eq. (7).
+
+    Numeric path: a finite epipole is returned as ``(u, v0, 1)``; an epipole at
+    infinity (the other centre in this camera's image plane) as ``(+-1, 0, 0)``.
+    Symbolic path: the unnormalised vector ``(fu x + u0 z, v0 z, z)``.
+    """
+    out = []
+    for x, z in baseline_in_camera(actual, desired):
+        if _is_symbolic(x, z):
+            out.append(ca.vertcat(camera.fu * x + camera.u0 * z, camera.v0 * z, z))
+        elif z == 0.0:
+            out.append(np.array([math.copysign(1.0, x), 0.0, 0.0]))
+        else:
+            out.append(np.array([camera.fu * x / z + camera.u0, camera.v0, 1.0]))
+    return tuple(out)
+
+
+def epipole_displacements(camera: Camera, actual: PlanarPose, desired: PlanarPose):
+    """Epipole displacements ``(de_a, de_d)`` of Eq. (8), pixels.
+
+    ``de = fu x / z``; ``+-inf`` (sign of ``x``) for an epipole at infinity on the
+    numeric path.
+    """
+    out = []
+    for x, z in baseline_in_camera(actual, desired):
+        if _is_symbolic(x, z):
+            out.append(camera.fu * x / z)
+        elif z == 0.0:
+            out.append(math.copysign(math.inf, x))
+        else:
+            out.append(camera.fu * x / z)
+    return tuple(out)
+
+
+def inverse_displacements(camera: Camera, actual: PlanarPose, desired: PlanarPose):
+    """Inverse epipole displacements ``(rho_a, rho_d) = (1/de_a, 1/de_d)``, 1/pixel.
+
+    ``rho = z / (fu x)`` is 0 for an epipole at infinity (the goal of the circular
+    phase), which is why the estimators and controllers use it. It is infinite only
+    when the other centre lies on this camera's optical axis (epipole at the
+    principal point): the numeric path then returns ``+-inf`` with the sign of ``z``.
+    """
+    out = []
+    for x, z in baseline_in_camera(actual, desired):
+        if _is_symbolic(x, z):
+            out.append(z / (camera.fu * x))
+        elif x == 0.0:
+            out.append(math.copysign(math.inf, z))
+        else:
+            out.append(z / (camera.fu * x))
+    return tuple(out)
+
+
+def symmetry_measures(rho_a, rho_d):
+    """The symmetry measures ``(m_a, m_s)`` of Sections 5 and 5.2, 1/pixel.
+
+    ``m_a = 1/de_a + 1/de_d = rho_a + rho_d`` (asymmetry, zero iff ``p = 1``) and
+    ``m_s = 1/de_a - 1/de_d = rho_a - rho_d`` (zero at the goal).
+
+    Raises
+    ------
+    DegenerateGeometryError
+        (numeric path) if a measure is undefined: both inverse displacements infinite
+        (the aligned case of Section 5, where ``m_a -> infinity``) or not a number.
+    """
+    if _is_symbolic(rho_a, rho_d):
+        return rho_a + rho_d, rho_a - rho_d
+    ra, rd = np.asarray(rho_a, dtype=float), np.asarray(rho_d, dtype=float)
+    if np.any(np.isnan(ra)) or np.any(np.isnan(rd)):
+        raise DegenerateGeometryError("an inverse epipole displacement is NaN")
+    if np.any(np.isinf(ra) & np.isinf(rd)):
+        raise DegenerateGeometryError(
+            "both epipoles are at the principal point (aligned cameras, Section 5): "
+            "m_a and m_s are undefined"
+        )
+    m_a, m_s = ra + rd, ra - rd
+    if m_a.ndim == 0:
+        return float(m_a), float(m_s)
+    return m_a, m_s
+
+
+def _skew(t):
+    if _is_symbolic(t):
+        return ca.skew(t)
+    return np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+
+
+def essential_matrix(actual: PlanarPose, desired: PlanarPose):
+    """Essential matrix ``E = [t]x R`` with ``x_d^T E x_a = 0`` (normalised coordinates).
+
+    ``R = R_d^T R_a`` and ``t = R_d^T (C_a - C_d)`` map actual-camera coordinates to
+    desired-camera coordinates: ``X_d = R X_a + t``. Metres (E scales with the
+    baseline).
+    """
+    sym = actual.is_symbolic or desired.is_symbolic
+    Ra, Rd = camera_rotation(actual.alpha), camera_rotation(desired.alpha)
+    if sym:
+        dC = ca.vertcat(actual.x - desired.x, actual.y - desired.y, 0)
+        R = ca.mtimes(Rd.T, Ra)
+        t = ca.mtimes(Rd.T, dC)
+        return ca.mtimes(ca.skew(t), R)
+    if actual.x == desired.x and actual.y == desired.y:
+        raise DegenerateGeometryError("the camera centres coincide (no baseline)")
+    dC = np.array([actual.x - desired.x, actual.y - desired.y, 0.0])
+    return _skew(Rd.T @ dC) @ (Rd.T @ Ra)
+
+
+def fundamental_matrix(camera: Camera, actual: PlanarPose, desired: PlanarPose):
+    """Fundamental matrix ``F = K^-T E K^-1`` with ``x_d^T F x_a = 0`` (pixels)."""
+    E = essential_matrix(actual, desired)
+    Kinv = np.linalg.inv(camera.K)
+    if _is_symbolic(E):
+        return ca.mtimes([Kinv.T, E, Kinv])
+    return Kinv.T @ E @ Kinv
+
+
+def circular_pose(phi: float, radius: float = 1.0, centre=(0.0, 0.0)) -> PlanarPose:
+    """The pose on a circle about ``centre`` at polar angle ``phi``, looking at the centre.
+
+    This is the parametrisation of the paper's Eq. (14) (Fig. 9):
+    ``X = r cos phi``, ``Y = r sin phi``, ``alpha = phi + pi``.
+    """
+    lib = _lib(phi, radius)
+    return PlanarPose(
+        centre[0] + radius * lib.cos(phi),
+        centre[1] + radius * lib.sin(phi),
+        phi + math.pi,
+    )
+
+
+def relative_configuration(actual: PlanarPose, desired: PlanarPose) -> dict:
+    """The relative configuration ``(theta, p)`` of Section 3.2 (numeric poses).
+
+    Returns a dict with ``theta`` (rad, ``alpha_d - alpha_a`` wrapped to (-pi, pi]),
+    ``o`` (the intersection of the optical axes, metres), ``r_act``, ``r_des`` (signed distances from the centres to ``o``, positive
+    when ``o`` is in front of the camera) and ``p = r_act / r_des``.
+
+    Raises
+    ------
+    DegenerateGeometryError
+        if the centres coincide, the optical axes are parallel, or ``o`` is at the
+        desired centre (``r_des = 0``).
+    """
+    baseline_in_camera(actual, desired)  # raises for coincident centres
+    theta = wrap_angle(desired.alpha - actual.alpha)
+    za = np.array([math.cos(actual.alpha), math.sin(actual.alpha)])
+    zd = np.array([math.cos(desired.alpha), math.sin(desired.alpha)])
+    A = np.column_stack([za, -zd])
+    b = desired.position - actual.position
+    if abs(np.linalg.det(A)) < 1e-12:
+        raise DegenerateGeometryError(
+            "the optical axes are parallel: they do not meet, so (theta, p) of "
+            "Section 3.2 are undefined (the epipoles themselves are still defined)"
+        )
+    r_act, r_des = np.linalg.solve(A, b)
+    if r_des == 0.0:
+        raise DegenerateGeometryError("the optical axes meet at the desired centre")
+    o = actual.position + r_act * za
+    return {"theta": float(theta), "o": o, "r_act": float(r_act),
+            "r_des": float(r_des), "p": float(r_act / r_des)}
