@@ -408,7 +408,8 @@ def relative_configuration(actual: PlanarPose, desired: PlanarPose) -> dict:
     """The relative configuration ``(theta, p)`` of Section 3.2 (numeric poses).
 
     Returns a dict with ``theta`` (rad, ``alpha_d - alpha_a`` wrapped to (-pi, pi]),
-    ``o`` (the intersection of the optical axes, metres), ``r_act``, ``r_des`` (signed distances from the centres to ``o``, positive
+    ``o`` (the intersection of the optical axes, metres), ``r_act``, ``r_des``
+    (signed distances from the centres to ``o``, positive
     when ``o`` is in front of the camera) and ``p = r_act / r_des``.
 
     Raises
