@@ -1,0 +1,920 @@
+r"""Camera images of a scene, and closed object contours extracted from images.
+
+Pixel convention (as OpenCV): ``(u, v)``, u right, v down; the centre of pixel
+``image[r, c]`` is at ``(u, v) = (c, r)`` and the pixel covers
+``[c - 0.5, c + 0.5] x [r - 0.5, r + 0.5]``.
+
+Rendering (:func:`render`)
+--------------------------
+Grey-level images, float64 in [0, 1] (or uint8 on request): objects of grey level
+``albedo`` over a background, with exact anti-aliasing. Each pixel is split into
+``supersample x supersample`` sub-pixels; the part of a sub-pixel covered by an object is
+computed analytically from the exact apparent contour (:class:`epiopt.scene.Conic`):
+the fraction of a square cut off by the tangent line of the contour (the box-filter
+coverage of a straight edge). For a curved edge this overestimates the covered area
+by about ``kappa h^3 / 12`` per edge sub-pixel of side ``h``, an outward shift of the
+edge of ``kappa h^2 / 12``: 0.004 px at ``supersample=1`` for a contour of radius
+20 px, 2.6e-4 px at the default ``supersample=4``. The
+ray of each sub-pixel is intersected with every quadric (in the object's unit-sphere
+frame) for its depth and normal: the depth orders the objects front to back (occlusion,
+composited sub-pixel by sub-pixel), the normal gives optional Lambertian shading. Only
+the bounding boxes of the contours are computed, and an object whose box meets no other
+is split into sub-pixels only where its contour crosses a pixel (1 to 2 ms for the
+default scene at ``supersample=4``); then an optional Gaussian blur and seeded Gaussian
+pixel noise are applied.
+
+Contour extraction (:func:`extract_contours`)
+---------------------------------------------
+1. Segmentation: a global threshold on the (lightly smoothed) image, by default Otsu's
+   (``cv2.THRESH_OTSU``); the polarity (objects brighter or darker than the background)
+   is taken from the image border by default.
+2. Outer boundaries of the foreground components (``cv2.findContours`` with
+   ``RETR_EXTERNAL``): holes and inner structure are ignored, and a non-convex
+   silhouette keeps its concavities (the epipolar tangents touch this outer boundary).
+   Components smaller than ``min_area`` are rejected as noise.
+3. Sub-pixel refinement: each boundary pixel is moved along the contour normal to the
+   edge of the Gaussian-smoothed, cubic-interpolated image: for flat objects the crossing
+   of the mid-level between the object's level (median of its interior) and the
+   background's (median of the pixels away from every object); for shaded objects (or
+   on request) the maximum of the grey-level derivative. For a straight edge of a
+   box-filtered image both are the edge itself, and a symmetric blur does not move them.
+   On a curved edge a blur of total variance ``w^2`` (smoothing, camera blur, pixel box)
+   moves both towards the centre of curvature by ``kappa w^2 / 2``; ``w`` is measured
+   from the edge slope and the shift undone with the curvature of the contour. Measured
+   on the default scene (``experiments/bench_contours.py``): about 0.01 px RMS and
+   0.02 px max against the exact conic without noise, blur up to 2 px included.
+4. Contours cut by the image border are reported (:attr:`Contours.cut_by_border`) and by
+   default rejected with a :class:`~epiopt.errors.ContourError` naming them.
+
+Correspondence (:func:`match_contours`)
+---------------------------------------
+The paper solves the correspondence of objects between the two views "by a simple
+procedure" (Section 6.1.2) without saying which; epiopt's rule is the left-to-right
+order of the contour centroids (rule ``"order"``). For planar motion with the objects
+on a floor it holds as long as no camera crosses a vertical plane through two objects
+between the views (the objects then swap sides in the image), and it is refused when
+two centroids are nearly aligned vertically (the order is then decided by noise). The
+rule ``"area"`` matches by rank of area instead (fails for objects of similar image
+size, or when the distances to the objects change a lot between the views).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from .errors import ContourError, SceneError
+from .geometry import PlanarPose, camera_rotation
+from .scene import Scene
+
+__all__ = [
+    "Contours",
+    "coverage_maps",
+    "extract_contours",
+    "match_contours",
+    "render",
+    "square_coverage",
+]
+
+#: Default light direction (world frame, pointing towards the light): from above, a
+#: little from the side, so that the tops of the objects are brighter.
+DEFAULT_LIGHT = (0.3, -0.2, 1.0)
+
+
+# --------------------------------------------------------------------------- rendering
+def square_coverage(distance, nu, nv, size: float = 1.0) -> np.ndarray:
+    """Fraction of an axis-aligned square covered by a half-plane (vectorised).
+
+    Parameters
+    ----------
+    distance : array_like
+        Signed distance from the square's centre to the edge line, pixels, positive
+        when the centre is outside the half-plane.
+    nu, nv : array_like
+        Unit normal of the edge line (any sign).
+    size : float
+        Side of the square, pixels.
+
+    Returns
+    -------
+    ndarray
+        The covered fraction in [0, 1]: the distribution function of ``n . q`` for ``q``
+        uniform in the square (a trapezoidal density), at ``-distance``.
+    """
+    a = 0.5 * size * np.maximum(np.abs(nu), np.abs(nv))
+    b = 0.5 * size * np.minimum(np.abs(nu), np.abs(nv))
+    z = -np.abs(np.asarray(distance, dtype=float))  # evaluate for z <= 0, mirror after
+    safe_b = np.where(b > 1e-12, b, 1.0)
+    corner = np.where(b > 1e-12, (z + a + b) ** 2 / (8.0 * a * safe_b), 0.0)
+    linear = (z + a) / (2.0 * a)
+    g = np.where(z <= -(a + b), 0.0, np.where(z <= -(a - b), corner, linear))
+    g = np.clip(g, 0.0, 0.5)
+    return np.where(np.asarray(distance) <= 0.0, 1.0 - g, g)
+
+
+@dataclass
+class _Layer:
+    alpha: np.ndarray
+    depth: np.ndarray
+    intensity: np.ndarray
+
+
+def _object_layer(scene: Scene, pose: PlanarPose, index: int, conic, uu: np.ndarray,
+                  vv: np.ndarray, sub: float, shading: float, light: np.ndarray,
+                  need_depth: bool = True) -> _Layer:
+    """Coverage, depth and grey level of one object on a grid of sub-pixel centres."""
+    cam = scene.camera
+    obj = scene.objects[index]
+    # Analytic coverage from the exact contour: first-order signed distance f / |grad f|.
+    C = conic.matrix
+    gu = 2.0 * (C[0, 0] * uu + C[0, 1] * vv + C[0, 2])
+    gv = 2.0 * (C[1, 0] * uu + C[1, 1] * vv + C[1, 2])
+    gn = np.hypot(gu, gv)
+    gn = np.where(gn > 0.0, gn, 1.0)
+    alpha = square_coverage(conic(uu, vv) / gn, gu / gn, gv / gn, sub)
+    if not need_depth and shading == 0.0:
+        return _Layer(alpha, None, np.full_like(alpha, obj.albedo))
+    # Ray / quadric intersection in the object's unit-sphere frame.
+    Rwc = camera_rotation(pose.alpha)
+    Rob = obj.rotation
+    Sinv = 1.0 / obj.semi_axes_array
+    M = Sinv[:, None] * Rob.T  # world -> unit-sphere coordinates
+    N = M @ Rwc
+    o = M @ (np.array([pose.x, pose.y, 0.0]) - obj.center)
+    x = (uu - cam.u0) / cam.fu
+    y = (vv - cam.v0) / cam.fv
+    d = [N[i, 0] * x + N[i, 1] * y + N[i, 2] for i in range(3)]
+    qa = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
+    qb = o[0] * d[0] + o[1] * d[1] + o[2] * d[2]
+    qc = float(o @ o) - 1.0
+    disc = qb * qb - qa * qc
+    t = (-qb - np.sqrt(np.maximum(disc, 0.0))) / qa  # depth along the optical axis, m
+    if shading > 0.0:
+        # normal: grad of |M (X - c)|^2 is M^T y (world frame)
+        p = [o[i] + t * d[i] for i in range(3)]
+        n = [M[0, j] * p[0] + M[1, j] * p[1] + M[2, j] * p[2] for j in range(3)]
+        nn = np.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2)
+        lam = np.maximum((n[0] * light[0] + n[1] * light[1] + n[2] * light[2]) / nn, 0.0)
+        intensity = obj.albedo * ((1.0 - shading) + shading * lam)
+    else:
+        intensity = np.full_like(t, obj.albedo)
+    return _Layer(alpha, t, intensity)
+
+
+def _single_object(scene, pose, index, conic, r0, r1, c0, c1, s, shading, light, bg):
+    """Grey levels and coverage of one object alone in its box (h, w).
+
+    Pixels whose centre is more than 0.9 px from the contour are wholly inside or
+    outside (a pixel's half-diagonal is 0.71 px); only the others are split into
+    ``s x s`` sub-pixels. The coverage is the same as when splitting every pixel; with
+    shading, the grey level of an inner pixel is taken at its centre.
+    """
+    uu, vv = np.meshgrid(np.arange(c0, c1, dtype=float), np.arange(r0, r1, dtype=float))
+    C = conic.matrix
+    gu = 2.0 * (C[0, 0] * uu + C[0, 1] * vv + C[0, 2])
+    gv = 2.0 * (C[1, 0] * uu + C[1, 1] * vv + C[1, 2])
+    gn = np.hypot(gu, gv)
+    dist = conic(uu, vv) / np.where(gn > 0.0, gn, 1.0)
+    edge = np.abs(dist) < 0.9
+    inside = (dist < 0.0) & ~edge
+    cover = inside.astype(float)
+    col = np.full(uu.shape, bg)
+    if inside.any():
+        lay = _object_layer(scene, pose, index, conic, uu[inside], vv[inside], 1.0, shading,
+                            light, need_depth=False)
+        col[inside] = lay.intensity
+    if edge.any():
+        offs = (np.arange(s) + 0.5) / s - 0.5
+        ou, ov = np.meshgrid(offs, offs)
+        su = uu[edge][:, None] + ou.ravel()[None, :]
+        sv = vv[edge][:, None] + ov.ravel()[None, :]
+        lay = _object_layer(scene, pose, index, conic, su, sv, 1.0 / s, shading, light,
+                            need_depth=False)
+        a = lay.alpha.mean(axis=1)
+        cover[edge] = a
+        col[edge] = (lay.alpha * lay.intensity).mean(axis=1) + (1.0 - a) * bg
+    return col, cover
+
+
+def _visible_objects(scene: Scene, pose: PlanarPose):
+    """(index, conic, pixel bbox) of the objects in front of the camera that reach the image."""
+    cam = scene.camera
+    out = []
+    for i, obj in enumerate(scene.objects):
+        zmin, zmax = obj.depth_range(pose)
+        if zmax <= 0.0:
+            continue  # wholly behind the camera: not in the image
+        scene._check_in_front(pose, i, obj)  # straddling / camera inside: SceneError
+        conic = scene.apparent_contour(pose, i)
+        u0, u1, v0, v1 = conic.bbox()
+        c0 = max(int(math.floor(u0 - 1.0)), 0)
+        c1 = min(int(math.ceil(u1 + 1.0)) + 1, cam.width)
+        r0 = max(int(math.floor(v0 - 1.0)), 0)
+        r1 = min(int(math.ceil(v1 + 1.0)) + 1, cam.height)
+        if c1 > c0 and r1 > r0:
+            out.append((i, conic, [r0, r1, c0, c1]))
+    return out
+
+
+def _groups(items):
+    """Merge objects whose pixel boxes overlap (they are composited together)."""
+    groups = [[it] for it in items]
+    merged = True
+    while merged:
+        merged = False
+        for a in range(len(groups)):
+            for b in range(a + 1, len(groups)):
+                ba = _union_box(groups[a])
+                bb = _union_box(groups[b])
+                if ba[0] < bb[1] and bb[0] < ba[1] and ba[2] < bb[3] and bb[2] < ba[3]:
+                    groups[a] = groups[a] + groups.pop(b)
+                    merged = True
+                    break
+            if merged:
+                break
+    return groups
+
+
+def _union_box(group):
+    boxes = np.array([g[2] for g in group])
+    return [boxes[:, 0].min(), boxes[:, 1].max(), boxes[:, 2].min(), boxes[:, 3].max()]
+
+
+def _check_render_args(supersample, shading, blur_sigma, noise_sigma, light):
+    if isinstance(supersample, bool) or int(supersample) != supersample or not (
+            1 <= int(supersample) <= 16):
+        raise SceneError(f"supersample must be an integer from 1 to 16, got {supersample!r}")
+    for name, v, hi in (("shading", shading, 1.0), ("blur_sigma", blur_sigma, 50.0),
+                        ("noise_sigma", noise_sigma, 10.0)):
+        if not isinstance(v, (int, float, np.floating)) or not math.isfinite(v) or not (
+                0.0 <= v <= hi):
+            raise SceneError(f"{name} must be a number in [0, {hi}], got {v!r}")
+    light = np.asarray(light, dtype=float)
+    if light.shape != (3,) or not np.all(np.isfinite(light)) or np.linalg.norm(light) == 0:
+        raise SceneError(f"light must be a non-zero 3-vector (world frame), got {light!r}")
+    return int(supersample), light / np.linalg.norm(light)
+
+
+def _rasterize(scene: Scene, pose: PlanarPose, supersample: int, shading: float,
+               light: np.ndarray, background: float):
+    """Noise-free image and per-object visible coverage (K, H, W)."""
+    cam = scene.camera
+    image = np.full((cam.height, cam.width), background, dtype=float)
+    cover = np.zeros((len(scene.objects), cam.height, cam.width))
+    s = supersample
+    sub = 1.0 / s
+    offs = (np.arange(s) + 0.5) * sub - 0.5
+    for group in _groups(_visible_objects(scene, pose)):
+        r0, r1, c0, c1 = _union_box(group)
+        h, w = r1 - r0, c1 - c0
+        if len(group) == 1:  # one object: sub-pixels only where the edge crosses a pixel
+            i, conic, _ = group[0]
+            col, vis1 = _single_object(scene, pose, i, conic, r0, r1, c0, c1, s, shading,
+                                       light, background)
+            image[r0:r1, c0:c1] = col
+            cover[i, r0:r1, c0:c1] = vis1
+            continue
+        uu = (np.arange(c0, c1)[:, None] + offs[None, :]).ravel()
+        vv = (np.arange(r0, r1)[:, None] + offs[None, :]).ravel()
+        uu, vv = np.meshgrid(uu, vv)
+        layers = [_object_layer(scene, pose, i, conic, uu, vv, sub, shading, light)
+                  for i, conic, _ in group]
+        # several objects: front-to-back compositing per sub-pixel (occlusion)
+        depth = np.stack([lay.depth for lay in layers])
+        order = np.argsort(depth, axis=0)
+        alpha = np.take_along_axis(np.stack([lay.alpha for lay in layers]), order, 0)
+        inten = np.take_along_axis(np.stack([lay.intensity for lay in layers]), order, 0)
+        trans = np.ones_like(uu)
+        col = np.zeros_like(uu)
+        vis_sorted = []
+        for k in range(len(layers)):
+            wk = alpha[k] * trans
+            col += wk * inten[k]
+            vis_sorted.append(wk)
+            trans = trans * (1.0 - alpha[k])
+        col += trans * background
+        vis_sorted = np.stack(vis_sorted)
+        vis_arr = np.empty_like(vis_sorted)
+        np.put_along_axis(vis_arr, order, vis_sorted, 0)
+        vis = list(vis_arr)
+        image[r0:r1, c0:c1] = col.reshape(h, s, w, s).mean(axis=(1, 3))
+        for (i, _, _), v in zip(group, vis, strict=True):
+            cover[i, r0:r1, c0:c1] = v.reshape(h, s, w, s).mean(axis=(1, 3))
+    return image, cover
+
+
+def render(scene: Scene, pose: PlanarPose, *, supersample: int = 4, shading: float = 0.0,
+           light=DEFAULT_LIGHT, background: float | None = None, blur_sigma: float = 0.0,
+           noise_sigma: float = 0.0, seed=None, dtype=np.float64) -> np.ndarray:
+    """Render the grey-level camera image of a scene from a planar pose.
+
+    Parameters
+    ----------
+    scene : Scene
+    pose : PlanarPose
+        Camera pose (world frame).
+    supersample : int
+        Sub-pixels per pixel side (1..16). The object/background edges are nearly exact
+        for any value (analytic coverage, see the module doc); more sub-pixels refine
+        the occlusion boundaries between objects and the shading.
+    shading : float
+        Strength of Lambertian shading in [0, 1]: an object's grey level is
+        ``albedo * (1 - shading + shading * max(0, n . light))``. 0 gives flat objects.
+    light : (3,) array_like
+        Direction towards the light, world frame (normalised here).
+    background : float, optional
+        Background grey level in [0, 1]; the scene's (``[render] background``) if None.
+    blur_sigma : float
+        Standard deviation of a Gaussian blur applied to the image, pixels (0: none).
+    noise_sigma : float
+        Standard deviation of additive Gaussian pixel noise, in grey-level units of the
+        [0, 1] image (1/255 is one 8-bit grey level); applied after the blur.
+    seed : int or numpy Generator, optional
+        Seed of the noise.
+    dtype : numpy dtype
+        ``np.float64`` (default: values in [0, 1]) or ``np.uint8`` (rounded ``255 x``).
+
+    Returns
+    -------
+    ndarray, shape (height, width)
+        The image. Objects wholly behind the camera are not drawn.
+
+    Raises
+    ------
+    SceneError
+        for bad arguments, or an object straddling the camera plane or containing the
+        camera centre (its image is not bounded by a closed contour).
+    """
+    supersample, light = _check_render_args(supersample, shading, blur_sigma, noise_sigma,
+                                            light)
+    bg = scene.background if background is None else float(background)
+    if not 0.0 <= bg <= 1.0:
+        raise SceneError(f"background must be a grey level in [0, 1], got {background!r}")
+    image, _ = _rasterize(scene, pose, supersample, float(shading), light, bg)
+    if blur_sigma > 0.0:
+        image = cv2.GaussianBlur(image, (0, 0), sigmaX=float(blur_sigma),
+                                 borderType=cv2.BORDER_REPLICATE)
+    if noise_sigma > 0.0:
+        rng = np.random.default_rng(seed)
+        image = image + rng.normal(0.0, float(noise_sigma), image.shape)
+    image = np.clip(image, 0.0, 1.0)
+    if np.dtype(dtype) == np.uint8:
+        return np.round(image * 255.0).astype(np.uint8)
+    if np.dtype(dtype) != np.float64:
+        raise SceneError(f"dtype must be float64 or uint8, got {dtype!r}")
+    return image
+
+
+def coverage_maps(scene: Scene, pose: PlanarPose, *, supersample: int = 4) -> np.ndarray:
+    """Visible fraction of each pixel covered by each object, shape (n_objects, H, W).
+
+    Occlusion is taken into account (an object hidden behind another has coverage 0
+    there), so ``coverage_maps(...).sum(0) <= 1``; ``argmax`` over the first axis where
+    the sum is positive is a label image.
+    """
+    supersample, light = _check_render_args(supersample, 0.0, 0.0, 0.0, DEFAULT_LIGHT)
+    _, cover = _rasterize(scene, pose, supersample, 0.0, light, 0.0)
+    return cover
+
+
+# --------------------------------------------------------------------------- extraction
+class Contours(list):
+    """The closed outer contours found in an image: a list of ``(M, 2)`` pixel arrays.
+
+    Each contour is ordered with positive shoelace area in ``(u, v)`` coordinates,
+    starts at its leftmost point, and does not repeat its first point; the contours are
+    sorted left to right by centroid ``u``. Extra attributes describe the extraction.
+
+    Attributes
+    ----------
+    threshold : float
+        Segmentation threshold used, grey-level units of the [0, 1] image.
+    polarity : str
+        ``"bright"`` (objects brighter than the background) or ``"dark"``.
+    levels : list of float
+        Grey level of the sub-pixel edge of each contour (its mid-level; NaN for the
+        gradient peak).
+    level_modes : list of str
+        How each contour was refined: ``"contour"``, ``"local"``, ``"gradient"``,
+        ``"fixed"`` or ``"pixel"`` (not refined).
+    cut_by_border : list of bool
+        Whether each contour touches the image border (its object is cut off).
+    areas : list of float
+        Area enclosed by each (refined) contour, square pixels.
+    centroids : list of ndarray
+        Area centroid ``(u, v)`` of each contour, pixels.
+    solidity : list of float
+        Area over convex-hull area; well below 1 for non-convex silhouettes, such as two
+        objects merged by occlusion.
+    refined_fraction : list of float
+        Fraction of the boundary pixels of each contour refined by the chosen level mode;
+        the others (no clean crossing of the level) fall back to the gradient peak, or
+        to half a pixel outside the boundary pixel, so that the contour has no gap.
+    n_rejected : int
+        Number of components rejected as smaller than ``min_area``.
+    pixel_contours : list of ndarray
+        The integer boundary-pixel contours before refinement, same order.
+    """
+
+    threshold: float
+    polarity: str
+    levels: list
+    level_modes: list
+    cut_by_border: list
+    areas: list
+    centroids: list
+    solidity: list
+    refined_fraction: list
+    n_rejected: int
+    pixel_contours: list
+
+
+def _as_grey(image) -> np.ndarray:
+    """The image as a 2-D float64 array (uint8 / 255, uint16 / 65535, colour to grey)."""
+    if image is None:
+        raise ContourError("no image given (None)")
+    try:
+        arr = np.asarray(image)
+    except Exception as exc:  # noqa: BLE001 - anything that is not array-like
+        raise ContourError(f"the image is not an array: {exc}") from None
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        raise ContourError(f"the image must be numeric, got dtype {arr.dtype}")
+    if arr.size == 0:
+        raise ContourError(f"the image is empty (shape {arr.shape})")
+    if arr.ndim == 3 and arr.shape[2] in (3, 4):
+        if arr.dtype not in (np.uint8, np.uint16, np.float32):
+            arr = arr.astype(np.float32)
+        arr = cv2.cvtColor(np.ascontiguousarray(arr[:, :, :3]), cv2.COLOR_BGR2GRAY)
+    elif arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[:, :, 0]
+    if arr.ndim != 2:
+        raise ContourError(f"the image must be 2-D (grey) or H x W x 3 (BGR), got shape "
+                           f"{arr.shape}")
+    if arr.dtype == bool:
+        out = arr.astype(float)
+    elif np.issubdtype(arr.dtype, np.integer):
+        info = np.iinfo(arr.dtype)
+        out = arr.astype(float) / (255.0 if info.max <= 255 else float(info.max))
+    else:
+        out = arr.astype(float)
+    if not np.all(np.isfinite(out)):
+        raise ContourError("the image contains NaN or infinite values")
+    if min(out.shape) < 3:
+        raise ContourError(f"the image is too small to hold a contour (shape {out.shape})")
+    return out
+
+
+def _otsu(img: np.ndarray) -> float:
+    lo, hi = float(img.min()), float(img.max())
+    q = np.round((img - lo) / (hi - lo) * 255.0).astype(np.uint8)
+    t, _ = cv2.threshold(q, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    return lo + (float(t) + 0.5) / 255.0 * (hi - lo)
+
+
+def _shoelace(p: np.ndarray) -> float:
+    u, v = p[:, 0], p[:, 1]
+    return 0.5 * float(np.sum(u * np.roll(v, -1) - np.roll(u, -1) * v))
+
+
+def _orient(p: np.ndarray) -> np.ndarray:
+    """Positive shoelace area, start at the leftmost (then topmost) point."""
+    if _shoelace(p) < 0.0:
+        p = p[::-1]
+    start = np.lexsort((p[:, 1], p[:, 0]))[0]
+    return np.roll(p, -start, axis=0)
+
+
+def _normals(p: np.ndarray, k: int) -> np.ndarray:
+    """Outward unit normals of a closed polygon with positive shoelace area."""
+    n = len(p)
+    k = max(1, min(k, (n - 1) // 2))
+    t = np.roll(p, -k, axis=0) - np.roll(p, k, axis=0)
+    # smooth the tangent a little more for the staircase of pixel chains
+    t = (np.roll(t, 1, axis=0) + 2.0 * t + np.roll(t, -1, axis=0)) / 4.0
+    nrm = np.stack([t[:, 1], -t[:, 0]], axis=1)
+    length = np.linalg.norm(nrm, axis=1, keepdims=True)
+    return nrm / np.where(length > 0.0, length, 1.0)
+
+
+def _sample(img: np.ndarray, u: np.ndarray, v: np.ndarray, order: int) -> np.ndarray:
+    return ndimage.map_coordinates(img, [v.ravel(), u.ravel()], order=order, mode="nearest",
+                                   prefilter=False).reshape(u.shape)
+
+
+def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: float,
+            bg: float, level_mode, reach: float, step: float):
+    """Move boundary pixels along the outward normal to the mid-level crossing.
+
+    ``fg`` and ``bg`` are the object and background levels (sign-adjusted so that the
+    object is brighter). Returns the refined points, a mask of the points kept, the
+    (median) level used (NaN for the gradient peak), the estimated edge width (standard
+    deviation, pixels) and the level mode used.
+    """
+    nrm = _normals(pts, 3)
+    s = np.arange(-reach, reach + 0.5 * step, step) + 0.5  # boundary pixel ~0.5 px inside
+    uu = pts[:, 0, None] + s[None, :] * nrm[:, 0, None]
+    vv = pts[:, 1, None] + s[None, :] * nrm[:, 1, None]
+    prof = sign * _sample(coeffs, uu, vv, order)  # foreground high
+    inside, outside = prof[:, 0], prof[:, -1]
+    # levels from the interior / surroundings when available, else from the profile ends
+    fg = float(np.median(inside)) if fg is None else fg
+    bg = float(np.median(outside)) if bg is None else bg
+    if level_mode == "auto":
+        # a shaded object (inside level varying along the contour) gets the level-free
+        # gradient peak; a flat one the mid-level of object and background
+        inner = ndimage.median_filter(inside, size=min(9, len(inside) | 1), mode="wrap")
+        spread = (np.percentile(inner, 90) - np.percentile(inner, 10)) / max(fg - bg, 1e-12)
+        level_mode = "gradient" if spread > AUTO_SPREAD else "contour"
+    if isinstance(level_mode, (int, float)):
+        level = np.full(len(pts), sign * float(level_mode))
+        contrast = np.full(len(pts), fg - bg)
+        level_mode = "fixed"
+    elif level_mode in ("local", "gradient"):
+        mid = 0.5 * (inside + outside)
+        level = ndimage.median_filter(mid, size=min(21, len(mid) | 1), mode="wrap")
+        contrast = ndimage.median_filter(inside - outside, size=min(21, len(mid) | 1),
+                                         mode="wrap")
+    else:  # "contour"
+        level = np.full(len(pts), 0.5 * (fg + bg))
+        contrast = np.full(len(pts), fg - bg)
+    if level_mode == "gradient":
+        out, ok, _, width = _gradient_peak(prof, s, step, pts, nrm, inside - outside)
+        out = np.where(ok[:, None], out, pts + 0.5 * nrm)
+        return out, ok, float("nan"), width, "gradient"
+    above = prof - level[:, None] >= 0.0
+    # the crossing nearest to s = 0.5 (the expected edge): last 'above' before a 'below'
+    change = above[:, :-1] & ~above[:, 1:]
+    centre = np.abs(s[:-1] + 0.5 * step - 0.5)
+    score = np.where(change, centre[None, :], np.inf)
+    j = np.argmin(score, axis=1)
+    ok = np.isfinite(score[np.arange(len(pts)), j])
+    ok &= (prof.max(axis=1) - level > 0.25 * contrast) & (level - prof.min(axis=1) > 0.25
+                                                           * contrast) & (contrast > 0.0)
+    # bracket [s_j, s_j + step]: regula falsi (Illinois) on the interpolated profile
+    a = s[j]
+    b = s[j] + step
+    fa = prof[np.arange(len(pts)), j] - level
+    fb = prof[np.arange(len(pts)), j + 1] - level
+    side = 0
+    for _ in range(8):
+        denom = np.where(fa - fb != 0.0, fa - fb, 1.0)
+        c = a + fa * (b - a) / denom
+        fc = sign * _sample(coeffs, pts[:, 0] + c * nrm[:, 0], pts[:, 1] + c * nrm[:, 1],
+                            order) - level
+        pos = fc >= 0.0
+        a_new = np.where(pos, c, a)
+        fa_new = np.where(pos, fc, fa)
+        b_new = np.where(pos, b, c)
+        fb_new = np.where(pos, fb, fc)
+        # Illinois: halve the value kept at the stale end
+        if side == 1:
+            fb_new = np.where(pos, 0.5 * fb_new, fb_new)
+        elif side == -1:
+            fa_new = np.where(~pos, 0.5 * fa_new, fa_new)
+        side = 1 if np.mean(pos) >= 0.5 else -1
+        a, fa, b, fb = a_new, fa_new, b_new, fb_new
+    denom = np.where(fa - fb != 0.0, fa - fb, 1.0)
+    c = a + fa * (b - a) / denom
+    out = pts + c[:, None] * nrm
+    if not ok.all():  # no clean crossing (e.g. a shaded part): the gradient peak, else
+        # the pixel edge half a pixel out, so that the contour keeps no gap
+        g_out, g_ok, _, _ = _gradient_peak(prof, s, step, pts, nrm, inside - outside)
+        out = np.where(ok[:, None], out, np.where(g_ok[:, None], g_out, pts + 0.5 * nrm))
+    # edge width from the slope of the profile at the crossing (a Gaussian edge of
+    # standard deviation w has slope contrast / (w sqrt(2 pi)))
+    h = 0.05
+    f1 = sign * _sample(coeffs, out[:, 0] - h * nrm[:, 0], out[:, 1] - h * nrm[:, 1], order)
+    f2 = sign * _sample(coeffs, out[:, 0] + h * nrm[:, 0], out[:, 1] + h * nrm[:, 1], order)
+    slope = (f1 - f2) / (2.0 * h)
+    good = ok & (slope > 0.0)
+    width = (float(np.median(contrast[good] / slope[good])) / math.sqrt(2.0 * math.pi)
+             if good.sum() >= 5 else float("nan"))
+    return out, ok, sign * float(np.median(level)), width, level_mode
+
+
+#: With ``level="auto"``, a contour whose object level (3 px inside the edge) varies by
+#: more than this fraction of the contrast (10th to 90th percentile) is refined to the
+#: gradient peak instead of the mid-level.
+AUTO_SPREAD = 0.1
+
+
+def _gradient_peak(prof, s, step, pts, nrm, contrast):
+    """Edge at the maximum of the grey-level derivative along the normal (level-free)."""
+    n = len(pts)
+    deriv = (prof[:, :-1] - prof[:, 1:]) / step  # at s + step / 2, positive across the edge
+    sm = s[:-1] + 0.5 * step
+    window = np.zeros(len(sm), dtype=bool)
+    window[2:-2] = True  # the whole profile but its ends
+    dw = np.where(window[None, :], deriv, -np.inf)
+    j = np.clip(np.argmax(dw, axis=1), 1, deriv.shape[1] - 2)
+    rows = np.arange(n)
+    d0, d1, d2 = deriv[rows, j - 1], deriv[rows, j], deriv[rows, j + 1]
+    curv = d0 - 2.0 * d1 + d2
+    delta = np.where(curv < 0.0, 0.5 * (d0 - d2) / np.where(curv < 0.0, curv, -1.0), 0.0)
+    ok = (curv < 0.0) & (np.abs(delta) <= 1.0) & (d1 > 0.0) & (contrast > 0.0)
+    ok &= window[j - 1] & window[j + 1]
+    c = sm[j] + np.clip(delta, -1.0, 1.0) * step
+    peak = d1 - 0.25 * (d0 - d2) * delta  # parabola value at its vertex
+    good = ok & (peak > 0.0)
+    width = (float(np.median(contrast[good] / peak[good])) / math.sqrt(2.0 * math.pi)
+             if good.sum() >= 5 else float("nan"))
+    return pts + c[:, None] * nrm, ok, float("nan"), width
+
+
+def _curvature_shift(p: np.ndarray, variance: float) -> np.ndarray:
+    """Undo the inward shift ``kappa w^2 / 2`` of the mid-level of a blurred curved edge.
+
+    A kernel of variance ``w^2`` (per direction) moves the mid-level crossing of an edge
+    of curvature ``kappa`` towards its centre of curvature by ``kappa w^2 / 2`` (first
+    order). Curvature from the arc-length-smoothed polygon.
+    """
+    n = len(p)
+    if n < 12 or not np.isfinite(variance) or variance <= 0.0:
+        return p
+    # smooth the coordinates along the contour (circular Gaussian over ~3 points)
+    ps = ndimage.gaussian_filter1d(p, sigma=3.0, axis=0, mode="wrap")
+    d1 = (np.roll(ps, -1, axis=0) - np.roll(ps, 1, axis=0)) / 2.0
+    d2 = np.roll(ps, -1, axis=0) - 2.0 * ps + np.roll(ps, 1, axis=0)
+    speed = np.linalg.norm(d1, axis=1)
+    speed = np.where(speed > 1e-9, speed, 1e-9)
+    kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed ** 3
+    kappa = np.clip(kappa, -0.5, 0.5)
+    nrm = np.stack([d1[:, 1], -d1[:, 0]], axis=1) / speed[:, None]
+    return p + (0.5 * variance * kappa)[:, None] * nrm
+
+
+def _drop_backtracks(p: np.ndarray) -> np.ndarray:
+    """Remove points that step backwards along the contour (local folds) and duplicates."""
+    for _ in range(5):
+        n = len(p)
+        if n < 8:
+            break
+        tang = np.roll(p, -2, axis=0) - np.roll(p, 2, axis=0)
+        step = np.roll(p, -1, axis=0) - p
+        back = np.einsum("ij,ij->i", tang, step) <= 1e-9
+        if not back.any():
+            break
+        keep = ~np.roll(back, 1)  # drop the point reached by a backward step
+        p = p[keep]
+    return p
+
+
+def extract_contours(image, *, threshold: float | None = None, polarity: str = "auto",
+                     min_area: float = 20.0, subpixel: bool = True, smooth_sigma: float = 1.0,
+                     level="auto", border: str = "raise", expected: int | None = None,
+                     interpolation: int = 3, curvature_correction: bool = True,
+                     close_radius: int = 0) -> Contours:
+    """Closed outer contours of the objects in a grey-level image, with sub-pixel edges.
+
+    Parameters
+    ----------
+    image : array_like
+        H x W grey image (float, in any range; uint8 and uint16 are scaled to [0, 1]) or
+        H x W x 3 BGR colour image (converted to grey).
+    threshold : float, optional
+        Segmentation threshold in the image's grey-level units (after the uint scaling);
+        Otsu's threshold of the smoothed image when None.
+    polarity : {"auto", "bright", "dark"}
+        Whether objects are brighter or darker than the background; ``"auto"`` takes the
+        background to be the side of the threshold where most border pixels lie.
+    min_area : float
+        Components with a smaller pixel area are rejected as noise (square pixels).
+    subpixel : bool
+        Refine each boundary pixel to the sub-pixel edge (step 3 of the module doc).
+        Without it the contour is the chain of boundary-pixel centres, about half a
+        pixel inside the edge.
+    smooth_sigma : float
+        Gaussian smoothing (pixels) of the image used for segmentation and refinement
+        (0: none). Smoothing removes the bias of interpolating a sharp edge and averages
+        noise; a symmetric blur does not move the mid-level crossing of a straight edge.
+    level : {"auto", "contour", "gradient", "local"} or float
+        Where the sub-pixel edge is: ``"contour"`` the crossing of the mid-level between
+        the object's level (median of its interior) and the background's (median of the
+        pixels away from every object), the most accurate for flat objects;
+        ``"gradient"`` the maximum of the grey-level derivative along the normal, free of
+        levels, for shaded objects and photographs; ``"local"`` the crossing of a running
+        median of per-point mid-levels; a number: that fixed grey level. ``"auto"``
+        (default) takes ``"gradient"`` for a contour whose object level varies along it
+        by more than :data:`AUTO_SPREAD` of the contrast, else ``"contour"``.
+    border : {"raise", "keep", "drop"}
+        What to do with a contour that touches the image border (its object is cut off
+        and its tangents are wrong): raise :class:`ContourError` (default), keep it (see
+        :attr:`Contours.cut_by_border`), or drop it.
+    expected : int, optional
+        Number of objects expected; a different number of contours raises
+        :class:`ContourError` (objects merged by occlusion, out of view, or noise).
+    interpolation : int
+        Spline order (1 bilinear, 3 cubic) of the image interpolation for refinement.
+    curvature_correction : bool
+        Undo the ``kappa w^2 / 2`` shift of a blurred curved edge (module doc, step 3).
+    close_radius : int
+        Radius (pixels) of a morphological closing of the segmentation mask (0: none):
+        joins the parts of an object split by dark shadows in a photograph (as the
+        Middlebury recipe's dilate-then-erode); the refinement keeps the grey-level
+        edge where there is one.
+
+    Returns
+    -------
+    Contours
+        A list of ``(M, 2)`` float arrays of ``(u, v)`` pixel points, left to right.
+
+    Raises
+    ------
+    ContourError
+        for an empty, non-numeric, non-finite or uniform image, an image without any
+        object, a contour cut by the border (``border="raise"``), or a contour count
+        different from ``expected``.
+    """
+    img = _as_grey(image)
+    H, W = img.shape
+    if polarity not in ("auto", "bright", "dark"):
+        raise ContourError(f"polarity must be 'auto', 'bright' or 'dark', got {polarity!r}")
+    if border not in ("raise", "keep", "drop"):
+        raise ContourError(f"border must be 'raise', 'keep' or 'drop', got {border!r}")
+    if not (isinstance(smooth_sigma, (int, float)) and 0.0 <= smooth_sigma <= 20.0):
+        raise ContourError(f"smooth_sigma must be in [0, 20] pixels, got {smooth_sigma!r}")
+    if isinstance(close_radius, bool) or not isinstance(close_radius, (int, np.integer)) or not (
+            0 <= close_radius <= 100):
+        raise ContourError(f"close_radius must be an integer in [0, 100], got {close_radius!r}")
+    if interpolation not in (1, 3):
+        raise ContourError(f"interpolation must be 1 or 3, got {interpolation!r}")
+    if not (isinstance(level, (int, float))
+            or level in ("auto", "contour", "local", "gradient")):
+        raise ContourError("level must be 'auto', 'contour', 'gradient', 'local' or a "
+                           "number, got "
+                           f"{level!r}")
+    lo, hi = float(img.min()), float(img.max())
+    if hi - lo <= 1e-9 * max(1.0, abs(hi)):
+        raise ContourError(f"the image is uniform (all pixels = {lo:.4g}): no object to "
+                           "segment")
+    img_s = (cv2.GaussianBlur(img, (0, 0), sigmaX=float(smooth_sigma),
+                              borderType=cv2.BORDER_REPLICATE) if smooth_sigma > 0 else img)
+    if threshold is None:
+        t = _otsu(img_s)
+    else:
+        if not isinstance(threshold, (int, float)) or not math.isfinite(threshold):
+            raise ContourError(f"threshold must be a finite number, got {threshold!r}")
+        t = float(threshold)
+        if not lo < t < hi:
+            raise ContourError(f"threshold {t:.4g} is outside the image's grey levels "
+                               f"[{lo:.4g}, {hi:.4g}]: nothing to segment")
+    if polarity == "auto":
+        edge = np.concatenate([img_s[0], img_s[-1], img_s[:, 0], img_s[:, -1]])
+        polarity = "bright" if np.mean(edge > t) < 0.5 else "dark"
+    sign = 1.0 if polarity == "bright" else -1.0
+    mask = (img_s > t) if sign > 0 else (img_s < t)
+    if close_radius:
+        k = int(close_radius)
+        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
+        mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, disk,
+                                borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    found, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                cv2.CHAIN_APPROX_NONE)
+    coeffs = (ndimage.spline_filter(img_s, order=interpolation, mode="nearest")
+              if interpolation > 1 else img_s)
+    reach = max(3.0, 3.0 * float(smooth_sigma))
+    r_px = int(math.ceil(reach)) + 1
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_px + 1, 2 * r_px + 1))
+    far = ~cv2.dilate(mask.astype(np.uint8), kernel).astype(bool)
+    # background level: median of the pixels away from every object (signed: object high)
+    bg = sign * float(np.median(img_s[far])) if far.any() else None
+    items, n_rejected = [], 0
+    for c in found:
+        pix = c[:, 0, :].astype(float)
+        # the chain runs through boundary-pixel centres: add the half pixel outside it
+        filled = float(cv2.contourArea(c)) + 0.5 * len(pix)
+        if filled < min_area or len(pix) < 5:
+            n_rejected += 1
+            continue
+        cut = bool(np.any((pix[:, 0] <= 0) | (pix[:, 0] >= W - 1) | (pix[:, 1] <= 0)
+                          | (pix[:, 1] >= H - 1)))
+        pix = _orient(pix)
+        lev = t
+        frac = 1.0
+        mode = "pixel"
+        pts = pix
+        if subpixel:
+            filled_mask = np.zeros(mask.shape, np.uint8)
+            cv2.drawContours(filled_mask, [c], 0, 1, thickness=cv2.FILLED)
+            core = cv2.erode(filled_mask, kernel).astype(bool)
+            fg = sign * float(np.median(img_s[core])) if core.any() else None
+            ref, ok, lev, width, mode = _refine(coeffs, interpolation, pix, sign, fg, bg, level,
+                                          reach, 0.25)
+            frac = float(np.mean(ok))
+            pts = _drop_backtracks(_orient(ref))
+            if curvature_correction:
+                pts = _curvature_shift(pts, width * width)
+        area = abs(_shoelace(pts))
+        m = cv2.moments(pts.astype(np.float32))
+        centroid = (np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]]) if m["m00"] != 0
+                    else pts.mean(axis=0))
+        hull = cv2.convexHull(pts.astype(np.float32))
+        hull_area = float(cv2.contourArea(hull))
+        items.append(dict(points=_orient(pts), pixel=pix, cut=cut, area=area,
+                          centroid=centroid, level=lev, frac=frac, mode=mode,
+                          solidity=area / hull_area if hull_area > 0 else 1.0))
+    items.sort(key=lambda d: (d["centroid"][0], d["centroid"][1]))
+    cut_items = [k for k, d in enumerate(items) if d["cut"]]
+    if cut_items and border == "raise":
+        desc = ", ".join(f"#{k} at (u, v) = ({items[k]['centroid'][0]:.0f}, "
+                         f"{items[k]['centroid'][1]:.0f})" for k in cut_items)
+        raise ContourError(f"{len(cut_items)} contour(s) cut by the image border ({desc}): "
+                           "the object is not fully in view; pass border='keep' or 'drop' "
+                           "to accept or ignore it")
+    if border == "drop":
+        items = [d for d in items if not d["cut"]]
+    if not items:
+        raise ContourError(
+            f"no object found in the {W}x{H} image (threshold {t:.4g}, polarity {polarity}, "
+            f"{n_rejected} component(s) smaller than min_area = {min_area} px^2)")
+    if expected is not None and len(items) != expected:
+        raise ContourError(
+            f"found {len(items)} contour(s), expected {expected}: objects may be merged by "
+            "occlusion, out of view, or split by noise (solidity of the contours: "
+            + ", ".join(f"{d['solidity']:.2f}" for d in items) + ")")
+    out = Contours(d["points"] for d in items)
+    out.threshold = t
+    out.polarity = polarity
+    out.levels = [d["level"] for d in items]
+    out.level_modes = [d["mode"] for d in items]
+    out.cut_by_border = [d["cut"] for d in items]
+    out.areas = [d["area"] for d in items]
+    out.centroids = [d["centroid"] for d in items]
+    out.solidity = [d["solidity"] for d in items]
+    out.refined_fraction = [d["frac"] for d in items]
+    out.n_rejected = n_rejected
+    out.pixel_contours = [d["pixel"] for d in items]
+    return out
+
+
+def _centroid(p: np.ndarray) -> np.ndarray:
+    u, v = p[:, 0], p[:, 1]
+    un, vn = np.roll(u, -1), np.roll(v, -1)
+    cross = u * vn - un * v
+    a = 0.5 * cross.sum()
+    if abs(a) < 1e-12:
+        return p.mean(axis=0)
+    return np.array([((u + un) * cross).sum(), ((v + vn) * cross).sum()]) / (6.0 * a)
+
+
+def match_contours(contours_a, contours_d, *, rule: str = "order",
+                   min_separation: float = 3.0) -> list[tuple[int, int]]:
+    """Pair the objects of two views (the paper's "simple procedure", Section 6.1.2).
+
+    Parameters
+    ----------
+    contours_a, contours_d : sequence of (M, 2) arrays
+        Contours of the actual and desired views, pixels.
+    rule : {"order", "area"}
+        ``"order"``: the k-th contour from the left in one view is the k-th from the
+        left in the other (centroid u). It fails when a camera crosses the vertical plane
+        through two objects between the views (they swap sides in the image).
+        ``"area"``: the k-th largest with the k-th largest; fails for objects of similar
+        image size or strongly changed distances.
+    min_separation : float
+        With ``"order"``, centroids (or, with ``"area"``, square roots of areas) closer
+        than this (pixels) in either view make the pairing ambiguous: ContourError.
+
+    Returns
+    -------
+    list of (int, int)
+        ``(i_a, i_d)`` index pairs, sorted by ``i_a``.
+
+    Raises
+    ------
+    ContourError
+        for different numbers of contours in the two views, empty views, or an
+        ambiguous order.
+    """
+    if rule not in ("order", "area"):
+        raise ContourError(f"rule must be 'order' or 'area', got {rule!r}")
+    na, nd = len(contours_a), len(contours_d)
+    if na == 0 or nd == 0:
+        raise ContourError(f"cannot match objects: view a has {na} contour(s), view d {nd}")
+    if na != nd:
+        raise ContourError(
+            f"cannot match objects: the actual view has {na} contour(s) and the desired view "
+            f"{nd} (an object out of view, occluded or merged with another)")
+    keys = []
+    for name, cs in (("actual", contours_a), ("desired", contours_d)):
+        pts = [np.asarray(c, dtype=float) for c in cs]
+        for k, p in enumerate(pts):
+            if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
+                raise ContourError(f"{name} contour #{k} must be an (M >= 3, 2) array, got "
+                                   f"shape {p.shape}")
+        if rule == "order":
+            key = np.array([_centroid(p)[0] for p in pts])
+        else:
+            key = -np.sqrt(np.array([abs(_shoelace(p)) for p in pts]))
+        srt = np.sort(key)
+        if len(srt) > 1 and np.min(np.diff(srt)) < min_separation:
+            what = "centroids u" if rule == "order" else "sizes (sqrt area)"
+            raise ContourError(f"ambiguous correspondence in the {name} view: two contours "
+                               f"have {what} within {min_separation} px")
+        keys.append(key)
+    ra, rd = np.argsort(keys[0], kind="stable"), np.argsort(keys[1], kind="stable")
+    return sorted((int(i), int(j)) for i, j in zip(ra, rd, strict=True))

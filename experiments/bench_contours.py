@@ -1,0 +1,281 @@
+"""Benchmark: exact apparent contours, rendering, and contour extraction accuracy.
+
+1. Exact conics against a brute-force silhouette. For both objects of the default scene
+   (:func:`epiopt.scene.default_scene`) and poses along the paper's trajectories, the
+   silhouette boundary is found by bisection along image rays from the projected object
+   centre (a pixel is inside when its back-projected ray hits the ellipsoid, computed
+   here in the object's unit-sphere frame, without quadrics or conics); the largest
+   distance of those points to the exact conic ``inv(P Q* P^T)`` is reported (goal
+   below 1e-6 px).
+2. Timing of :func:`epiopt.imaging.render` (320x240, supersample 1, 2, 4),
+   :func:`epiopt.imaging.extract_contours` and :func:`epiopt.contours.fit_closed_bspline`
+   (median of repeated calls; the closed loop renders, extracts and fits every frame).
+3. Rendered image -> extracted contour -> closed B-spline, against the exact conic:
+   RMS and max of the exact Euclidean distance (:meth:`epiopt.scene.Conic.distance`) of
+   the contour points, and of 2000 samples of the fitted spline (default ``n_ctrl``), in
+   pixels, over 10 poses on the paper's trajectories; for several refinement methods
+   (none, mid-level without curvature correction, smoothing 0.7 / 1.0 / 1.5 px, bilinear
+   interpolation, gradient peak) and then, with the default method, against pixel
+   noise (sigma in 8-bit grey levels, 0.5 to 20, i.e. in units of the 153-level
+   object/background contrast 0.003 to 0.13; seeded draws), camera blur (Gaussian
+   sigma 0 to 3 px), 8-bit quantisation and shading.
+
+Prints the tables, writes ``data.json`` and ``bench_contours.png`` into ``--out``
+(default ``figures/bench_contours``), and checks: brute-force distance below 1e-6 px;
+noise-free default spline RMS <= 0.1 px and max <= 0.3 px (the issue's targets).
+
+    python experiments/bench_contours.py [--out DIR] [--quick]
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from _common import check, plt, run, save_figure
+
+from epiopt.contours import fit_closed_bspline
+from epiopt.geometry import PlanarPose, circular_pose
+from epiopt.imaging import extract_contours, render
+from epiopt.scene import default_scene, paper_poses
+
+NOISE_GL = (0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0)  # 8-bit grey levels
+BLUR = (0.0, 0.5, 1.0, 2.0, 3.0)  # pixels
+METHODS = {
+    "pixel chain (no refinement)": {"subpixel": False},
+    "mid-level, no curvature correction": {"level": "contour", "curvature_correction": False},
+    "mid-level, smoothing 0.7 px": {"level": "contour", "smooth_sigma": 0.7},
+    "mid-level, smoothing 1.0 px (default)": {},
+    "mid-level, smoothing 1.5 px": {"level": "contour", "smooth_sigma": 1.5},
+    "mid-level, bilinear interpolation": {"level": "contour", "interpolation": 1},
+    "gradient peak": {"level": "gradient"},
+}
+SPLINE_SAMPLES = 2000
+
+
+def trajectory_poses(quick: bool) -> list[PlanarPose]:
+    """Poses on the paper's circle (polar -60..0 deg) and translation."""
+    p = paper_poses()
+    n_circle = 4 if quick else 7
+    circle = [circular_pose(math.radians(a)) for a in np.linspace(-60.0, 0.0, n_circle)]
+    a, b = p["initial_general"], p["initial_circular"]
+    trans = [PlanarPose(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.alpha)
+             for t in ((0.0, 0.5) if quick else (0.0, 0.33, 0.67))]
+    return circle + trans
+
+
+# ------------------------------------------------------------------ brute force
+def _ray_discriminant(scene, obj, pose, uv):
+    """>= 0 where the back-projected ray of pixel points hits the ellipsoid."""
+    cam = scene.camera
+    al = pose.alpha
+    x = (uv[:, 0] - cam.u0) / cam.fu
+    y = (uv[:, 1] - cam.v0) / cam.fv
+    # camera frame: x right (sin a, -cos a, 0), y down (0, 0, -1), z ahead (cos a, sin a, 0)
+    d = (np.outer(x, [math.sin(al), -math.cos(al), 0.0]) + np.outer(y, [0.0, 0.0, -1.0])
+         + np.array([math.cos(al), math.sin(al), 0.0]))
+    R, a = obj.rotation, obj.semi_axes_array
+    dl = (d @ R) / a
+    o = (R.T @ (np.array([pose.x, pose.y, 0.0]) - obj.center)) / a
+    b = dl @ o
+    return b * b - (dl * dl).sum(1) * (o @ o - 1.0)
+
+
+def brute_force_silhouette(scene, obj, pose, n_rays=180):
+    cam = scene.camera
+    al = pose.alpha
+    rel = obj.center - np.array([pose.x, pose.y, 0.0])
+    xc = np.array([rel @ [math.sin(al), -math.cos(al), 0.0], -rel[2],
+                   rel @ [math.cos(al), math.sin(al), 0.0]])
+    start = np.array([cam.fu * xc[0] / xc[2] + cam.u0, cam.fv * xc[1] / xc[2] + cam.v0])
+    ang = np.linspace(0.0, 2 * np.pi, n_rays, endpoint=False)
+    dirs = np.column_stack([np.cos(ang), np.sin(ang)])
+    lo, hi = np.zeros(n_rays), np.full(n_rays, 4.0 * max(cam.width, cam.height))
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        hit = _ray_discriminant(scene, obj, pose, start + mid[:, None] * dirs) >= 0.0
+        lo, hi = np.where(hit, mid, lo), np.where(hit, hi, mid)
+    return start + (0.5 * (lo + hi))[:, None] * dirs
+
+
+# ------------------------------------------------------------------ accuracy
+def _match(contours, conics):
+    """Conic index of each contour (nearest centre)."""
+    return [int(np.argmin([np.linalg.norm(c.mean(0) - q.center) for q in conics]))
+            for c in contours]
+
+
+def contour_errors(scene, poses, render_kw, extract_kw, seeds=(None,)):
+    """Distances of contour points and of fitted splines to the exact conics."""
+    pts_d, spl_d, n_ctrl, failures = [], [], [], []
+    for pose in poses:
+        conics = scene.apparent_contours(pose)
+        for seed in seeds:
+            kw = dict(render_kw)
+            if kw.get("noise_sigma", 0.0) > 0.0:
+                kw["seed"] = seed
+            image = render(scene, pose, **kw)
+            try:
+                contours = extract_contours(image, expected=len(conics), **extract_kw)
+            except Exception as exc:  # noqa: BLE001 - reported as a failure of the method
+                failures.append(f"{pose.as_array().round(3).tolist()}: {exc}")
+                continue
+            for c, k in zip(contours, _match(contours, conics), strict=True):
+                pts_d.append(conics[k].distance(c))
+                spline = fit_closed_bspline(c)
+                n_ctrl.append(spline.n_ctrl)
+                spl_d.append(conics[k].distance(spline.sample(SPLINE_SAMPLES)))
+    if not pts_d:
+        return {"failures": failures}
+    p, s = np.concatenate(pts_d), np.concatenate(spl_d)
+    per_contour_max = [float(np.max(d)) for d in spl_d]
+    return {
+        "points_rms": float(np.sqrt(np.mean(p**2))), "points_max": float(p.max()),
+        "spline_rms": float(np.sqrt(np.mean(s**2))), "spline_max": float(s.max()),
+        "spline_max_median": float(np.median(per_contour_max)),
+        "n_contours": len(pts_d), "n_ctrl": sorted(set(n_ctrl)), "failures": failures,
+    }
+
+
+def timing(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(times))
+
+
+def compute(args) -> dict:
+    scene = default_scene()
+    poses = trajectory_poses(args.quick)
+    seeds = (0, 1) if args.quick else (0, 1, 2, 3, 4)
+    # 1. exact conic vs brute force
+    brute = []
+    for pose in poses:
+        conics = scene.apparent_contours(pose)
+        for obj, conic in zip(scene.objects, conics, strict=True):
+            pts = brute_force_silhouette(scene, obj, pose)
+            brute.append(float(np.max(conic.distance(pts))))
+    # 2. timing
+    pose = paper_poses()["initial_circular"]
+    rep = 5 if args.quick else 30
+    times = {f"render_ss{s}_ms": timing(lambda s=s: render(scene, pose, supersample=s), rep)
+             for s in (1, 2, 4)}
+    image = render(scene, pose)
+    times["extract_ms"] = timing(lambda: extract_contours(image), rep)
+    contours = extract_contours(image)
+    times["fit_ms"] = timing(lambda: [fit_closed_bspline(c) for c in contours], rep)
+    # 3. accuracy
+    methods = {name: contour_errors(scene, poses, {}, kw) for name, kw in METHODS.items()}
+    noise = {str(g): contour_errors(scene, poses, {"noise_sigma": g / 255.0}, {},
+                                    seeds if g > 0 else (None,)) for g in NOISE_GL}
+    blur = {str(b): contour_errors(scene, poses, {"blur_sigma": b}, {}) for b in BLUR}
+    other = {
+        "8-bit image": contour_errors(scene, poses, {"dtype": np.uint8}, {}),
+        "8-bit, blur 1 px, noise 2 grey levels": contour_errors(
+            scene, poses, {"dtype": np.uint8, "blur_sigma": 1.0, "noise_sigma": 2 / 255}, {},
+            seeds),
+        "shading 0.5 (auto: gradient peak)": contour_errors(scene, poses, {"shading": 0.5},
+                                                            {}),
+        "shading 0.5, mid-level forced": contour_errors(scene, poses, {"shading": 0.5},
+                                                        {"level": "contour"}),
+    }
+    contrast = scene.objects[0].albedo - scene.background
+    return {
+        "scene": scene.name, "n_poses": len(poses),
+        "poses": [p.as_array().tolist() for p in poses],
+        "brute_force_max_px": max(brute), "brute_force_per_object_px": brute,
+        "timing": times, "methods": methods, "noise": noise, "blur": blur, "other": other,
+        "contrast_grey_levels": 255.0 * contrast, "seeds": list(seeds),
+        "spline_samples": SPLINE_SAMPLES,
+    }
+
+
+# ------------------------------------------------------------------ report, plot, checks
+def _row(name, e, width=42):
+    if "points_rms" not in e:
+        return f"{name:<{width}} failed: {e['failures'][:1]}"
+    fail = f"  ({len(e['failures'])} failed)" if e["failures"] else ""
+    return (f"{name:<{width}} {e['points_rms']:8.4f} {e['points_max']:8.4f} "
+            f"{e['spline_rms']:8.4f} {e['spline_max']:8.4f}   N={e['n_ctrl']}{fail}")
+
+
+def report(data: dict) -> None:
+    print(f"default scene '{data['scene']}', {data['n_poses']} poses on the paper's "
+          "trajectories, 2 objects each")
+    print(f"\n1. exact conic vs brute-force silhouette: max distance "
+          f"{data['brute_force_max_px']:.2e} px")
+    t = data["timing"]
+    print("\n2. time per call (median, ms): render supersample 1 / 2 / 4: "
+          f"{t['render_ss1_ms']:.2f} / {t['render_ss2_ms']:.2f} / {t['render_ss4_ms']:.2f}; "
+          f"extract_contours {t['extract_ms']:.2f}; fit_closed_bspline x2 {t['fit_ms']:.2f}")
+    head = (f"{'':<42} {'pts RMS':>8} {'pts max':>8} {'spl RMS':>8} {'spl max':>8}"
+            "   (pixels)")
+    print("\n3a. refinement methods, no noise, no blur\n" + head)
+    for name, e in data["methods"].items():
+        print(_row(name, e))
+    c = data["contrast_grey_levels"]
+    print(f"\n3b. pixel noise (sigma, 8-bit grey levels; contrast {c:.0f} levels; "
+          f"{len(data['seeds'])} seeds)\n" + head)
+    for g, e in data["noise"].items():
+        print(_row(f"sigma {float(g):4.1f} gl = {float(g) / c:.4f} contrast", e))
+    print("\n3c. camera blur (Gaussian sigma, pixels)\n" + head)
+    for b, e in data["blur"].items():
+        print(_row(f"blur {float(b):.1f} px", e))
+    print("\n3d. other images\n" + head)
+    for name, e in data["other"].items():
+        print(_row(name, e))
+
+
+def plot(data: dict, out) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    ax = axes[0]
+    g = np.array([float(k) for k in data["noise"]])
+    pos = g > 0
+    for key, label, style in (("points_rms", "contour points, RMS", "o-"),
+                              ("points_max", "contour points, max", "o--"),
+                              ("spline_rms", "B-spline, RMS", "s-"),
+                              ("spline_max", "B-spline, max", "s--")):
+        vals = np.array([e.get(key, np.nan) for e in data["noise"].values()])
+        ax.loglog(g[pos], vals[pos], style, ms=3, label=label)
+    ax.axhline(0.1, color="grey", lw=0.8, ls=":")
+    ax.axhline(0.3, color="grey", lw=0.8, ls="-.")
+    ax.set_xlabel("pixel noise sigma (8-bit grey levels)")
+    ax.set_ylabel("distance to the exact conic (px)")
+    ax.set_title("render -> extract -> B-spline, against noise")
+    ax.legend(fontsize=7)
+    ax = axes[1]
+    b = np.array([float(k) for k in data["blur"]])
+    for key, label, style in (("points_rms", "contour points, RMS", "o-"),
+                              ("points_max", "contour points, max", "o--"),
+                              ("spline_rms", "B-spline, RMS", "s-"),
+                              ("spline_max", "B-spline, max", "s--")):
+        ax.plot(b, [e.get(key, np.nan) for e in data["blur"].values()], style, ms=3,
+                label=label)
+    ax.set_xlabel("camera blur sigma (px)")
+    ax.set_title("against blur (no noise)")
+    ax.set_ylim(bottom=0)
+    save_figure(fig, out, "bench_contours", pdf=False)
+
+
+def checks(data: dict) -> None:
+    report(data)
+    check(data["brute_force_max_px"] < 1e-6,
+          f"exact conic vs brute force: {data['brute_force_max_px']:.2e} px >= 1e-6 px")
+    d = data["noise"]["0.0"]
+    check(d.get("spline_rms", 1.0) <= 0.1 and d.get("spline_max", 1.0) <= 0.3,
+          f"noise-free default spline error {d.get('spline_rms')} / {d.get('spline_max')} px "
+          "misses RMS <= 0.1, max <= 0.3")
+    check(d.get("points_rms", 1.0) <= 0.1 and d.get("points_max", 1.0) <= 0.3,
+          "noise-free default contour-point error misses RMS <= 0.1, max <= 0.3")
+    for group in ("methods", "noise", "blur", "other"):
+        for name, e in data[group].items():
+            if group != "methods" or "default" in name:
+                check(not e["failures"], f"{group} / {name}: extraction failed: "
+                                         f"{e['failures'][:1]}")
+
+
+if __name__ == "__main__":
+    run(compute, plot, checks, __doc__)

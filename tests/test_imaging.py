@@ -1,0 +1,364 @@
+"""Rendering and contour extraction, against exact conics and independent references.
+
+References: a fine point grid for the coverage of a square by a half-plane; the closed-form
+area of an ellipse for the rendered coverage; ray/sphere intersection written here for
+occlusion; the exact apparent contours (checked in test_scene.py against brute-force
+silhouettes) for the extracted contours.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from factories import (
+    circular_initial_pose,
+    desired_pose,
+    general_initial_pose,
+    one_sphere_scene,
+    paper_camera,
+    paper_scene,
+)
+
+from epiopt import ContourError, PlanarPose, SceneError
+from epiopt.cli import main as cli_main
+from epiopt.imaging import (
+    coverage_maps,
+    extract_contours,
+    match_contours,
+    render,
+    square_coverage,
+)
+from epiopt.scene import Scene, Sphere
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "middlebury-dinoSparseRing"
+
+
+def shoelace(p):
+    return 0.5 * np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
+
+
+# ------------------------------------------------------------------ rendering
+def test_square_coverage_matches_a_fine_grid():
+    g = (np.arange(600) + 0.5) / 600 - 0.5
+    gu, gv = np.meshgrid(g, g)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        th = rng.uniform(0, 2 * np.pi)
+        d = rng.uniform(-0.8, 0.8)
+        nu, nv = math.cos(th), math.sin(th)
+        ref = np.mean(d + gu * nu + gv * nv < 0.0)  # inside: negative signed distance
+        assert square_coverage(d, nu, nv) == pytest.approx(ref, abs=3e-3)
+    assert square_coverage(0.0, 1.0, 0.0) == 0.5
+    assert square_coverage(-0.2, 0.0, 1.0) == pytest.approx(0.7)
+
+
+@pytest.mark.parametrize("supersample, tol", [(1, 1.0), (4, 0.1)])
+def test_rendered_coverage_has_the_exact_area(supersample, tol):
+    # the tangent-line coverage of a (sub-)pixel of side h overestimates a convex object
+    # by about kappa h^3 / 12 per edge (sub-)pixel: 0.5 px^2 in all at h = 1
+    scene = paper_scene()
+    pose = circular_initial_pose()
+    cover = coverage_maps(scene, pose, supersample=supersample)
+    for k, conic in enumerate(scene.apparent_contours(pose)):
+        a, b = conic.semi_axes
+        assert cover[k].sum() == pytest.approx(math.pi * a * b, abs=tol)
+    img = render(scene, pose, supersample=supersample)
+    albedo, bg = scene.objects[0].albedo, scene.background
+    total = sum(math.pi * np.prod(c.semi_axes) for c in scene.apparent_contours(pose))
+    assert ((img - bg) / (albedo - bg)).sum() == pytest.approx(total, abs=2 * tol)
+    assert img.dtype == np.float64 and img.shape == (240, 320)
+
+
+def first_hit(scene, pose, u, v):
+    """Index of the sphere first hit by the ray of pixel (u, v), -1 for none (reference)."""
+    cam = scene.camera
+    a = pose.alpha
+    d = (math.sin(a) * (u - cam.u0) / cam.fu * np.array([1, 0, 0.0])
+         + np.array([math.cos(a), math.sin(a), 0.0]))
+    d = np.array([math.cos(a) + math.sin(a) * (u - cam.u0) / cam.fu,
+                  math.sin(a) - math.cos(a) * (u - cam.u0) / cam.fu,
+                  -(v - cam.v0) / cam.fv])
+    C = np.array([pose.x, pose.y, 0.0])
+    best, arg = np.inf, -1
+    for k, s in enumerate(scene.objects):
+        oc = C - s.center
+        b = d @ oc
+        disc = b * b - (d @ d) * (oc @ oc - s.radius**2)
+        if disc >= 0:
+            t = (-b - math.sqrt(disc)) / (d @ d)
+            if 0 < t < best:
+                best, arg = t, k
+    return arg
+
+
+def test_occlusion_front_object_wins():
+    cam = paper_camera()
+    near = Sphere((-0.2, 0.05, -0.25), 0.1, albedo=0.9, name="near")
+    far = Sphere((-1.0, -0.05, -0.3), 0.2, albedo=0.5, name="far")
+    for objects in ((near, far), (far, near)):  # the scene order must not matter
+        scene = Scene(cam, objects, background=0.1)
+        pose = desired_pose()
+        vis = scene.visibility(pose)
+        assert min(vis.gaps.values()) < 0  # they do overlap in the image
+        cover = coverage_maps(scene, pose)
+        img = render(scene, pose, supersample=4)
+        k_near = objects.index(near)
+        conic_near = scene.apparent_contours(pose)[k_near]
+        assert cover[k_near].sum() == pytest.approx(conic_near.area, abs=0.1)
+        assert cover[1 - k_near].sum() < scene.apparent_contours(pose)[1 - k_near].area - 100
+        assert np.all(cover.sum(0) <= 1 + 1e-12)
+        rows, cols = np.nonzero((cover.max(0) > 0.999) | (cover.sum(0) < 1e-9))
+        rng = np.random.default_rng(0)
+        for i in rng.choice(len(rows), 300, replace=False):
+            r, c = rows[i], cols[i]
+            hit = first_hit(scene, pose, c, r)
+            expect = {-1: 0.1, 0: objects[0].albedo, 1: objects[1].albedo}[hit]
+            assert img[r, c] == pytest.approx(expect, abs=1e-9)
+
+
+def test_render_noise_blur_shading_and_types():
+    scene = paper_scene()
+    pose = desired_pose()
+    clean = render(scene, pose)
+    a = render(scene, pose, noise_sigma=0.02, seed=5)
+    b = render(scene, pose, noise_sigma=0.02, seed=5)
+    c = render(scene, pose, noise_sigma=0.02, seed=6)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert np.std(a - clean) == pytest.approx(0.02, rel=0.05)
+    blurred = render(scene, pose, blur_sigma=1.5)
+    assert blurred.sum() == pytest.approx(clean.sum(), rel=1e-6)  # blur keeps the mass
+    assert np.abs(np.diff(blurred, axis=1)).max() < np.abs(np.diff(clean, axis=1)).max()
+    shaded = render(scene, pose, shading=0.6)
+    inside = coverage_maps(scene, pose).sum(0) > 1 - 1e-12
+    assert shaded[inside].std() > 0.01 and clean[inside].std() < 1e-12
+    assert np.all(shaded[inside] <= scene.objects[0].albedo + 1e-12)
+    u8 = render(scene, pose, dtype=np.uint8)
+    assert u8.dtype == np.uint8 and np.abs(u8 / 255.0 - clean).max() <= 0.5 / 255 + 1e-12
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"supersample": 0}, "supersample"), ({"supersample": 2.5}, "supersample"),
+    ({"shading": 1.5}, "shading"), ({"blur_sigma": -1.0}, "blur_sigma"),
+    ({"noise_sigma": float("nan")}, "noise_sigma"), ({"light": (0, 0, 0)}, "light"),
+    ({"dtype": np.int16}, "dtype"), ({"background": 2.0}, "background"),
+])
+def test_render_rejects_bad_arguments(kwargs, message):
+    with pytest.raises(SceneError, match=message):
+        render(paper_scene(), desired_pose(), **kwargs)
+
+
+def test_render_objects_behind_or_straddling():
+    scene = one_sphere_scene()
+    img = render(scene, PlanarPose(1.0, 0.0, 0.0))  # facing away: nothing to draw
+    assert np.all(img == scene.background)
+    with pytest.raises(SceneError, match="straddles"):
+        render(scene, PlanarPose(-0.7, 0.5, 0.0))
+
+
+# ------------------------------------------------------------------ extraction
+def errors_to_conics(contours, conics):
+    """Signed distances of each extracted contour to the exact conic with the nearest centre."""
+    out = []
+    for c in contours:
+        k = int(np.argmin([np.linalg.norm(c.mean(0) - q.center) for q in conics]))
+        out.append(conics[k].distance(c, signed=True))
+    return out
+
+
+@pytest.mark.parametrize("pose", [desired_pose(), circular_initial_pose(),
+                                  general_initial_pose()], ids=["desired", "circ", "general"])
+def test_extracted_contours_lie_on_the_exact_conics(pose):
+    scene = paper_scene()
+    conics = scene.apparent_contours(pose)
+    contours = extract_contours(render(scene, pose), expected=2)
+    assert len(contours) == 2
+    for d in errors_to_conics(contours, conics):
+        assert np.sqrt(np.mean(d**2)) < 0.03 and np.abs(d).max() < 0.08
+    # ordering and orientation conventions
+    us = [c[:, 0].mean() for c in contours]
+    assert us == sorted(us)
+    for c in contours:
+        assert shoelace(c) > 0
+        assert c[0, 0] == c[:, 0].min()
+        assert not np.allclose(c[0], c[-1])
+    # each contour goes once around its conic: angles about the centre cover the circle
+    for c in contours:
+        ang = np.unwrap(np.arctan2(*(c - c.mean(0)).T[::-1]))
+        assert abs(ang[-1] - ang[0]) == pytest.approx(2 * np.pi, abs=0.2)
+    # without refinement the pixel chain is about half a pixel inside
+    pix = extract_contours(render(scene, pose), subpixel=False)
+    d = np.concatenate(errors_to_conics(pix, conics))
+    assert -0.8 < d.mean() < -0.2
+
+
+def test_extraction_with_noise_and_blur():
+    scene = paper_scene()
+    pose = circular_initial_pose()
+    conics = scene.apparent_contours(pose)
+    for kw, rms_max in (({"noise_sigma": 2 / 255, "seed": 1}, 0.03),
+                        ({"blur_sigma": 2.0}, 0.03),
+                        ({"noise_sigma": 10 / 255, "seed": 2, "blur_sigma": 1.0}, 0.08)):
+        contours = extract_contours(render(scene, pose, **kw), expected=2)
+        for d in errors_to_conics(contours, conics):
+            assert np.sqrt(np.mean(d**2)) < rms_max, kw
+
+
+def test_shaded_objects_use_the_gradient_peak():
+    scene = paper_scene()
+    pose = desired_pose()
+    conics = scene.apparent_contours(pose)
+    image = render(scene, pose, shading=0.5)
+    contours = extract_contours(image)
+    assert contours.level_modes == ["gradient", "gradient"]
+    for d in errors_to_conics(contours, conics):
+        assert np.sqrt(np.mean(d**2)) < 0.1 and np.abs(d).max() < 0.3
+    # the mid-level of the interior median is biased by the shading: worse
+    mid = extract_contours(image, level="contour")
+    assert mid.level_modes == ["contour", "contour"]
+    assert (np.sqrt(np.mean(np.concatenate(errors_to_conics(mid, conics)) ** 2))
+            > 2 * np.sqrt(np.mean(np.concatenate(errors_to_conics(contours, conics)) ** 2)))
+    flat = extract_contours(render(scene, pose))
+    assert flat.level_modes == ["contour", "contour"]
+
+
+def test_dark_objects_and_uint8_and_colour_images():
+    scene = paper_scene()
+    pose = desired_pose()
+    conics = scene.apparent_contours(pose)
+    img = render(scene, pose)
+    for image in (1.0 - img, np.round(img * 255).astype(np.uint8),
+                  np.repeat(np.round(img * 255).astype(np.uint8)[:, :, None], 3, axis=2)):
+        contours = extract_contours(image)
+        assert len(contours) == 2
+        for d in errors_to_conics(contours, conics):
+            assert np.sqrt(np.mean(d**2)) < 0.05
+    assert extract_contours(1.0 - img).polarity == "dark"
+
+
+def test_non_convex_silhouette_keeps_its_outer_boundary():
+    # two overlapping discs (objects merged by occlusion): one outer contour, on the
+    # boundary of the union, with its concavities
+    cam = paper_camera()
+    scene = Scene(cam, (Sphere((-0.6, 0.08, -0.2), 0.1), Sphere((-0.7, -0.08, -0.2), 0.12)))
+    pose = desired_pose()
+    img = render(scene, pose)
+    c1, c2 = scene.apparent_contours(pose)
+    contours = extract_contours(img)
+    assert len(contours) == 1
+    pts = contours[0]
+    d1, d2 = c1.distance(pts, signed=True), c2.distance(pts, signed=True)
+    on_union = np.minimum(np.abs(d1) + np.maximum(-d2, 0), np.abs(d2) + np.maximum(-d1, 0))
+    junction = (np.abs(d1) < 3) & (np.abs(d2) < 3)
+    assert np.max(on_union[~junction]) < 0.08
+    assert contours.solidity[0] < 0.98
+    hull = cv2.convexHull(pts.astype(np.float32))[:, 0, :]
+    inner = [cv2.pointPolygonTest(hull, (float(u), float(v)), True) for u, v in pts]
+    assert max(inner) > 2.0  # the concave part is kept, not the convex hull
+    with pytest.raises(ContourError, match="expected 2.*merged"):
+        extract_contours(img, expected=2)
+
+
+def test_small_blobs_are_rejected():
+    img = render(paper_scene(), desired_pose())
+    img[20:24, 30:34] = 0.8  # 16 px^2 < min_area = 20
+    contours = extract_contours(img)
+    assert len(contours) == 2 and contours.n_rejected >= 1
+    assert len(extract_contours(img, min_area=1.0)) == 3
+
+
+def test_contours_cut_by_the_border():
+    scene = paper_scene()
+    pose = PlanarPose(1.0, 0.05, math.radians(186.0))  # the right object leaves the image
+    vis = scene.visibility(pose, margin=0.0)
+    assert any("partly outside" in p for p in vis.problems)
+    img = render(scene, pose)
+    with pytest.raises(ContourError, match="cut by the image border"):
+        extract_contours(img)
+    kept = extract_contours(img, border="keep")
+    assert kept.cut_by_border == [False, True]
+    assert len(extract_contours(img, border="drop")) == 1
+
+
+@pytest.mark.parametrize("image, message", [
+    (np.zeros((0, 0)), "empty"), (None, "None"), (np.zeros(10), "2-D"),
+    (np.full((20, 20), 0.3), "uniform"), (np.array([["a"]]), "numeric"),
+    (np.full((20, 20), np.nan), "NaN"), (np.zeros((2, 50)), "too small"),
+])
+def test_bad_images_raise_contour_error(image, message):
+    with pytest.raises(ContourError, match=message):
+        extract_contours(image)
+
+
+def test_no_object_and_bad_options():
+    img = np.full((40, 40), 0.2)
+    img[0, 0] = 0.21  # not uniform, but nothing large enough
+    with pytest.raises(ContourError, match="no object found"):
+        extract_contours(img)
+    good = render(paper_scene(), desired_pose())
+    with pytest.raises(ContourError, match="threshold"):
+        extract_contours(good, threshold=2.0)
+    with pytest.raises(ContourError, match="polarity"):
+        extract_contours(good, polarity="up")
+    with pytest.raises(ContourError, match="border"):
+        extract_contours(good, border="ignore")
+
+
+# ------------------------------------------------------------------ correspondence
+def test_match_contours_rules_and_errors():
+    scene = paper_scene()
+    ca = extract_contours(render(scene, circular_initial_pose()))
+    cd = extract_contours(render(scene, desired_pose()))
+    pairs = match_contours(ca, cd)
+    assert pairs == [(0, 0), (1, 1)]
+    # correct in scene terms: matched contours belong to the same object
+    ka = [int(np.argmin([np.linalg.norm(c.mean(0) - q.center) for q in
+                         scene.apparent_contours(circular_initial_pose())])) for c in ca]
+    kd = [int(np.argmin([np.linalg.norm(c.mean(0) - q.center) for q in
+                         scene.apparent_contours(desired_pose())])) for c in cd]
+    assert all(ka[i] == kd[j] for i, j in pairs)
+    assert match_contours(list(ca)[::-1], cd) == [(0, 1), (1, 0)]
+    big, small = (ca[0], ca[1]) if shoelace(ca[0]) > shoelace(ca[1]) else (ca[1], ca[0])
+    assert match_contours([small, big], [big * 1.0, small * 1.0], rule="area") == [(0, 1),
+                                                                                    (1, 0)]
+    with pytest.raises(ContourError, match="has 2 contour.*desired view 1"):
+        match_contours(ca, cd[:1])
+    with pytest.raises(ContourError, match="ambiguous"):
+        match_contours([ca[0], ca[0] + [0.5, 30.0]], cd)
+    with pytest.raises(ContourError, match="rule"):
+        match_contours(ca, cd, rule="colour")
+
+
+# ------------------------------------------------------------------ command line
+def test_render_command(tmp_path, capsys):
+    out = tmp_path / "view.png"
+    assert cli_main(["render", "--pose", "1", "0", "180", "--out", str(out)]) == 0
+    img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
+    expected = render(paper_scene(), desired_pose(), dtype=np.uint8)
+    assert np.array_equal(img, expected)
+    assert cli_main(["render", "--pose", "1", "0", "180", "--out", str(tmp_path / "x.jpg")]) == 2
+    assert cli_main(["render", "--scene", str(tmp_path / "none.toml"), "--pose", "1", "0",
+                     "180", "--out", str(out)]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ a real photograph
+@pytest.mark.data
+def test_real_photograph_gives_one_closed_non_convex_contour():
+    path = DATA / "dinoSR0005.png"
+    if not path.exists():
+        pytest.skip(f"{path} is not available")
+    img = cv2.imread(str(path))
+    # the data set's own threshold (0.19 of full scale): Otsu's cuts the dark shadows
+    contours = extract_contours(img, threshold=0.19, close_radius=3)
+    assert len(contours) == 1 and not contours.cut_by_border[0]
+    main = contours[0]
+    assert contours.areas[0] > 50000 and len(main) > 1000
+    assert contours.solidity[0] < 0.9  # the concavities of the silhouette are kept
+    assert contours.level_modes == ["gradient"]  # a shaded object
+    assert shoelace(main) > 0 and np.all(np.isfinite(main))
+    with pytest.raises(ContourError, match="close_radius"):
+        extract_contours(img, close_radius=-1)
