@@ -1,0 +1,158 @@
+"""Benchmark: accuracy of the ideal closed loop at the paper's simulation settings.
+
+The Fig. 11 runs of the shipped scenarios ``fig11_rhat0_*`` (Section 6 poses in
+epiopt's reading, K = I, lambda_r = 1, lambda_a = 0.1, r = 1, r_hat0 in {0.1, 1, 2, 3} r,
+150 s, exact epipoles inside one CasADi/CVODES ODE), each from the printed start
+(theta = +60 deg) and from the start 60 deg on the other side of the goal on the same
+circle (theta = -60 deg); then the Fig. 12 runs (translation first, ``fig12_rhat0_*``), and,
+for comparison, the same Fig. 11 runs in the sampled loop at 2.5 frames/s
+("ideal-sampled": exact epipoles at the frames, zero-order hold).
+
+For each run: final position error (m), heading error (deg), final radius estimate,
+time to stay within 1e-4 m and 0.01 deg, phase switch time, wall time. Prints the table,
+writes ``data.json`` and ``bench_servo_ideal.png`` (distance to the goal against time)
+into ``--out`` (default ``figures/bench_servo_ideal``), and checks the claim: final
+position error <= 1e-4 m and heading error <= 0.01 deg for every r_hat0 of Fig. 11, on
+both sides, in the ideal loop.
+
+    python experiments/bench_servo_ideal.py [--out DIR] [--quick]
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from _common import check, executor_from, finite, plt, run, save_figure
+
+from epiopt.parallel import parallel_map
+
+FIG11 = ("fig11_rhat0_0p1", "fig11_rhat0_1", "fig11_rhat0_2", "fig11_rhat0_3")
+FIG12 = ("fig12_rhat0_3", "fig12_rhat0_0")
+TOL_POSITION_M, TOL_HEADING_DEG = 1e-4, 0.01
+
+
+def mirrored_start(goal=(0.5, -0.866, 120.0)) -> list[float]:
+    """The Fig. 11 start on the other side of the goal (theta = -60 deg), exactly on a circle.
+
+    The printed start is 60 deg before the goal on the circle of radius ``|c_d|`` about
+    the point ``o`` on the goal's optical axis at that distance (with the printed 3
+    digits, ``o`` is the origin to 1e-5 m); the mirrored start is 60 deg after it on
+    the same circle, looking at ``o``.
+    """
+    x, y, a = goal[0], goal[1], math.radians(goal[2])
+    r = math.hypot(x, y)
+    ox, oy = x + r * math.cos(a), y + r * math.sin(a)
+    phi = a - math.pi + math.radians(60.0)  # the goal is at polar angle a - pi about o
+    return [ox + r * math.cos(phi), oy + r * math.sin(phi), math.degrees(phi + math.pi)]
+
+
+def run_one(item: dict) -> dict:
+    """One closed-loop run (picklable): a shipped scenario with overrides."""
+    from epiopt.geometry import PlanarPose
+    from epiopt.scenario import load_scenario
+    from epiopt.simulation import simulate
+
+    scenario = load_scenario(item["scenario"])
+    overrides = dict(item["overrides"])
+    if "initial" in overrides:
+        overrides["initial"] = PlanarPose.from_degrees(*overrides["initial"])
+    t0 = time.perf_counter()
+    res = simulate(scenario, **overrides)
+    wall = time.perf_counter() - t0
+    d = res.to_dict()
+    tr = res.to_dict(trajectory=True)["trajectory"]
+    return {
+        "label": item["label"], "group": item["group"], "scenario": item["scenario"],
+        "side": item["side"], "measurement": d["measurement"], "loop": d["loop"],
+        "position_error_m": d["position_error_m"],
+        "orientation_error_deg": d["orientation_error_deg"],
+        "r_hat_final": tr["r_hat"][-1], "r_hat0": scenario.params.control.r_hat0,
+        "converged": d["converged"], "success": d["success"],
+        "time_to_converge_s": d["time_to_converge_s"], "phase_switch_s": d["phase_switch_s"],
+        "reason": d["reason"], "wall_time_s": wall, "frames": d["frames"],
+        "t": tr["t"][::5], "distance": res.position_errors[::5].tolist(),
+    }
+
+
+def items(quick: bool) -> list[dict]:
+    out = []
+    for name in FIG11:
+        for side, extra in (("+60", {}), ("-60", {"initial": mirrored_start()})):
+            base = {"tol_position_m": TOL_POSITION_M, "tol_heading_deg": TOL_HEADING_DEG}
+            out.append({"label": f"{name} theta={side}", "group": "fig11 ideal",
+                        "scenario": name, "side": side, "overrides": {**base, **extra}})
+            if not quick:
+                out.append({"label": f"{name} theta={side} 2.5 fps",
+                            "group": "fig11 sampled 2.5 fps", "scenario": name,
+                            "side": side, "overrides": {**base, **extra,
+                                                        "measurement": "ideal-sampled",
+                                                        "frame_rate_hz": 2.5}})
+    for name in FIG12:
+        out.append({"label": name, "group": "fig12 ideal", "scenario": name, "side": "+60",
+                    "overrides": {}})
+    return out
+
+
+def compute(args) -> dict:
+    work = items(args.quick)
+    with executor_from(args) as ex:
+        runs = parallel_map(run_one, work, executor=ex, progress=not args.quiet,
+                            desc="bench_servo_ideal")
+    header = (f"{'run':34s} {'pos err (m)':>12s} {'head err (deg)':>14s} {'r_hat':>9s} "
+              f"{'t_conv (s)':>10s} {'switch (s)':>10s} {'wall (s)':>8s}")
+    print(header)
+    print("-" * len(header))
+    for r in runs:
+        tc = "-" if r["time_to_converge_s"] is None else f"{r['time_to_converge_s']:.1f}"
+        sw = "-" if r["phase_switch_s"] is None else f"{r['phase_switch_s']:.2f}"
+        print(f"{r['label']:34s} {r['position_error_m']:12.3e} "
+              f"{r['orientation_error_deg']:14.3e} {r['r_hat_final']:9.6f} {tc:>10s} "
+              f"{sw:>10s} {r['wall_time_s']:8.2f}")
+    fig11 = [r for r in runs if r["group"] == "fig11 ideal"]
+    summary = {
+        "fig11_max_position_error_m": max(r["position_error_m"] for r in fig11),
+        "fig11_max_orientation_error_deg": max(r["orientation_error_deg"] for r in fig11),
+        "fig11_mean_wall_time_s": float(np.mean([r["wall_time_s"] for r in fig11])),
+    }
+    print(f"Fig. 11, ideal loop, both sides: max position error "
+          f"{summary['fig11_max_position_error_m']:.3e} m, max heading error "
+          f"{summary['fig11_max_orientation_error_deg']:.3e} deg "
+          f"(claim: <= {TOL_POSITION_M:g} m, <= {TOL_HEADING_DEG:g} deg)")
+    return {"runs": runs, "summary": summary, "tolerances": {
+        "position_m": TOL_POSITION_M, "heading_deg": TOL_HEADING_DEG}}
+
+
+def plot(data: dict, out) -> None:
+    groups = sorted({r["group"] for r in data["runs"]})
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.6),
+                             constrained_layout=True, squeeze=False)
+    for ax, group in zip(axes[0], groups, strict=True):
+        for r in (r for r in data["runs"] if r["group"] == group):
+            ls = "-" if r["side"] == "+60" else "--"
+            ax.semilogy(finite(r["t"]), np.maximum(finite(r["distance"]), 1e-12), ls=ls,
+                        label=r["label"].replace(" 2.5 fps", ""))
+        ax.axhline(data["tolerances"]["position_m"], color="0.5", lw=0.8, ls=":")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("distance to the goal (m)")
+        ax.set_title(group)
+        ax.legend(fontsize=6)
+    save_figure(fig, out, "bench_servo_ideal", pdf=False)
+
+
+def checks(data: dict) -> None:
+    tol = data["tolerances"]
+    for r in data["runs"]:
+        if r["group"] != "fig11 ideal":
+            continue
+        check(r["position_error_m"] is not None
+              and r["position_error_m"] <= tol["position_m"]
+              and r["orientation_error_deg"] <= tol["heading_deg"],
+              f"{r['label']}: final errors {r['position_error_m']} m, "
+              f"{r['orientation_error_deg']} deg exceed {tol['position_m']} m, "
+              f"{tol['heading_deg']} deg ({r['reason']})")
+
+
+if __name__ == "__main__":
+    run(compute, plot, checks, __doc__)
