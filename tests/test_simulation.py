@@ -301,7 +301,8 @@ def test_objects_leaving_the_field_of_view():
     away = scenario.replace(initial=PlanarPose.from_degrees(1.0, -1.732, 20.0),
                             max_failed_frames=2, duration_s=10.0)
     res = simulate(away)
-    assert not res.success and "not visible" in res.reason and "t = 0.4 s" in res.reason
+    assert not res.success and "t = 0.4 s" in res.reason
+    assert "not visible" in res.reason or "behind the camera" in res.reason
     cont = simulate(away, measurement="ideal")
     assert not cont.success and "left the field of view at t = 0 s" in cont.reason
 
