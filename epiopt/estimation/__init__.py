@@ -1,0 +1,51 @@
+"""Epipole estimation from apparent contours (the paper's Section 4).
+
+The estimators take corresponding closed contours of the same objects in an actual
+view (a) and a desired view (d), with the principal point, and return an
+:class:`EstimationResult` (epipoles, inverse displacements ``rho = 1 / de``, the
+symmetry measures ``m_a``, ``m_s``, every start's outcome, the distinct minima and an
+ambiguity flag).
+
+=============================  ========================================================
+:class:`EpipoleEstimator`      IPOPT NLPs built once per structure: the default form
+                               (homogeneous epipoles, well conditioned at the goal;
+                               general, calibrated and symmetric variants,
+                               :mod:`~epiopt.estimation.nlp`) and the paper's Eq. (9)
+                               and Eq. (11) forms in ``w`` (:mod:`~.paper`)
+:func:`grid_search`            the grid-search baseline on polygon contours (:mod:`~.grid`)
+:class:`Prior`                 prior knowledge that chooses among ambiguous minima
+=============================  ========================================================
+
+The default form (:mod:`~epiopt.estimation.nlp`) writes each epipole as the
+homogeneous horizon point ``(cos t, 0, sin t)`` (``tan t = L rho``): the epipole at
+infinity (the goal, where the paper's ``w`` diverges) and at the principal point
+(aligned cameras, where ``rho`` diverges) are both ordinary points.
+
+How many objects each variant needs is in :mod:`epiopt.estimation.inputs`: general
+(uncalibrated) 2, calibrated 1 (ambiguous: several exact roots), symmetric 1; a sphere
+counts for less than a general object (one condition instead of two), so two spheres,
+or the paper's football and ball, often leave a second exact solution, which is
+reported as ambiguity.
+"""
+
+from __future__ import annotations
+
+from .estimator import METHODS, EpipoleEstimator, EstimatorOptions
+from .grid import grid_search
+from .inputs import MIN_OBJECTS, UNKNOWNS
+from .problem import BUILD_COUNTS
+from .result import EstimationResult, Minimum, Prior, StartOutcome
+
+__all__ = [
+    "BUILD_COUNTS",
+    "METHODS",
+    "MIN_OBJECTS",
+    "UNKNOWNS",
+    "EpipoleEstimator",
+    "EstimationResult",
+    "EstimatorOptions",
+    "Minimum",
+    "Prior",
+    "StartOutcome",
+    "grid_search",
+]

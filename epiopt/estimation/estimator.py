@@ -1,0 +1,672 @@
+"""The epipole estimator: built-once IPOPT problems, multi-start and warm-started solves.
+
+:class:`EpipoleEstimator` estimates the epipoles of an actual and a desired view of
+the same objects from their apparent contours (closed B-splines, one per object, in
+corresponding order), by one of three methods:
+
+``"nlp"`` (default)
+    The default form of :mod:`epiopt.estimation.nlp`: homogeneous horizon epipoles
+    ``e = (1, 0, r)``, well conditioned up to and at the goal (epipoles at infinity).
+``"paper"``
+    The paper's Eq. (9) (``symmetric=True``) and Eq. (11) forms in the displacements
+    ``w`` (:mod:`epiopt.estimation.paper`), as published.
+``"grid"``
+    The grid-search baseline (:func:`epiopt.estimation.grid.grid_search`).
+
+Cold solve
+    1. the objective of the default form, with ``kappa`` eliminated, is evaluated in
+       numpy on a coarse periodic grid of homogeneous epipoles using polygon tangents
+       (:func:`epiopt.estimation.starts.grid_starts`; vectorised, so much faster than
+       calling :func:`epiopt.tangents.tangent_parameters` at every grid point);
+       epipoles inside a contour are screened out;
+    2. the best distinct candidates (grid and profile minima, and sub-cell crossings
+       of pairs of label equations, which find narrow minima on the floors of long
+       valleys) are the IPOPT starts, their tangency parameters refined by a few
+       Newton steps on the splines;
+    3. each start is solved; solutions that are not on the two outer tangents of every
+       contour are rejected; the rest are grouped into distinct minima, the best (or
+       the prior's choice) is returned, and ambiguity is flagged
+       (:mod:`epiopt.estimation.selection`).
+Warm solve (``warm_start=previous_result``)
+    One IPOPT run from the previous solution (its ``rho_a``, ``rho_d``, ``kappa`` and
+    multipliers; tangency parameters re-found on the new contours, whose spline
+    parametrisation may differ from frame to frame), falling back to a cold solve with
+    the previous estimate as prior when it fails.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..contours import ClosedBSpline
+from ..errors import EstimationError
+from . import inputs
+from .nlp import KAPPA_MAX, KAPPA_MIN, build_default
+from .paper import build_paper
+from .problem import Problem, RunOutcome, get_problem, ipopt_options
+from .result import EstimationResult, Prior, StartOutcome
+from .selection import Candidate, choose, cluster
+from .starts import (
+    ContourSet,
+    GridStart,
+    canonical_t,
+    grid_starts,
+    label_objective,
+    rho_from_t,
+    scaled_points,
+    t_from_rho,
+    tangent_table,
+)
+
+__all__ = ["METHODS", "EpipoleEstimator", "EstimatorOptions"]
+
+METHODS = ("nlp", "paper", "grid")
+
+
+@dataclass(frozen=True)
+class EstimatorOptions:
+    """Settings of :class:`EpipoleEstimator` (every field has a working default)."""
+
+    n_starts: int = 6
+    """Largest number of IPOPT starts of a cold solve (distinct grid candidates)."""
+    start_separation_deg: float = 3.0
+    """Smallest distance (degrees of epipole direction, in one view at least) between
+    two starts of a cold solve."""
+    start_grid: int = 48
+    """Epipole directions per view of the coarse start grid (``start_grid - 1``
+    values of ``psi`` in (0, 180) degrees, 90 included: the epipole at infinity)."""
+    n_samples: int = 96
+    """Polygon samples per contour for the start grid and the solution checks."""
+    newton_steps: int = 3
+    """Newton steps on the tangency condition that refine a start's tangency points."""
+    max_iter: int = 100
+    """IPOPT iteration limit of a cold start."""
+    warm_max_iter: int = 30
+    """IPOPT iteration limit of a warm start."""
+    tol: float = 1e-10
+    """IPOPT convergence tolerance."""
+    ipopt: dict = field(default_factory=dict)
+    """Extra IPOPT options (``{"linear_solver": "mumps"}``...), for every solver."""
+    kappa_sign: int = 1
+    """Sign of the label scale ``kappa = p = r_act / r_des``: +1 when the optical axes
+    meet in front of both cameras (every configuration of the paper), -1 when they
+    meet behind one of them, 0 to try both (twice the candidates)."""
+    max_objective: float = 1e-4
+    """Largest objective of a usable estimate, default form (``1 - cos`` of the angle
+    between the label vectors; 1e-4 is a label mismatch of about 1.4 %). Larger means
+    the contours do not satisfy the epipolar geometry: wrong correspondence, wrong
+    variant, or bad contours."""
+    paper_max_rms_px: float = 1.0
+    """Largest RMS distance (pixels) per cost term of a usable estimate, paper forms."""
+    distinct_deg: float = 0.5
+    """Solutions whose epipole directions agree within this angle (degrees) in both
+    views are the same minimum."""
+    ambiguity_factor: float = 10.0
+    """A second minimum with an objective within this factor of the best is ambiguity."""
+    objective_floor: float = 1e-12
+    """Objectives below this (default form) count as equal when judging ambiguity."""
+    paper_objective_floor_px2: float = 1e-4
+    """The same for the paper forms, pixels squared."""
+    horizon_symmetry_tol: float = 0.01
+    """A contour whose mirror image about the horizon lies within this fraction of
+    its size is symmetric about the horizon (counts as one equation, see
+    :mod:`epiopt.estimation.inputs`)."""
+    support_tol: float = 2e-3
+    """Tolerance (fraction of the contour size) of the outer-tangent check."""
+    scale: float | None = None
+    """Pixel scale ``L`` of the scaled unknowns ``r = L rho``; None: the focal length
+    when given, else ``2 max(u0, v0)`` (the image size for a central principal point),
+    at least the contours' extent."""
+    paper_w_max_factor: float = 1e3
+    """Paper forms: a start at infinity (``rho = 0``) becomes ``w = factor * L``."""
+    grid_resolution: float = 0.25
+    """Resolution (degrees of epipole direction) of ``method="grid"``."""
+    grid_samples: int = 256
+    """Polygon samples per contour of ``method="grid"``."""
+    grid_max_objective: float = 1e-2
+    """Largest objective of a usable grid-search estimate (the best cell is up to half
+    a resolution step from the minimum, where the objective is larger)."""
+
+    def __post_init__(self) -> None:
+        ints = ("n_starts", "start_grid", "n_samples", "max_iter", "warm_max_iter",
+                "grid_samples")
+        for name in ints:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise EstimationError(f"EstimatorOptions.{name} must be a positive integer, "
+                                      f"got {v!r}")
+        if self.start_grid < 4 or self.n_samples < 8:
+            raise EstimationError("EstimatorOptions: start_grid >= 4 and n_samples >= 8 needed")
+        if self.kappa_sign not in (1, -1, 0):
+            raise EstimationError(f"EstimatorOptions.kappa_sign must be +1, -1 or 0, got "
+                                  f"{self.kappa_sign!r}")
+        for name in ("tol", "max_objective", "paper_max_rms_px", "distinct_deg",
+                     "ambiguity_factor", "objective_floor", "start_separation_deg",
+                     "paper_objective_floor_px2", "grid_max_objective",
+                     "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",
+                     "grid_resolution"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise EstimationError(f"EstimatorOptions.{name} must be a positive number, "
+                                      f"got {v!r}")
+        if self.scale is not None and not (math.isfinite(self.scale) and self.scale > 0):
+            raise EstimationError(f"EstimatorOptions.scale must be positive, got {self.scale}")
+        if not isinstance(self.ipopt, dict):
+            raise EstimationError("EstimatorOptions.ipopt must be a dict of IPOPT options")
+
+
+@dataclass
+class _Data:
+    """Per-solve data shared by the steps of a solve."""
+
+    splines_a: list[ClosedBSpline]
+    splines_d: list[ClosedBSpline]
+    pp: tuple[float, float]
+    focal: float | None
+    L: float
+    phi: float
+    samples_a: list[np.ndarray]
+    samples_d: list[np.ndarray]
+    polys_a: list[np.ndarray]
+    polys_d: list[np.ndarray]
+    cs: ContourSet
+
+
+class EpipoleEstimator:
+    """Estimate the epipoles of two views from corresponding apparent contours.
+
+    Parameters
+    ----------
+    n_objects : int
+        Number of objects (contour pairs) of every solve. The general case needs at
+        least 2, the calibrated and symmetric cases at least 1
+        (:mod:`epiopt.estimation.inputs`); fewer is refused.
+    method : {"nlp", "paper", "grid"}
+        See the module docstring.
+    calibrated : bool
+        Use the known focal length (``solve(..., focal=fu)``) through the label scale
+        ``kappa(rho_a, rho_d)``. Not available for the paper's forms.
+    symmetric : bool
+        Assume the symmetric configuration of Fig. 3 (``p = 1``): ``rho_d = -rho_a``,
+        one unknown (the paper's Eq. (9)). The focal length is then not needed.
+    n_ctrl : int or None
+        Number of control points of the splines to expect; when given the NLP is built
+        now, otherwise on the first solve. Splines with other numbers of control
+        points get their own (cached) NLP structure.
+    options : EstimatorOptions
+
+    Raises
+    ------
+    EstimationError
+        for an unknown method, an under-determined request, or the paper's forms
+        with ``calibrated=True``.
+    """
+
+    def __init__(self, n_objects: int, *, method: str = "nlp", calibrated: bool = False,
+                 symmetric: bool = False, n_ctrl: int | None = None,
+                 options: EstimatorOptions | None = None) -> None:
+        if method not in METHODS:
+            raise EstimationError(f"method must be one of {METHODS}, got {method!r}")
+        self.method = method
+        self.symmetric = bool(symmetric)
+        self.calibrated = bool(calibrated) and not self.symmetric
+        self.variant = inputs.variant_name(self.calibrated, self.symmetric)
+        if method == "paper" and self.calibrated:
+            raise EstimationError(
+                "the paper's forms (Eq. (9) and Eq. (11)) do not use the focal length: "
+                "use method='nlp' for the calibrated variant"
+            )
+        self.n_objects = inputs.check_n_objects(n_objects, self.variant)
+        self.options = options if options is not None else EstimatorOptions()
+        if not isinstance(self.options, EstimatorOptions):
+            raise EstimationError("options must be an EstimatorOptions")
+        self._problems: dict[tuple, Problem] = {}
+        if n_ctrl is not None and method != "grid":
+            if isinstance(n_ctrl, bool) or int(n_ctrl) != n_ctrl or int(n_ctrl) < 4:
+                raise EstimationError(f"n_ctrl must be an integer >= 4, got {n_ctrl!r}")
+            sig = (int(n_ctrl),) * self.n_objects
+            self._problem(sig, sig)
+
+    def __repr__(self) -> str:
+        return (f"EpipoleEstimator(n_objects={self.n_objects}, method={self.method!r}, "
+                f"variant={self.variant!r})")
+
+    def __getstate__(self) -> dict:
+        # CasADi solvers are not sent to other processes: they are rebuilt (and cached
+        # per process) on the first solve there.
+        state = self.__dict__.copy()
+        state["_problems"] = {}
+        return state
+
+    # ------------------------------------------------------------------ problems
+    @property
+    def form(self) -> str:
+        return "paper" if self.method == "paper" else "nlp"
+
+    def _problem(self, n_ctrl_a: tuple[int, ...], n_ctrl_d: tuple[int, ...]) -> Problem:
+        sig = (n_ctrl_a, n_ctrl_d)
+        prob = self._problems.get(sig)
+        if prob is None:
+            o = self.options
+            cold = ipopt_options(o.max_iter, o.tol, o.ipopt, warm=False)
+            warm = ipopt_options(o.warm_max_iter, o.tol, o.ipopt, warm=True)
+            if self.form == "paper":
+                key = ("paper", self.variant, n_ctrl_a, n_ctrl_d)
+
+                def builder():
+                    return build_paper(self.variant, n_ctrl_a, n_ctrl_d)
+            else:
+                key = ("nlp", self.variant, n_ctrl_a, n_ctrl_d)
+
+                def builder():
+                    return build_default(self.variant, n_ctrl_a, n_ctrl_d)
+            prob = get_problem(key, builder, cold, warm)
+            self._problems[sig] = prob
+        return prob
+
+    # ------------------------------------------------------------------ encoding
+    def _params(self, d: _Data) -> np.ndarray:
+        parts = [s.coefficients for s in d.splines_a] + [s.coefficients for s in d.splines_d]
+        tail = [d.pp[0], d.pp[1]] if self.form == "paper" else [d.pp[0], d.pp[1], d.L, d.phi]
+        return np.concatenate([*parts, np.asarray(tail, dtype=float)])
+
+    def _encode(self, d: _Data, t_a: float, t_d: float, kappa: float,
+                s_a: np.ndarray, s_d: np.ndarray) -> np.ndarray:
+        """Solution vector from epipole angles, ``kappa'`` and tangency parameters."""
+        if self.form == "paper":
+            wmax = self.options.paper_w_max_factor * d.L
+
+            def w_of(t):  # w = de = L cot t; the epipole at infinity is far, not infinite
+                tn = math.tan(t)
+                return math.copysign(wmax, tn) if abs(tn) * wmax < d.L else d.L / tn
+            head = [w_of(t_a)] if self.symmetric else [w_of(t_a), w_of(t_d)]
+        else:
+            head = [t_a] if self.symmetric else [t_a, t_d, kappa]
+        return np.concatenate([np.asarray(head, float), np.ravel(s_a), np.ravel(s_d)])
+
+    def _decode(self, prob: Problem, d: _Data, x: np.ndarray):
+        """``(t_a, t_d, kappa', s_a (K, 2), s_d (K, 2))`` from a solution vector.
+
+        Angles are returned in the canonical chart ``[-pi/2, pi/2)``; ``kappa'`` changes
+        sign with each homogeneous epipole moved by pi (the objective is unchanged).
+        For the paper's forms ``kappa'`` is fitted to the labels.
+        """
+        lay = prob.layout
+        K = lay["K"]
+        s_a = np.asarray(x[lay["s_a"]]).reshape(K, 2)
+        s_d = np.asarray(x[lay["s_d"]]).reshape(K, 2)
+        if self.form == "paper":
+            w_a = x[0]
+            w_d = -x[0] if self.symmetric else x[1]
+            t_a, t_d = math.atan2(d.L, w_a), math.atan2(d.L, w_d)
+            t_a, t_d = float(canonical_t(t_a)), float(canonical_t(t_d))
+            kappa = 1.0 if self.symmetric else self._fit_kappa(d, t_a, t_d, s_a, s_d)
+            return t_a, t_d, kappa, s_a, s_d
+        if self.symmetric:
+            t_a, t_d, kappa = x[0], -x[0], 1.0
+        else:
+            t_a, t_d, kappa = x[0], x[1], x[2]
+        ca_, cd_ = canonical_t(t_a), canonical_t(t_d)
+        flips = round((t_a - ca_) / math.pi) + round((t_d - cd_) / math.pi)
+        if flips % 2:
+            kappa = -kappa
+        return float(ca_), float(cd_), float(kappa), s_a, s_d
+
+    def _pencil(self, d: _Data, t: float, splines, s: np.ndarray):
+        """``(v, D)`` (scaled) of the tangency points of one view, (K, 2) each."""
+        v = np.empty_like(s)
+        D = np.empty_like(s)
+        for k, sp in enumerate(splines):
+            x = (sp.evaluate(s[k]) - np.asarray(d.pp)) / d.L
+            v[k] = x[:, 1]
+            D[k] = math.cos(t) - x[:, 0] * math.sin(t)
+        return v, D
+
+    def _labels(self, d: _Data, t: float, splines, s: np.ndarray) -> np.ndarray:
+        """Labels ``eta = v / (1 - rho u)`` (pixels, centred; design notes, section 3)."""
+        v, D = self._pencil(d, t, splines, s)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return d.L * v * math.cos(t) / D
+
+    def _fit_kappa(self, d, t_a, t_d, s_a, s_d) -> float:
+        """``kappa'`` that best maps the labels of a onto those of d (least squares)."""
+        va, Da = self._pencil(d, t_a, d.splines_a, s_a)
+        vd, Dd = self._pencil(d, t_d, d.splines_d, s_d)
+        a, b = (va * Dd).ravel(), (vd * Da).ravel()
+        den = float(a @ a)
+        return float(a @ b / den) if den > 0 else math.nan
+
+    @staticmethod
+    def _p_from_kappa(kappa: float, t_a: float, t_d: float) -> float:
+        """``kappa = p = kappa' cos t_d / cos t_a`` (the label scale of the notes)."""
+        ca_ = math.cos(t_a)
+        if ca_ == 0.0:
+            return math.copysign(math.inf, kappa)
+        return kappa * math.cos(t_d) / ca_
+
+    # ------------------------------------------------------------------ checks
+    def _solution_problems(self, d: _Data, t_a: float, t_d: float, s_a, s_d) -> str:
+        if not (math.isfinite(t_a) and math.isfinite(t_d)
+                and np.all(np.isfinite(s_a)) and np.all(np.isfinite(s_d))):
+            return "non-finite solution"
+        return d.cs.outer_problems(s_a, s_d, t_a, t_d, tol=self.options.support_tol)
+
+    def _threshold(self, prob: Problem) -> tuple[float, float]:
+        """(largest usable objective, ambiguity floor) of the problem's form."""
+        o = self.options
+        if self.form == "paper":
+            return (o.paper_max_rms_px**2 * prob.layout["n_terms"],
+                    o.paper_objective_floor_px2)
+        return o.max_objective, o.objective_floor
+
+    # ------------------------------------------------------------------ starts
+    def _start_tangents(self, d: _Data, starts: list[GridStart]):
+        """Refined tangency parameters ``(s_a, s_d)`` (K, 2) of every start, batched."""
+        if not starts:
+            return []
+        n = self.options.n_samples
+        K = len(d.splines_a)
+        c = np.tile(np.repeat(np.arange(2 * K), 2), len(starts))
+        s0 = np.concatenate([np.concatenate([st.idx_a.ravel(), st.idx_d.ravel()]) / n
+                             for st in starts])
+        t = np.concatenate([np.repeat([st.t_a, st.t_d], 2 * K) for st in starts])
+        s = d.cs.refine(c, s0, t, self.options.newton_steps, 0.5 / n).reshape(len(starts), -1)
+        return [(row[: 2 * K].reshape(K, 2), row[2 * K:].reshape(K, 2)) for row in s]
+
+    def _point_start(self, d: _Data, t_a: float, t_d: float) -> tuple[GridStart | None, str]:
+        """The start at given epipole angles, or None and why it is infeasible."""
+        if self.symmetric:
+            t_d = -t_a
+        ta = tangent_table(d.polys_a, [t_a])
+        td = tangent_table(d.polys_d, [t_d])
+        for view, tab in (("a", ta), ("d", td)):
+            ins = np.flatnonzero(tab.inside[0])
+            if ins.size:
+                return None, (f"the epipole guess lies inside contour {int(ins[0])} of view "
+                              f"{view}: no epipolar tangent exists")
+        best = None
+        signs = (1, -1) if self.options.kappa_sign == 0 else (self.options.kappa_sign,)
+        for sign in (1,) if self.symmetric else signs:
+            J, kappa = label_objective(ta, td, self.variant, phi=d.phi, kappa_sign=sign,
+                                       outer=False)
+            if best is None or J[0] < best.objective:
+                idd = td.idx[0][:, ::-1] if sign < 0 else td.idx[0]
+                best = GridStart(t_a, t_d, float(kappa[0]), float(J[0]), ta.idx[0].copy(),
+                                 idd.copy(), sign)
+        return best, ""
+
+    # ------------------------------------------------------------------ running
+    def _run_start(self, prob: Problem, d: _Data, p: np.ndarray, start: GridStart,
+                   s_a: np.ndarray, s_d: np.ndarray, origin: str,
+                   warm_state: dict | None = None) -> tuple[StartOutcome, Candidate | None]:
+        kappa0 = start.kappa if math.isfinite(start.kappa) and start.kappa != 0 else 1.0
+        if not self.symmetric and self.form == "nlp":
+            kappa0 = float(np.clip(abs(kappa0), KAPPA_MIN, KAPPA_MAX)) * start.sign
+        x0 = self._encode(d, start.t_a, start.t_d, kappa0, s_a, s_d)
+        x0_info = {"rho_a": float(rho_from_t(start.t_a, d.L)),
+                   "rho_d": float(rho_from_t(start.t_d, d.L)), "origin": origin}
+        if not self.symmetric:
+            x0_info["kappa"] = self._p_from_kappa(kappa0, start.t_a, start.t_d)
+        kw: dict[str, Any] = {}
+        if warm_state is not None:
+            kw = {"warm": True, "lam_x0": warm_state["lam_x"], "lam_g0": warm_state["lam_g"]}
+        out: RunOutcome = prob.run(x0, p, **kw)
+        outcome = StartOutcome(x0=x0_info, status=out.status, iterations=out.iterations,
+                               objective=out.f, time_s=out.time_s)
+        if out.error:
+            outcome.message = f"CasADi error: {out.error}"
+            return outcome, None
+        t_a, t_d, kappa, sa, sd = self._decode(prob, d, out.x)
+        rho_a, rho_d = float(rho_from_t(t_a, d.L)), float(rho_from_t(t_d, d.L))
+        p_kappa = self._p_from_kappa(kappa, t_a, t_d)
+        outcome.solution = {"rho_a": rho_a, "rho_d": rho_d, "kappa": p_kappa}
+        if not out.converged:
+            outcome.message = f"IPOPT did not converge ({out.status})"
+            return outcome, None
+        if not math.isfinite(out.f):
+            outcome.message = "non-finite objective"
+            return outcome, None
+        msg = self._solution_problems(d, t_a, t_d, sa, sd)
+        if msg:
+            outcome.message = f"solution rejected: {msg}"
+            return outcome, None
+        if not self.symmetric:
+            pairing = d.cs.pairing_sign(sa, sd, t_a, t_d)
+            allowed = (1, -1) if self.options.kappa_sign == 0 else (self.options.kappa_sign,)
+            if pairing == 0 or not (KAPPA_MIN <= kappa * pairing <= KAPPA_MAX):
+                outcome.message = ("solution rejected: the label scale kappa' = "
+                                   f"{kappa:.3g} is inconsistent with the order of the "
+                                   "tangents (a tangent correspondence no planar motion gives)")
+                return outcome, None
+            if pairing not in allowed:
+                outcome.message = (f"solution rejected: p = kappa = {p_kappa:.3g} has the sign "
+                                   f"{pairing:+d}, excluded by kappa_sign = "
+                                   f"{self.options.kappa_sign:+d}")
+                return outcome, None
+        outcome.success = True
+        state = {"key": prob.key, "x": out.x, "lam_x": out.lam_x, "lam_g": out.lam_g,
+                 "t_a": t_a, "t_d": t_d, "kappa_prime": kappa, "s_a": sa, "s_d": sd,
+                 "scale": d.L}
+        return outcome, Candidate(-1, rho_a, rho_d, p_kappa, out.f, state)
+
+    # ------------------------------------------------------------------ solve
+    def _prepare(self, splines_a, splines_d, principal_point, focal, image_shapes) -> _Data:
+        inputs.check_image_shapes(image_shapes)
+        pp = inputs.check_principal_point(principal_point)
+        focal = inputs.check_focal(focal, required=self.calibrated)
+        sa, sd = inputs.prepare_splines(splines_a, splines_d, self.n_objects)
+        n = self.options.n_samples
+        samples_a = [s.sample(n) for s in sa]
+        samples_d = [s.sample(n) for s in sd]
+        inputs.check_identifiable(samples_a, samples_d, pp[1], self.variant,
+                                  self.options.horizon_symmetry_tol)
+        if focal is not None and self.options.scale is None:
+            L = focal
+        elif self.options.scale is not None:
+            L = float(self.options.scale)
+        else:
+            ext = max(float(np.max(np.abs(p - np.asarray(pp)))) for p in samples_a + samples_d)
+            L = max(2.0 * max(abs(pp[0]), abs(pp[1])), ext, 1.0)
+        phi = focal / L if focal is not None else 1.0
+        polys_a = [scaled_points(p, pp, L) for p in samples_a]
+        polys_d = [scaled_points(p, pp, L) for p in samples_d]
+        cs = ContourSet(sa, sd, samples_a, samples_d, pp, L)
+        return _Data(sa, sd, pp, focal, L, phi, samples_a, samples_d, polys_a, polys_d, cs)
+
+    def solve(self, splines_a, splines_d, principal_point, *, focal: float | None = None,
+              warm_start: EstimationResult | None = None, prior: Prior | None = None,
+              starts=None, image_shapes=None) -> EstimationResult:
+        """Estimate the epipoles from corresponding contours of views a and d.
+
+        Parameters
+        ----------
+        splines_a, splines_d : list of ClosedBSpline (or of (M, 2) point arrays)
+            One closed contour per object, pixels, in the same object order in both
+            views (point arrays are fitted with
+            :func:`~epiopt.contours.fit_closed_bspline`).
+        principal_point : (u0, v0)
+            Pixels; the only intrinsics the uncalibrated variants need.
+        focal : float, optional
+            Focal length ``fu`` in pixels: required by the calibrated variant; for the
+            others it only sets the scale ``L`` (so that ``psi`` is the baseline angle).
+        warm_start : EstimationResult, optional
+            The previous frame's result (same estimator structure): one warm IPOPT run
+            from it, a cold solve if that fails.
+        prior : Prior, optional
+            Prior knowledge to choose among ambiguous minima.
+        starts : sequence of (rho_a, rho_d), optional
+            Starts (1/pixel) to use instead of the grid (``rho_d`` is ignored in the
+            symmetric case). Starts inside a contour are screened out.
+        image_shapes : pair of shapes, optional
+            ``(image_a.shape, image_d.shape)``: refused when they differ.
+
+        Returns
+        -------
+        EstimationResult
+            ``success = False`` with a ``reason`` when no usable estimate was found.
+
+        Raises
+        ------
+        EstimationError
+            for malformed or inconsistent input (different numbers of contours,
+            NaN or empty contours, a bad principal point or focal length, images of
+            different sizes, an under-determined request).
+        """
+        t0 = time.perf_counter()
+        if prior is not None and not isinstance(prior, Prior):
+            raise EstimationError(f"prior must be an epiopt Prior, got {type(prior).__name__}")
+        if warm_start is not None and not isinstance(warm_start, EstimationResult):
+            raise EstimationError("warm_start must be the EstimationResult of a previous solve")
+        if self.method == "grid":
+            from .grid import grid_search
+            return grid_search(splines_a, splines_d, principal_point, focal=focal,
+                               calibrated=self.calibrated, symmetric=self.symmetric,
+                               resolution=self.options.grid_resolution,
+                               n_samples=self.options.grid_samples, prior=prior,
+                               options=self.options, image_shapes=image_shapes)
+        d = self._prepare(splines_a, splines_d, principal_point, focal, image_shapes)
+        prob = self._problem(tuple(s.n_ctrl for s in d.splines_a),
+                             tuple(s.n_ctrl for s in d.splines_d))
+        p = self._params(d)
+        outcomes: list[StartOutcome] = []
+        notes: list[str] = []
+        if warm_start is not None:
+            res = self._solve_warm(prob, d, p, warm_start, outcomes, notes)
+            if res is not None:
+                res.time_s = time.perf_counter() - t0
+                return res
+            if prior is None:
+                prior = Prior(previous=warm_start)
+        res = self._solve_cold(prob, d, p, prior, starts, outcomes, notes)
+        res.time_s = time.perf_counter() - t0
+        return res
+
+    def _solve_warm(self, prob, d, p, prev: EstimationResult, outcomes, notes):
+        state = prev.solver_state
+        if state is None or state.get("key") != prob.key or not prev.success:
+            notes.append("warm start not usable (no solver state of this structure, or the "
+                         "previous solve failed): cold solve")
+            return None
+        t_a, t_d = float(t_from_rho(prev.rho_a, d.L)), float(t_from_rho(prev.rho_d, d.L))
+        start, why = self._point_start(d, t_a, t_d)
+        if start is None:
+            outcomes.append(StartOutcome({"rho_a": prev.rho_a, "rho_d": prev.rho_d,
+                                          "origin": "warm"}, "screened", message=why))
+            notes.append(f"warm start screened out ({why}): cold solve")
+            return None
+        if not self.symmetric and math.isfinite(prev.kappa):
+            start.kappa = prev.kappa * math.cos(t_a) / math.cos(t_d)  # kappa' from p
+        (s_a, s_d), = self._start_tangents(d, [start])
+        outcome, cand = self._run_start(prob, d, p, start, s_a, s_d, "warm", warm_state=state)
+        outcomes.append(outcome)
+        fmax, floor = self._threshold(prob)
+        if cand is None or cand.objective > fmax:
+            why = outcome.message or f"objective {outcome.objective:.3g} above {fmax:g}"
+            notes.append(f"warm start failed ({why}): cold solve")
+            return None
+        cand.start = 0
+        minima = cluster([cand], d.L, self.options.distinct_deg)
+        res = self._result(d, minima[0], minima, outcomes, ambiguous=prev.ambiguous,
+                           chosen_by="warm start", notes=notes)
+        res.warm = True
+        if prev.ambiguous:
+            res.reason = ("warm start from an ambiguous estimate (ambiguity inherited, not "
+                          "re-assessed)")
+        return res
+
+    def _solve_cold(self, prob, d, p, prior, user_starts, outcomes, notes):
+        o = self.options
+        grid_list: list[tuple[GridStart, str]] = []
+        if user_starts is not None:
+            try:
+                pairs = [(float(s[0]), float(s[-1])) for s in user_starts]
+            except (TypeError, ValueError, IndexError) as exc:
+                raise EstimationError("starts must be a sequence of (rho_a, rho_d) pairs") \
+                    from exc
+            if not pairs:
+                raise EstimationError("starts is empty")
+            for ra, rd in pairs:
+                if math.isnan(ra) or math.isnan(rd):
+                    raise EstimationError(f"start {(ra, rd)} is not a number")
+                st, why = self._point_start(d, float(t_from_rho(ra, d.L)),
+                                            float(t_from_rho(rd, d.L)))
+                if st is None:
+                    outcomes.append(StartOutcome({"rho_a": ra, "rho_d": rd, "origin": "user"},
+                                                 "screened", message=why))
+                else:
+                    grid_list.append((st, "user"))
+        else:
+            gs, info = grid_starts(d.polys_a, d.polys_d, self.variant, n_grid=o.start_grid,
+                                   n_starts=o.n_starts, phi=d.phi, kappa_sign=o.kappa_sign,
+                                   min_sep_deg=o.start_separation_deg)
+            if not gs:
+                notes.append(f"no feasible epipole on the start grid ({info['n_cells']} "
+                             "cells, every one inside a contour)")
+            grid_list = [(g, "grid") for g in gs]
+        cands: list[Candidate] = []
+        refined = self._start_tangents(d, [st for st, _ in grid_list])
+        for (st, origin), (s_a, s_d) in zip(grid_list, refined, strict=True):
+            outcome, cand = self._run_start(prob, d, p, st, s_a, s_d, origin)
+            outcomes.append(outcome)
+            if cand is not None:
+                cand.start = len(outcomes) - 1
+                cands.append(cand)
+        fmax, floor = self._threshold(prob)
+        minima = cluster(cands, d.L, o.distinct_deg)
+        choice = choose(minima, prior, d.L, ambiguity_factor=o.ambiguity_factor, floor=floor,
+                        max_objective=fmax)
+        if choice.minimum is None:
+            return self._failure(d, minima, outcomes, notes, choice.note, fmax)
+        if choice.note:
+            notes.append(choice.note)
+        return self._result(d, choice.minimum, minima, outcomes, ambiguous=choice.ambiguous,
+                            chosen_by=choice.chosen_by, notes=notes)
+
+    # ------------------------------------------------------------------ results
+    def _result(self, d: _Data, m, minima, outcomes, *, ambiguous, chosen_by, notes):
+        state = m.state or {}
+        tangents = {}
+        if "s_a" in state:
+            s_a, s_d = np.mod(state["s_a"], 1.0), np.mod(state["s_d"], 1.0)
+            tangents = {"a": s_a, "d": s_d,
+                        "labels_a": self._labels(d, state["t_a"], d.splines_a, s_a),
+                        "labels_d": self._labels(d, state["t_d"], d.splines_d, s_d)}
+        return EstimationResult(
+            rho_a=m.rho_a, rho_d=m.rho_d, kappa=m.kappa, objective=m.objective, success=True,
+            reason="; ".join(notes), ambiguous=ambiguous, minima=minima, starts=outcomes,
+            tangents=tangents, method=self.method, variant=self.variant,
+            principal_point=d.pp, scale=d.L, chosen_by=chosen_by, solver_state=m.state,
+        )
+
+    def _failure(self, d, minima, outcomes, notes, note, fmax):
+        run = [s for s in outcomes if s.status != "screened"]
+        if not outcomes or (not run and not outcomes):
+            reason = "no start could be made"
+        elif not run:
+            reason = "every start was screened out: " + "; ".join(
+                sorted({s.message for s in outcomes}))
+        elif not minima:
+            stats = sorted({s.message or s.status for s in run})
+            reason = f"IPOPT failed on every start ({len(run)} run): " + "; ".join(stats)
+        elif note:
+            reason = note
+        else:
+            best = minima[0]
+            reason = (f"the best minimum has objective {best.objective:.3g} > {fmax:g}: the "
+                      "contours do not satisfy the epipolar geometry of planar motion "
+                      "(contours that do not correspond, the wrong variant, or poor contours)")
+        if notes:
+            reason = reason + " (" + "; ".join(notes) + ")"
+        best = minima[0] if minima else None
+        return EstimationResult(
+            rho_a=best.rho_a if best else math.nan, rho_d=best.rho_d if best else math.nan,
+            kappa=best.kappa if best else math.nan,
+            objective=best.objective if best else math.nan, success=False, reason=reason,
+            minima=minima, starts=outcomes, method=self.method, variant=self.variant,
+            principal_point=d.pp, scale=d.L,
+        )

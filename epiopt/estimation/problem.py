@@ -1,0 +1,197 @@
+"""Built-once CasADi/IPOPT problems shared by the estimators.
+
+A :class:`Problem` is one NLP structure (form, variant, numbers of control points of
+every contour) with its IPOPT solvers. Problems are cached at module level by
+:func:`get_problem`, keyed on the structure and the solver options, so every
+estimator of the same structure shares them and a solve never rebuilds anything: the
+contour coefficients, the principal point and the pixel scale enter as the NLP
+parameter ``p``. :data:`BUILD_COUNTS` counts constructions (tests check that a
+structure is built once).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["BUILD_COUNTS", "Problem", "RunOutcome", "clear_cache", "get_problem"]
+
+#: Number of :class:`Problem` constructions per form name ("nlp", "paper").
+BUILD_COUNTS: Counter = Counter()
+
+#: Number of IPOPT solver (nlpsol) constructions per ``(form, "cold" | "warm")``.
+SOLVER_COUNTS: Counter = Counter()
+
+_CACHE: dict[tuple, Problem] = {}
+
+#: IPOPT return statuses that count as converged.
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def _freeze(d: dict) -> tuple:
+    return tuple(sorted((str(k), repr(v)) for k, v in d.items()))
+
+
+@dataclass
+class RunOutcome:
+    """Raw outcome of one IPOPT call."""
+
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    f: float
+    g: np.ndarray
+    status: str
+    iterations: int
+    converged: bool
+    time_s: float
+    error: str = ""
+
+
+@dataclass
+class Problem:
+    """One NLP structure with its cold- and warm-start IPOPT solvers.
+
+    Attributes
+    ----------
+    key : tuple
+        The cache key ``(form, variant, n_ctrl_a, n_ctrl_d, options...)``.
+    nlp : dict
+        ``{"x", "p", "f", "g"}`` SX expressions.
+    lbx, ubx, lbg, ubg : ndarray
+        Default bounds (the caller may tighten ``lbx``/``ubx`` per solve).
+    layout : dict
+        Index ranges of the unknowns in ``x`` (form specific).
+    """
+
+    key: tuple
+    nlp: dict
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    layout: dict
+    cold_options: dict
+    warm_options: dict
+    _solvers: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def form(self) -> str:
+        return self.key[0]
+
+    @property
+    def n_x(self) -> int:
+        return int(self.nlp["x"].numel())
+
+    @property
+    def n_g(self) -> int:
+        return int(self.nlp["g"].numel())
+
+    @property
+    def n_p(self) -> int:
+        return int(self.nlp["p"].numel())
+
+    def solver(self, warm: bool = False) -> ca.Function:
+        """The IPOPT solver (built on first use, then reused)."""
+        which = "warm" if warm else "cold"
+        if which not in self._solvers:
+            opts = self.warm_options if warm else self.cold_options
+            self._solvers[which] = ca.nlpsol(f"epiopt_{self.form}_{which}", "ipopt",
+                                             self.nlp, opts)
+            SOLVER_COUNTS[(self.form, which)] += 1
+        return self._solvers[which]
+
+    def run(self, x0, p, *, lbx=None, ubx=None, warm: bool = False, lam_x0=None,
+            lam_g0=None) -> RunOutcome:
+        """One IPOPT solve; errors inside CasADi become a failed outcome, not a raise."""
+        solver = self.solver(warm)
+        args: dict[str, Any] = {
+            "x0": np.asarray(x0, dtype=float), "p": np.asarray(p, dtype=float),
+            "lbx": self.lbx if lbx is None else lbx, "ubx": self.ubx if ubx is None else ubx,
+            "lbg": self.lbg, "ubg": self.ubg,
+        }
+        if lam_x0 is not None:
+            args["lam_x0"] = np.asarray(lam_x0, dtype=float)
+        if lam_g0 is not None:
+            args["lam_g0"] = np.asarray(lam_g0, dtype=float)
+        t0 = time.perf_counter()
+        try:
+            sol = solver(**args)
+        except RuntimeError as exc:  # CasADi reports evaluation failures as RuntimeError
+            dt = time.perf_counter() - t0
+            nan = np.full(self.n_x, math.nan)
+            return RunOutcome(nan, nan, np.full(self.n_g, math.nan), math.nan,
+                              np.full(self.n_g, math.nan), "casadi_error", 0, False, dt,
+                              error=str(exc).splitlines()[0] if str(exc) else "error")
+        dt = time.perf_counter() - t0
+        stats = solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        return RunOutcome(
+            x=np.array(sol["x"], dtype=float).ravel(),
+            lam_x=np.array(sol["lam_x"], dtype=float).ravel(),
+            lam_g=np.array(sol["lam_g"], dtype=float).ravel(),
+            f=float(sol["f"]),
+            g=np.array(sol["g"], dtype=float).ravel(),
+            status=status,
+            iterations=int(stats.get("iter_count", 0)),
+            converged=status in CONVERGED,
+            time_s=dt,
+        )
+
+
+def ipopt_options(max_iter: int, tol: float, extra: dict, warm: bool,
+                  expand: bool = True) -> dict:
+    """nlpsol options: silent IPOPT, exact Hessian of the expanded SX graph."""
+    opts: dict[str, Any] = {
+        "expand": expand,
+        "print_time": False,
+        "error_on_fail": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": int(max_iter),
+        "ipopt.tol": float(tol),
+        "ipopt.acceptable_tol": max(1e3 * float(tol), 1e-8),
+        "ipopt.acceptable_iter": 5,
+    }
+    if warm:
+        opts.update({
+            "ipopt.warm_start_init_point": "yes",
+            "ipopt.warm_start_bound_push": 1e-9,
+            "ipopt.warm_start_bound_frac": 1e-9,
+            "ipopt.warm_start_mult_bound_push": 1e-9,
+            "ipopt.mu_init": 1e-6,
+        })
+    for k, v in extra.items():
+        opts[k if k.startswith("ipopt.") or k in ("expand", "print_time") else f"ipopt.{k}"] = v
+    return opts
+
+
+def get_problem(key: tuple, builder: Callable[[], tuple], cold_options: dict,
+                warm_options: dict) -> Problem:
+    """The cached problem of ``key``, built by ``builder()`` on first request.
+
+    ``builder`` returns ``(nlp, lbx, ubx, lbg, ubg, layout)``.
+    """
+    full_key = (*key, _freeze(cold_options), _freeze(warm_options))
+    prob = _CACHE.get(full_key)
+    if prob is None:
+        nlp, lbx, ubx, lbg, ubg, layout = builder()
+        prob = Problem(full_key, nlp, np.asarray(lbx, float), np.asarray(ubx, float),
+                       np.asarray(lbg, float), np.asarray(ubg, float), layout,
+                       cold_options, warm_options)
+        prob.solver(warm=False)
+        BUILD_COUNTS[key[0]] += 1
+        _CACHE[full_key] = prob
+    return prob
+
+
+def clear_cache() -> None:
+    """Forget every built problem (tests; the next solve rebuilds)."""
+    _CACHE.clear()

@@ -1,0 +1,323 @@
+"""Result objects of the epipole estimators, and the prior a user can pass.
+
+Every estimator (:class:`~epiopt.estimation.nlp.EpipoleEstimator` with any method, and
+:func:`~epiopt.estimation.grid.grid_search`) returns an :class:`EstimationResult`. A
+failed estimate is a result with ``success = False`` and a ``reason``; its epipole
+fields are then the best candidate found, if any, or ``nan`` when there is none (never
+a silent ``nan`` with ``success = True``).
+
+Units: inverse displacements ``rho`` in 1/pixel, displacements ``de = 1 / rho`` in
+pixels (``+-inf`` for an epipole at infinity), epipoles in pixel coordinates ``(u, v)``
+(OpenCV convention, origin top-left), symmetry measures ``m_a, m_s`` in 1/pixel
+(:func:`epiopt.geometry.symmetry_measures`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import EstimationError
+
+__all__ = ["EstimationResult", "Minimum", "Prior", "StartOutcome"]
+
+
+def _finite_or_none(x: Any) -> float | None:
+    """A JSON-ready float: ``None`` for inf and nan."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return _finite_or_none(obj)
+    if obj is None or isinstance(obj, str):
+        return obj
+    if hasattr(obj, "to_dict"):
+        return obj.to_dict()
+    return str(obj)
+
+
+def displacement(rho: float) -> float:
+    """``de = 1 / rho`` (pixels), ``+-inf`` for ``rho = +-0`` and nan for nan."""
+    rho = float(rho)
+    if math.isnan(rho):
+        return math.nan
+    if rho == 0.0:
+        return math.copysign(math.inf, rho)
+    return 1.0 / rho
+
+
+@dataclass
+class StartOutcome:
+    """What happened to one start of a multi-start solve.
+
+    Attributes
+    ----------
+    x0 : dict
+        The start: ``rho_a``, ``rho_d`` (1/pixel) and ``kappa`` (when the form has it),
+        and ``origin`` (``"grid"``, ``"user"``, ``"warm"``).
+    status : str
+        IPOPT's return status (``"Solve_Succeeded"``, ...), or ``"screened"`` for a
+        start that was not run (its ``message`` says why).
+    iterations : int
+        IPOPT iterations (0 when not run).
+    objective : float
+        Final objective value (nan when not run).
+    time_s : float
+        Wall time of this start's IPOPT call, seconds.
+    success : bool
+        IPOPT reported success *and* the solution passed the checks (outer
+        tangents, finite values).
+    solution : dict or None
+        ``rho_a``, ``rho_d``, ``kappa`` at the end of the run.
+    message : str
+        Why a start was screened out or its solution rejected ("" when accepted).
+    """
+
+    x0: dict
+    status: str
+    iterations: int = 0
+    objective: float = math.nan
+    time_s: float = 0.0
+    success: bool = False
+    solution: dict | None = None
+    message: str = ""
+
+    def to_dict(self) -> dict:
+        return _jsonable({
+            "x0": self.x0, "status": self.status, "iterations": self.iterations,
+            "objective": self.objective, "time_s": self.time_s, "success": self.success,
+            "solution": self.solution, "message": self.message,
+        })
+
+
+@dataclass
+class Minimum:
+    """A distinct local minimum found by the estimator.
+
+    Attributes
+    ----------
+    rho_a, rho_d : float
+        Inverse epipole displacements, 1/pixel.
+    kappa : float
+        Label scale ``eta_d = kappa eta_a`` at the minimum (design notes, section 3).
+    objective : float
+        The best objective value among the starts that reached it.
+    starts : list of int
+        Indices (into ``EstimationResult.starts``) of the starts that reached it.
+    psi_deg : tuple of float
+        ``(psi_a, psi_d)``: the epipole directions ``psi = atan2(1, scale * rho)`` in
+        degrees, in (0, 180) (``scale`` is ``EstimationResult.scale``; with
+        ``scale = fu`` this is the angle between the baseline and the optical axis, a
+        line, so modulo 180 degrees; 90 degrees is the epipole at infinity). Used to
+        tell minima apart.
+    """
+
+    rho_a: float
+    rho_d: float
+    kappa: float
+    objective: float
+    starts: list[int] = field(default_factory=list)
+    psi_deg: tuple[float, float] = (math.nan, math.nan)
+    state: dict | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        return _jsonable({
+            "rho_a": self.rho_a, "rho_d": self.rho_d, "kappa": self.kappa,
+            "objective": self.objective, "starts": self.starts, "psi_deg": self.psi_deg,
+        })
+
+
+@dataclass(frozen=True)
+class Prior:
+    """Prior knowledge used to choose among several minima (never to hide them).
+
+    Parameters
+    ----------
+    theta_sign : {+1, -1} or None
+        The sign of the rotation ``theta = alpha_d - alpha_a`` when known (for
+        example from odometry). With the optical axes meeting in front of both cameras
+        (``p > 0``) ``m_s = rho_a - rho_d`` has the sign of ``sin(theta)`` (design notes,
+        section 2), so minima of the other sign are discarded.
+    near_symmetric : bool
+        The motion is close to the symmetric case of Fig. 3 (``p ~ 1``): among
+        equally good minima prefer the one with the smallest ``|m_a| = |rho_a + rho_d|``
+        (measured as angles, see :attr:`Minimum.psi_deg`).
+    previous : EstimationResult or (rho_a, rho_d) or None
+        A previous estimate (the last frame's): among equally good minima prefer the
+        one nearest to it.
+    """
+
+    theta_sign: int | None = None
+    near_symmetric: bool = False
+    previous: Any = None
+
+    def __post_init__(self) -> None:
+        if self.theta_sign not in (None, 1, -1):
+            raise EstimationError(f"Prior.theta_sign must be +1, -1 or None, got "
+                                  f"{self.theta_sign!r}")
+        prev = self.previous
+        if prev is not None and not isinstance(prev, EstimationResult):
+            try:
+                ra, rd = (float(v) for v in prev)
+            except (TypeError, ValueError) as exc:
+                raise EstimationError(
+                    "Prior.previous must be an EstimationResult or a pair (rho_a, rho_d)"
+                ) from exc
+            if not (math.isfinite(ra) and math.isfinite(rd)):
+                raise EstimationError(f"Prior.previous must be finite, got {(ra, rd)}")
+            object.__setattr__(self, "previous", (ra, rd))
+
+    @property
+    def previous_rho(self) -> tuple[float, float] | None:
+        """``(rho_a, rho_d)`` of the previous estimate, or None."""
+        prev = self.previous
+        if prev is None:
+            return None
+        if isinstance(prev, EstimationResult):
+            if not prev.success:
+                return None
+            return (prev.rho_a, prev.rho_d)
+        return prev
+
+    def to_dict(self) -> dict:
+        return _jsonable({"theta_sign": self.theta_sign, "near_symmetric": self.near_symmetric,
+                          "previous": self.previous_rho})
+
+
+@dataclass
+class EstimationResult:
+    """The estimated epipoles of an actual (a) and a desired (d) view.
+
+    Attributes
+    ----------
+    rho_a, rho_d : float
+        Inverse epipole displacements ``1 / de`` (1/pixel, 0 at infinity).
+    kappa : float
+        Label scale ``eta_d = kappa eta_a`` (equals ``p = r_act / r_des`` for the
+        configuration of Section 3.2); 1 in the symmetric form.
+    objective : float
+        Objective at the chosen minimum (dimensionless for the default form and the
+        grid search, pixels squared for the paper's forms).
+    success : bool
+        Whether the estimate can be used.
+    reason : str
+        Why not (or a note, for example about ambiguity), "" otherwise.
+    ambiguous : bool
+        Another distinct minimum has an objective within ``ambiguity_factor`` of the
+        chosen one (and survived the prior's filters).
+    minima : list of Minimum
+        Every distinct minimum found, best objective first.
+    starts : list of StartOutcome
+        Every start tried, including screened ones, in order.
+    time_s : float
+        Wall time of the whole call, seconds.
+    tangents : dict
+        ``{"a": s_a, "d": s_d}``: B-spline parameters of the tangency points at the
+        chosen minimum, arrays of shape ``(n_objects, 2)`` (the two outer tangents of
+        each object, in corresponding order in the two views); ``"labels_a"``,
+        ``"labels_d"``: their labels ``eta`` (pixels, centred).
+    method : str
+        ``"nlp"``, ``"paper"`` or ``"grid"``.
+    variant : str
+        ``"general"``, ``"calibrated"`` or ``"symmetric"``.
+    principal_point : tuple of float
+        ``(u0, v0)`` used, pixels.
+    scale : float
+        The pixel scale ``L`` of the scaled unknowns ``r = L rho`` (the focal length
+        when known), pixels.
+    warm : bool
+        The estimate came from a warm-started single solve.
+    chosen_by : str
+        ``"objective"`` or the prior that chose among equally good minima.
+    """
+
+    rho_a: float
+    rho_d: float
+    kappa: float
+    objective: float
+    success: bool
+    reason: str = ""
+    ambiguous: bool = False
+    minima: list[Minimum] = field(default_factory=list)
+    starts: list[StartOutcome] = field(default_factory=list)
+    time_s: float = 0.0
+    tangents: dict = field(default_factory=dict)
+    method: str = "nlp"
+    variant: str = "general"
+    principal_point: tuple[float, float] = (0.0, 0.0)
+    scale: float = 1.0
+    warm: bool = False
+    chosen_by: str = "objective"
+    solver_state: dict | None = field(default=None, repr=False)
+
+    # ------------------------------------------------------------ derived values
+    @property
+    def de_a(self) -> float:
+        """Displacement of the actual epipole, Eq. (8), pixels (``+-inf`` at infinity)."""
+        return displacement(self.rho_a)
+
+    @property
+    def de_d(self) -> float:
+        """Displacement of the desired epipole, Eq. (8), pixels."""
+        return displacement(self.rho_d)
+
+    def _epipole(self, de: float) -> tuple[float, float] | None:
+        if not math.isfinite(de):
+            return None
+        return (self.principal_point[0] + de, self.principal_point[1])
+
+    @property
+    def e_a(self) -> tuple[float, float] | None:
+        """Actual epipole, pixels ``(u, v)``, or None at infinity (or unknown)."""
+        return self._epipole(self.de_a)
+
+    @property
+    def e_d(self) -> tuple[float, float] | None:
+        """Desired epipole, pixels ``(u, v)``, or None at infinity (or unknown)."""
+        return self._epipole(self.de_d)
+
+    @property
+    def m_a(self) -> float:
+        """Asymmetry measure ``m_a = rho_a + rho_d`` (Section 5), 1/pixel."""
+        return self.rho_a + self.rho_d
+
+    @property
+    def m_s(self) -> float:
+        """Symmetry measure ``m_s = rho_a - rho_d`` (Section 5.2), 1/pixel."""
+        return self.rho_a - self.rho_d
+
+    @property
+    def n_starts_run(self) -> int:
+        """Number of starts that reached IPOPT."""
+        return sum(1 for s in self.starts if s.status != "screened")
+
+    def to_dict(self) -> dict:
+        """A JSON-ready dict (infinite or undefined values become ``None``)."""
+        return _jsonable({
+            "rho_a": self.rho_a, "rho_d": self.rho_d, "de_a": self.de_a, "de_d": self.de_d,
+            "e_a": self.e_a, "e_d": self.e_d, "m_a": self.m_a, "m_s": self.m_s,
+            "kappa": self.kappa, "objective": self.objective, "success": self.success,
+            "reason": self.reason, "ambiguous": self.ambiguous,
+            "minima": [m.to_dict() for m in self.minima],
+            "starts": [s.to_dict() for s in self.starts],
+            "time_s": self.time_s, "tangents": self.tangents, "method": self.method,
+            "variant": self.variant, "principal_point": self.principal_point,
+            "scale": self.scale, "warm": self.warm, "chosen_by": self.chosen_by,
+        })

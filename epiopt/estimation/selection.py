@@ -1,0 +1,122 @@
+"""Distinct minima, ambiguity, and the choice among minima (with a user's prior).
+
+Solutions are told apart by their epipole directions ``psi = atan2(1, L rho)``
+(degrees, modulo 180; with ``L = fu`` the angle between the baseline and the optical
+axis in each camera, the error measure of the benchmarks). Two solutions are the same
+minimum when both directions agree within ``distinct_deg``.
+
+A result is *ambiguous* when another distinct minimum has an objective within
+``ambiguity_factor`` of the best one (objectives below ``floor`` count as equal to
+``floor``: at the level of rounding every exact solution is as good as another). The
+prior (:class:`~epiopt.estimation.result.Prior`) then chooses among the candidates:
+``theta_sign`` discards minima whose ``m_s = rho_a - rho_d`` has the wrong sign,
+``previous`` takes the candidate nearest to the previous estimate, ``near_symmetric``
+the one nearest to ``rho_d = -rho_a``. Without a prior the best objective wins.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .result import Minimum, Prior
+from .starts import angle_distance_deg, psi_deg
+
+__all__ = ["Choice", "choose", "cluster"]
+
+
+@dataclass
+class Candidate:
+    """One accepted solution before clustering."""
+
+    start: int
+    rho_a: float
+    rho_d: float
+    kappa: float
+    objective: float
+    state: dict | None = None
+
+
+def _psi_deg(rho: float, scale: float) -> float:
+    return float(psi_deg(rho, scale))
+
+
+def cluster(cands: list[Candidate], scale: float, distinct_deg: float) -> list[Minimum]:
+    """Group solutions into distinct minima, best objective first."""
+    minima: list[Minimum] = []
+    for c in sorted(cands, key=lambda c: c.objective):
+        pa, pd = _psi_deg(c.rho_a, scale), _psi_deg(c.rho_d, scale)
+        for m in minima:
+            if (angle_distance_deg(pa, m.psi_deg[0]) < distinct_deg
+                    and angle_distance_deg(pd, m.psi_deg[1]) < distinct_deg):
+                m.starts.append(c.start)
+                break
+        else:
+            minima.append(Minimum(c.rho_a, c.rho_d, c.kappa, c.objective, [c.start],
+                                  (pa, pd), c.state))
+    return minima
+
+
+@dataclass
+class Choice:
+    """The chosen minimum and how it was chosen."""
+
+    minimum: Minimum | None
+    ambiguous: bool
+    chosen_by: str
+    note: str
+
+
+def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
+           ambiguity_factor: float, floor: float, max_objective: float) -> Choice:
+    """Choose among distinct minima (module docstring).
+
+    Only minima with an objective at most ``max_objective`` are eligible; the caller
+    reports failure when ``minimum`` is None.
+    """
+    eligible = [m for m in minima if m.objective <= max_objective]
+    if not eligible:
+        return Choice(None, False, "objective", "")
+    best = eligible[0].objective
+    limit = ambiguity_factor * max(best, floor)
+    cands = [m for m in eligible if m.objective <= limit]
+    chosen_by = "objective"
+    note = ""
+    if prior is not None and prior.theta_sign is not None:
+        want = prior.theta_sign
+
+        def sign_ok(m: Minimum) -> bool:
+            return math.copysign(1.0, m.rho_a - m.rho_d) == want and m.rho_a != m.rho_d
+
+        kept = [m for m in cands if sign_ok(m)]
+        if not kept:
+            kept = [m for m in eligible if sign_ok(m)]
+            if not kept:
+                return Choice(None, False, "prior: theta_sign",
+                              f"no minimum has m_s = rho_a - rho_d of the prior's sign "
+                              f"({want:+d}); found {len(eligible)} minima of the other sign")
+            kept = kept[:1]
+            note = ("the best minima have the wrong rotation sign; chose the best one of "
+                    "the prior's sign")
+        if len(kept) < len(cands) or note:
+            chosen_by = "prior: theta_sign"
+        cands = kept
+    ambiguous = len(cands) > 1
+    chosen = cands[0]
+    if ambiguous and prior is not None:
+        prev = prior.previous_rho
+        if prev is not None:
+            pa, pd = _psi_deg(prev[0], scale), _psi_deg(prev[1], scale)
+            chosen = min(cands, key=lambda m: max(angle_distance_deg(m.psi_deg[0], pa),
+                                                  angle_distance_deg(m.psi_deg[1], pd)))
+            chosen_by = "prior: previous"
+        elif prior.near_symmetric:
+            chosen = min(cands, key=lambda m: angle_distance_deg(m.psi_deg[0],
+                                                                 180.0 - m.psi_deg[1]))
+            chosen_by = "prior: near_symmetric"
+    if ambiguous:
+        others = ", ".join(f"(psi_a, psi_d) = ({m.psi_deg[0]:.2f}, {m.psi_deg[1]:.2f}) deg "
+                           f"objective {m.objective:.3g}" for m in cands if m is not chosen)
+        note = (f"ambiguous: {len(cands)} distinct minima with objectives within a factor "
+                f"{ambiguity_factor:g} of the best; chosen by {chosen_by}; others: {others}")
+    return Choice(chosen, ambiguous, chosen_by, note)

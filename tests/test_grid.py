@@ -1,0 +1,123 @@
+"""Tests of the grid-search baseline (epiopt.estimation.grid) and its polygon tangents.
+
+References: exact epipoles (:func:`epiopt.geometry.inverse_displacements`), exact conic
+tangents (:func:`epiopt.tangents.conic_tangents`), and the NLP estimator (agreement
+between methods, to the grid's resolution).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from factories import circular_scene, desired_pose
+from test_estimation import CAM, PP, SCENE, error, splines
+
+from epiopt.errors import EstimationError
+from epiopt.estimation import EpipoleEstimator, EstimatorOptions, grid_search
+from epiopt.estimation.starts import scaled_points, t_from_rho, tangent_table
+from epiopt.geometry import PlanarPose, circular_pose, inverse_displacements
+from epiopt.tangents import conic_tangents
+
+
+@pytest.fixture(scope="module")
+def views():
+    a, d = circular_pose(math.radians(-30), 1.3), desired_pose()
+    return a, d, splines(SCENE, a), splines(SCENE, d)
+
+
+@pytest.mark.parametrize("res_deg", [2.0, 1.0, 0.5])
+def test_grid_error_is_within_its_resolution(views, res_deg):
+    a, d, sa, sd = views
+    truth = inverse_displacements(CAM, a, d)
+    res = grid_search(sa, sd, PP, resolution=res_deg, focal=CAM.fu)
+    assert res.success and res.method == "grid" and res.starts[0].status == "grid"
+    assert res.starts[0].x0["n_cells"] == round(180 / res_deg) ** 2
+    assert error(res, truth) <= 0.5 * res_deg + 0.02
+
+
+def test_grid_agrees_with_the_nlp(views):
+    a, d, sa, sd = views
+    nlp = EpipoleEstimator(2).solve(sa, sd, PP, focal=CAM.fu)
+    grid = EpipoleEstimator(2, method="grid",
+                            options=EstimatorOptions(grid_resolution=0.5)).solve(
+        sa, sd, PP, focal=CAM.fu)
+    assert grid.success and nlp.success
+    assert error(grid, (nlp.rho_a, nlp.rho_d)) <= 0.5
+    assert grid.kappa == pytest.approx(nlp.kappa, rel=0.02)
+    assert grid.tangents["a"].shape == (2, 2)
+
+
+def test_grid_on_polygons_calibrated_and_symmetric():
+    d = desired_pose()
+    a = circular_pose(math.radians(-30), 1.3)
+    truth = inverse_displacements(CAM, a, d)
+    polys_a = [c.sample(512) for c in SCENE.apparent_contours(a)]
+    polys_d = [c.sample(512) for c in SCENE.apparent_contours(d)]
+    res = grid_search(polys_a, polys_d, PP, resolution=0.5, focal=CAM.fu, calibrated=True)
+    assert res.success and res.variant == "calibrated"
+    assert error(res, truth) <= 0.5
+    assert "a_vertex" in res.tangents and "a" not in res.tangents  # polygons: vertices
+    a = circular_pose(math.radians(-20))
+    truth = inverse_displacements(CAM, a, d)
+    sc = circular_scene()
+    sym = grid_search([c.sample(512) for c in sc.apparent_contours(a)],
+                      [c.sample(512) for c in sc.apparent_contours(d)], PP,
+                      resolution=0.05, focal=CAM.fu, symmetric=True)
+    assert sym.success and sym.rho_d == -sym.rho_a
+    assert error(sym, truth) <= 0.05
+
+
+def test_grid_covers_the_principal_point_and_negative_p():
+    """The angle grid is periodic through the principal point (aligned cameras)."""
+    a, d = PlanarPose(1.8, 0.05, math.pi + math.radians(4.0)), desired_pose()
+    truth = inverse_displacements(CAM, a, d)
+    res = grid_search(splines(SCENE, a), splines(SCENE, d), PP, resolution=0.5,
+                      focal=CAM.fu, options=EstimatorOptions(kappa_sign=0))
+    assert res.success and res.kappa < 0
+    assert error(res, truth) <= 0.5
+
+
+def test_polygon_tangent_tables_match_exact_conic_tangents(views):
+    a, _, _, _ = views
+    L = 320.0
+    conics = SCENE.apparent_contours(a)
+    polys = [scaled_points(c.sample(2000), PP, L) for c in conics]
+    rhos = np.array([-0.004, -0.001, 0.0, 0.0015, 0.003])
+    table = tangent_table(polys, t_from_rho(rhos, L))
+    assert not table.inside.any()
+    for i, rho in enumerate(rhos):
+        for k, conic in enumerate(conics):
+            exact = (conic_tangents(conic.matrix, rho, PP).points - PP) / L
+            found = np.column_stack([table.u[i, k], table.v[i, k]])
+            dist = np.min(np.hypot(*(found[:, None, :] - exact[None, :, :]).transpose(2, 0, 1)),
+                          axis=1) * L
+            assert np.all(dist < 0.2), dist  # within a polygon edge (about 0.1 px)
+    # an epipole inside a contour is flagged
+    centre = (conics[0].center - PP) / L
+    inside = tangent_table(polys, [math.atan2(1.0, centre[0])])  # e = (cx, 0): not inside
+    assert not inside.inside[0, 0]
+
+
+def test_grid_bad_input():
+    a, d = circular_pose(math.radians(-30), 1.3), desired_pose()
+    pa = [c.sample(100) for c in SCENE.apparent_contours(a)]
+    pd = [c.sample(100) for c in SCENE.apparent_contours(d)]
+    bad = pa[0].copy()
+    bad[3] = np.nan
+    with pytest.raises(EstimationError, match="NaN"):
+        grid_search([bad, pa[1]], pd, PP)
+    with pytest.raises(EstimationError, match="resolution"):
+        grid_search(pa, pd, PP, resolution=0.0)
+    with pytest.raises(EstimationError, match="at most"):
+        grid_search(pa, pd, PP, resolution=1e-3)
+    with pytest.raises(EstimationError, match="different numbers"):
+        grid_search(pa, pd[:1], PP)
+    with pytest.raises(EstimationError, match="under-determined"):
+        grid_search(pa[:1], pd[:1], PP)
+    with pytest.raises(EstimationError, match="focal"):
+        grid_search(pa, pd, PP, calibrated=True)
+    res = grid_search(pa[::-1], pd, PP, resolution=1.0,
+                      options=EstimatorOptions(grid_max_objective=1e-4))
+    assert not res.success and "do not satisfy" in res.reason
