@@ -1,0 +1,136 @@
+"""Regenerate the paper's figures (and this project's new ones) from the figure scripts.
+
+Each figure is drawn by a script of the checkout's experiments/ folder, run as its
+own process into OUT/<figure>. Unchanged figures are not recomputed: results are
+cached on a hash of the script, the package and the library versions (--force
+recomputes). A figure whose self-check fails is reported and the others still run;
+the exit status is then 1. An interrupted run resumes from the cache.
+
+Examples:
+  epiopt reproduce --list
+  epiopt reproduce                  # everything, into figures/
+  epiopt reproduce fig11 fig12 --out /tmp/figs
+  epiopt reproduce --quick --jobs 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import signal
+import sys
+import threading
+
+from .. import reproduce as rp
+from ..errors import EpioptError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.add_argument(
+        "names", nargs="*", metavar="NAME",
+        help="figures to regenerate (paper figure numbers such as fig11, or new-figure "
+        "names; see --list); default: all",
+    )
+    parser.add_argument("--list", action="store_true",
+                        help="list the figures, one per line, and exit")
+    parser.add_argument("--out", default="figures", metavar="DIR",
+                        help="output folder (default: %(default)s)")
+    parser.add_argument("--quick", action="store_true",
+                        help="reduced sweeps for a fast check")
+    parser.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
+                        help="N worker processes in all: up to N figure scripts at once, "
+                        "the N cores shared among their sweeps (0: all cores; default: "
+                        "%(default)s)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run the large sweeps on the Dask cluster at ADDRESS "
+                        "(needs pip install 'epiopt[dask]')")
+    parser.add_argument("--force", action="store_true",
+                        help="recompute even unchanged (cached) figures")
+    parser.add_argument("--quiet", "-q", action="store_true",
+                        help="no progress bar and no table; only warnings and failures")
+    parser.add_argument("--experiments", metavar="DIR",
+                        help="folder of the figure scripts (default: experiments/ of the "
+                        "source checkout)")
+    parser.add_argument("--timeout", type=float, default=1800.0, metavar="SECONDS",
+                        help="stop a figure script after this long and report it "
+                        "(default: %(default)g)")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.list:
+        try:
+            folder = rp.find_experiments_dir(args.experiments)
+        except EpioptError as exc:
+            folder = None
+            print(f"epiopt: note: {exc}", file=sys.stderr)
+        for line in rp.list_lines(folder):
+            print(line)
+        return 0
+
+    selected = rp.select(args.names)  # unknown names fail before any work
+    folder = rp.find_experiments_dir(args.experiments)
+    available = [fs for fs in selected if (folder / fs.script).is_file()]
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(available), desc="reproduce", unit="fig", disable=args.quiet,
+               file=sys.stderr)
+
+    def on_done(r: rp.FigureRun) -> None:
+        if r.status == "missing":
+            return
+        bar.update(1)
+        bar.set_postfix_str(f"{r.key}: {r.status}")
+        if r.failed and not args.quiet:
+            bar.write(f"epiopt: {r.key} {r.status}: {r.message}", file=sys.stderr)
+
+    try:
+        with _sigterm_as_interrupt():
+            report = rp.reproduce(
+                args.names, args.out, quick=args.quick, jobs=args.jobs,
+                scheduler=args.scheduler, force=args.force,
+                experiments=args.experiments, timeout=args.timeout, callback=on_done,
+            )
+    except rp.ReproduceInterrupted as exc:
+        bar.close()
+        _print_report(exc.report, quiet=args.quiet)
+        print("epiopt: interrupted; finished figures are cached, a rerun resumes",
+              file=sys.stderr)
+        raise
+    finally:
+        bar.close()
+    _print_report(report, quiet=args.quiet)
+    return report.exit_code
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """Treat SIGTERM like Ctrl-C, so that running figure scripts are stopped too."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _print_report(report: rp.ReproduceReport, *, quiet: bool) -> None:
+    if not quiet:
+        print(report.table())
+        print(f"output: {report.out}")
+    if report.missing:
+        names = ", ".join(f"{r.key} ({r.script})" for r in report.missing)
+        print(f"epiopt: warning: skipped {len(report.missing)} figure scripts that are not "
+              f"yet available: {names}", file=sys.stderr)
+    for r in report.failed:
+        log = f" (log: {r.out_dir}/{rp.LOG_FILE})" if r.returncode is not None else ""
+        print(f"epiopt: {r.key} {r.status}: {r.message}{log}", file=sys.stderr)
+    if report.failed and not report.interrupted:
+        print(f"epiopt: {len(report.failed)} of {len(report.runs)} figure scripts failed",
+              file=sys.stderr)

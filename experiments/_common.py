@@ -1,0 +1,300 @@
+"""Shared plumbing of the figure scripts in this folder.
+
+Every figure script is three functions and one call::
+
+    def compute(args) -> dict:      # the numbers, through epiopt's public API
+    def plot(data, out) -> None:    # the figure(s), from the saved numbers only
+    def checks(data) -> None:       # the script's key claims, with check(...)
+
+    if __name__ == "__main__":
+        run(compute, plot, checks, __doc__)
+
+:func:`run` parses the common options (``--out DIR``, ``--quick``, ``--jobs N``,
+``--scheduler ADDRESS``, ``--quiet``), calls ``compute``, writes its result to
+``OUT/data.json``, reads that file back and gives the read-back numbers to ``plot``
+and ``checks`` (so the figure is drawn from exactly what was saved). Exit status:
+0 when every check held, 1 when a self-check failed (the message is printed as the
+last line, ``self-check failed: ...``), 2 for any other error.
+
+Scripts import this module as ``from _common import ...``: Python puts a script's
+own folder first on ``sys.path``, so no path manipulation is needed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402, F401  (re-exported for the scripts)
+import numpy as np  # noqa: E402
+
+from epiopt.errors import EpioptError  # noqa: E402
+from epiopt.parallel import get_executor  # noqa: E402
+
+__all__ = [
+    "STYLE",
+    "SelfCheckError",
+    "assert_close",
+    "check",
+    "draw_pose",
+    "executor_from",
+    "finite",
+    "make_parser",
+    "parse_args",
+    "plt",
+    "read_json",
+    "run",
+    "save_figure",
+    "simulate_scenario",
+    "to_jsonable",
+    "write_json",
+]
+
+#: Matplotlib settings shared by every figure (applied by :func:`run`).
+STYLE = {
+    "figure.dpi": 100,
+    "savefig.dpi": 150,
+    "savefig.bbox": "tight",
+    "font.size": 9,
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "lines.linewidth": 1.4,
+    "axes.prop_cycle": matplotlib.cycler(
+        color=["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9",
+               "#000000"]
+    ),
+    "image.cmap": "viridis",
+    "pdf.fonttype": 42,
+    "svg.fonttype": "none",
+}
+
+
+class SelfCheckError(AssertionError):
+    """A figure's key claim does not hold (the script exits 1 with the message)."""
+
+
+def check(condition: Any, message: str) -> None:
+    """Raise :class:`SelfCheckError` with ``message`` unless ``condition`` is true."""
+    if not bool(condition):
+        raise SelfCheckError(message)
+
+
+def make_parser(description: str | None = None, stem: str | None = None):
+    """The argument parser every figure script shares."""
+    stem = stem or Path(sys.argv[0]).stem
+    parser = argparse.ArgumentParser(
+        description=(description or "").strip() or None,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--out", type=Path, default=Path("figures") / stem, metavar="DIR",
+                        help="output folder (default: %(default)s)")
+    parser.add_argument("--quick", action="store_true",
+                        help="reduced sweeps, for a fast check")
+    parser.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
+                        help="worker processes for sweeps (default: %(default)s)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="Dask scheduler address for sweeps (pip install 'epiopt[dask]')")
+    parser.add_argument("--quiet", "-q", action="store_true",
+                        help="no progress bars")
+    return parser
+
+
+def parse_args(argv=None, description: str | None = None, stem: str | None = None):
+    """Parse the common options (see :func:`make_parser`)."""
+    return make_parser(description, stem).parse_args(argv)
+
+
+def executor_from(args):
+    """``epiopt.parallel.get_executor`` for the script's ``--jobs`` and ``--scheduler``."""
+    return get_executor(jobs=args.jobs, scheduler=args.scheduler)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """``obj`` with numpy arrays and scalars, tuples, paths and dataclasses made plain.
+
+    Non-finite floats stay floats (written as ``NaN`` / ``Infinity``, which Python's
+    ``json`` reads back).
+    """
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    if hasattr(obj, "to_dict") and callable(obj.to_dict):
+        return to_jsonable(obj.to_dict())
+    if hasattr(obj, "__dataclass_fields__"):
+        import dataclasses
+
+        return to_jsonable(dataclasses.asdict(obj))
+    if isinstance(obj, (str, int, float, bool)) or obj is None:
+        return obj
+    raise TypeError(f"cannot write {type(obj).__name__} to JSON: {obj!r}")
+
+
+def write_json(out: Path, name: str, data: Any) -> Path:
+    """Write ``data`` (numpy-safe) to ``out/<name>.json`` and return the path."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / (name if name.endswith(".json") else f"{name}.json")
+    text = json.dumps(to_jsonable(data), indent=1, sort_keys=False)
+    path.write_text(text + "\n", encoding="utf-8")
+    return path
+
+
+def read_json(path: Path) -> Any:
+    """Read a JSON file written by :func:`write_json`."""
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def save_figure(fig, out: Path, stem: str, *, pdf: bool = True) -> list[Path]:
+    """Save ``fig`` as ``out/<stem>.png`` (and ``.pdf``), close it, return the paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{stem}.png"]
+    if pdf:
+        paths.append(out / f"{stem}.pdf")
+    for path in paths:
+        # No creation date in the PDF: unchanged numbers give an unchanged file.
+        meta = {"CreationDate": None} if path.suffix == ".pdf" else None
+        fig.savefig(path, metadata=meta)
+    plt.close(fig)
+    return paths
+
+
+def finite(values) -> np.ndarray:
+    """``values`` as a float array (``None`` from JSON becomes NaN)."""
+    return np.array([np.nan if v is None else v for v in np.ravel(values)], dtype=float)
+
+
+def run(
+    compute: Callable[[argparse.Namespace], dict],
+    plot: Callable[[dict, Path], None],
+    checks: Callable[[dict], None],
+    description: str | None = None,
+    argv=None,
+) -> None:
+    """Parse options, compute, save, plot and self-check; exit with the status.
+
+    Exits 0 when every check held, 1 on :class:`SelfCheckError`, 2 on any other
+    error (an :class:`epiopt.EpioptError` prints one line, anything else its
+    traceback).
+    """
+    stem = Path(sys.argv[0]).stem
+    args = parse_args(argv, description, stem)
+    matplotlib.rcParams.update(STYLE)
+    t0 = time.perf_counter()
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"{stem}: error: cannot write to the output folder {args.out}: "
+              f"{exc.strerror or exc}", file=sys.stderr)
+        sys.exit(2)
+    try:
+        data = compute(args)
+        if not isinstance(data, dict):
+            raise TypeError(f"compute() must return a dict, got {type(data).__name__}")
+        data.setdefault("quick", bool(args.quick))
+        path = write_json(args.out, "data", data)
+        saved = read_json(path)
+        plot(saved, args.out)
+        checks(saved)
+    except SelfCheckError as exc:
+        print(f"{stem}: self-check failed: {exc}", file=sys.stderr)
+        sys.exit(1)
+    except EpioptError as exc:
+        print(f"{stem}: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        print(f"{stem}: interrupted", file=sys.stderr)
+        sys.exit(130)
+    except Exception:
+        traceback.print_exc()
+        print(f"{stem}: error: unexpected failure (traceback above)", file=sys.stderr)
+        sys.exit(2)
+    files = sorted(p.name for p in args.out.iterdir() if p.is_file()
+                   and not p.name.startswith("."))
+    print(f"{stem}: self-checks passed; wrote {', '.join(files)} to {args.out} "
+          f"({time.perf_counter() - t0:.1f} s)")
+
+
+def simulate_scenario(item: dict) -> dict:
+    """Run one servoing scenario; a picklable work item for :func:`parallel_map`.
+
+    Parameters
+    ----------
+    item : dict
+        ``{"scenario": name or path, "overrides": {...}}``: a shipped scenario
+        (``epiopt/data/scenarios``) or a file, and parameters to change
+        (``duration_s``, ``lambda_a``, ...; see ``epiopt.scenario.SERVO_KEYS``).
+
+    Returns
+    -------
+    dict
+        ``ServoResult.to_dict(trajectory=True)`` plus the ``item`` and the scenario's
+        name, description and initial / desired poses ``[x m, y m, alpha deg]``.
+    """
+    from epiopt.scenario import load_scenario
+    from epiopt.simulation import simulate
+
+    scenario = load_scenario(item["scenario"])
+    overrides = dict(item.get("overrides") or {})
+    result = simulate(scenario, **overrides)
+    out = result.to_dict(trajectory=True)
+    p = scenario.replace(**overrides).params if overrides else scenario.params
+    out["item"] = item
+    out["scenario"] = {
+        "name": scenario.name, "description": scenario.description,
+        "initial": [p.initial.x, p.initial.y, p.initial.alpha_deg],
+        "desired": [p.desired.x, p.desired.y, p.desired.alpha_deg],
+        "control": {k: v for k, v in vars(p.control).items() if k != "extra"},
+    }
+    return out
+
+
+def draw_pose(ax, pose_deg, color, label=None, length: float = 0.15, **kw) -> None:
+    """A camera pose ``[x m, y m, alpha deg]`` as a dot and an arrow along its axis."""
+    x, y, a = pose_deg
+    ax.plot(x, y, "o", color=color, ms=6, zorder=5, label=label, **kw)
+    ax.annotate("", xy=(x + length * math.cos(math.radians(a)),
+                        y + length * math.sin(math.radians(a))),
+                xytext=(x, y), arrowprops={"arrowstyle": "->", "color": color, "lw": 1.4},
+                zorder=5)
+
+
+def assert_close(a, b, tol: float, what: str) -> None:
+    """Self-check that ``|a - b| <= tol`` elementwise, naming the largest deviation."""
+    a, b = finite(a), finite(b)
+    dev = np.abs(a - b)
+    worst = float(np.nanmax(dev)) if dev.size else 0.0
+    check(np.all(np.isfinite(dev)) and worst <= tol,
+          f"{what}: largest deviation {worst:.3g} > {tol:.3g}"
+          if math.isfinite(worst) else f"{what}: non-finite values")

@@ -1,0 +1,115 @@
+"""Fig. 11: circular motion of unknown radius, trajectories for four initial estimates.
+
+Paper, Section 5.2: "Figure 11 shows the trajectories followed by the camera for four
+different initial estimates r_hat0 of the unknown circular radius r = 1. Control
+parameters were set to lambda_r = 1 and lambda_a = 0.1." Caption: r_hat0 = 0.1 r, r,
+2 r and 3 r.
+
+The runs are the shipped scenarios ``fig11_rhat0_0p1``, ``fig11_rhat0_1``,
+``fig11_rhat0_2``, ``fig11_rhat0_3`` (``epiopt/data/scenarios``; their comments give
+the reading of the Section 6 poses: start ``c_i = (-0.5, -0.866)`` heading 60 deg,
+goal ``c_d = (0.5, -0.866)`` heading 120 deg, both on the unit circle, ``theta = 60``
+deg; camera ``K = I``; ideal epipoles, continuous loop), simulated with
+:func:`epiopt.simulation.simulate` (Eq. (18)-(19) in epiopt's sign convention,
+``law = "sign"``, see :mod:`epiopt.control`).
+
+Self-checks: every trajectory converged to the goal within 1e-4 m and 0.01 deg; the
+radius estimate converged to the distance of the goal from the centre; with the exact
+radius (r_hat0 = r) the camera stays on the circle of Eq. (14) (within 1e-4 m: the
+printed poses lie on the unit circle to their 3 digits).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from _common import (
+    check,
+    draw_pose,
+    executor_from,
+    finite,
+    plt,
+    run,
+    save_figure,
+    simulate_scenario,
+)
+
+from epiopt.parallel import parallel_map
+
+SCENARIOS = ("fig11_rhat0_0p1", "fig11_rhat0_1", "fig11_rhat0_2", "fig11_rhat0_3")
+RADIUS = 1.0  # r = r_des of the paper, metres
+TOL_POSITION_M, TOL_HEADING_DEG = 1e-4, 0.01
+
+
+def compute(args) -> dict:
+    overrides = {"output_rate_hz": 2.0} if args.quick else {}
+    items = [{"scenario": name, "overrides": overrides} for name in SCENARIOS]
+    with executor_from(args) as ex:
+        runs = parallel_map(simulate_scenario, items, executor=ex,
+                            progress=not args.quiet, desc="fig11")
+    return {"radius": RADIUS, "centre": [0.0, 0.0], "runs": runs}
+
+
+def plot(data: dict, out) -> None:
+    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 4.4), constrained_layout=True,
+                                     gridspec_kw={"width_ratios": [1.15, 1]})
+    phi = np.linspace(0, 2 * math.pi, 361)
+    r = data["radius"]
+    ax.plot(r * np.cos(phi), r * np.sin(phi), color="0.75", lw=0.8, ls="--",
+            label="circle of radius r")
+    styles = ["-", "--", "-.", ":"]
+    for run_, ls in zip(data["runs"], styles, strict=False):
+        tr = run_["trajectory"]
+        k = run_["scenario"]["control"]["r_hat0"] / r
+        label = rf"$\hat r_0 = {k:g}\,r$"
+        (line,) = ax.plot(tr["x"], tr["y"], ls=ls, label=label)
+        goal = run_["scenario"]["desired"]
+        err = np.hypot(finite(tr["x"]) - goal[0], finite(tr["y"]) - goal[1])
+        ax_err.semilogy(finite(tr["t"]), np.maximum(err, 1e-12), ls=ls,
+                        color=line.get_color(), label=label)
+    first = data["runs"][0]["scenario"]
+    draw_pose(ax, first["initial"], "k", r"start $c_i$")
+    draw_pose(ax, first["desired"], "#D55E00", r"goal $c_d$")
+    ax.set_aspect("equal")
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    xs = np.concatenate([finite(r_["trajectory"]["x"]) for r_ in data["runs"]])
+    ys = np.concatenate([finite(r_["trajectory"]["y"]) for r_ in data["runs"]])
+    ax.set_xlim(np.nanmin(xs) - 0.25, np.nanmax(xs) + 0.25)
+    ax.set_ylim(np.nanmin(ys) - 0.2, np.nanmax(ys) + 0.45)
+    ax.legend(loc="upper center", ncol=3)
+    c = first["control"]
+    ax.set_title(rf"Trajectories, unknown radius ($\lambda_r = {c['lambda_r']:g}$, "
+                 rf"$\lambda_a = {c['lambda_a']:g}$)")
+    ax_err.axhline(TOL_POSITION_M, color="0.5", lw=0.8, ls=":")
+    ax_err.set_xlabel("t (s)")
+    ax_err.set_ylabel("distance to the goal (m)")
+    ax_err.set_title("Position error")
+    ax_err.legend()
+    save_figure(fig, out, "fig11")
+
+
+def checks(data: dict) -> None:
+    r = data["radius"]
+    check(len(data["runs"]) == 4, "Fig. 11 has four trajectories")
+    for run_ in data["runs"]:
+        sc = run_["scenario"]
+        k = sc["control"]["r_hat0"] / r
+        check(run_["converged"] and run_["position_error_m"] <= TOL_POSITION_M
+              and run_["orientation_error_deg"] <= TOL_HEADING_DEG,
+              f"r_hat0 = {k:g} r did not converge to the goal: {run_['reason']}")
+        r_goal = math.hypot(*sc["desired"][:2])
+        r_hat = finite(run_["trajectory"]["r_hat"])
+        check(abs(r_hat[-1] - r_goal) < 1e-3,
+              f"r_hat0 = {k:g} r: the radius estimate ends at {r_hat[-1]:.6g}, "
+              f"not {r_goal:.6g}")
+        if k == 1.0:
+            tr = run_["trajectory"]
+            dev = np.max(np.abs(np.hypot(finite(tr["x"]), finite(tr["y"])) - r))
+            check(dev < 1e-4, f"with the exact radius the camera leaves the circle by "
+                  f"{dev:.3g} m")
+
+
+if __name__ == "__main__":
+    run(compute, plot, checks, __doc__)

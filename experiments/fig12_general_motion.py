@@ -1,0 +1,131 @@
+"""Fig. 12: general planar motion, a translation and then a rotation of unknown radius.
+
+Paper, Section 6: "The pure translation moves the robot along the optical axis from
+c_a to the intersection c_i with the circle passing through c_d and centered on o.
+From this point the robot-camera starts to rotate as described in Section 5.2. [...]
+Simulations are reported in Fig. 12: the solid line (dashed line) corresponds to an
+initial guess which is 3 (0) times the true value. Control parameters are set to
+lambda = 1, lambda_r = 1 and lambda_a = 0.1."
+
+The runs are the shipped scenarios ``fig12_rhat0_3`` (solid) and ``fig12_rhat0_0``
+(dashed) (``epiopt/data/scenarios``, whose comments give the reading): goal
+``c_d = (0.5, -0.866)`` heading 120 deg and ``c_i = (-0.5, -0.866)`` heading 60 deg as
+in Fig. 11; the paper does not print ``c_a``, so the start is ``c_i`` moved back 1 m
+along its optical axis (as in the experiment of Section 6.1.2), ``p = 2``. Camera
+``K = I``, ideal epipoles, continuous loop; Eq. (13) with gain lambda until the
+supervisor sees ``|m_a| <= 1e-6 |m_s|``, then Eq. (18)-(19) (epiopt's sign
+convention, ``law = "sign"``).
+
+The unknown-radius phase cannot remove what the translation leaves: its motion keeps
+the rotation centre estimate on the optical axis of the pose where it starts, so the
+final error is of the order of the distance of that pose from the circle. The
+scenarios' switching threshold is therefore tight (1e-6).
+
+Self-checks: both runs converged to the goal within 1e-4 m and 0.01 deg; during the
+translation the robot stayed on the start's optical axis with a constant heading; the
+translation ended on the circle through c_d about o (within 1e-4 m, the printed
+poses being on the unit circle to 3 digits).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from _common import (
+    check,
+    draw_pose,
+    executor_from,
+    finite,
+    plt,
+    run,
+    save_figure,
+    simulate_scenario,
+)
+
+from epiopt.parallel import parallel_map
+
+SCENARIOS = ("fig12_rhat0_3", "fig12_rhat0_0")  # solid, dashed
+RADIUS = 1.0
+TOL_POSITION_M, TOL_HEADING_DEG = 1e-4, 0.01
+
+
+def compute(args) -> dict:
+    overrides = {"output_rate_hz": 4.0} if args.quick else {"output_rate_hz": 20.0}
+    items = [{"scenario": name, "overrides": overrides} for name in SCENARIOS]
+    with executor_from(args) as ex:
+        runs = parallel_map(simulate_scenario, items, executor=ex,
+                            progress=not args.quiet, desc="fig12")
+    return {"radius": RADIUS, "centre": [0.0, 0.0], "runs": runs}
+
+
+def plot(data: dict, out) -> None:
+    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 4.6), constrained_layout=True,
+                                     gridspec_kw={"width_ratios": [1.1, 1]})
+    phi = np.linspace(0, 2 * math.pi, 361)
+    r = data["radius"]
+    ax.plot(r * np.cos(phi), r * np.sin(phi), color="0.75", lw=0.8, ls="--",
+            label="circle through $c_d$ about o")
+    ax.plot(*data["centre"], "+", color="0.4", ms=8)
+    for run_, ls in zip(data["runs"], ["-", "--"], strict=True):
+        tr = run_["trajectory"]
+        k = run_["scenario"]["control"]["r_hat0"] / r
+        label = rf"$\hat r_0 = {k:g}\,r$"
+        (line,) = ax.plot(tr["x"], tr["y"], ls=ls, label=label)
+        t = finite(tr["t"])
+        goal = run_["scenario"]["desired"]
+        err = np.hypot(finite(tr["x"]) - goal[0], finite(tr["y"]) - goal[1])
+        ax_err.semilogy(t, np.maximum(err, 1e-12), ls=ls, color=line.get_color(), label=label)
+        if run_["phase_switch_s"] is not None:
+            ax_err.axvline(run_["phase_switch_s"], color=line.get_color(), lw=0.6, ls=":")
+    sc = data["runs"][0]
+    i = int(np.searchsorted(finite(sc["trajectory"]["t"]), sc["phase_switch_s"]))
+    c_i = [sc["trajectory"][k][i] for k in ("x", "y", "alpha_deg")]
+    draw_pose(ax, sc["scenario"]["initial"], "k", r"start $c_a$", length=0.2)
+    draw_pose(ax, c_i, "0.45", r"$c_i$ (end of the translation)", length=0.2)
+    draw_pose(ax, sc["scenario"]["desired"], "#D55E00", r"goal $c_d$", length=0.2)
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.3, 1.0)
+    ax.set_ylim(-2.0, -0.35)
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    ax.legend(loc="upper left", fontsize=7)
+    c = sc["scenario"]["control"]
+    ax.set_title(rf"General planar motion ($\lambda = {c['lambda_t']:g}$, "
+                 rf"$\lambda_r = {c['lambda_r']:g}$, $\lambda_a = {c['lambda_a']:g}$)")
+    ax_err.axhline(TOL_POSITION_M, color="0.5", lw=0.8, ls=":")
+    ax_err.set_xlabel("t (s)  (dotted vertical: end of the translation)")
+    ax_err.set_ylabel("distance to the goal (m)")
+    ax_err.set_title("Position error")
+    ax_err.legend()
+    save_figure(fig, out, "fig12")
+
+
+def checks(data: dict) -> None:
+    r = data["radius"]
+    check(len(data["runs"]) == 2, "Fig. 12 has two trajectories")
+    for run_ in data["runs"]:
+        x0, y0, a0 = run_["scenario"]["initial"]
+        k = run_["scenario"]["control"]["r_hat0"] / r
+        name = f"r_hat0 = {k:g} r"
+        check(run_["converged"] and run_["position_error_m"] <= TOL_POSITION_M
+              and run_["orientation_error_deg"] <= TOL_HEADING_DEG,
+              f"{name} did not converge to the goal: {run_['reason']}")
+        tr = run_["trajectory"]
+        t_switch = run_["phase_switch_s"]
+        check(t_switch is not None, f"{name}: the translation phase never ended")
+        t = finite(tr["t"])
+        x, y, a = finite(tr["x"]), finite(tr["y"]), finite(tr["alpha_deg"])
+        tra = t < t_switch
+        lateral = np.abs(-(x[tra] - x0) * math.sin(math.radians(a0))
+                         + (y[tra] - y0) * math.cos(math.radians(a0)))
+        check(lateral.max() < 1e-9 and np.abs(a[tra] - a0).max() < 1e-9,
+              f"{name}: the translation left the optical axis ({lateral.max():.3g} m)")
+        i = int(np.searchsorted(t, t_switch))
+        r_goal = math.hypot(*run_["scenario"]["desired"][:2])
+        off = abs(math.hypot(x[i], y[i]) - r_goal)
+        check(off < 1e-4, f"{name}: the translation ended {off:.3g} m off the circle")
+
+
+if __name__ == "__main__":
+    run(compute, plot, checks, __doc__)
