@@ -1117,10 +1117,15 @@ def _finish(run: _Run, stop: _Stop | None, loop: str, measurement: str,
         if np.all(np.abs(u) < 1e-9) and rec.m and all(math.isfinite(v) for v in rec.m[-1]):
             ra, rd = rec.m[-1]
             scale = max(abs(ra), abs(rd), 1e-300)
-            if abs(ra - rd) <= 1e-9 * scale and abs(ra + rd) > 1e-9 * scale:
+            same_heading = head_err[-1] <= p.tol_heading_deg
+            if abs(ra - rd) <= 1e-9 * scale and abs(ra + rd) > 1e-9 * scale and same_heading:
                 reason += ("; the robot has stopped with the goal's heading but not its "
                            "position (m_s = 0, m_a != 0: a pure translation is left, whose "
                            "sign the epipoles cannot tell; the radius law is frozen)")
+            elif abs(ra - rd) <= 1e-9 * scale and abs(ra + rd) > 1e-9 * scale:
+                reason += ("; the robot has stopped where the measured m_s is 0 but the "
+                           "heading is not the goal's (a wrong measurement or a camera "
+                           "facing away)")
             else:
                 reason += ("; the robot has stopped away from the goal (a spurious "
                            "equilibrium with m_a = m_s = 0, or a held zero command)")
