@@ -56,6 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     except EpioptError as exc:
         print(f"epiopt: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into a command that stopped reading (head)
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except KeyboardInterrupt:
         print("epiopt: interrupted", file=sys.stderr)
         return 130

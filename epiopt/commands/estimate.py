@@ -1,0 +1,486 @@
+"""Estimate the epipoles of an actual and a desired view from apparent contours.
+
+Two kinds of input:
+
+  --scene FILE --actual X Y ALPHA_DEG --desired X Y ALPHA_DEG
+      views of a scene file (or a shipped scene name such as "default"); the contours
+      are rendered and extracted (--source image, the default) or the exact conics
+      (--source exact: the B-spline fitted to dense samples of the exact apparent
+      contour). Poses in metres and degrees (world frame of epiopt.geometry). The true
+      epipoles are reported too.
+  --images ACTUAL.png DESIRED.png --principal-point U0 V0
+      two photographs (or rendered images) of the same objects, same camera; the
+      objects are segmented (--threshold) and matched between the views.
+
+Methods: nlp (default; the package's form, homogeneous epipoles), grid (grid
+search), paper-eq9 (the paper's symmetric form, p = 1), paper-eq11 (the paper's
+general form). --calibrated uses the focal length (the scene's camera, or --focal FU
+for images). --noise adds Gaussian noise (pixels) to every contour point before the
+B-spline fit.
+
+Output: a short summary, or with --json one JSON object (rho_a, rho_d in 1/pixel,
+m_a, m_s, e_a, e_d as pixel pairs or null at infinity, success, reason, time_s, and
+the details). --plot OUT.png draws both views with the contours, the epipolar tangents
+and the epipoles. Exit status: 0 for a usable estimate, 1 when the estimate failed
+(success false, with a reason), 2 for bad input.
+
+Examples:
+  epiopt estimate --scene default --actual 1 -1.732 120 --desired 1 0 180
+  epiopt estimate --scene default --actual 2 -2 135 --desired 1 0 180 --source exact --json
+  epiopt estimate --images a.png d.png --principal-point 160 120 --plot views.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ContourError, EpioptError, EstimationError
+
+__all__ = [
+    "EXACT_N_CTRL",
+    "EXACT_SAMPLES",
+    "METHOD_CHOICES",
+    "EstimateInputs",
+    "add_arguments",
+    "baseline_error_deg",
+    "estimate",
+    "format_summary",
+    "prepare_inputs",
+    "run",
+]
+
+#: ``--method`` values and the estimator they select: (method, symmetric).
+METHOD_CHOICES = {
+    "nlp": ("nlp", False),
+    "grid": ("grid", False),
+    "paper-eq9": ("paper", True),
+    "paper-eq11": ("paper", False),
+}
+
+#: Samples of an exact conic that the B-spline of ``--source exact`` is fitted to.
+EXACT_SAMPLES = 512
+
+#: Control points of the ``--source exact`` B-splines unless ``--n-ctrl`` is given
+#: (fit residual about 3e-5 px for the default scene's contours; the automatic rule of
+#: :func:`epiopt.contours.choose_n_ctrl` stops at 0.02 px, which costs ~0.05 deg).
+EXACT_N_CTRL = 32
+
+
+# --------------------------------------------------------------------------- arguments
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+    return v
+
+
+def _nonneg(text: str) -> float:
+    v = _finite(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0: {text!r}")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = _finite(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
+    return v
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    src = parser.add_argument_group("input (a scene and two poses, or two images)")
+    what = src.add_mutually_exclusive_group()
+    what.add_argument("--scene", metavar="FILE",
+                      help="scene TOML file, or a shipped scene name (default, circular); "
+                      "the default scene when neither --scene nor --images is given")
+    what.add_argument("--images", nargs=2, metavar=("ACTUAL", "DESIRED"),
+                      help="actual and desired images (PNG, JPEG, ...) of the same camera")
+    src.add_argument("--actual", nargs=3, type=_finite, metavar=("X", "Y", "ALPHA_DEG"),
+                     help="actual camera pose (metres, metres, degrees); with --scene")
+    src.add_argument("--desired", nargs=3, type=_finite, metavar=("X", "Y", "ALPHA_DEG"),
+                     help="desired camera pose; with --scene")
+    src.add_argument("--source", choices=("image", "exact"), default="image",
+                     help="with --scene: render and extract the contours (image, default) "
+                     "or use the exact conics (exact)")
+    src.add_argument("--principal-point", nargs=2, type=_finite, metavar=("U0", "V0"),
+                     help="principal point in pixels; required with --images")
+    src.add_argument("--focal", type=_positive, metavar="FU",
+                     help="focal length fu in pixels (with --images for --calibrated; with "
+                     "--scene it replaces the camera's)")
+    src.add_argument("--threshold", type=_finite, metavar="T",
+                     help="segmentation threshold, grey level in [0, 1] (8- and 16-bit "
+                     "images are scaled to [0, 1]; default: Otsu's)")
+    src.add_argument("--noise", type=_nonneg, default=0.0, metavar="SIGMA",
+                     help="Gaussian noise (pixels) added to every contour point before the "
+                     "B-spline fit (default: %(default)s)")
+    src.add_argument("--image-noise", type=_nonneg, default=0.0, metavar="SIGMA",
+                     help="with --source image: Gaussian noise of the rendered grey levels, "
+                     "[0, 1] scale (default: %(default)s)")
+    src.add_argument("--seed", type=int, default=None, help="random seed of the noise")
+    src.add_argument("--n-ctrl", type=int, default=None, metavar="N",
+                     help="control points of every B-spline contour (default: "
+                     f"{EXACT_N_CTRL} for --source exact, otherwise chosen from the data)")
+    est = parser.add_argument_group("estimator")
+    est.add_argument("--method", choices=tuple(METHOD_CHOICES), default="nlp",
+                     help="estimator (default: %(default)s)")
+    est.add_argument("--calibrated", action="store_true",
+                     help="use the known focal length (the scene's camera, or --focal)")
+    est.add_argument("--symmetric", action="store_true",
+                     help="assume the symmetric configuration p = 1 (Fig. 3) with nlp or "
+                     "grid (paper-eq9 implies it)")
+    est.add_argument("--grid-resolution", type=_positive, default=0.25, metavar="DEG",
+                     help="grid step of --method grid, degrees (default: %(default)s)")
+    out = parser.add_argument_group("output")
+    out.add_argument("--json", action="store_true", help="print one JSON object")
+    out.add_argument("--plot", metavar="OUT.png",
+                     help="draw both views with contours, tangents and epipoles")
+
+
+# --------------------------------------------------------------------------- compute
+def baseline_error_deg(rho_est: float, rho_true: float, fu: float) -> float:
+    """Angle (degrees, in [0, 90]) between an estimated and the true baseline line.
+
+    In the camera frame the baseline through the centre and the epipole
+    ``u0 + 1 / rho`` has the direction ``(x, z) ~ (1, fu rho)``, i.e. the angle
+    ``psi = atan2(1, fu rho)`` from the optical axis, modulo 180 degrees (the epipole
+    does not tell the baseline's sign). This stays meaningful when the epipole is far
+    outside the image (``rho -> 0``). nan when an estimate is missing.
+    """
+    if not (math.isfinite(rho_est) and not math.isnan(rho_true)):
+        return math.nan
+    psi_e = math.atan2(1.0, fu * rho_est)
+    psi_t = math.atan2(1.0, fu * rho_true) if math.isfinite(rho_true) else 0.0
+    d = abs(psi_e - psi_t) % math.pi
+    return math.degrees(min(d, math.pi - d))
+
+
+@dataclass
+class EstimateInputs:
+    """The contours and camera data of one ``epiopt estimate`` run.
+
+    Attributes
+    ----------
+    splines_a, splines_d : list of ClosedBSpline
+        Corresponding contours (pixels), one per object.
+    principal_point : (float, float)
+        Pixels.
+    image_size : (int, int)
+        ``(width, height)``, pixels.
+    focal : float or None
+        The focal length passed to the estimator (pixels).
+    camera_fu : float or None
+        The focal length of the camera when known (scene input or ``--focal``), for the
+        baseline-angle error.
+    images : tuple or None
+        The two grey images (image input, or rendered).
+    truth : dict or None
+        With scene input: the true ``rho_a``, ``rho_d`` (1/pixel), ``e_a``, ``e_d``.
+    info : dict
+        What was done (source, numbers of points and control points, noise).
+    """
+
+    splines_a: list
+    splines_d: list
+    principal_point: tuple[float, float]
+    image_size: tuple[int, int]
+    focal: float | None
+    camera_fu: float | None
+    images: tuple | None = None
+    truth: dict | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def image_shapes(self):
+        if self.images is None:
+            return None
+        return (np.shape(self.images[0]), np.shape(self.images[1]))
+
+
+def _pose(values, what: str):
+    from ..geometry import PlanarPose
+
+    if values is None:
+        raise EpioptError(f"estimating from a scene needs --{what} X Y ALPHA_DEG "
+                          "(metres, metres, degrees), or give --images")
+    return PlanarPose.from_degrees(*values)
+
+
+def _read_image(path: str) -> np.ndarray:
+    import cv2
+
+    p = Path(path)
+    if not p.is_file():
+        raise EpioptError(f"image file {path!r} does not exist")
+    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+    if img is None or img.size == 0:
+        raise EpioptError(f"cannot read image {path!r} (not an image file OpenCV can decode)")
+    return img
+
+
+def _noisy(points: np.ndarray, sigma: float, rng) -> np.ndarray:
+    if sigma <= 0:
+        return points
+    return points + rng.normal(0.0, sigma, size=points.shape)
+
+
+def _fit(points_list, n_ctrl, view: str):
+    from ..contours import fit_closed_bspline
+
+    out = []
+    for k, p in enumerate(points_list):
+        try:
+            out.append(fit_closed_bspline(p, n_ctrl=n_ctrl))
+        except ContourError as exc:
+            raise ContourError(f"contour {k} of the {view} view: {exc}") from None
+    return out
+
+
+def _extract_pairs(image_a, image_d, threshold):
+    from .. import imaging
+
+    kw = {} if threshold is None else {"threshold": threshold}
+    ca = imaging.extract_contours(image_a, **kw)
+    cd = imaging.extract_contours(image_d, **kw)
+    if not ca or not cd:
+        which = "actual" if not ca else "desired"
+        raise ContourError(f"no object contour found in the {which} image (try --threshold)")
+    pairs = imaging.match_contours(ca, cd)
+    if not pairs:
+        raise ContourError("no contour of the actual image matches one of the desired image")
+    return ([np.asarray(ca[i], dtype=float) for i, _ in pairs],
+            [np.asarray(cd[j], dtype=float) for _, j in pairs],
+            {"contours_found": [len(ca), len(cd)], "pairs": [list(p) for p in pairs]})
+
+
+def prepare_inputs(args: argparse.Namespace) -> EstimateInputs:
+    """Build the contours of both views from the command-line options.
+
+    Raises
+    ------
+    EpioptError
+        for missing or inconsistent options, unreadable files, images of different
+        sizes, or contours that cannot be extracted or fitted.
+    """
+    from ..estimation.inputs import check_image_shapes
+
+    rng = np.random.default_rng(args.seed)
+    if args.n_ctrl is not None and args.n_ctrl < 4:
+        raise EpioptError(f"--n-ctrl must be at least 4, got {args.n_ctrl}")
+    info: dict[str, Any] = {"noise_px": args.noise, "seed": args.seed}
+    if args.images is None:
+        from ..geometry import inverse_displacements
+        from ..scene import load_scene
+
+        if args.principal_point is not None:
+            raise EpioptError("--principal-point is for --images; a scene's camera has its "
+                              "own")
+        scene = load_scene(args.scene or "default")
+        cam = scene.camera
+        pose_a, pose_d = _pose(args.actual, "actual"), _pose(args.desired, "desired")
+        rho_true = inverse_displacements(cam, pose_a, pose_d)
+        pp = cam.principal_point
+        truth = {"rho_a": rho_true[0], "rho_d": rho_true[1],
+                 "e_a": None if rho_true[0] == 0 or not math.isfinite(rho_true[0])
+                 else [pp[0] + 1.0 / rho_true[0], pp[1]],
+                 "e_d": None if rho_true[1] == 0 or not math.isfinite(rho_true[1])
+                 else [pp[0] + 1.0 / rho_true[1], pp[1]]}
+        info.update(scene=str(args.scene or "default"), source=args.source,
+                    actual=list(args.actual), desired=list(args.desired))
+        images = None
+        if args.source == "exact":
+            if args.image_noise:
+                raise EpioptError("--image-noise needs --source image")
+            pa = [c.sample(EXACT_SAMPLES) for c in scene.apparent_contours(pose_a)]
+            pd = [c.sample(EXACT_SAMPLES) for c in scene.apparent_contours(pose_d)]
+            info["exact_samples"] = EXACT_SAMPLES
+        else:
+            from .. import imaging
+
+            seeds = rng.integers(0, 2**31 - 1, size=2)
+            images = tuple(
+                imaging.render(scene, pose, noise_sigma=args.image_noise, seed=int(s))
+                for pose, s in ((pose_a, seeds[0]), (pose_d, seeds[1])))
+            pa, pd, more = _extract_pairs(images[0], images[1], args.threshold)
+            info.update(more, image_noise=args.image_noise)
+        fu = args.focal if args.focal is not None else cam.fu
+        size = (cam.width, cam.height)
+        camera_fu = fu
+    else:
+        if args.actual is not None or args.desired is not None:
+            raise EpioptError("--actual and --desired are for --scene (poses of a scene)")
+        if args.source != "image":
+            raise EpioptError("--source exact needs --scene (exact contours come from a scene)")
+        if args.image_noise:
+            raise EpioptError("--image-noise is for rendered images (--scene)")
+        if args.principal_point is None:
+            raise EpioptError("--images needs --principal-point U0 V0 (pixels)")
+        img_a, img_d = _read_image(args.images[0]), _read_image(args.images[1])
+        check_image_shapes((img_a.shape, img_d.shape))
+        images = (img_a, img_d)
+        pp = tuple(args.principal_point)
+        pa, pd, more = _extract_pairs(img_a, img_d, args.threshold)
+        info.update(more, images=list(args.images), source="images")
+        truth = None
+        fu = args.focal
+        camera_fu = args.focal
+        size = (int(img_a.shape[1]), int(img_a.shape[0]))
+    pa = [_noisy(np.asarray(p, dtype=float), args.noise, rng) for p in pa]
+    pd = [_noisy(np.asarray(p, dtype=float), args.noise, rng) for p in pd]
+    n_ctrl = args.n_ctrl
+    if n_ctrl is None and args.images is None and args.source == "exact":
+        n_ctrl = EXACT_N_CTRL
+    sa, sd = _fit(pa, n_ctrl, "actual"), _fit(pd, n_ctrl, "desired")
+    info["points"] = [[len(p) for p in pa], [len(p) for p in pd]]
+    info["n_ctrl"] = [[s.n_ctrl for s in sa], [s.n_ctrl for s in sd]]
+    info["fit_rms_px"] = [[s.rms_residual for s in sa], [s.rms_residual for s in sd]]
+    if args.calibrated and fu is None:
+        raise EstimationError("--calibrated needs the focal length: give --focal FU (pixels)")
+    focal = fu if (args.calibrated or args.focal is not None) else None
+    return EstimateInputs(sa, sd, (float(pp[0]), float(pp[1])), size, focal, camera_fu,
+                          images, truth, info)
+
+
+def _estimator(args: argparse.Namespace, n_objects: int):
+    from ..estimation import EpipoleEstimator, EstimatorOptions
+
+    method, symmetric = METHOD_CHOICES[args.method]
+    if method == "paper":
+        if args.calibrated:
+            raise EstimationError(f"--method {args.method}: the paper's forms do not use the "
+                                  "focal length; use --method nlp with --calibrated")
+        if args.symmetric and not symmetric:
+            raise EstimationError("--symmetric with --method paper-eq11: use paper-eq9 (the "
+                                  "paper's symmetric form)")
+    symmetric = symmetric or args.symmetric
+    if args.calibrated and symmetric:
+        raise EstimationError("--calibrated and the symmetric form (--symmetric or paper-eq9) "
+                              "exclude each other: the symmetric form has no focal length")
+    options = EstimatorOptions(grid_resolution=args.grid_resolution)
+    return EpipoleEstimator(n_objects, method=method, calibrated=args.calibrated,
+                            symmetric=symmetric, options=options)
+
+
+def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
+    """Run one estimate from parsed options.
+
+    Returns
+    -------
+    (result, inputs, payload)
+        The :class:`~epiopt.estimation.EstimationResult`, the :class:`EstimateInputs`
+        and the JSON-ready payload (``result.to_dict()`` with the inputs and, for scene
+        input, the truth and the baseline-angle errors).
+    """
+    inputs = prepare_inputs(args)
+    est = _estimator(args, len(inputs.splines_a))
+    result = est.solve(inputs.splines_a, inputs.splines_d, inputs.principal_point,
+                       focal=inputs.focal, image_shapes=inputs.image_shapes)
+    payload = result.to_dict()
+    payload["input"] = {**inputs.info, "method": args.method,
+                        "calibrated": bool(args.calibrated), "focal": inputs.focal,
+                        "principal_point": list(inputs.principal_point),
+                        "image_size": list(inputs.image_size),
+                        "n_objects": len(inputs.splines_a)}
+    if inputs.truth is not None:
+        truth = dict(inputs.truth)
+        fu = inputs.camera_fu
+        truth["error_deg"] = {
+            "a": baseline_error_deg(result.rho_a, truth["rho_a"], fu),
+            "d": baseline_error_deg(result.rho_d, truth["rho_d"], fu),
+        }
+        payload["truth"] = truth
+    return result, inputs, _clean(payload)
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-ready copy: numpy values made plain, inf and nan as None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
+def _fmt_epipole(e, rho) -> str:
+    if rho is None:
+        return "unknown"
+    if e is None:
+        return "at infinity"
+    return f"({e[0]:.2f}, {e[1]:.2f}) px"
+
+
+def format_summary(payload: dict) -> str:
+    """A short human-readable summary of an estimate payload (see :func:`estimate`)."""
+    inp = payload.get("input", {})
+    src = inp.get("source", "?")
+    n_ctrl = inp.get("n_ctrl")
+    lines = [f"epiopt estimate: method {inp.get('method')} ({payload.get('variant')} variant), "
+             f"{inp.get('n_objects')} object(s), contours from {src}"
+             + (f", B-splines with {n_ctrl[0]} / {n_ctrl[1]} control points" if n_ctrl
+                else "")]
+
+    def num(x, fmt):
+        return "n/a" if x is None else format(x, fmt)
+
+    for view, name in (("a", "actual"), ("d", "desired")):
+        rho = payload.get("rho_" + view)
+        lines.append(f"  {name:7s} view: e_{view} {_fmt_epipole(payload.get('e_' + view), rho)}"
+                     f"   rho_{view} = {num(rho, '.6g')} 1/px")
+    lines.append(f"  m_a = {num(payload.get('m_a'), '.6g')} 1/px   "
+                 f"m_s = {num(payload.get('m_s'), '.6g')} 1/px")
+    n_run = sum(1 for s in payload.get("starts", []) if s.get("status") != "screened")
+    status = "success" if payload.get("success") else "FAILED"
+    lines.append(f"  {status}: {n_run} start(s) run, {len(payload.get('minima', []))} distinct "
+                 f"minimum/minima, {num(payload.get('time_s'), '.3f')} s"
+                 + ("; AMBIGUOUS" if payload.get("ambiguous") else ""))
+    if payload.get("reason"):
+        lines.append(f"  reason: {payload['reason']}")
+    truth = payload.get("truth")
+    if truth:
+        err = truth.get("error_deg", {})
+        lines.append(f"  truth: e_a {_fmt_epipole(truth.get('e_a'), truth.get('rho_a'))}, "
+                     f"e_d {_fmt_epipole(truth.get('e_d'), truth.get('rho_d'))}; baseline "
+                     f"angle error {num(err.get('a'), '.3g')} deg (a), "
+                     f"{num(err.get('d'), '.3g')} deg (d)")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    result, inputs, payload = estimate(args)
+    if args.plot:
+        from ..estimation.plotting import estimate_overlay, save_estimate_plot
+
+        truth = None
+        if inputs.truth is not None:
+            truth = (inputs.truth["rho_a"], inputs.truth["rho_d"])
+        overlay = estimate_overlay(result, inputs.splines_a, inputs.splines_d,
+                                   image_size=inputs.image_size, images=inputs.images,
+                                   truth=truth)
+        path = save_estimate_plot(overlay, args.plot)
+        payload["plot"] = str(path)
+    if args.json:
+        print(json.dumps(payload, allow_nan=False))
+    else:
+        print(format_summary(payload))
+        if args.plot:
+            print(f"  plot: {args.plot}")
+    return 0 if result.success else 1

@@ -1,0 +1,222 @@
+"""`epiopt estimate` as a user runs it (subprocesses of ``python -m epiopt estimate``).
+
+References are independent of the estimator: the true inverse epipole displacements of
+:func:`epiopt.geometry.inverse_displacements` for the poses given on the command line,
+and the files the command is asked to write.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from epiopt.geometry import PlanarPose, inverse_displacements
+from epiopt.scene import default_scene
+
+ACTUAL = ("1", "-1.7320508", "120")  # the paper's general-motion start (Section 6.1.2)
+DESIRED = ("1", "0", "180")
+#: A pose pair with both epipoles finite: theta = 35 deg, p = 1.57.
+ACTUAL_2 = ("1.35", "-1.1", "145")
+
+
+def run_cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "epiopt", "estimate", *args],
+                          capture_output=True, text=True, timeout=120, cwd=cwd,
+                          env={**os.environ, "MPLBACKEND": "Agg"})
+
+
+def truth(actual, desired):
+    cam = default_scene().camera
+    a = PlanarPose.from_degrees(*(float(x) for x in actual))
+    d = PlanarPose.from_degrees(*(float(x) for x in desired))
+    return cam, inverse_displacements(cam, a, d)
+
+
+def angle_error_deg(rho, rho_true, fu):
+    """Angle between the baseline lines of two epipoles (independent of epiopt)."""
+    d = abs(math.atan2(1.0, fu * rho) - math.atan2(1.0, fu * rho_true)) % math.pi
+    return math.degrees(min(d, math.pi - d))
+
+
+@pytest.fixture(scope="module")
+def exact_json():
+    out = run_cli("--scene", "default", "--actual", *ACTUAL_2, "--desired", *DESIRED,
+                  "--source", "exact", "--json")
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+def test_json_keys_types_and_values_against_the_true_epipoles(exact_json):
+    d = exact_json
+    for key in ("rho_a", "rho_d", "m_a", "m_s", "time_s"):
+        assert isinstance(d[key], float) and math.isfinite(d[key]), key
+    assert d["success"] is True and isinstance(d["reason"], str)
+    cam, (ra, rd) = truth(ACTUAL_2, DESIRED)
+    # exact contours: the epipoles to a small fraction of a degree of baseline direction
+    assert angle_error_deg(d["rho_a"], ra, cam.fu) < 0.05
+    assert angle_error_deg(d["rho_d"], rd, cam.fu) < 0.05
+    assert d["m_a"] == pytest.approx(d["rho_a"] + d["rho_d"], rel=1e-12)
+    assert d["m_s"] == pytest.approx(d["rho_a"] - d["rho_d"], rel=1e-12)
+    # finite epipoles are pixel pairs on the horizon at u0 + 1 / rho
+    for view, rho in (("e_a", d["rho_a"]), ("e_d", d["rho_d"])):
+        assert isinstance(d[view], list) and len(d[view]) == 2
+        assert d[view][0] == pytest.approx(cam.u0 + 1.0 / rho, rel=1e-9)
+        assert d[view][1] == pytest.approx(cam.v0)
+    assert d["truth"]["rho_a"] == pytest.approx(ra) and d["truth"]["rho_d"] == pytest.approx(rd)
+
+
+def test_grid_method(exact_json):
+    out = run_cli("--scene", "default", "--actual", *ACTUAL_2, "--desired", *DESIRED,
+                  "--source", "exact", "--method", "grid", "--grid-resolution", "0.5",
+                  "--json")
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["method"] == "grid" and d["success"] is True
+    assert d["starts"][0]["x0"]["resolution_deg"] == 0.5
+    cam, (ra, rd) = truth(ACTUAL_2, DESIRED)
+    # a 0.5 deg grid of epipole directions on 256-point polygons: within a few cells,
+    # and less accurate than the NLP on the same contours
+    err = max(angle_error_deg(d["rho_a"], ra, cam.fu), angle_error_deg(d["rho_d"], rd, cam.fu))
+    nlp = max(angle_error_deg(exact_json["rho_a"], ra, cam.fu),
+              angle_error_deg(exact_json["rho_d"], rd, cam.fu))
+    assert err < 1.5 and nlp < err
+
+
+def test_summary_and_plot_with_an_epipole_at_infinity(tmp_path):
+    # the actual centre lies in the desired camera's image plane: e_d is at infinity
+    cam, (ra, rd) = truth(ACTUAL, DESIRED)
+    assert rd == 0.0
+    png = tmp_path / "views.png"
+    out = run_cli("--scene", "default", "--actual", *ACTUAL, "--desired", *DESIRED,
+                  "--source", "exact", "--plot", str(png))
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    assert "method nlp" in text and "success" in text and "m_s =" in text
+    truth_line = next(line for line in text.splitlines() if "truth:" in line)
+    assert "e_d at infinity" in truth_line
+    rho_d = float(text.split("rho_d = ")[1].split()[0])
+    assert math.isfinite(rho_d) and abs(rho_d) < 1e-5  # |de_d| > 1e5 px
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_rendered_images_calibrated():
+    # the default source: render both views, extract sub-pixel contours, match, fit
+    out = run_cli("--scene", "default", "--actual", *ACTUAL, "--desired", *DESIRED,
+                  "--calibrated", "--json")
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    cam, (ra, rd) = truth(ACTUAL, DESIRED)
+    assert d["variant"] == "calibrated" and d["input"]["focal"] == cam.fu
+    assert d["input"]["source"] == "image" and d["input"]["contours_found"] == [2, 2]
+    assert d["success"] is True
+    assert angle_error_deg(d["rho_a"], ra, cam.fu) < 1.0
+    assert angle_error_deg(d["rho_d"], rd, cam.fu) < 1.0
+
+
+def test_image_files_with_principal_point_and_focal(tmp_path):
+    import cv2
+
+    from epiopt.imaging import render
+
+    scene = default_scene()
+    cam, (ra, rd) = truth(ACTUAL, DESIRED)
+    for name, pose in (("a.png", ACTUAL), ("d.png", DESIRED)):
+        img = render(scene, PlanarPose.from_degrees(*(float(x) for x in pose)), dtype=np.uint8)
+        cv2.imwrite(str(tmp_path / name), img)
+    out = run_cli("--images", str(tmp_path / "a.png"), str(tmp_path / "d.png"),
+                  "--principal-point", str(cam.u0), str(cam.v0), "--focal", str(cam.fu),
+                  "--calibrated", "--json")
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["input"]["source"] == "images" and "truth" not in d
+    assert d["principal_point"] == [cam.u0, cam.v0] and d["success"] is True
+    # 8-bit images: a little less accurate than the float renders
+    assert angle_error_deg(d["rho_a"], ra, cam.fu) < 1.5
+    assert angle_error_deg(d["rho_d"], rd, cam.fu) < 1.5
+
+
+def test_contours_that_do_not_correspond_give_success_false(tmp_path):
+    import cv2
+
+    from epiopt.imaging import render
+    from epiopt.scene import Ellipsoid, Scene, Sphere
+
+    scene = default_scene()
+    other = Scene(scene.camera, (Sphere([-0.9, 0.45, -0.2], 0.1),
+                                 Ellipsoid([-0.6, 0.1, -0.3], [0.1, 0.05, 0.05], yaw=1.0)))
+    for name, sc, pose in (("a.png", scene, ACTUAL), ("d.png", other, DESIRED)):
+        img = render(sc, PlanarPose.from_degrees(*(float(x) for x in pose)), dtype=np.uint8)
+        cv2.imwrite(str(tmp_path / name), img)
+    out = run_cli("--images", str(tmp_path / "a.png"), str(tmp_path / "d.png"),
+                  "--principal-point", "160", "120", "--json")
+    assert out.returncode == 1, out.stderr
+    d = json.loads(out.stdout)  # valid JSON (no NaN) with the reason
+    assert d["success"] is False and d["reason"]
+    assert "Traceback" not in out.stderr
+
+
+def test_images_of_different_sizes_are_refused(tmp_path):
+    import cv2
+
+    a = np.full((240, 320), 50, np.uint8)
+    d = np.full((200, 320), 50, np.uint8)
+    for img in (a, d):
+        cv2.circle(img, (150, 150), 20, 200, -1)
+    cv2.imwrite(str(tmp_path / "a.png"), a)
+    cv2.imwrite(str(tmp_path / "d.png"), d)
+    out = run_cli("--images", str(tmp_path / "a.png"), str(tmp_path / "d.png"),
+                  "--principal-point", "160", "120")
+    assert out.returncode == 2
+    assert out.stderr.startswith("epiopt: error:") and "different sizes" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_missing_scene_file_is_an_error(tmp_path):
+    out = run_cli("--scene", str(tmp_path / "nope.toml"), "--actual", *ACTUAL,
+                  "--desired", *DESIRED)
+    assert out.returncode == 2
+    assert "epiopt: error:" in out.stderr and "nope.toml" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_missing_pose_is_an_error():
+    out = run_cli("--scene", "default", "--actual", *ACTUAL)
+    assert out.returncode == 2 and "--desired" in out.stderr
+
+
+def test_overlay_lines_are_tangent_to_the_exact_conics_and_pass_through_the_epipoles():
+    """The drawing's computation (no matplotlib): checked against the exact conics."""
+    from epiopt.contours import fit_closed_bspline
+    from epiopt.estimation import EstimationResult
+    from epiopt.estimation.plotting import clip_line, estimate_overlay
+
+    scene = default_scene()
+    cam, (ra, rd) = truth(ACTUAL_2, DESIRED)
+    poses = [PlanarPose.from_degrees(*(float(x) for x in p)) for p in (ACTUAL_2, DESIRED)]
+    conics = [scene.apparent_contours(p) for p in poses]
+    splines = [[fit_closed_bspline(c.sample(512), n_ctrl=32) for c in cs] for cs in conics]
+    res = EstimationResult(rho_a=ra, rho_d=rd, kappa=1.0, objective=0.0, success=True,
+                           principal_point=cam.principal_point)
+    ov = estimate_overlay(res, *splines, image_size=(cam.width, cam.height), truth=(ra, rd))
+    for view, cs, rho in zip(ov.views, conics, (ra, rd)):
+        e = np.array([cam.u0 + 1.0 / rho, cam.v0, 1.0])
+        assert view.epipole == pytest.approx(e[:2])
+        for k, c in enumerate(cs):
+            C = c.matrix
+            for j in range(2):
+                line, x = view.lines[k, j], np.append(view.tangent_points[k, j], 1.0)
+                assert abs(line @ e) < 1e-9 * np.linalg.norm(e)       # through e
+                assert abs(line @ x) < 1e-9 * np.linalg.norm(x)       # through the point
+                assert c.distance(x[:2]) < 1e-3                        # on the contour
+                grad = (C @ x)[:2]
+                sin = abs(line[0] * grad[1] - line[1] * grad[0]) / np.linalg.norm(grad)
+                assert sin < 1e-4                                      # tangent there
+                seg = clip_line(line, (-0.5, cam.width - 0.5, -0.5, cam.height - 0.5))
+                assert seg is not None and np.allclose(seg @ line[:2] + line[2], 0, atol=1e-9)
