@@ -76,7 +76,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .errors import ContourError, DegenerateGeometryError, EpioptError
-from .geometry import Camera, PlanarPose, camera_rotation
+from .geometry import Camera, PlanarPose, baseline_angle, baseline_angle_error, camera_rotation
 
 __all__ = [
     "DATA_ENV",
@@ -785,23 +785,3 @@ def _line_angle(deg: float) -> float:
     w = (deg + 90.0) % 180.0 - 90.0
     return 90.0 if w == -90.0 else w
 
-
-def baseline_angle(rho, fu: float):
-    """The baseline's line direction implied by an inverse displacement, degrees.
-
-    The epipole ``(1, 0, rho)`` (centred homogeneous pixels) is the camera-frame
-    direction ``(1, 0, fu rho)``: its angle from the image-right axis towards the
-    optical axis is ``atan(fu rho)``, in (-90, 90] (a line: the sign of the baseline
-    is not seen). ``rho = +-inf`` (epipole at the principal point) gives 90.
-    """
-    r = np.asarray(rho, dtype=float)
-    out = np.degrees(np.arctan(fu * r))
-    out = np.where(out <= -90.0, 90.0, out)
-    return float(out) if out.ndim == 0 else out
-
-
-def baseline_angle_error(rho_est, rho_true, fu: float):
-    """Angle between estimated and true baseline lines in one camera, degrees [0, 90]."""
-    d = np.asarray(baseline_angle(rho_est, fu)) - np.asarray(baseline_angle(rho_true, fu))
-    err = np.abs((d + 90.0) % 180.0 - 90.0)
-    return float(err) if np.ndim(err) == 0 else err

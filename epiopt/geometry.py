@@ -62,6 +62,8 @@ from .errors import DegenerateGeometryError, EpioptError
 __all__ = [
     "Camera",
     "PlanarPose",
+    "baseline_angle",
+    "baseline_angle_error",
     "baseline_in_camera",
     "camera_rotation",
     "circular_pose",
@@ -435,3 +437,29 @@ def relative_configuration(actual: PlanarPose, desired: PlanarPose) -> dict:
     o = actual.position + r_act * za
     return {"theta": float(theta), "o": o, "r_act": float(r_act),
             "r_des": float(r_des), "p": float(r_act / r_des)}
+
+
+def baseline_angle(rho, fu: float):
+    """The direction of the baseline line implied by an inverse displacement, degrees.
+
+    The epipole ``(1, 0, rho)`` (centred homogeneous pixels) is the camera-frame
+    direction ``(1, 0, fu rho)``: its angle from the image-right axis towards the
+    optical axis is ``atan(fu rho)``, in (-90, 90] (a line: the epipole does not tell
+    the sign of the baseline). ``rho = 0`` (epipole at infinity) gives 0 and
+    ``rho = +-inf`` (epipole at the principal point) gives 90. Vectorised over ``rho``.
+    """
+    r = np.asarray(rho, dtype=float)
+    out = np.degrees(np.arctan(fu * r))
+    out = np.where(out <= -90.0, 90.0, out)
+    return float(out) if out.ndim == 0 else out
+
+
+def baseline_angle_error(rho_est, rho_true, fu: float):
+    """Angle between an estimated and the true baseline line in one camera, degrees.
+
+    In [0, 90]; meaningful when an epipole is far outside the image (``rho -> 0``),
+    unlike a distance in pixels. NaN where an input is NaN (a missing estimate).
+    """
+    d = np.asarray(baseline_angle(rho_est, fu)) - np.asarray(baseline_angle(rho_true, fu))
+    err = np.abs((d + 90.0) % 180.0 - 90.0)
+    return float(err) if np.ndim(err) == 0 else err

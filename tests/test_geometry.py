@@ -217,3 +217,23 @@ def test_relative_configuration_recovers_constructed_theta_and_p():
         assert rel["p"] == pytest.approx(p, rel=1e-9)
         assert rel["r_des"] == pytest.approx(r, rel=1e-9)
         np.testing.assert_allclose(rel["o"], o, atol=1e-9)
+
+
+def test_baseline_angle_error_is_the_angle_between_camera_frame_baselines():
+    """Against the angle between the true 3-D baseline lines in the camera frame."""
+    rng = np.random.default_rng(21)
+    camera = Camera(400.0, 400.0, 160.0, 120.0)
+    for _ in range(200):
+        a = PlanarPose(*rng.uniform(-2, 2, 2), rng.uniform(-math.pi, math.pi))
+        d1 = PlanarPose(*rng.uniform(-2, 2, 2), 0.0)
+        d2 = PlanarPose(*rng.uniform(-2, 2, 2), 0.0)
+        rho1, _ = g.inverse_displacements(camera, a, d1)
+        rho2, _ = g.inverse_displacements(camera, a, d2)
+        b1 = np.array([d1.x - a.x, d1.y - a.y])
+        b2 = np.array([d2.x - a.x, d2.y - a.y])
+        cosang = abs(b1 @ b2) / (np.linalg.norm(b1) * np.linalg.norm(b2))
+        expected = math.degrees(math.acos(min(1.0, cosang)))  # lines: mod 180 deg
+        assert g.baseline_angle_error(rho1, rho2, camera.fu) == pytest.approx(expected, abs=1e-7)
+    assert g.baseline_angle(0.0, 400.0) == 0.0
+    assert g.baseline_angle(math.inf, 400.0) == 90.0
+    assert math.isnan(g.baseline_angle_error(math.nan, 0.0, 400.0))

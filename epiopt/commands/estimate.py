@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ContourError, EpioptError, EstimationError
+from ..geometry import baseline_angle_error
 
 __all__ = [
     "EXACT_N_CTRL",
@@ -149,21 +150,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 # --------------------------------------------------------------------------- compute
-def baseline_error_deg(rho_est: float, rho_true: float, fu: float) -> float:
-    """Angle (degrees, in [0, 90]) between an estimated and the true baseline line.
-
-    In the camera frame the baseline through the centre and the epipole
-    ``u0 + 1 / rho`` has the direction ``(x, z) ~ (1, fu rho)``, i.e. the angle
-    ``psi = atan2(1, fu rho)`` from the optical axis, modulo 180 degrees (the epipole
-    does not tell the baseline's sign). This stays meaningful when the epipole is far
-    outside the image (``rho -> 0``). nan when an estimate is missing.
-    """
-    if not (math.isfinite(rho_est) and not math.isnan(rho_true)):
-        return math.nan
-    psi_e = math.atan2(1.0, fu * rho_est)
-    psi_t = math.atan2(1.0, fu * rho_true) if math.isfinite(rho_true) else 0.0
-    d = abs(psi_e - psi_t) % math.pi
-    return math.degrees(min(d, math.pi - d))
+#: The error measure of the issue and the benchmarks (kept under this name for scripts).
+baseline_error_deg = baseline_angle_error
 
 
 @dataclass
