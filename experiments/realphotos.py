@@ -1,0 +1,417 @@
+"""New figure: epipoles estimated on real photographs against the calibration's.
+
+Data: the Middlebury multi-view stereo "dinoSparseRing" set (Seitz, Curless, Diebel,
+Scharstein, Szeliski, CVPR 2006): 16 calibrated 640 x 480 photographs of a white,
+untextured dinosaur on black, from camera centres on one circle. The images are not
+shipped: the script reads them from ``--data DIR``, else ``$EPIOPT_MIDDLEBURY``, else
+``../shared/data/middlebury-dinoSparseRing`` next to the source checkout. Nothing of
+the photographs is copied into the output folder: the figure re-reads the two views it
+shows from the data folder recorded in ``data.json``.
+
+Pipeline (``epiopt.datasets``): every view is re-imaged by a virtual upright camera
+with the same centre (optical axis in the ring plane, fu = fv = 900 px) through the
+rotation homography ``H = K_v R_v R^-1 K^-1``; the object's outer silhouette contour
+(grey threshold 0.19, closing 10 px, sub-pixel tracing) is extracted in the real
+photograph and its points are mapped with ``H``; a closed cubic B-spline is fitted
+(``epiopt.contours``, the number of control points chosen by the package's rule
+``choose_n_ctrl`` on its ladder extended by 96 and 128: the spines have detail at every
+scale and the rule picks 128 for every view); the epipoles of a view pair are
+estimated from the one contour pair (``epiopt.estimation.EpipoleEstimator``) and
+compared with the epipoles of the virtual projection matrices.
+
+Estimators: ``symmetric`` (the paper's Eq. (9): ``p = 1``, ``rho_d = -rho_a``, no focal
+length) and ``calibrated`` (known fu: the label scale ``kappa(rho_a, rho_d)``), both in
+the package's default NLP form.
+
+Error: in each camera, the angle between the estimated and the true baseline
+direction in the horizontal plane, as lines (mod 180 deg); the error of a pair is the
+larger of its two cameras' errors.
+
+Priors (stated, the same for every pair, never tuned per pair): the sense of rotation
+(``theta = alpha_j - alpha_i < 0`` from view i to view i + k: the views go clockwise
+round the ring seen from above, as a robot knows from its odometry; the script reads
+this one sign from the calibration for the whole set) and "near
+symmetric" (the cameras move on a circle round the object, looking at it; among
+equally good minima the most symmetric is preferred).
+
+Configurations (``configs`` in ``data.json``): ``symmetric`` and ``calibrated`` (NLP,
+both priors; the figure and the key claim), the same ``*_no_prior``,
+``calibrated_16_starts`` (more IPOPT starts), ``calibrated_ladder64`` (splines on the
+package's default ladder, at most 64 control points), ``symmetric_grid`` and
+``calibrated_grid`` (the exhaustive grid search, 0.25 deg), and a sweep of the grid
+resolution (``grid_resolution_sweep``). ``label_check`` gives, per pair, the label
+scale ``kappa - 1`` at the true epipoles (the signal that places a calibrated
+estimate along the nearly symmetric family of solutions) and the measured label
+ratios' deviation from it (the data's inconsistency).
+
+Views: views 2 and 3 (file numbers) are left out because their silhouettes touch
+the image border (a cut contour gives wrong tangents), view 6 because it is not in the
+authors' list of good silhouettes. Pairs: (i, i + k) for k = 2..5 (47 to 117 deg of
+rotation) with both views usable; ``--quick`` keeps k = 3, 4.
+
+Self-checks: the data side (virtual poses reproduce the epipoles of the projection
+matrices; both true epipoles on the horizon), at least ten pairs, and the key claim
+of the issue: the median pair error of the calibrated estimator is at most 2 deg.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import time
+
+import numpy as np
+from _common import check, finite, plt, run, save_figure
+
+from epiopt.contours import N_CTRL_LADDER, choose_n_ctrl, fit_closed_bspline
+from epiopt.datasets import (
+    baseline_angle_error,
+    load_middlebury_ring,
+    rectified_silhouette_contour,
+    rectified_view,
+    true_epipoles,
+)
+from epiopt.errors import ContourError, EpioptError
+from epiopt.estimation import EpipoleEstimator, EstimatorOptions, Prior
+from epiopt.geometry import inverse_displacements, wrap_angle
+from epiopt.tangents import tangent_parameters
+
+#: Data folder given on the command line (``--data``), else None (env / default).
+DATA_PATH: str | None = None
+#: Ring steps k of the view pairs (i, i + k).
+STEPS, QUICK_STEPS = (2, 3, 4, 5), (3, 4)
+#: Ladder of control-point numbers for the dinosaur's contours: the package ladder plus
+#: 96 and 128 (its spines have detail at every scale, and the package rule keeps
+#: asking for more: 128 caps the size of the NLP).
+LADDER = tuple(N_CTRL_LADDER) + (96, 128)
+#: The pair drawn in the figure (file numbers 1 and 5, as in the design notes).
+FIG_PAIR = (0, 4)
+#: Key claim: median pair error of the calibrated estimator, degrees.
+TARGET_MEDIAN_DEG = 2.0
+#: Data-side tolerances: relative agreement of the epipoles, horizon offset (pixels).
+RHO_RTOL, HORIZON_TOL_PX = 1e-9, 1e-7
+
+#: Estimator configurations: key -> (method, variant kwargs, options, prior?, ladder).
+CONFIGS = {
+    "symmetric": ("nlp", {"symmetric": True}, {}, True, LADDER),
+    "calibrated": ("nlp", {"calibrated": True}, {}, True, LADDER),
+    "symmetric_no_prior": ("nlp", {"symmetric": True}, {}, False, LADDER),
+    "calibrated_no_prior": ("nlp", {"calibrated": True}, {}, False, LADDER),
+    "calibrated_16_starts": ("nlp", {"calibrated": True}, {"n_starts": 16}, True, LADDER),
+    "calibrated_ladder64": ("nlp", {"calibrated": True}, {}, True, tuple(N_CTRL_LADDER)),
+    "symmetric_grid": ("grid", {"symmetric": True}, {}, True, LADDER),
+    "calibrated_grid": ("grid", {"calibrated": True}, {}, True, LADDER),
+}
+#: Grid resolutions (deg) of the calibrated grid search's sensitivity study.
+GRID_RESOLUTIONS, QUICK_GRID_RESOLUTIONS = (0.1, 0.25, 0.5, 1.0), (0.25, 0.5, 1.0)
+#: The configurations drawn in the error figure.
+PLOTTED = ("symmetric", "calibrated", "calibrated_grid")
+
+
+def _views(ds):
+    """Per-view records and the contours of the usable views."""
+    views, contours = [], {}
+    for v in ds.views:
+        c = rectified_silhouette_contour(ds, v.index, allow_cut=True)
+        usable = v.good_silhouette and not c.touches_border
+        why = ("" if usable else "silhouette touches the image border" if c.touches_border
+               else "not in the authors' list of good silhouettes")
+        views.append({"index": v.index, "name": v.name, "touches_border": c.touches_border,
+                      "good_silhouette": v.good_silhouette, "usable": usable,
+                      "excluded_because": why, "n_points": len(c.points),
+                      "area_px2": c.area})
+        if usable:
+            contours[v.index] = c
+    return views, contours
+
+
+def _data_side(ds) -> dict:
+    """Largest deviations of the virtual geometry from the projection matrices."""
+    worst_rel, worst_v = 0.0, 0.0
+    for i, j in itertools.permutations(range(len(ds)), 2):
+        te = true_epipoles(ds, i, j)
+        ref = np.array(inverse_displacements(ds.camera, ds.poses[i], ds.poses[j]))
+        got = np.array([te.rho_a, te.rho_d])
+        worst_rel = max(worst_rel, float(np.max(np.abs(got - ref) / np.abs(ref))))
+        for e in (te.e_a, te.e_d):
+            worst_v = max(worst_v, abs(e[1] / e[2] - ds.camera.v0))
+    return {"max_rel_rho_deviation": worst_rel, "max_horizon_offset_px": worst_v}
+
+
+def _theta_sign(ds, pairs) -> int:
+    """The sense of rotation of the pairs (one value for the set; the user's prior)."""
+    signs = {int(np.sign(wrap_angle(ds.poses[j].alpha - ds.poses[i].alpha)))
+             for i, j in pairs}
+    if len(signs) != 1:
+        raise EpioptError(f"the pairs do not all turn the same way: {signs}")
+    return signs.pop()
+
+
+def _solve(est, spl_a, spl_d, cam, prior) -> tuple[object, float]:
+    t0 = time.perf_counter()
+    res = est.solve([spl_a], [spl_d], cam.principal_point, focal=cam.fu, prior=prior)
+    return res, time.perf_counter() - t0
+
+
+def _label_check(ds, i, j, spl_a, spl_d) -> dict:
+    """Label consistency at the true epipoles (what the calibrated model can see).
+
+    For planar motion and a known focal length the outer-tangent labels satisfy
+    ``eta_d = kappa eta_a`` with ``kappa = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))``
+    (design notes, section 5). ``kappa - 1`` is the signal that places the epipoles
+    along the nearly symmetric family of solutions; the measured ratios' deviation
+    from ``kappa`` is the data's inconsistency (calibration, segmentation, spline fit).
+    """
+    cam = ds.camera
+    te = true_epipoles(ds, i, j)
+    kappa = math.sqrt((1 + (cam.fu * te.rho_a) ** 2) / (1 + (cam.fu * te.rho_d) ** 2))
+    la = tangent_parameters(spl_a, te.rho_a, cam.principal_point).outer_labels
+    ld = tangent_parameters(spl_d, te.rho_d, cam.principal_point).outer_labels
+    ratio = ld / la
+    return {"kappa_true": kappa, "label_ratios": ratio.tolist(),
+            "ratio_error_pct": ((ratio / kappa - 1.0) * 100.0).tolist()}
+
+
+def _row(ds, i, j, res, dt) -> dict:
+    cam = ds.camera
+    te = true_epipoles(ds, i, j)
+    row = {"i": i, "j": j, "names": [ds.views[i].name, ds.views[j].name],
+           "success": bool(res.success), "ambiguous": bool(res.ambiguous),
+           "reason": res.reason, "time_s": dt, "n_minima": len(res.minima),
+           "rho_a": res.rho_a, "rho_d": res.rho_d,
+           "true_rho_a": te.rho_a, "true_rho_d": te.rho_d,
+           "minima": [{"rho_a": m.rho_a, "rho_d": m.rho_d, "objective": m.objective}
+                      for m in res.minima]}
+    if res.success:
+        ea = baseline_angle_error(res.rho_a, te.rho_a, cam.fu)
+        ed = baseline_angle_error(res.rho_d, te.rho_d, cam.fu)
+        row.update(err_a_deg=ea, err_d_deg=ed, err_deg=max(ea, ed))
+    else:
+        row.update(err_a_deg=None, err_d_deg=None, err_deg=None)
+    return row
+
+
+def _summary(rows) -> dict:
+    err = np.array([r["err_deg"] for r in rows if r["err_deg"] is not None])
+    failed = sum(not r["success"] for r in rows)
+    # a failed pair counts as 90 deg (the largest line error) in the median
+    err_all = np.concatenate([err, np.full(failed, 90.0)])
+    return {"n_pairs": len(rows), "n_failed": failed,
+            "n_ambiguous": sum(r["ambiguous"] for r in rows),
+            "median_deg": float(np.median(err_all)) if len(err_all) else None,
+            "median_successful_deg": float(np.median(err)) if len(err) else None,
+            "p75_deg": float(np.percentile(err_all, 75)) if len(err_all) else None,
+            "max_deg": float(np.max(err_all)) if len(err_all) else None,
+            "n_within_2deg": int(np.sum(err <= 2.0)),
+            "median_time_s": float(np.median([r["time_s"] for r in rows]))}
+
+
+def _figure_data(ds, i, j, splines, results) -> dict:
+    """Spline samples and tangents of one pair (the images are re-read by ``plot``)."""
+    cam = ds.camera
+    te = true_epipoles(ds, i, j)
+    fig = {"i": i, "j": j, "principal_point": list(cam.principal_point),
+           "size": [cam.width, cam.height], "focal": cam.fu, "contours": [],
+           "true": {"rho": [te.rho_a, te.rho_d]}, "estimates": {}}
+    for k in (i, j):
+        fig["contours"].append(splines[k].sample(600).tolist())
+
+    def tangents(rho_a, rho_d):
+        pts = []
+        for k, rho in ((i, rho_a), (j, rho_d)):
+            try:
+                pts.append(tangent_parameters(splines[k], rho, cam.principal_point)
+                           .outer_points.tolist())
+            except ContourError:
+                pts.append(None)
+        return pts
+
+    fig["true"]["tangent_points"] = tangents(te.rho_a, te.rho_d)  # "true" of STYLES
+    for key, res in results.items():
+        if res.success:
+            fig["estimates"][key] = {"rho": [res.rho_a, res.rho_d],
+                                     "tangent_points": tangents(res.rho_a, res.rho_d)}
+    return fig
+
+
+def compute(args) -> dict:
+    ds = load_middlebury_ring(DATA_PATH)
+    cam = ds.camera
+    views, contours = _views(ds)
+    usable = sorted(contours)
+    steps = QUICK_STEPS if args.quick else STEPS
+    pairs = [(i, i + k) for k in steps for i in usable if i + k in contours]
+    theta_sign = _theta_sign(ds, pairs)
+    prior = Prior(theta_sign=theta_sign, near_symmetric=True)
+
+    splines, fits = {}, {}
+    for ladder in sorted({cfg[4] for cfg in CONFIGS.values()}):
+        for k in usable:
+            n, info = choose_n_ctrl(contours[k].points, ladder=ladder)
+            sp = fit_closed_bspline(contours[k].points, n_ctrl=n)
+            splines[(ladder, k)] = sp
+            fits.setdefault(f"ladder_max_{max(ladder)}", {})[ds.views[k].name] = {
+                "n_ctrl": n, "rms_px": sp.rms_residual, "noise_px": info["noise"]}
+
+    estimators, configs, fig_results = {}, {}, {}
+    for key, (method, kw, opts, use_prior, ladder) in CONFIGS.items():
+        sig = (method, tuple(sorted(kw)), tuple(sorted(opts.items())))
+        if sig not in estimators:
+            estimators[sig] = EpipoleEstimator(1, method=method,
+                                               options=EstimatorOptions(**opts), **kw)
+        rows = []
+        for i, j in pairs:
+            res, dt = _solve(estimators[sig], splines[(ladder, i)], splines[(ladder, j)],
+                             cam, prior if use_prior else None)
+            rows.append(_row(ds, i, j, res, dt))
+            if (i, j) == FIG_PAIR and key in PLOTTED:
+                fig_results[key] = res
+        configs[key] = {"method": method, "variant": kw, "options": opts,
+                        "prior": prior.to_dict() if use_prior else None,
+                        "ladder": list(ladder), "pairs": rows, "summary": _summary(rows)}
+
+    # Sensitivity of the exhaustive search to its grid (same data, same prior).
+    sweep = []
+    for res_deg in QUICK_GRID_RESOLUTIONS if args.quick else GRID_RESOLUTIONS:
+        est = EpipoleEstimator(1, method="grid", calibrated=True,
+                               options=EstimatorOptions(grid_resolution=res_deg))
+        rows = [_row(ds, i, j, *_solve(est, splines[(LADDER, i)], splines[(LADDER, j)],
+                                       cam, prior)) for i, j in pairs]
+        sweep.append({"resolution_deg": res_deg, **_summary(rows)})
+
+    labels = [{"i": i, "j": j, **_label_check(ds, i, j, splines[(LADDER, i)],
+                                               splines[(LADDER, j)])} for i, j in pairs]
+    figure = None
+    if FIG_PAIR[0] in contours and FIG_PAIR[1] in contours:
+        figure = _figure_data(ds, *FIG_PAIR, {k: splines[(LADDER, k)] for k in usable},
+                              fig_results)
+    return {
+        "data": str(ds.path), "camera": {"fu": cam.fu, "fv": cam.fv, "u0": cam.u0,
+                                         "v0": cam.v0, "width": cam.width,
+                                         "height": cam.height},
+        "ring": {"radius_m": ds.ring.radius, "plane_residual_m": ds.ring.plane_residual,
+                 "circle_residual_m": ds.ring.circle_residual},
+        "poses": [p.as_array() for p in ds.poses],
+        "data_side": _data_side(ds), "views": views, "fits": fits,
+        "steps": list(steps), "pairs": pairs, "theta_sign": theta_sign,
+        "error_measure": "angle between estimated and true baseline lines in the "
+                         "horizontal plane, per camera, mod 180 deg; pair error = max of "
+                         "the two cameras; a failed solve counts as 90 deg",
+        "configs": configs, "grid_resolution_sweep": sweep, "label_check": labels,
+        "label_check_summary": {
+            "median_abs_kappa_minus_1_pct": float(np.median(
+                [abs(r["kappa_true"] - 1.0) * 100 for r in labels])),
+            "median_abs_ratio_error_pct": float(np.median(
+                np.abs([r["ratio_error_pct"] for r in labels]))),
+        },
+        "figure": figure,
+    }
+
+
+STYLES = {"true": ("#009E73", "-", "true"),
+          "calibrated": ("#D55E00", "--", "calibrated NLP"),
+          "symmetric": ("#0072B2", ":", "symmetric NLP (p = 1)"),
+          "calibrated_grid": ("#CC79A7", "-.", "calibrated grid")}
+
+
+def _draw_view(ax, fig_data, col, img):
+    pp = np.array(fig_data["principal_point"])
+    w, h = fig_data["size"]
+    ax.imshow(img, cmap="gray", vmin=0, vmax=1, extent=(-0.5, w - 0.5, h - 0.5, -0.5))
+    c = np.array(fig_data["contours"][col])
+    ax.plot(*np.vstack([c, c[:1]]).T, color="#E69F00", lw=0.8, label="B-spline contour")
+    ax.axhline(pp[1], color="#56B4E9", lw=0.8, ls="-.", label="horizon v = v0")
+    for key, ent in [("true", fig_data["true"]), *fig_data["estimates"].items()]:
+        color, ls, label = STYLES[key]
+        rho, tp = ent["rho"][col], ent["tangent_points"][col]
+        if tp is None:
+            continue
+        # the epipole is far outside the image: draw the tangent lines towards it
+        e = pp + np.array([1.0 / rho if rho != 0 else 1e9, 0.0])
+        for p in np.array(tp):
+            d = p - e
+            ax.plot(e[0] + np.array([0.0, 1.15]) * d[0], e[1] + np.array([0.0, 1.15]) * d[1],
+                    color=color, ls=ls, lw=1.0)
+            ax.plot(*p, "o", color=color, ms=3)
+        ax.plot([], [], color=color, ls=ls, label=f"{label}: de = {1 / rho:.0f} px")
+    ax.set_xlim(-0.5, w - 0.5)
+    ax.set_ylim(h - 0.5, -0.5)
+    k = fig_data["i" if col == 0 else "j"]
+    ax.set_title(f"view {k + 1} ({'actual' if col == 0 else 'desired'})")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.06), fontsize=6, frameon=False)
+    ax.grid(False)
+
+
+def plot(data: dict, out) -> None:
+    fig_data = data.get("figure")
+    if fig_data is not None:
+        # The photographs are not copied into the output: the two rectified views are
+        # made again from the data folder recorded in data.json (same virtual camera).
+        ds = load_middlebury_ring(data["data"], focal=fig_data["focal"])
+        check(list(ds.camera.principal_point) == fig_data["principal_point"],
+              "the data folder's virtual camera differs from the saved one")
+        fig, axes = plt.subplots(1, 2, figsize=(6.4, 8.0))
+        for col, ax in enumerate(axes):
+            img = rectified_view(ds, fig_data["i" if col == 0 else "j"])
+            _draw_view(ax, fig_data, col, img)
+        fig.suptitle("dinoSparseRing rectified to upright cameras: outer epipolar tangents\n"
+                     "(epipoles far outside the images, on the horizon)")
+        save_figure(fig, out, "realphotos_pair")
+    fig, ax = plt.subplots(figsize=(8.0, 3.6))
+    pairs = data["configs"]["calibrated"]["pairs"]
+    x = np.arange(len(pairs))
+    width = 0.8 / len(PLOTTED)
+    for n, key in enumerate(PLOTTED):
+        rows = data["configs"][key]["pairs"]
+        err = finite([r["err_deg"] for r in rows])
+        err = np.where(np.isnan(err), 90.0, err)
+        amb = np.array([r["ambiguous"] for r in rows])
+        fail = np.array([not r["success"] for r in rows])
+        xs = x + (n - (len(PLOTTED) - 1) / 2) * width
+        s = data["configs"][key]["summary"]
+        ax.bar(xs, err, width=width, color=STYLES[key][0],
+               label=f"{STYLES[key][2]}: median {s['median_deg']:.2f} deg")
+        ax.plot(xs[amb], err[amb] * 1.3, "kv", ms=3, label="flagged ambiguous" if n == 0
+                else None)
+        ax.plot(xs[fail], err[fail], "rx", ms=5, label="failed (counted 90 deg)" if n == 0
+                else None)
+    ax.axhline(TARGET_MEDIAN_DEG, color="k", lw=0.8, ls="--", label="2 deg target")
+    ax.set_yscale("log")
+    ax.set_ylim(0.01, 200)
+    ax.set_xticks(x, [f"{r['i'] + 1}-{r['j'] + 1}" for r in pairs], rotation=90, fontsize=6)
+    ax.set_xlabel("view pair (file numbers)")
+    ax.set_ylabel("baseline direction error (deg)")
+    ax.set_title("dinoSparseRing: epipole estimates from one contour pair vs calibration")
+    ax.legend(fontsize=6, ncol=3, loc="upper left")
+    save_figure(fig, out, "realphotos_errors")
+
+
+def checks(data: dict) -> None:
+    ds = data["data_side"]
+    check(ds["max_rel_rho_deviation"] <= RHO_RTOL,
+          f"virtual poses miss the true epipoles by {ds['max_rel_rho_deviation']:.2g} "
+          f"(relative) > {RHO_RTOL:g}")
+    check(ds["max_horizon_offset_px"] <= HORIZON_TOL_PX,
+          f"a true epipole is {ds['max_horizon_offset_px']:.2g} px off the horizon")
+    excluded = [v["index"] + 1 for v in data["views"] if not v["usable"]]
+    check(excluded == [2, 3, 6], f"expected views 2, 3 and 6 to be left out, got {excluded}")
+    s = data["configs"]["calibrated"]["summary"]
+    check(s["n_pairs"] >= 10, f"only {s['n_pairs']} view pairs (at least 10 needed)")
+    check(s["median_deg"] <= TARGET_MEDIAN_DEG,
+          f"median pair error of the calibrated estimator {s['median_deg']:.2f} deg > "
+          f"{TARGET_MEDIAN_DEG} deg over {s['n_pairs']} pairs ({s['n_failed']} failed, "
+          f"{s['n_ambiguous']} ambiguous)")
+
+
+def _main() -> None:
+    global DATA_PATH
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--data", metavar="DIR", default=None)
+    known, rest = pre.parse_known_args()
+    DATA_PATH = known.data
+    run(compute, plot, checks, __doc__, argv=rest)
+
+
+if __name__ == "__main__":
+    _main()
