@@ -365,7 +365,8 @@ class ContourMeasurement:
 
     def __init__(self, scene, desired: PlanarPose, *, n_ctrl: int | None = None,
                  n_points: int = 256, check_visibility: bool = True,
-                 estimator_kwargs: dict | None = None) -> None:
+                 estimator_kwargs: dict | None = None,
+                 principal_point_error_px: float = 0.0) -> None:
         try:
             from .contours import fit_closed_bspline
         except ImportError as exc:
@@ -381,7 +382,9 @@ class ContourMeasurement:
         self.n_ctrl = n_ctrl
         self.n_points = n_points
         self.check_visibility = check_visibility
-        self.principal_point = scene.camera.principal_point
+        # the principal point the robot assumes: off by principal_point_error_px in u0
+        u0, v0 = scene.camera.principal_point
+        self.principal_point = (u0 + float(principal_point_error_px), v0)
         try:
             self.splines_d = self._splines(desired)
         except EpioptError as exc:
@@ -479,13 +482,15 @@ def make_measurement(name: str, scenario: Scenario) -> MeasurementModel:
     if name == "contours":
         return ContourMeasurement(scenario.scene, p.desired, n_ctrl=p.n_ctrl,
                                   check_visibility=p.check_visibility,
-                                  estimator_kwargs=p.estimator)
+                                  estimator_kwargs=p.estimator,
+                                  principal_point_error_px=p.principal_point_error_px)
     if name == "image":
         return ImageMeasurement(scenario.scene, p.desired, n_ctrl=p.n_ctrl,
                                 check_visibility=p.check_visibility,
                                 supersample=p.render_supersample,
                                 noise_sigma=p.render_noise_sigma, seed=p.seed,
-                                estimator_kwargs=p.estimator)
+                                estimator_kwargs=p.estimator,
+                                principal_point_error_px=p.principal_point_error_px)
     raise ScenarioError(f"unknown measurement {name!r}")
 
 

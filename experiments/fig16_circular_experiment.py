@@ -1,0 +1,377 @@
+"""Figs. 16-17: the circular-motion experiment (Section 6.1.1) re-enacted with camera images.
+
+Paper, Section 6.1.1: "The initial position of the camera-robot is rotated 60 deg about the
+center of a circular trajectory whose radius, equal to 1 m, is assumed to be known. The
+object is 0.8 m from the center of rotation." Only the football, with its upper epipolar
+tangent; images at "about 2.5 frames/s", robot moved by Eq. (15)-(16) with
+``lambda = 20`` (pixel rad)/s. "After about 20 s, the visual servoing algorithm leads the
+control variable in (16), practically to 0. The experiment stops with an error of a few
+degrees. Figure 17 shows the superimposed final and desired apparent contours." The
+paper blames the steady-state error on the proportional law and suggests a
+proportional-integral action.
+
+The run is the shipped scenario ``exp_circular_known`` (the football-only scene
+``circular``, fu = 400 px assumed, principal point (160, 120) px; start
+``(0.5, -0.866, 120 deg)``, goal ``(1, 0, 180 deg)``, 300 s). Each camera frame renders the
+image (:func:`epiopt.imaging.render`), extracts the contour, fits a closed B-spline and
+estimates the epipole with the one-object symmetric estimator (the paper's Eq. (9):
+on the circle ``rho_d = -rho_a``), then Eq. (16) is applied with a zero-order hold
+(:func:`epiopt.simulation.simulate`, ``measurement = "image"``). Beside the paper's P law
+the script runs the PI variant: ``lambda_i`` the largest integral gain whose
+linearised overshoot from the start is the heading tolerance (:func:`pi_gain`). In this
+model the robot follows its commands exactly, so the P law has no steady-state error
+(the plant integrates) and an integral action can only overshoot and slow the approach:
+the paper's steady-state error came from its robot, not from the law.
+
+Time scale: the gain acts on pixel-valued measures; on the circle
+``rho_a = tan(theta/2) / fu`` and Eq. (16) gives exactly
+``sin(theta/2) = sin(theta_0/2) exp(-lambda t / (2 fu))`` (continuous time), a time
+constant ``2 fu / lambda = 40 s`` here: 60 deg -> 0.5 deg takes about 190 s, where the
+paper reports "about 20 s" on its robot (its gain units or focal length differ).
+
+Outputs: ``fig16.png`` (setup from above with the trajectory, the control variable of
+Eq. (16) and the heading error against the closed form), ``fig17.png`` (final and
+desired contours superimposed, extracted from images rendered at the final and
+desired poses, for the P and PI runs).
+
+Self-checks: every frame measured; the football fully in the image at every frame pose;
+the camera stays on the 1 m circle (Eq. (15), 1e-5 m); per-frame epipole directions
+from the images within 0.5 deg of the exact ones (:func:`epiopt.geometry.inverse_displacements`)
+from t = 1 s on (before, the start view is the mirror image of the desired one in the
+shipped scene, and Eq. (9) with one object is undetermined: see ``CHECK_FROM_S``);
+the heading error decays at the closed-form rate ``lambda / (2 fu)`` within 2 %; full
+mode: the P run converged, final error <= 1 cm and <= 0.5 deg.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from _common import check, draw_pose, executor_from, finite, plt, run, save_figure
+
+from epiopt.parallel import parallel_map
+
+SCENARIO = "exp_circular_known"
+TOL_POSITION_M, TOL_HEADING_DEG = 0.01, 0.5
+TOL_EPIPOLE_DEG = 0.5
+#: Frames before this time are left out of the epipole check (their errors are reported):
+#: in the shipped ``circular`` scene the football lies on the bisector of the start and goal
+#: poses with its long axis along it, so the start view is the mirror image of the desired
+#: view and the one-object symmetric estimate (Eq. (9)) is undetermined there; it becomes
+#: determined as the camera leaves the start (6 deg, 1.2 deg, 0.5 deg error at the first
+#: three frames, below 0.3 deg after).
+CHECK_FROM_S = 1.0
+TOL_RATE = 0.02
+TOL_CIRCLE_M = 1e-5
+QUICK_DURATION_S = 60.0
+#: Heading errors used for the decay-rate fit (degrees): away from the start's transient
+#: (the first frame interval) and above the level where estimation noise matters.
+RATE_FIT_DEG = (1.0, 55.0)
+
+
+def pi_gain(scenario) -> float:
+    """Integral gain of the PI variant, pixel rad/s^2 (rule below; 0 < lambda_i).
+
+    Near the goal both angular laws are first order: known radius, Eq. (16) on the circle
+    (``rho_a = tan(theta/2) / fu``) gives ``theta_dot = -a theta`` with
+    ``a = lambda / (2 fu)``; unknown radius, the ``psi`` law of Eq. (19)
+    (``m_s ~ theta / fu``) gives ``a = lambda_a / fu``. The integral action adds
+    ``-b int theta``, ``b = lambda_i / (2 fu)`` resp. ``lambda_i / fu``: poles of
+    ``s^2 + a s + b``. The plant integrates, so the P law has no steady-state error and
+    any ``b > 0`` makes ``theta`` overshoot (``int theta dt`` must return to 0). Rule: the
+    largest ``b`` whose linearised overshoot from the start (``theta_0``, 60 deg) is the
+    heading tolerance (0.5 deg), ``b = k a^2`` with ``k`` from the closed-form step
+    response (``k ~ 0.5 / 60``; critical damping, ``k = 1/4``, would overshoot 13 %).
+    """
+    import math
+
+    from scipy.optimize import brentq
+
+    p, c, fu = scenario.params, scenario.params.control, scenario.camera.fu
+    theta0 = abs(math.remainder(p.initial.alpha - p.desired.alpha, 2.0 * math.pi))
+    ratio = math.radians(p.tol_heading_deg) / theta0
+
+    def overshoot(k: float) -> float:  # -min_t theta(t) / theta_0 for a = 1, b = k
+        d = math.sqrt(1.0 - 4.0 * k)
+        r1, r2 = (-1.0 + d) / 2.0, (-1.0 - d) / 2.0  # slow, fast
+        t = math.log(r2 * r2 / (r1 * r1)) / (r1 - r2)
+        return -(r1 * math.exp(r1 * t) - r2 * math.exp(r2 * t)) / (r1 - r2)
+
+    k = brentq(lambda k: overshoot(k) - ratio, 1e-9, 0.2499)
+    if c.radius is not None:
+        a, scale = c.lambda_ / (2.0 * fu), 2.0 * fu
+    else:
+        a, scale = c.lambda_a / fu, fu
+    return k * a * a * scale
+
+
+def epipole_direction_deg(fu: float, rho) -> np.ndarray:
+    """Angle of the epipole direction from the optical axis, degrees (90 at infinity)."""
+    return np.degrees(np.arctan2(1.0, fu * np.asarray(rho, dtype=float)))
+
+
+def frame_errors(scenario, frames: list[dict]) -> dict:
+    """Exact ``(rho_a, rho_d)`` at each frame pose and the estimates' direction errors."""
+    from epiopt.geometry import PlanarPose, inverse_displacements
+
+    cam, desired = scenario.camera, scenario.params.desired
+    exact, est = [], []
+    for f in frames:
+        exact.append(inverse_displacements(cam, PlanarPose.from_degrees(*f["pose"]), desired))
+        est.append((np.nan if f["rho_a"] is None else f["rho_a"],
+                    np.nan if f["rho_d"] is None else f["rho_d"]))
+    exact, est = np.array(exact, dtype=float), np.array(est, dtype=float)
+    err = epipole_direction_deg(cam.fu, est) - epipole_direction_deg(cam.fu, exact)
+    return {"t": [f["t"] for f in frames], "rho_exact": exact.tolist(),
+            "rho_estimated": est.tolist(), "direction_error_deg": err.tolist()}
+
+
+def view_contours(scenario, pose) -> dict:
+    """Contours (render + extract, as the loop does) and exact conic samples at a pose."""
+    from epiopt.imaging import extract_contours, render
+
+    image = render(scenario.scene, pose, supersample=scenario.params.render_supersample)
+    contours = extract_contours(image, expected=len(scenario.scene.objects))
+    conics = scenario.scene.apparent_contours(pose)
+    return {"pose": [pose.x, pose.y, pose.alpha_deg],
+            "contours": [c.tolist() for c in contours],
+            "conics": [c.sample(180).tolist() for c in conics]}
+
+
+def visibility_margins(scenario, poses_deg) -> list[float]:
+    """Smallest distance (px) of the objects' contours to the image border per pose."""
+    from epiopt.geometry import PlanarPose
+
+    cam = scenario.camera
+    out = []
+    for pose in poses_deg:
+        vis = scenario.scene.visibility(PlanarPose.from_degrees(*pose), margin=0.0)
+        m = min(min(v.bbox[0] + 0.5, cam.width - 0.5 - v.bbox[1], v.bbox[2] + 0.5,
+                    cam.height - 0.5 - v.bbox[3]) for v in vis.objects)
+        out.append(m if vis.ok else -abs(m) - 1.0)
+    return out
+
+
+def run_law(item: dict) -> dict:
+    """One run of the experiment in the image loop (picklable work item)."""
+    from epiopt.geometry import PlanarPose
+    from epiopt.scenario import load_scenario
+    from epiopt.simulation import simulate
+
+    scenario = load_scenario(SCENARIO)
+    overrides = dict(item["overrides"])
+    if item["law"] == "PI":
+        overrides["lambda_i"] = pi_gain(scenario)
+    scenario = scenario.replace(**overrides)
+    res = simulate(scenario)
+    out = res.to_dict(trajectory=True)
+    out["law"] = item["law"]
+    out["lambda_i"] = scenario.params.control.lambda_i
+    out["frame_errors"] = frame_errors(scenario, res.frames)
+    out["visibility_margin_px"] = visibility_margins(scenario, [f["pose"] for f in res.frames])
+    out["final_view"] = view_contours(scenario, PlanarPose(*res.final_pose))
+    return out
+
+
+def compute(args) -> dict:
+    from epiopt.scenario import load_scenario
+
+    scenario = load_scenario(SCENARIO)
+    overrides = {"duration_s": QUICK_DURATION_S} if args.quick else {}
+    items = [{"law": law, "overrides": overrides} for law in ("P", "PI")]
+    with executor_from(args) as ex:
+        runs = parallel_map(run_law, items, executor=ex, progress=not args.quiet,
+                            desc="fig16")
+    p, cam = scenario.params, scenario.camera
+    obj = scenario.scene.objects[0]
+    L = np.linalg.cholesky(np.asarray(obj.shape_matrix())[:2, :2])
+    t = np.linspace(0.0, 2.0 * math.pi, 73)
+    footprint = (np.asarray(obj.center)[:2, None] + L @ np.vstack([np.cos(t), np.sin(t)])).T
+    summary = {}
+    for r in runs:
+        err = finite(r["frame_errors"]["direction_error_deg"]).reshape(-1, 2)
+        late = finite(r["frame_errors"]["t"]) >= CHECK_FROM_S
+        summary[r["law"]] = {
+            "position_error_m": r["position_error_m"],
+            "orientation_error_deg": r["orientation_error_deg"],
+            "converged": r["converged"], "time_to_converge_s": r["time_to_converge_s"],
+            "failed_frames": r["failed_frames"], "frames": r["frames"],
+            "lambda_i": r["lambda_i"],
+            "max_epipole_direction_error_deg": float(np.nanmax(np.abs(err))),
+            "max_epipole_direction_error_deg_from_1s": float(np.nanmax(np.abs(err[late]))),
+            "first_frames_epipole_direction_error_deg": np.abs(err[:3, 0]).tolist(),
+            "median_epipole_direction_error_deg": float(np.nanmedian(np.abs(err))),
+            "min_visibility_margin_px": float(min(r["visibility_margin_px"])),
+            "wall_time_s": r["wall_time_s"],
+        }
+        print(f"{r['law']:3s}: final error {r['position_error_m']:.3g} m, "
+              f"{r['orientation_error_deg']:.3g} deg; {r['reason']}")
+    return {
+        "scenario": {"name": scenario.name, "initial": [p.initial.x, p.initial.y,
+                                                        p.initial.alpha_deg],
+                     "desired": [p.desired.x, p.desired.y, p.desired.alpha_deg],
+                     "radius_m": p.control.radius, "lambda": p.control.lambda_,
+                     "frame_rate_hz": p.frame_rate_hz, "duration_s": p.duration_s
+                     if not args.quick else QUICK_DURATION_S},
+        "camera": {"fu": cam.fu, "u0": cam.u0, "v0": cam.v0, "width": cam.width,
+                   "height": cam.height},
+        "object": {"name": obj.name, "center": list(map(float, obj.center)),
+                   "footprint": footprint.tolist(),
+                   "distance_from_centre_m": float(np.hypot(*obj.center[:2]))},
+        "desired_view": view_contours(scenario, p.desired),
+        "time_constant_s": 2.0 * cam.fu / p.control.lambda_,
+        "runs": runs, "summary": summary,
+        "tolerances": {"position_m": TOL_POSITION_M, "heading_deg": TOL_HEADING_DEG,
+                       "epipole_deg": TOL_EPIPOLE_DEG, "check_from_s": CHECK_FROM_S,
+                       "rate": TOL_RATE},
+    }
+
+
+def heading_error(tr: dict, desired_deg: float) -> np.ndarray:
+    a = finite(tr["alpha_deg"])
+    return np.abs((a - desired_deg + 180.0) % 360.0 - 180.0)
+
+
+def decay_rate(tr: dict, desired_deg: float) -> float:
+    """Least-squares rate of ``log sin(theta/2)`` where RATE_FIT_DEG[0] < theta < [1]."""
+    t = finite(tr["t"])
+    th = heading_error(tr, desired_deg)
+    sel = (th > RATE_FIT_DEG[0]) & (th < RATE_FIT_DEG[1])
+    if np.count_nonzero(sel) < 10:
+        return math.nan
+    y = np.log(np.sin(np.radians(th[sel]) / 2.0))
+    return float(-np.polyfit(t[sel], y, 1)[0])
+
+
+def plot(data: dict, out) -> None:
+    sc, cam = data["scenario"], data["camera"]
+    runs = {r["law"]: r for r in data["runs"]}
+    colours = {"P": "#0072B2", "PI": "#D55E00"}
+    fig = plt.figure(figsize=(11, 4.4), constrained_layout=True)
+    gs = fig.add_gridspec(2, 2, width_ratios=[1.0, 1.25])
+    ax = fig.add_subplot(gs[:, 0])
+    phi = np.linspace(0, 2 * math.pi, 361)
+    R = sc["radius_m"]
+    ax.plot(R * np.cos(phi), R * np.sin(phi), color="0.75", lw=0.8, ls="--",
+            label="circle, r = 1 m")
+    fp = np.array(data["object"]["footprint"])
+    ax.fill(fp[:, 0], fp[:, 1], color="0.8", ec="0.4", lw=0.8)
+    ax.annotate(data["object"]["name"], fp.mean(axis=0), ha="center", va="center",
+                fontsize=7)
+    ax.plot(0, 0, "+", color="0.3")
+    for law, r in runs.items():
+        tr = r["trajectory"]
+        ax.plot(tr["x"], tr["y"], color=colours[law], ls="-" if law == "P" else "--",
+                label=f"{law} law")
+        if law == "P":
+            frames = r["frame_log"]
+            for f in frames[:: max(1, len(frames) // 12)]:
+                x, y, a = f["pose"]
+                ax.annotate("", xy=(x + 0.12 * math.cos(math.radians(a)),
+                                    y + 0.12 * math.sin(math.radians(a))), xytext=(x, y),
+                            arrowprops={"arrowstyle": "->", "color": "0.45", "lw": 0.7})
+    draw_pose(ax, sc["initial"], "k", "start")
+    draw_pose(ax, sc["desired"], "#CC79A7", "goal")
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.0, 1.35)
+    ax.set_ylim(-1.15, 0.75)
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    ax.legend(loc="lower left", fontsize=7)
+    ax.set_title("Fig. 16: setup and trajectory (from above)")
+
+    ax_u = fig.add_subplot(gs[0, 1])
+    ax_e = fig.add_subplot(gs[1, 1], sharex=ax_u)
+    lam = sc["lambda"]
+    for law, r in runs.items():
+        fe = r["frame_errors"]
+        t = finite(fe["t"])
+        rho = np.array([[np.nan if v is None else v for v in row]
+                        for row in fe["rho_estimated"]])
+        ax_u.plot(t, lam * rho[:, 0], color=colours[law], lw=1.0,
+                  ls="-" if law == "P" else "--",
+                  label=rf"{law}: $\lambda / w$ (estimated $w$)")
+        tr = r["trajectory"]
+        ax_e.semilogy(finite(tr["t"]), np.maximum(heading_error(tr, sc["desired"][2]), 1e-4),
+                      color=colours[law], ls="-" if law == "P" else "--",
+                      label=f"{law} law (final error {r['position_error_m']:.2g} m, "
+                            f"{r['orientation_error_deg']:.2g} deg)")
+    tp = finite(runs["P"]["trajectory"]["t"])
+    th0 = math.radians(heading_error(runs["P"]["trajectory"], sc["desired"][2])[0])
+    closed = 2.0 * np.degrees(np.arcsin(math.sin(th0 / 2.0)
+                                        * np.exp(-lam * tp / (2.0 * cam["fu"]))))
+    ax_e.semilogy(tp, closed, color="k", lw=1.0, ls=":", zorder=5,
+                  label=r"closed form $\sin(\theta/2) \propto e^{-\lambda t / 2 f_u}$")
+    ax_e.axhline(data["tolerances"]["heading_deg"], color="0.6", lw=0.7)
+    ax_u.set_ylabel(r"$\dot\varphi = \lambda / w$ (rad/s)")
+    ax_u.set_title(rf"Control variable of Eq. (16), $\lambda = {lam:g}$ pixel rad/s, "
+                   rf"$f_u = {cam['fu']:g}$ px (time constant "
+                   rf"$2 f_u / \lambda = {data['time_constant_s']:.0f}$ s)")
+    ax_u.legend(fontsize=7)
+    ax_e.set_xlabel("t (s)")
+    ax_e.set_ylabel("heading error (deg)")
+    ax_e.legend(fontsize=7)
+    save_figure(fig, out, "fig16")
+
+    fig, axes = plt.subplots(1, len(runs), figsize=(5.2 * len(runs), 3.8),
+                             constrained_layout=True, squeeze=False)
+    dv = data["desired_view"]
+    for ax, (law, r) in zip(axes[0], runs.items(), strict=True):
+        for c in dv["contours"]:
+            c = np.array(c + c[:1])
+            ax.plot(c[:, 0], c[:, 1], color="k", lw=1.2, label="desired")
+        for c in r["final_view"]["contours"]:
+            c = np.array(c + c[:1])
+            ax.plot(c[:, 0], c[:, 1], color=colours[law], lw=1.2, ls="--", label="final")
+        allp = np.vstack([np.array(c) for c in dv["contours"] + r["final_view"]["contours"]])
+        lo, hi = allp.min(axis=0) - 8, allp.max(axis=0) + 8
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(hi[1], lo[1])
+        ax.set_aspect("equal")
+        ax.set_xlabel("u (px)")
+        ax.set_ylabel("v (px)")
+        ax.legend(fontsize=7)
+        ax.set_title(f"Fig. 17 ({law} law): final and desired contours, final error "
+                     f"{r['orientation_error_deg']:.2g} deg", fontsize=8)
+    save_figure(fig, out, "fig17")
+
+
+def checks(data: dict) -> None:
+    tol = data["tolerances"]
+    fu, lam = data["camera"]["fu"], data["scenario"]["lambda"]
+    desired = data["scenario"]["desired"]
+    # the claims are about the paper's P law; the PI variant is reported, whatever it does
+    for r in (r for r in data["runs"] if r["law"] == "P"):
+        law = r["law"]
+        check(r["success"] and r["failed_frames"] == 0,
+              f"{law}: the run did not measure every frame: {r['reason']}")
+        check(min(r["visibility_margin_px"]) > 0,
+              f"{law}: the football leaves the image (margin "
+              f"{min(r['visibility_margin_px']):.1f} px)")
+        tr = r["trajectory"]
+        dev = float(np.max(np.abs(np.hypot(finite(tr["x"]), finite(tr["y"])) - 1.0)))
+        check(dev <= TOL_CIRCLE_M, f"{law}: the camera leaves the circle by {dev:.3g} m")
+        err = np.abs(finite(r["frame_errors"]["direction_error_deg"]).reshape(-1, 2))
+        late = finite(r["frame_errors"]["t"]) >= tol["check_from_s"]
+        worst = np.nanmax(err[late]) if late.any() else math.nan
+        check(np.all(np.isfinite(err)) and worst <= tol["epipole_deg"],
+              f"{law}: epipole direction from the images off by {worst:.3g} deg "
+              f"(> {tol['epipole_deg']} deg) at some frame after t = {tol['check_from_s']} s")
+    rate = decay_rate(next(r for r in data["runs"] if r["law"] == "P")["trajectory"],
+                      desired[2])
+    expected = lam / (2.0 * fu)
+    check(math.isfinite(rate) and abs(rate / expected - 1.0) <= tol["rate"],
+          f"P law: heading error decays at {rate:.4g} 1/s, not lambda / (2 fu) = "
+          f"{expected:.4g} 1/s (within {100 * tol['rate']:g} %)")
+    if data["quick"]:
+        return
+    p = next(r for r in data["runs"] if r["law"] == "P")
+    check(p["converged"] and p["position_error_m"] <= tol["position_m"]
+          and p["orientation_error_deg"] <= tol["heading_deg"],
+          f"P law: final error {p['position_error_m']:.3g} m, {p['orientation_error_deg']:.3g} "
+          f"deg, not within {tol['position_m']} m and {tol['heading_deg']} deg: {p['reason']}")
+
+
+if __name__ == "__main__":
+    run(compute, plot, checks, __doc__)
