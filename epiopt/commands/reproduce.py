@@ -38,10 +38,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder (default: %(default)s)")
     parser.add_argument("--quick", action="store_true",
                         help="reduced sweeps for a fast check")
-    parser.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
+    parser.add_argument("--jobs", "-j", type=int, default=0, metavar="N",
                         help="N worker processes in all: up to N figure scripts at once, "
-                        "the N cores shared among their sweeps (0: all cores; default: "
-                        "%(default)s)")
+                        "the N cores shared among their sweeps (default 0: all cores; "
+                        "1: one at a time)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run the large sweeps on the Dask cluster at ADDRESS "
                         "(needs pip install 'epiopt[dask]')")
