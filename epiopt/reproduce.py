@@ -491,8 +491,9 @@ class ReproduceReport:
 
     @property
     def exit_code(self) -> int:
-        """0 when no figure failed (missing scripts do not count), else 1."""
-        return 1 if self.failed else 0
+        """0 when every selected figure was made or cached, else 1 (a missing script
+        is a failure: every registered figure has a script in experiments/)."""
+        return 1 if (self.failed or self.missing) else 0
 
     def table(self) -> str:
         """A plain-text table: figure, status, time (s), figures drawn."""

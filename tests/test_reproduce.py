@@ -284,16 +284,16 @@ def test_failing_self_check_reports_and_the_others_still_run(fake, capsys):
     assert not (fake.out / "fig12.partial").exists()
 
 
-def test_missing_scripts_are_skipped_with_a_warning_not_a_failure(fake, capsys):
+def test_missing_scripts_are_reported_and_fail_the_run_while_others_run(fake, capsys):
     code = fake.cli()  # everything: only fig11 and fig12 exist
     cap = capsys.readouterr()
-    assert code == 0
+    assert code == 1
     assert "not yet available" in cap.err and "fig06_epipolar_tangents.py" in cap.err
     assert sorted(fake.runs()) == ["fig11_unknown_radius.py", "fig12_general_motion.py"]
     report = rp.reproduce(None, fake.out, experiments=fake.dir)
     statuses = {r.key: r.status for r in report.runs}
     assert statuses["fig11"] == statuses["fig12"] == "cached"
-    assert statuses["fig06"] == "missing" and report.exit_code == 0
+    assert statuses["fig06"] == "missing" and report.exit_code == 1
     assert len(report.runs) == len(rp.REGISTRY)
 
 
