@@ -48,7 +48,7 @@ from ..errors import EstimationError
 from . import inputs
 from .nlp import KAPPA_MAX, KAPPA_MIN, build_default
 from .paper import build_paper
-from .problem import Problem, RunOutcome, get_problem, ipopt_options
+from .problem import Problem, RunOutcome, get_problem, ipopt_options, sqp_options
 from .result import EstimationResult, Prior, StartOutcome
 from .selection import Candidate, choose, cluster
 from .starts import (
@@ -87,7 +87,11 @@ class EstimatorOptions:
     max_iter: int = 100
     """IPOPT iteration limit of a cold start."""
     warm_max_iter: int = 30
-    """IPOPT iteration limit of a warm start."""
+    """Iteration limit of a warm start (SQP, then IPOPT)."""
+    warm_sqp: bool = True
+    """Warm starts of the default form run CasADi's exact-Hessian SQP method first (no
+    IPOPT set-up per call: about four times faster), then IPOPT's warm start if it
+    does not converge (:mod:`epiopt.estimation.problem`)."""
     tol: float = 1e-10
     """IPOPT convergence tolerance."""
     ipopt: dict = field(default_factory=dict)
@@ -265,7 +269,8 @@ class EpipoleEstimator:
 
                 def builder():
                     return build_default(self.variant, n_ctrl_a, n_ctrl_d)
-            prob = get_problem(key, builder, cold, warm)
+            sqp = sqp_options(o.warm_max_iter, o.tol) if o.warm_sqp else None
+            prob = get_problem(key, builder, cold, warm, sqp)
             self._problems[sig] = prob
         return prob
 

@@ -1,7 +1,12 @@
 """Built-once CasADi/IPOPT problems shared by the estimators.
 
 A :class:`Problem` is one NLP structure (form, variant, numbers of control points of
-every contour) with its IPOPT solvers. Problems are cached at module level by
+every contour) with its solvers: IPOPT for cold starts and, for problems without
+bounds (the default form), CasADi's exact-Hessian SQP method with the ``qrqp`` QP
+solver for warm starts (the same Newton steps IPOPT takes on a purely
+equality-constrained problem, without its per-call setup: about 0.4 ms instead of
+1.6 ms for the 5 iterations of a typical warm start), falling back to IPOPT's warm
+start when the SQP run does not converge. Problems are cached at module level by
 :func:`get_problem`, keyed on the structure and the solver options, so every
 estimator of the same structure shares them and a solve never rebuilds anything: the
 contour coefficients, the principal point and the pixel scale enter as the NLP
@@ -21,7 +26,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["BUILD_COUNTS", "Problem", "RunOutcome", "clear_cache", "get_problem"]
+__all__ = ["BUILD_COUNTS", "Problem", "RunOutcome", "clear_cache", "get_problem", "sqp_options"]
 
 #: Number of :class:`Problem` constructions per form name ("nlp", "paper").
 BUILD_COUNTS: Counter = Counter()
@@ -80,6 +85,8 @@ class Problem:
     layout: dict
     cold_options: dict
     warm_options: dict
+    sqp_options: dict | None = None
+    """Options of the SQP warm solver; None: warm starts use IPOPT only."""
     _solvers: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -98,20 +105,40 @@ class Problem:
     def n_p(self) -> int:
         return int(self.nlp["p"].numel())
 
-    def solver(self, warm: bool = False) -> ca.Function:
-        """The IPOPT solver (built on first use, then reused)."""
-        which = "warm" if warm else "cold"
+    def solver(self, warm: bool = False, sqp: bool = False) -> ca.Function:
+        """The IPOPT solver, or the SQP warm solver (built on first use, then reused)."""
+        which = "sqp" if sqp else "warm" if warm else "cold"
         if which not in self._solvers:
-            opts = self.warm_options if warm else self.cold_options
-            self._solvers[which] = ca.nlpsol(f"epiopt_{self.form}_{which}", "ipopt",
+            if sqp:
+                if self.sqp_options is None:
+                    raise ValueError("this problem has no SQP warm solver")
+                plugin, opts = "sqpmethod", self.sqp_options
+            else:
+                plugin, opts = "ipopt", self.warm_options if warm else self.cold_options
+            self._solvers[which] = ca.nlpsol(f"epiopt_{self.form}_{which}", plugin,
                                              self.nlp, opts)
             SOLVER_COUNTS[(self.form, which)] += 1
         return self._solvers[which]
 
     def run(self, x0, p, *, lbx=None, ubx=None, warm: bool = False, lam_x0=None,
             lam_g0=None) -> RunOutcome:
-        """One IPOPT solve; errors inside CasADi become a failed outcome, not a raise."""
-        solver = self.solver(warm)
+        """One solve; errors inside CasADi become a failed outcome, not a raise.
+
+        ``warm=True`` runs the SQP warm solver first when the problem has one, then
+        IPOPT's warm start if it did not converge (the outcome's time and iterations
+        are the sum of both runs then).
+        """
+        if warm and self.sqp_options is not None:
+            first = self._run(self.solver(sqp=True), x0, p, lbx, ubx, lam_x0, lam_g0)
+            if first.converged:
+                return first
+            second = self._run(self.solver(warm=True), x0, p, lbx, ubx, lam_x0, lam_g0)
+            second.time_s += first.time_s
+            second.iterations += first.iterations
+            return second
+        return self._run(self.solver(warm), x0, p, lbx, ubx, lam_x0, lam_g0)
+
+    def _run(self, solver, x0, p, lbx, ubx, lam_x0, lam_g0) -> RunOutcome:
         args: dict[str, Any] = {
             "x0": np.asarray(x0, dtype=float), "p": np.asarray(p, dtype=float),
             "lbx": self.lbx if lbx is None else lbx, "ubx": self.ubx if ubx is None else ubx,
@@ -173,19 +200,35 @@ def ipopt_options(max_iter: int, tol: float, extra: dict, warm: bool,
     return opts
 
 
+def sqp_options(max_iter: int, tol: float) -> dict:
+    """nlpsol options of the SQP warm solver: silent, exact Hessian, ``qrqp`` QPs."""
+    return {
+        "expand": True, "print_time": False, "error_on_fail": False,
+        "print_header": False, "print_iteration": False, "print_status": False,
+        "qpsol": "qrqp",
+        "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
+                          "error_on_fail": False},
+        "max_iter": int(max_iter), "tol_pr": float(tol), "tol_du": float(tol),
+    }
+
+
 def get_problem(key: tuple, builder: Callable[[], tuple], cold_options: dict,
-                warm_options: dict) -> Problem:
+                warm_options: dict, sqp: dict | None = None) -> Problem:
     """The cached problem of ``key``, built by ``builder()`` on first request.
 
-    ``builder`` returns ``(nlp, lbx, ubx, lbg, ubg, layout)``.
+    ``builder`` returns ``(nlp, lbx, ubx, lbg, ubg, layout)``. ``sqp``: options of the
+    SQP warm solver (:func:`sqp_options`), used only when the problem has no finite
+    variable bounds.
     """
-    full_key = (*key, _freeze(cold_options), _freeze(warm_options))
+    full_key = (*key, _freeze(cold_options), _freeze(warm_options),
+                _freeze(sqp) if sqp else None)
     prob = _CACHE.get(full_key)
     if prob is None:
         nlp, lbx, ubx, lbg, ubg, layout = builder()
+        unbounded = not (np.any(np.isfinite(lbx)) or np.any(np.isfinite(ubx)))
         prob = Problem(full_key, nlp, np.asarray(lbx, float), np.asarray(ubx, float),
                        np.asarray(lbg, float), np.asarray(ubg, float), layout,
-                       cold_options, warm_options)
+                       cold_options, warm_options, sqp if unbounded else None)
         prob.solver(warm=False)
         BUILD_COUNTS[key[0]] += 1
         _CACHE[full_key] = prob
