@@ -169,9 +169,10 @@ APPROACH_METHODS = ("nlp", "nlp-sym", "paper-eq9", "paper-eq11")
 #: The method whose numbers are checked against the targets (the package's default).
 TARGET_METHOD = "nlp"
 
-FULL = {"n_general": 200, "n_symmetric": 100, "n_grid": 24, "n_noise": 40, "n_approach": 12,
+FULL = {"n_general": 200, "n_paper": 100, "n_symmetric": 60, "n_grid": 24, "n_noise": 20,
+        "n_approach": 12,
         "traj_frames": None}
-QUICK = {"n_general": 4, "n_symmetric": 2, "n_grid": 2, "n_noise": 1, "n_approach": 1,
+QUICK = {"n_general": 4, "n_paper": 4, "n_symmetric": 2, "n_grid": 2, "n_noise": 1, "n_approach": 1,
          "traj_frames": 6}
 
 TARGETS = {
@@ -725,14 +726,14 @@ def compute(args) -> dict:
     camera = default_scene().camera
     t_start = time.perf_counter()
     general, draws_g = make_configs(size["n_general"], SEED, camera)
-    paper_objs, draws_p = make_configs(size["n_general"], SEED + 2, camera,
+    paper_objs, draws_p = make_configs(size["n_paper"], SEED + 2, camera,
                                        kinds=PAPER_OBJECTS)
     symmetric, draws_s = make_configs(size["n_symmetric"], SEED + 1, camera, symmetric=True)
     ests = _estimators()
     warm_up(ests, general[0])
     n_traj = len(trajectory(size["traj_frames"]))
-    total = (2 * len(general) + len(symmetric) + size["n_grid"] + size["n_noise"] + n_traj
-             + size["n_approach"])
+    total = (len(general) + len(paper_objs) + len(symmetric) + size["n_grid"]
+             + size["n_noise"] + n_traj + size["n_approach"])
     bar = tqdm(total=total, desc="bench_estimation", unit="step", disable=args.quiet,
                file=sys.stderr)
     gen = study_accuracy(general, GENERAL_METHODS, ests, bar, sensitivity=True)

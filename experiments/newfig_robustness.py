@@ -50,9 +50,9 @@ from _common import check, executor_from, finite, plt, run, save_figure
 from epiopt.parallel import parallel_map
 
 EXPERIMENTS = ("exp_general_motion", "exp_circular_known")
-NOISE = (0.0, 0.01, 0.02, 0.04)
+NOISE = (0.0, 0.02, 0.04)
 PP_ERROR_PX = (0.0, 2.0, 5.0)
-RUNS_PER_CELL = 2
+RUNS_PER_CELL = 1  # per cell and experiment; raise it for a larger study (--jobs, Dask)
 QUICK = {"noise": (0.0, 0.04), "pp": (0.0, 5.0), "runs": 1, "duration_s": 20.0}
 SEED = 20240531
 CONDITIONED_HEADING_DEG = 5.0
