@@ -74,6 +74,8 @@ def test_fundamental_matrix_identities(camera, actual, desired, points):
     for X in points:
         Xh = np.array([*X, 1.0])
         xa, xd = Pa @ Xh, Pd @ Xh
+        if min(np.linalg.norm(xa), np.linalg.norm(xd)) < 1e-9:
+            continue  # a point at a camera centre has no image
         xa, xd = xa / np.linalg.norm(xa), xd / np.linalg.norm(xd)
         assert abs(xd @ F @ xa) <= 1e-9 * np.linalg.norm(F)
     ea = reference_epipole(camera, actual, desired)
