@@ -92,9 +92,9 @@ Self-checks (the targets)
     grid's median error >= 10x the NLP's, and the grid needs >= 30x the NLP's time to
     reach the NLP's median error; warm-started solve median <= 5 ms, cold multi-start
     median <= 50 ms. ``--quick`` (a few configurations, for the test suite) checks only
-    the two medians and the error ratio at equal time: percentiles, failure rates of
-    1 % and wall times mean nothing on a handful of configurations run inside a loaded
-    test suite. The full run checks everything.
+    the exact-contour median: percentiles, failure rates of 1 %, the image statistics and
+    wall times mean nothing on a handful of configurations run inside a loaded test
+    suite. The full run checks everything.
 
 Run: ``python experiments/bench_estimation.py [--out figures/bench_estimation]`` (about
 ten minutes on two cores; writes data.json, summary.md and four figures).
@@ -185,9 +185,10 @@ TARGETS = {
 AT_LEAST = ("grid_error_ratio_at_equal_time", "grid_time_ratio_to_nlp_accuracy")
 #: Targets checked in --quick mode (the others need the full run, see the docstring).
 # --quick (4 configurations, run by the test suite) checks what 4 configurations can
-# show; the image-contour targets are statistics over the full 200-configuration set and
+# show, and no timing (the suite runs on loaded machines; speed targets belong to the full
+# run): the image-contour targets are statistics over the full 200-configuration set and
 # are checked in full mode only (where, uncalibrated, they are not met: see the README).
-QUICK_CHECKED = ("exact_median_deg", "grid_error_ratio_at_equal_time")
+QUICK_CHECKED = ("exact_median_deg",)
 
 
 # ----------------------------------------------------------------------------- configs
