@@ -340,3 +340,25 @@ def pi_gain(scenario) -> float:
 def epipole_direction_deg(fu: float, rho) -> np.ndarray:
     """Angle of the epipole direction from the optical axis, degrees (90 at infinity)."""
     return np.degrees(np.arctan2(1.0, fu * np.asarray(rho, dtype=float)))
+
+
+def simulate_law(scenario_name: str, item: dict):
+    """Run a shipped scenario with the P or PI law of ``item`` (a picklable work item).
+
+    ``item`` has ``law`` ("P" or "PI": PI adds the gain of :func:`pi_gain`) and
+    ``overrides`` (scenario fields). Returns ``(scenario, result, out)`` with ``out`` the
+    result's dict (trajectory included) plus ``law`` and ``lambda_i``.
+    """
+    from epiopt.scenario import load_scenario
+    from epiopt.simulation import simulate
+
+    scenario = load_scenario(scenario_name)
+    overrides = dict(item["overrides"])
+    if item["law"] == "PI":
+        overrides["lambda_i"] = pi_gain(scenario)
+    scenario = scenario.replace(**overrides)
+    res = simulate(scenario)
+    out = res.to_dict(trajectory=True)
+    out["law"] = item["law"]
+    out["lambda_i"] = scenario.params.control.lambda_i
+    return scenario, res, out

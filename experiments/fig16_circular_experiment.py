@@ -54,10 +54,10 @@ from _common import (
     epipole_direction_deg,
     executor_from,
     finite,
-    pi_gain,
     plt,
     run,
     save_figure,
+    simulate_law,
 )
 
 from epiopt.parallel import parallel_map
@@ -125,18 +125,7 @@ def visibility_margins(scenario, poses_deg) -> list[float]:
 def run_law(item: dict) -> dict:
     """One run of the experiment in the image loop (picklable work item)."""
     from epiopt.geometry import PlanarPose
-    from epiopt.scenario import load_scenario
-    from epiopt.simulation import simulate
-
-    scenario = load_scenario(SCENARIO)
-    overrides = dict(item["overrides"])
-    if item["law"] == "PI":
-        overrides["lambda_i"] = pi_gain(scenario)
-    scenario = scenario.replace(**overrides)
-    res = simulate(scenario)
-    out = res.to_dict(trajectory=True)
-    out["law"] = item["law"]
-    out["lambda_i"] = scenario.params.control.lambda_i
+    scenario, res, out = simulate_law(SCENARIO, item)
     out["frame_errors"] = frame_errors(scenario, res.frames)
     out["visibility_margin_px"] = visibility_margins(scenario, [f["pose"] for f in res.frames])
     out["final_view"] = view_contours(scenario, PlanarPose(*res.final_pose))
