@@ -32,7 +32,7 @@ from epiopt.estimation import (
     Prior,
 )
 from epiopt.estimation.problem import SOLVER_COUNTS
-from epiopt.estimation.result import Minimum
+from epiopt.estimation.result import Minimum, implied_focal
 from epiopt.estimation.selection import choose
 from epiopt.estimation.starts import ContourSet
 from epiopt.geometry import (
@@ -116,6 +116,31 @@ def test_label_scale_is_p_and_follows_the_focal_length(phi, r):
     assert math.copysign(1.0, ra - rd) == math.copysign(1.0, math.sin(rc["theta"]))
 
 
+@pytest.mark.parametrize("phi,r", [(-60, 1.5), (-20, 1.2), (-10, 0.8), (15, 1.6)])
+def test_implied_focal_of_the_true_label_scale_is_the_focal_length(phi, r):
+    """implied_focal inverts |kappa| = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2)).
+
+    Reference: the camera's fu; kappa from the labels of exact conic tangents at the true
+    epipoles (not from any estimator).
+    """
+    a, d = circular_pose(math.radians(phi), r), desired_pose()
+    ra, rd = inverse_displacements(CAM, a, d)
+    ca_, cd_ = SCENE.apparent_contours(a)[0], SCENE.apparent_contours(d)[0]
+    kappa = float(np.mean(conic_tangents(cd_.matrix, rd, PP).labels
+                          / conic_tangents(ca_.matrix, ra, PP).labels))
+    assert implied_focal(ra, rd, kappa) == pytest.approx(CAM.fu, rel=1e-6)
+    assert implied_focal(ra, rd, -kappa) == pytest.approx(CAM.fu, rel=1e-6)  # |kappa|
+
+
+def test_implied_focal_is_nan_when_undetermined_and_negative_when_imaginary():
+    assert math.isnan(implied_focal(0.002, -0.002, 1.0))   # symmetric: any fu fits
+    assert math.isnan(implied_focal(0.0, 0.0, 1.0))        # both epipoles at infinity
+    assert math.isnan(implied_focal(math.nan, 0.0, 1.2))
+    # kappa > 1 needs |rho_a| > kappa |rho_d|: the reverse has no real focal length
+    f = implied_focal(0.001, 0.002, 1.5)
+    assert f < 0 and f == pytest.approx(-math.sqrt(1.25 / (4e-6 * 2.25 - 1e-6)))
+
+
 # --------------------------------------------------------------------------- recovery
 @pytest.mark.parametrize("phi,r", [
     (-60, 1.5), (-30, 1.2), (-10, 0.8), (15, 1.6),  # both signs of theta
@@ -127,6 +152,9 @@ def test_general_recovers_exact_epipoles(general, phi, r):
     res = general.solve(splines(SCENE, a), splines(SCENE, d), PP, focal=CAM.fu)
     assert res.success, res.reason
     assert error(res, truth) < 0.01
+    if abs(phi) >= 10:  # near the goal the focal length is not determined (rho ~ 0)
+        assert res.focal_implied == pytest.approx(CAM.fu, rel=0.02)
+        assert res.to_dict()["focal_implied"] == pytest.approx(res.focal_implied)
     assert res.kappa == pytest.approx(relative_configuration(a, d)["p"], rel=1e-3)
     assert res.m_a == pytest.approx(truth[0] + truth[1], rel=1e-3, abs=1e-6)
     assert res.m_s == pytest.approx(truth[0] - truth[1], rel=1e-3, abs=1e-6)
@@ -473,3 +501,31 @@ def test_choose_applies_the_prior():
     assert choose([], None, L, **kw).minimum is None
     with pytest.raises(EstimationError):
         Prior(theta_sign=2)
+
+
+def test_choose_discards_imaginary_focal_lengths_and_applies_a_focal_range():
+    L = 400.0
+
+    def minimum(ra, rd, kappa, f):
+        m = Minimum(ra, rd, kappa, f)
+        m.psi_deg = (math.degrees(math.atan2(1, L * ra)), math.degrees(math.atan2(1, L * rd)))
+        return m
+
+    kw = dict(ambiguity_factor=10.0, floor=1e-12, max_objective=1e-4)
+    imaginary = minimum(0.001, 0.002, 1.5, 1e-12)            # best objective, fu^2 < 0
+    real = minimum(0.004, 0.002, math.sqrt((1 + 0.16**2 * 16) / (1 + 0.16**2 * 4)), 1e-9)
+    assert real.focal_implied == pytest.approx(160.0)
+    c = choose([imaginary, real], None, L, **kw)
+    assert c.minimum is real and not c.ambiguous and "imaginary" in c.note
+    c = choose([imaginary], None, L, **kw)                    # nothing better: kept
+    assert c.minimum is imaginary
+    c = choose([imaginary, real], Prior(focal_range=(300, 500)), L, **kw)
+    assert c.minimum is None and "focal length in the prior's range" in c.note
+    c = choose([imaginary, real], Prior(focal_range=(100, 200)), L, **kw)
+    assert c.minimum is real
+    undetermined = minimum(0.002, -0.002, 1.0, 1e-10)       # symmetric: kept by the range
+    assert choose([undetermined], Prior(focal_range=(300, 500)), L, **kw).minimum \
+        is undetermined
+    for bad in [(500, 300), (0, 10), (1, math.inf), "wide", (1, 2, 3)]:
+        with pytest.raises(EstimationError, match="focal_range"):
+            Prior(focal_range=bad)

@@ -435,6 +435,11 @@ def format_summary(payload: dict) -> str:
                      f"   rho_{view} = {num(rho, '.6g')} 1/px")
     lines.append(f"  m_a = {num(payload.get('m_a'), '.6g')} 1/px   "
                  f"m_s = {num(payload.get('m_s'), '.6g')} 1/px")
+    if payload.get("variant") == "general":
+        f = payload.get("focal_implied")
+        lines.append("  implied focal length: "
+                     + ("undetermined" if f is None else "imaginary (no real camera fits)"
+                        if f < 0 else f"{f:.4g} px"))
     n_run = sum(1 for s in payload.get("starts", []) if s.get("status") != "screened")
     status = "success" if payload.get("success") else "FAILED"
     lines.append(f"  {status}: {n_run} start(s) run, {len(payload.get('minima', []))} distinct "

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import EstimationError
 
-__all__ = ["EstimationResult", "Minimum", "Prior", "StartOutcome"]
+__all__ = ["EstimationResult", "Minimum", "Prior", "StartOutcome", "implied_focal"]
 
 
 def _finite_or_none(x: Any) -> float | None:
@@ -51,6 +51,34 @@ def _jsonable(obj: Any) -> Any:
     if hasattr(obj, "to_dict"):
         return obj.to_dict()
     return str(obj)
+
+
+def implied_focal(rho_a: float, rho_d: float, kappa: float, rtol: float = 1e-6) -> float:
+    """The focal length ``fu`` (pixels) that an uncalibrated estimate implies.
+
+    For planar motion the label scale of a known focal length is
+    ``|kappa| = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))`` (design notes, section 5),
+    so an estimate ``(rho_a, rho_d, kappa)`` of the general (uncalibrated) variant fixes
+    ``fu^2 = (kappa^2 - 1) / (rho_a^2 - kappa^2 rho_d^2)``.
+
+    Returns
+    -------
+    float
+        ``fu > 0`` when ``fu^2 > 0``; ``-sqrt(-fu^2)`` when ``fu^2 < 0`` (no real camera
+        gives that estimate: the sign is the test, the magnitude only a diagnostic);
+        ``nan`` when the estimate does not determine ``fu`` (numerator and denominator
+        both zero within ``rtol``: the symmetric case ``kappa = 1, rho_d = -rho_a``,
+        or both epipoles at infinity) or is not finite.
+    """
+    ra, rd, k = float(rho_a), float(rho_d), abs(float(kappa))
+    if not (math.isfinite(ra) and math.isfinite(rd) and math.isfinite(k)):
+        return math.nan
+    num = k * k - 1.0
+    den = ra * ra - k * k * rd * rd
+    if abs(num) <= rtol * max(1.0, k * k) or abs(den) <= rtol * max(ra * ra, k * k * rd * rd):
+        return math.nan
+    f2 = num / den
+    return math.copysign(math.sqrt(abs(f2)), f2)
 
 
 def displacement(rho: float) -> float:
@@ -137,10 +165,16 @@ class Minimum:
     psi_deg: tuple[float, float] = (math.nan, math.nan)
     state: dict | None = field(default=None, repr=False)
 
+    @property
+    def focal_implied(self) -> float:
+        """The focal length this minimum implies (:func:`implied_focal`), pixels."""
+        return implied_focal(self.rho_a, self.rho_d, self.kappa)
+
     def to_dict(self) -> dict:
         return _jsonable({
             "rho_a": self.rho_a, "rho_d": self.rho_d, "kappa": self.kappa,
             "objective": self.objective, "starts": self.starts, "psi_deg": self.psi_deg,
+            "focal_implied": self.focal_implied,
         })
 
 
@@ -162,16 +196,33 @@ class Prior:
     previous : EstimationResult or (rho_a, rho_d) or None
         A previous estimate (the last frame's): among equally good minima prefer the
         one nearest to it.
+    focal_range : (fu_min, fu_max) or None
+        Bounds on the focal length (pixels) when it is roughly known (a lens's field of
+        view): minima whose implied focal length (:func:`implied_focal`) lies outside
+        are discarded (minima that do not determine it are kept). For the
+        uncalibrated general variant, where the focal length is the weakly determined
+        direction of the problem (see the README's estimation benchmark).
     """
 
     theta_sign: int | None = None
     near_symmetric: bool = False
     previous: Any = None
+    focal_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.theta_sign not in (None, 1, -1):
             raise EstimationError(f"Prior.theta_sign must be +1, -1 or None, got "
                                   f"{self.theta_sign!r}")
+        if self.focal_range is not None:
+            try:
+                lo, hi = (float(v) for v in self.focal_range)
+            except (TypeError, ValueError) as exc:
+                raise EstimationError("Prior.focal_range must be a pair (fu_min, fu_max) "
+                                      "of pixels") from exc
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+                raise EstimationError(f"Prior.focal_range must satisfy 0 < fu_min <= fu_max "
+                                      f"(finite), got {(lo, hi)}")
+            object.__setattr__(self, "focal_range", (lo, hi))
         prev = self.previous
         if prev is not None and not isinstance(prev, EstimationResult):
             try:
@@ -198,7 +249,7 @@ class Prior:
 
     def to_dict(self) -> dict:
         return _jsonable({"theta_sign": self.theta_sign, "near_symmetric": self.near_symmetric,
-                          "previous": self.previous_rho})
+                          "previous": self.previous_rho, "focal_range": self.focal_range})
 
 
 @dataclass
@@ -304,6 +355,16 @@ class EstimationResult:
         return self.rho_a - self.rho_d
 
     @property
+    def focal_implied(self) -> float:
+        """The focal length the estimate implies (:func:`implied_focal`), pixels.
+
+        A by-product of the uncalibrated general variant (``nan`` where the estimate
+        does not determine it, negative where no real camera fits); for the
+        calibrated variant it returns the given focal length.
+        """
+        return implied_focal(self.rho_a, self.rho_d, self.kappa)
+
+    @property
     def n_starts_run(self) -> int:
         """Number of starts that reached IPOPT."""
         return sum(1 for s in self.starts if s.status != "screened")
@@ -313,7 +374,8 @@ class EstimationResult:
         return _jsonable({
             "rho_a": self.rho_a, "rho_d": self.rho_d, "de_a": self.de_a, "de_d": self.de_d,
             "e_a": self.e_a, "e_d": self.e_d, "m_a": self.m_a, "m_s": self.m_s,
-            "kappa": self.kappa, "objective": self.objective, "success": self.success,
+            "kappa": self.kappa, "focal_implied": self.focal_implied,
+            "objective": self.objective, "success": self.success,
             "reason": self.reason, "ambiguous": self.ambiguous,
             "minima": [m.to_dict() for m in self.minima],
             "starts": [s.to_dict() for s in self.starts],

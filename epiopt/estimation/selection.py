@@ -11,7 +11,13 @@ A result is *ambiguous* when another distinct minimum has an objective within
 prior (:class:`~epiopt.estimation.result.Prior`) then chooses among the candidates:
 ``theta_sign`` discards minima whose ``m_s = rho_a - rho_d`` has the wrong sign,
 ``previous`` takes the candidate nearest to the previous estimate, ``near_symmetric``
-the one nearest to ``rho_d = -rho_a``. Without a prior the best objective wins.
+the one nearest to ``rho_d = -rho_a``, ``focal_range`` discards minima whose implied
+focal length lies outside it. Without a prior the best objective wins.
+
+Before any prior, minima that imply an imaginary focal length (``fu^2 < 0``, see
+:func:`~epiopt.estimation.result.implied_focal`: no real pinhole camera on a planar
+motion gives those label scales) are discarded when another minimum is real or leaves
+the focal length undetermined.
 """
 
 from __future__ import annotations
@@ -77,6 +83,28 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
     eligible = [m for m in minima if m.objective <= max_objective]
     if not eligible:
         return Choice(None, False, "objective", "")
+    notes = []
+    real = [m for m in eligible if not m.focal_implied < 0]
+    if real and len(real) < len(eligible):
+        notes.append(f"discarded {len(eligible) - len(real)} minima implying an imaginary "
+                     "focal length")
+        eligible = real
+    if prior is not None and prior.focal_range is not None:
+        lo, hi = prior.focal_range
+
+        def in_range(m: Minimum) -> bool:
+            f = m.focal_implied
+            return math.isnan(f) or lo <= f <= hi
+
+        kept = [m for m in eligible if in_range(m)]
+        if not kept:
+            found = ", ".join(f"{m.focal_implied:.4g}" for m in eligible)
+            return Choice(None, False, "prior: focal_range",
+                          f"no minimum implies a focal length in the prior's range "
+                          f"[{lo:g}, {hi:g}] px (implied: {found}; negative = imaginary)")
+        if len(kept) < len(eligible):
+            notes.append(f"prior: focal_range discarded {len(eligible) - len(kept)} minima")
+        eligible = kept
     best = eligible[0].objective
     limit = ambiguity_factor * max(best, floor)
     cands = [m for m in eligible if m.objective <= limit]
@@ -114,9 +142,14 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
             chosen = min(cands, key=lambda m: angle_distance_deg(m.psi_deg[0],
                                                                  180.0 - m.psi_deg[1]))
             chosen_by = "prior: near_symmetric"
+    if notes and not note:
+        note = "; ".join(notes)
+    elif notes:
+        note = "; ".join([*notes, note])
     if ambiguous:
         others = ", ".join(f"(psi_a, psi_d) = ({m.psi_deg[0]:.2f}, {m.psi_deg[1]:.2f}) deg "
                            f"objective {m.objective:.3g}" for m in cands if m is not chosen)
-        note = (f"ambiguous: {len(cands)} distinct minima with objectives within a factor "
-                f"{ambiguity_factor:g} of the best; chosen by {chosen_by}; others: {others}")
+        note = "; ".join([*notes, (f"ambiguous: {len(cands)} distinct minima with objectives "
+                                   f"within a factor {ambiguity_factor:g} of the best; chosen "
+                                   f"by {chosen_by}; others: {others}")])
     return Choice(chosen, ambiguous, chosen_by, note)
