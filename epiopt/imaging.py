@@ -40,9 +40,11 @@ Contour extraction (:func:`extract_contours`)
    box-filtered image both are the edge itself, and a symmetric blur does not move them.
    On a curved edge a blur of total variance ``w^2`` (smoothing, camera blur, pixel box)
    moves both towards the centre of curvature by ``kappa w^2 / 2``; ``w`` is measured
-   from the edge slope and the shift undone with the curvature of the contour. Measured
-   on the default scene (``experiments/bench_contours.py``): about 0.01 px RMS and
-   0.02 px max against the exact conic without noise, blur up to 2 px included.
+   from the edge slope and the shift undone with the curvature of the contour. The
+   crossing is found on an image smoothed by ``refine_sigma`` (1.5 px by default), smooth
+   enough for its cubic interpolation between pixels. Measured on the default scene
+   (``experiments/bench_contours.py``): about 0.005 px RMS and 0.024 px max against the
+   exact conic without noise, 0.01 px RMS with a camera blur of 2 px.
 4. Contours cut by the image border are reported (:attr:`Contours.cut_by_border`) and by
    default rejected with a :class:`~epiopt.errors.ContourError` naming them.
 
@@ -506,8 +508,12 @@ def _sample(img: np.ndarray, u: np.ndarray, v: np.ndarray, order: int) -> np.nda
 
 
 def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: float,
-            bg: float, level_mode, reach: float, step: float):
+            bg: float, level_mode, reach: float, step: float, coeffs_mid=None):
     """Move boundary pixels along the outward normal to the mid-level crossing.
+
+    ``coeffs``: interpolation coefficients of the image of the gradient peak and of the
+    ``"auto"`` decision; ``coeffs_mid`` (default: the same) those of the image on which
+    level crossings are found.
 
     ``fg`` and ``bg`` are the object and background levels (sign-adjusted so that the
     object is brighter). Returns the refined points, a mask of the points kept, the
@@ -545,6 +551,9 @@ def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: fl
         out, ok, _, width = _gradient_peak(prof, s, step, pts, nrm, inside - outside)
         out = np.where(ok[:, None], out, pts + 0.5 * nrm)
         return out, ok, float("nan"), width, "gradient"
+    if coeffs_mid is not None and coeffs_mid is not coeffs:
+        coeffs = coeffs_mid
+        prof = sign * _sample(coeffs, uu, vv, order)
     above = prof - level[:, None] >= 0.0
     # the crossing nearest to s = 0.5 (the expected edge): last 'above' before a 'below'
     change = above[:, :-1] & ~above[:, 1:]
@@ -667,7 +676,7 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
                      min_area: float = 20.0, subpixel: bool = True, smooth_sigma: float = 1.0,
                      level="auto", border: str = "raise", expected: int | None = None,
                      interpolation: int = 3, curvature_correction: bool = True,
-                     close_radius: int = 0) -> Contours:
+                     close_radius: int = 0, refine_sigma: float | None = None) -> Contours:
     """Closed outer contours of the objects in a grey-level image, with sub-pixel edges.
 
     Parameters
@@ -691,6 +700,19 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
         Gaussian smoothing (pixels) of the image used for segmentation and refinement
         (0: none). Smoothing removes the bias of interpolating a sharp edge and averages
         noise; a symmetric blur does not move the mid-level crossing of a straight edge.
+        The mid-level crossing is found on a more smoothed copy (``refine_sigma``).
+    refine_sigma : float, optional
+        Gaussian smoothing (pixels) of the image on which the mid-level crossing of
+        flat objects is found (modes ``"contour"``, ``"local"`` and a fixed level);
+        ``None``: ``max(smooth_sigma, 1.5)``. The edge must be smooth enough for its
+        cubic interpolation between pixels: after removing the exact curvature shift the
+        crossing of a rendered edge keeps a pixel-phase error of about 0.009 px RMS at
+        1.0 px of smoothing and 0.003 px at 1.5 px (``experiments/bench_contours.py``
+        compares 0.7, 1.0 and 1.5). The gradient peak (shaded objects) stays on the
+        ``smooth_sigma`` image: its shading bias grows with the smoothing. At a concave
+        corner (objects merged by occlusion) the curvature correction, proportional to
+        the edge variance, moves the contour by up to about 0.1 px within 6 px of the
+        corner at the default (0.05 px at 1.0).
     level : {"auto", "contour", "gradient", "local"} or float
         Where the sub-pixel edge is: ``"contour"`` the crossing of the mid-level between
         the object's level (median of its interior) and the background's (median of the
@@ -737,6 +759,10 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
         raise ContourError(f"border must be 'raise', 'keep' or 'drop', got {border!r}")
     if not (isinstance(smooth_sigma, (int, float)) and 0.0 <= smooth_sigma <= 20.0):
         raise ContourError(f"smooth_sigma must be in [0, 20] pixels, got {smooth_sigma!r}")
+    if refine_sigma is None:
+        refine_sigma = max(float(smooth_sigma), 1.5)
+    if not (isinstance(refine_sigma, (int, float)) and 0.0 <= refine_sigma <= 20.0):
+        raise ContourError(f"refine_sigma must be in [0, 20] pixels, got {refine_sigma!r}")
     if isinstance(close_radius, bool) or not isinstance(close_radius, (int, np.integer)) or not (
             0 <= close_radius <= 100):
         raise ContourError(f"close_radius must be an integer in [0, 100], got {close_radius!r}")
@@ -776,7 +802,14 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
                                 cv2.CHAIN_APPROX_NONE)
     coeffs = (ndimage.spline_filter(img_s, order=interpolation, mode="nearest")
               if interpolation > 1 else img_s)
-    reach = max(3.0, 3.0 * float(smooth_sigma))
+    coeffs_mid = coeffs
+    if refine_sigma != smooth_sigma:
+        img_r = (cv2.GaussianBlur(img, (0, 0), sigmaX=float(refine_sigma),
+                                  borderType=cv2.BORDER_REPLICATE) if refine_sigma > 0
+                 else img)
+        coeffs_mid = (ndimage.spline_filter(img_r, order=interpolation, mode="nearest")
+                      if interpolation > 1 else img_r)
+    reach = max(3.0, 3.0 * float(max(smooth_sigma, refine_sigma)))
     r_px = int(math.ceil(reach)) + 1
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_px + 1, 2 * r_px + 1))
     far = ~cv2.dilate(mask.astype(np.uint8), kernel).astype(bool)
@@ -803,7 +836,7 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
             core = cv2.erode(filled_mask, kernel).astype(bool)
             fg = sign * float(np.median(img_s[core])) if core.any() else None
             ref, ok, lev, width, mode = _refine(coeffs, interpolation, pix, sign, fg, bg, level,
-                                          reach, 0.25)
+                                                reach, 0.25, coeffs_mid)
             frac = float(np.mean(ok))
             pts = _drop_backtracks(_orient(ref))
             if curvature_correction:

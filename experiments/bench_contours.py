@@ -14,7 +14,8 @@
    RMS and max of the exact Euclidean distance (:meth:`epiopt.scene.Conic.distance`) of
    the contour points, and of 2000 samples of the fitted spline (default ``n_ctrl``), in
    pixels, over 10 poses on the paper's trajectories; for several refinement methods
-   (none, mid-level without curvature correction, smoothing 0.7 / 1.0 / 1.5 px, bilinear
+   (none, mid-level without curvature correction, mid-level crossing on an image
+   smoothed by 0.7 / 1.0 / 1.5 (default) / 2.0 px, bilinear
    interpolation, gradient peak) and then, with the default method, against pixel
    noise (sigma in 8-bit grey levels, 0.5 to 20, i.e. in units of the 153-level
    object/background contrast 0.003 to 0.13; seeded draws), camera blur (Gaussian
@@ -45,9 +46,11 @@ BLUR = (0.0, 0.5, 1.0, 2.0, 3.0)  # pixels
 METHODS = {
     "pixel chain (no refinement)": {"subpixel": False},
     "mid-level, no curvature correction": {"level": "contour", "curvature_correction": False},
-    "mid-level, smoothing 0.7 px": {"level": "contour", "smooth_sigma": 0.7},
-    "mid-level, smoothing 1.0 px (default)": {},
-    "mid-level, smoothing 1.5 px": {"level": "contour", "smooth_sigma": 1.5},
+    "mid-level, refined on 0.7 px smoothing": {"level": "contour", "smooth_sigma": 0.7,
+                                               "refine_sigma": 0.7},
+    "mid-level, refined on 1.0 px smoothing": {"level": "contour", "refine_sigma": 1.0},
+    "mid-level, refined on 1.5 px smoothing (default)": {},
+    "mid-level, refined on 2.0 px smoothing": {"level": "contour", "refine_sigma": 2.0},
     "mid-level, bilinear interpolation": {"level": "contour", "interpolation": 1},
     "gradient peak": {"level": "gradient"},
 }

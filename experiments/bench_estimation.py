@@ -110,13 +110,13 @@ Studies
        infinity); exact contours; every form.
 Self-checks (the targets)
     on the set 'near': exact: median <= 0.01 deg, gross failures <= 1 %; image: median
-    <= 0.3 deg, 95th percentile <= 2 deg, gross failures <= 2 %; grid vs NLP: at the NLP's wall time the
-    grid's median error >= 10x the NLP's, and the grid needs >= 30x the NLP's time to
-    reach the NLP's median error; warm-started solve median <= 5 ms, cold multi-start
-    median <= 50 ms. ``--quick`` (a few configurations, for the test suite) checks only
-    the exact-contour median: percentiles, failure rates of 1 %, the image statistics and
-    wall times mean nothing on a handful of configurations run inside a loaded test
-    suite. The full run checks everything.
+    <= 0.3 deg, 95th percentile <= 2 deg, gross failures <= 2 %; grid vs NLP (set
+    'general'): at the NLP's wall time the grid's median error >= 10x the NLP's, and the
+    grid needs >= 30x the NLP's time to reach the NLP's median error; warm-started solve
+    median <= 5 ms, cold multi-start median <= 50 ms. ``--quick`` (a few configurations,
+    for the test suite) checks only the exact-contour median: percentiles, failure rates
+    of 1 %, the image statistics and wall times mean nothing on a handful of
+    configurations run inside a loaded test suite. The full run checks everything.
 
 Run: ``python experiments/bench_estimation.py [--out figures/bench_estimation]`` (about
 ten minutes on two cores; writes data.json, summary.md and four figures).

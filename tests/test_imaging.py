@@ -252,8 +252,13 @@ def test_non_convex_silhouette_keeps_its_outer_boundary():
     pts = contours[0]
     d1, d2 = c1.distance(pts, signed=True), c2.distance(pts, signed=True)
     on_union = np.minimum(np.abs(d1) + np.maximum(-d2, 0), np.abs(d2) + np.maximum(-d1, 0))
-    junction = (np.abs(d1) < 3) & (np.abs(d2) < 3)
+    # at the concave corner the curvature correction (smoothed along the contour, and
+    # proportional to the edge variance w^2 ~ 2.3 px^2 at the default refine_sigma of
+    # 1.5 px) moves the contour by up to about 0.1 px within 6 px of the corner; away
+    # from it the contour is on the union's boundary
+    junction = (np.abs(d1) < 6) & (np.abs(d2) < 6)
     assert np.max(on_union[~junction]) < 0.08
+    assert np.sum(junction) < 0.1 * len(pts)
     assert contours.solidity[0] < 0.98
     hull = cv2.convexHull(pts.astype(np.float32))[:, 0, :]
     inner = [cv2.pointPolygonTest(hull, (float(u), float(v)), True) for u, v in pts]
