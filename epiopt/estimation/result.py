@@ -53,7 +53,7 @@ def _jsonable(obj: Any) -> Any:
     return str(obj)
 
 
-def implied_focal(rho_a: float, rho_d: float, kappa: float, rtol: float = 1e-6) -> float:
+def implied_focal(rho_a: float, rho_d: float, kappa: float, rtol: float = 1e-2) -> float:
     """The focal length ``fu`` (pixels) that an uncalibrated estimate implies.
 
     For planar motion the label scale of a known focal length is
@@ -66,9 +66,11 @@ def implied_focal(rho_a: float, rho_d: float, kappa: float, rtol: float = 1e-6) 
     float
         ``fu > 0`` when ``fu^2 > 0``; ``-sqrt(-fu^2)`` when ``fu^2 < 0`` (no real camera
         gives that estimate: the sign is the test, the magnitude only a diagnostic);
-        ``nan`` when the estimate does not determine ``fu`` (numerator and denominator
-        both zero within ``rtol``: the symmetric case ``kappa = 1, rho_d = -rho_a``,
-        or both epipoles at infinity) or is not finite.
+        ``nan`` when the estimate does not determine ``fu``: ``|kappa^2 - 1|`` below
+        ``rtol kappa^2`` (near the symmetric case ``kappa = 1, rho_d = -rho_a``, and near
+        the goal, where any ``fu`` fits and the sign of ``fu^2`` is noise), or
+        ``|rho_a^2 - kappa^2 rho_d^2|`` below ``rtol`` times its terms (an epipole near
+        the principal point), or a non-finite input.
     """
     ra, rd, k = float(rho_a), float(rho_d), abs(float(kappa))
     if not (math.isfinite(ra) and math.isfinite(rd) and math.isfinite(k)):
