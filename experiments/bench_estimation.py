@@ -119,7 +119,7 @@ Self-checks (the targets)
     configurations run inside a loaded test suite. The full run checks everything.
 
 Run: ``python experiments/bench_estimation.py [--out figures/bench_estimation]`` (about
-ten minutes on two cores; writes data.json, summary.md and four figures).
+six and a half minutes on two cores; writes data.json, summary.md and four figures).
 """
 
 from __future__ import annotations
