@@ -507,6 +507,17 @@ def _sample(img: np.ndarray, u: np.ndarray, v: np.ndarray, order: int) -> np.nda
                                    prefilter=False).reshape(u.shape)
 
 
+def _smoothed(img: np.ndarray, sigma: float) -> np.ndarray:
+    """The image smoothed by a Gaussian of ``sigma`` pixels (0: unchanged)."""
+    return (cv2.GaussianBlur(img, (0, 0), sigmaX=float(sigma),
+                             borderType=cv2.BORDER_REPLICATE) if sigma > 0 else img)
+
+
+def _coefficients(img: np.ndarray, order: int) -> np.ndarray:
+    """Interpolation coefficients of ``img`` for :func:`_sample` (spline ``order``)."""
+    return ndimage.spline_filter(img, order=order, mode="nearest") if order > 1 else img
+
+
 def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: float,
             bg: float, level_mode, reach: float, step: float, coeffs_mid=None):
     """Move boundary pixels along the outward normal to the mid-level crossing.
@@ -761,7 +772,8 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
         raise ContourError(f"smooth_sigma must be in [0, 20] pixels, got {smooth_sigma!r}")
     if refine_sigma is None:
         refine_sigma = max(float(smooth_sigma), 1.5)
-    if not (isinstance(refine_sigma, (int, float)) and 0.0 <= refine_sigma <= 20.0):
+    if isinstance(refine_sigma, bool) or not (isinstance(refine_sigma, (int, float))
+                                              and 0.0 <= refine_sigma <= 20.0):
         raise ContourError(f"refine_sigma must be in [0, 20] pixels, got {refine_sigma!r}")
     if isinstance(close_radius, bool) or not isinstance(close_radius, (int, np.integer)) or not (
             0 <= close_radius <= 100):
@@ -777,8 +789,7 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
     if hi - lo <= 1e-9 * max(1.0, abs(hi)):
         raise ContourError(f"the image is uniform (all pixels = {lo:.4g}): no object to "
                            "segment")
-    img_s = (cv2.GaussianBlur(img, (0, 0), sigmaX=float(smooth_sigma),
-                              borderType=cv2.BORDER_REPLICATE) if smooth_sigma > 0 else img)
+    img_s = _smoothed(img, smooth_sigma)
     if threshold is None:
         t = _otsu(img_s)
     else:
@@ -800,15 +811,9 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
                                 borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
     found, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
                                 cv2.CHAIN_APPROX_NONE)
-    coeffs = (ndimage.spline_filter(img_s, order=interpolation, mode="nearest")
-              if interpolation > 1 else img_s)
-    coeffs_mid = coeffs
-    if refine_sigma != smooth_sigma:
-        img_r = (cv2.GaussianBlur(img, (0, 0), sigmaX=float(refine_sigma),
-                                  borderType=cv2.BORDER_REPLICATE) if refine_sigma > 0
-                 else img)
-        coeffs_mid = (ndimage.spline_filter(img_r, order=interpolation, mode="nearest")
-                      if interpolation > 1 else img_r)
+    coeffs = _coefficients(img_s, interpolation)
+    coeffs_mid = (coeffs if refine_sigma == smooth_sigma
+                  else _coefficients(_smoothed(img, refine_sigma), interpolation))
     reach = max(3.0, 3.0 * float(max(smooth_sigma, refine_sigma)))
     r_px = int(math.ceil(reach)) + 1
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_px + 1, 2 * r_px + 1))

@@ -460,7 +460,7 @@ def _label_jacobian(c: Config, calibrated: bool, h: float = 1e-6):
     return J, la, ld, kappa
 
 
-def first_order_error(c: Config, splines_a, splines_d, calibrated: bool) -> float:
+def first_order_error(c: Config, splines_a, splines_d, calibrated: bool, jac=None) -> float:
     """The error (deg) that the contours' own label errors cause at first order.
 
     The labels of the outer tangents from the TRUE epipoles to the given (image)
@@ -470,11 +470,12 @@ def first_order_error(c: Config, splines_a, splines_d, calibrated: bool) -> floa
     ``-pinv(J) (dd - kappa da)``, and the larger of its two epipole-direction components
     is returned. An estimator that finds the minimum nearest the truth has this error
     to first order, whatever its algorithm: it is what the contours allow. ``nan`` when
-    a tangent cannot be computed.
+    a tangent cannot be computed. ``jac``: the :func:`_label_jacobian` of ``c``, if
+    already computed.
     """
     cam = c.scene.camera
     tr = inverse_displacements(cam, c.actual, c.desired)
-    J, la, ld, kappa = _label_jacobian(c, calibrated)
+    J, la, ld, kappa = _label_jacobian(c, calibrated) if jac is None else jac
 
     def errors(splines, rho, exact):
         out = np.empty(len(exact))
@@ -492,7 +493,7 @@ def first_order_error(c: Config, splines_a, splines_d, calibrated: bool) -> floa
     return math.degrees(float(np.max(np.abs(dx[:2]))))
 
 
-def label_sensitivity(c: Config, calibrated: bool, h: float = 1e-6) -> float:
+def label_sensitivity(c: Config, calibrated: bool, h: float = 1e-6, jac=None) -> float:
     """Degrees of epipole-direction error per pixel of tangent-label error (linearised).
 
     Unknowns ``(psi_a, psi_d, kappa)`` (general) or ``(psi_a, psi_d)`` with
@@ -501,7 +502,7 @@ def label_sensitivity(c: Config, calibrated: bool, h: float = 1e-6) -> float:
     the exact outer tangents (pixels). Returns the 2-norm of the ``psi`` rows of the
     Jacobian's pseudo-inverse, in degrees per pixel.
     """
-    J = _label_jacobian(c, calibrated, h)[0]
+    J = (_label_jacobian(c, calibrated, h) if jac is None else jac)[0]
     return math.degrees(float(np.linalg.norm(np.linalg.pinv(J)[:2], 2)))
 
 
@@ -550,9 +551,12 @@ def study_accuracy(configs, methods, ests, bar, sensitivity: bool = False) -> di
     for c in configs:
         cam = c.scene.camera
         truth = inverse_displacements(cam, c.actual, c.desired)
+        jac = {}
         if sensitivity:
-            res["sensitivity_deg_per_px"]["nlp"].append(label_sensitivity(c, False))
-            res["sensitivity_deg_per_px"]["nlp-cal"].append(label_sensitivity(c, True))
+            for m in ("nlp", "nlp-cal"):
+                jac[m] = _label_jacobian(c, m == "nlp-cal")
+                res["sensitivity_deg_per_px"][m].append(
+                    label_sensitivity(c, m == "nlp-cal", jac=jac[m]))
         sa = fit(exact_points(c.scene, c.actual), EXACT_N_CTRL)
         sd = fit(exact_points(c.scene, c.desired), EXACT_N_CTRL)
         for m in methods:
@@ -576,8 +580,8 @@ def study_accuracy(configs, methods, ests, bar, sensitivity: bool = False) -> di
             res["order_rule_ok"].append(rule_ok)
             if sensitivity:
                 for m in ("nlp", "nlp-cal"):
-                    res["first_order_deg"][m].append(first_order_error(c, ia, id_,
-                                                                       m == "nlp-cal"))
+                    res["first_order_deg"][m].append(
+                        first_order_error(c, ia, id_, m == "nlp-cal", jac=jac[m]))
             for m in methods:
                 res["image"][m].append(solve_record(_solver(ests, m, ia, id_, cam), truth,
                                                     cam.fu))

@@ -310,6 +310,29 @@ def test_no_object_and_bad_options():
         extract_contours(good, polarity="up")
     with pytest.raises(ContourError, match="border"):
         extract_contours(good, border="ignore")
+    for bad in (-1.0, 25.0, "wide", True):
+        with pytest.raises(ContourError, match="refine_sigma"):
+            extract_contours(good, refine_sigma=bad)
+
+
+@pytest.mark.parametrize("pose", [desired_pose(), circular_initial_pose()],
+                         ids=["desired", "circ"])
+def test_refinement_on_the_smoother_image_is_closer_to_the_exact_conics(pose):
+    """The default refine_sigma (1.5 px) against refining on the 1.0 px segmentation image.
+
+    Reference: the exact conics. At 1.0 px the smoothed edge is too sharp for its cubic
+    interpolation between pixels (a pixel-phase error); at 1.5 px it is not.
+    """
+    scene = paper_scene()
+    conics = scene.apparent_contours(pose)
+    img = render(scene, pose)
+
+    def rms(**kw):
+        d = np.concatenate(errors_to_conics(extract_contours(img, expected=2, **kw), conics))
+        return float(np.sqrt(np.mean(d**2)))
+
+    default, sharp = rms(), rms(refine_sigma=1.0)
+    assert default < 0.007 and default < 0.75 * sharp
 
 
 # ------------------------------------------------------------------ correspondence
