@@ -171,8 +171,11 @@ def test_parallel_optical_axes_are_well_defined(alpha, dist, direction):
     assert not (math.isnan(rho_a) or math.isnan(rho_d))
     # compare with the reference projection wherever the epipole is off the principal point
     ref = reference_epipole(camera, a, d)
-    if abs(ref[0] - camera.u0 * ref[2]) > 1e-9 * np.linalg.norm(ref):
-        assert rho_a == pytest.approx(ref[2] / (ref[0] - camera.u0 * ref[2]), rel=1e-9, abs=1e-12)
+    centred = ref[0] - camera.u0 * ref[2]
+    if abs(centred) > 1e-9 * np.linalg.norm(ref):
+        # the reference loses the digits that u0 ref[2] cancels in ref[0] - u0 ref[2]
+        rel = 1e-9 + 1e-14 * (abs(ref[0]) + camera.u0 * abs(ref[2])) / abs(centred)
+        assert rho_a == pytest.approx(ref[2] / centred, rel=rel, abs=1e-12)
     with pytest.raises(DegenerateGeometryError, match="parallel"):
         g.relative_configuration(a, d)
 
