@@ -713,17 +713,16 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
         noise; a symmetric blur does not move the mid-level crossing of a straight edge.
         The mid-level crossing is found on a more smoothed copy (``refine_sigma``).
     refine_sigma : float, optional
-        Gaussian smoothing (pixels) of the image on which the mid-level crossing of
-        flat objects is found (modes ``"contour"``, ``"local"`` and a fixed level);
-        ``None``: ``max(smooth_sigma, 1.5)``. The edge must be smooth enough for its
-        cubic interpolation between pixels: after removing the exact curvature shift the
-        crossing of a rendered edge keeps a pixel-phase error of about 0.009 px RMS at
-        1.0 px of smoothing and 0.003 px at 1.5 px (``experiments/bench_contours.py``
-        compares 0.7, 1.0 and 1.5). The gradient peak (shaded objects) stays on the
-        ``smooth_sigma`` image: its shading bias grows with the smoothing. At a concave
-        corner (objects merged by occlusion) the curvature correction, proportional to
-        the edge variance, moves the contour by up to about 0.1 px within 6 px of the
-        corner at the default (0.05 px at 1.0).
+        Gaussian smoothing (pixels) of the image on which the mid-level crossing of flat
+        objects is found (modes ``"contour"``, ``"local"`` and a fixed level); ``None``:
+        ``max(smooth_sigma, 1.5)``. The edge must be smooth enough for its cubic
+        interpolation between pixels: on the default scene the refined points are 0.0087
+        px RMS from the exact conics at 1.0 px of smoothing and 0.0046 px at 1.5 px
+        (``experiments/bench_contours.py`` compares 0.7, 1.0, 1.5 and 2.0). The gradient
+        peak (shaded objects) stays on the ``smooth_sigma`` image: its shading bias
+        grows with the smoothing. At a concave corner (objects merged by occlusion) the
+        curvature correction, proportional to the edge variance, moves the contour by up
+        to about 0.1 px within 6 px of the corner at the default (0.05 px at 1.0).
     level : {"auto", "contour", "gradient", "local"} or float
         Where the sub-pixel edge is: ``"contour"`` the crossing of the mid-level between
         the object's level (median of its interior) and the background's (median of the
