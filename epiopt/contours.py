@@ -45,6 +45,7 @@ import numpy as np
 from scipy import interpolate
 
 from .errors import ContourError
+from .geometry import signed_area
 
 __all__ = [
     "MIN_POINTS_PER_CTRL",
@@ -104,12 +105,6 @@ def _fitpack_index(n_ctrl: int) -> np.ndarray:
     which is control point ``P_{(b - 1) mod N}`` in the centred convention used here.
     """
     return (np.arange(n_ctrl + DEGREE) - 1) % n_ctrl
-
-
-def _shoelace(points: np.ndarray) -> float:
-    """Signed area of a closed polygon, pixels^2 (positive: u towards v)."""
-    u, v = points[:, 0], points[:, 1]
-    return 0.5 * float(np.dot(u, np.roll(v, -1)) - np.dot(v, np.roll(u, -1)))
 
 
 class ClosedBSpline:
@@ -279,7 +274,7 @@ def _prepare_points(points) -> np.ndarray:
                            f"got {p.shape[0]}")
     chords = np.hypot(*(np.roll(p, -1, axis=0) - p).T)
     perimeter = float(chords.sum())
-    area = _shoelace(p)
+    area = signed_area(p)
     if perimeter <= 0.0 or 4.0 * math.pi * abs(area) < MIN_ISOPERIMETRIC * perimeter**2:
         raise ContourError(
             f"contour encloses no area (signed area {area:.3g} px^2 for perimeter "

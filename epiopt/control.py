@@ -85,11 +85,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from .backend import array_lib, is_symbolic
 from .errors import ScenarioError
 
 __all__ = [
@@ -115,14 +115,6 @@ LAWS = ("sign", "side", "paper")
 PHASES = ("translation", "circular", "circular_unknown")
 
 
-def _is_symbolic(*values: Any) -> bool:
-    return any(isinstance(v, (ca.SX, ca.MX)) for v in values)
-
-
-def _lib(*values: Any):
-    return ca if _is_symbolic(*values) else np
-
-
 def _sign(value, law: str, side, eps=0.0):
     """``sign(m_s)`` as the law variant reads it (``side`` for ``law="side"``).
 
@@ -132,7 +124,7 @@ def _sign(value, law: str, side, eps=0.0):
     if law == "side":
         return side
     if law == "sign":
-        if _is_symbolic(value, eps):
+        if is_symbolic(value, eps):
             if isinstance(eps, (int, float)) and eps == 0:
                 return ca.sign(value)
             return value / (ca.fabs(value) + eps)
@@ -177,7 +169,7 @@ def translation_velocity(alpha, v):
 
     ``alpha`` in radians, ``v`` in m/s; world-frame velocity in m/s, ``omega = 0``.
     """
-    lib = _lib(alpha, v)
+    lib = array_lib(alpha, v)
     return v * lib.cos(alpha), v * lib.sin(alpha), 0.0 * v
 
 
@@ -218,7 +210,7 @@ def circular_velocity(alpha, radius, phi_dot):
     ``(u_x, u_y) = radius * phi_dot * x_c``, ``omega = phi_dot``. On the circle
     ``alpha = phi + pi`` this is exactly ``(-Y phi_dot, X phi_dot, phi_dot)``.
     """
-    lib = _lib(alpha, radius, phi_dot)
+    lib = array_lib(alpha, radius, phi_dot)
     return (radius * phi_dot * lib.sin(alpha), -radius * phi_dot * lib.cos(alpha), phi_dot)
 
 
@@ -273,7 +265,7 @@ def unknown_radius_pose(phi_i, xy_i, r_hat, psi):
     -------
     (x, y, alpha)
     """
-    lib = _lib(phi_i, r_hat, psi)
+    lib = array_lib(phi_i, r_hat, psi)
     x = xy_i[0] + r_hat * (lib.cos(phi_i + psi) - lib.cos(phi_i))
     y = xy_i[1] + r_hat * (lib.sin(phi_i + psi) - lib.sin(phi_i))
     return x, y, phi_i + psi + math.pi
@@ -281,7 +273,7 @@ def unknown_radius_pose(phi_i, xy_i, r_hat, psi):
 
 def unknown_radius_velocity(phi_i, r_hat, psi, r_hat_dot, psi_dot):
     """Robot velocity ``(u_x, u_y, omega)`` from the differential kinematics Eq. (18)."""
-    lib = _lib(phi_i, r_hat, psi, r_hat_dot, psi_dot)
+    lib = array_lib(phi_i, r_hat, psi, r_hat_dot, psi_dot)
     c, s = lib.cos(phi_i + psi), lib.sin(phi_i + psi)
     ux = r_hat_dot * (c - lib.cos(phi_i)) - r_hat * psi_dot * s  # Eq. (18)
     uy = r_hat_dot * (s - lib.sin(phi_i)) + r_hat * psi_dot * c  # Eq. (18)
@@ -299,7 +291,7 @@ def saturation_scale(ux, uy, omega, v_max=None, omega_max=None):
     down. ``v_max`` (m/s) bounds ``|(u_x, u_y)|``, ``omega_max`` (rad/s) bounds
     ``|omega|``; ``None`` means no limit.
     """
-    lib = _lib(ux, uy, omega, v_max, omega_max)
+    lib = array_lib(ux, uy, omega, v_max, omega_max)
     scale = 1.0
     if lib is ca:
         if v_max is not None:

@@ -76,7 +76,14 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .errors import ContourError, DegenerateGeometryError, EpioptError
-from .geometry import Camera, PlanarPose, baseline_angle, baseline_angle_error, camera_rotation
+from .geometry import (
+    Camera,
+    PlanarPose,
+    baseline_angle,
+    baseline_angle_error,
+    camera_rotation,
+    signed_area,
+)
 
 __all__ = [
     "DATA_ENV",
@@ -575,11 +582,6 @@ class SilhouetteContour:
     threshold: float
 
 
-def _shoelace(p: np.ndarray) -> float:
-    x, y = p[:, 0], p[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
 def _apply_homography(H: np.ndarray, p: np.ndarray) -> np.ndarray:
     q = np.column_stack([p, np.ones(len(p))]) @ H.T
     if np.any(q[:, 2] <= 0):
@@ -699,7 +701,7 @@ def rectified_silhouette_contour(dataset: RingDataset, i: int, threshold: float 
             "is cut and its epipolar tangents may be wrong (pass allow_cut=True to get "
             "it anyway)")
     pts = _apply_homography(dataset.homographies[i], real)
-    area = _shoelace(pts)
+    area = signed_area(pts)
     if area < 0:
         pts, real, area = pts[::-1].copy(), real[::-1].copy(), -area
     return SilhouetteContour(points=pts, real_points=real, touches_border=touches,

@@ -57,6 +57,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .backend import CASADI_TYPES, array_lib, is_symbolic
 from .errors import DegenerateGeometryError, EpioptError
 
 __all__ = [
@@ -67,13 +68,16 @@ __all__ = [
     "baseline_in_camera",
     "camera_rotation",
     "circular_pose",
+    "epipole_direction_deg",
     "epipole_displacements",
     "epipoles",
     "essential_matrix",
     "fundamental_matrix",
+    "inverse_displacement",
     "inverse_displacements",
     "projection_matrix",
     "relative_configuration",
+    "signed_area",
     "symmetry_measures",
     "wrap_angle",
 ]
@@ -82,20 +86,8 @@ __all__ = [
 #: on the numeric path (an epipole at infinity, or at the principal point).
 ZERO_TOL = 1e-12
 
-_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
-
-
-def _is_symbolic(*values: Any) -> bool:
-    return any(isinstance(v, (ca.SX, ca.MX)) for v in values)
-
-
-def _lib(*values: Any):
-    """The namespace (casadi or numpy) that the inputs call for."""
-    return ca if _is_symbolic(*values) else np
-
-
 def _check_finite(name: str, value: Any) -> float:
-    if isinstance(value, _CASADI_TYPES):
+    if isinstance(value, CASADI_TYPES):
         return value
     try:
         v = float(value)
@@ -108,7 +100,7 @@ def _check_finite(name: str, value: Any) -> float:
 
 def wrap_angle(angle):
     """Wrap an angle (radians) to the interval (-pi, pi]."""
-    lib = _lib(angle)
+    lib = array_lib(angle)
     if lib is ca:
         return ca.atan2(ca.sin(angle), ca.cos(angle))
     wrapped = np.arctan2(np.sin(angle), np.cos(angle))
@@ -190,7 +182,7 @@ class PlanarPose:
 
     @property
     def is_symbolic(self) -> bool:
-        return _is_symbolic(self.x, self.y, self.alpha)
+        return is_symbolic(self.x, self.y, self.alpha)
 
     @property
     def alpha_deg(self) -> float:
@@ -210,7 +202,7 @@ class PlanarPose:
 
 def camera_rotation(alpha) -> Any:
     """Camera-to-world rotation ``R_wc = [x_c, y_c, z_c]`` (columns) for heading alpha."""
-    lib = _lib(alpha)
+    lib = array_lib(alpha)
     c, s = lib.cos(alpha), lib.sin(alpha)
     if lib is ca:
         return ca.vertcat(
@@ -231,7 +223,7 @@ def _baseline_components(self_pose: PlanarPose, other_pose: PlanarPose):
 
     The y component is always 0 (both centres in the plane Z = 0).
     """
-    lib = _lib(self_pose.x, self_pose.y, self_pose.alpha,
+    lib = array_lib(self_pose.x, self_pose.y, self_pose.alpha,
                other_pose.x, other_pose.y, other_pose.alpha)
     dx = other_pose.x - self_pose.x
     dy = other_pose.y - self_pose.y
@@ -284,7 +276,7 @@ def epipoles(camera: Camera, actual: PlanarPose, desired: PlanarPose):
     """
     out = []
     for x, z in baseline_in_camera(actual, desired):
-        if _is_symbolic(x, z):
+        if is_symbolic(x, z):
             out.append(ca.vertcat(camera.fu * x + camera.u0 * z, camera.v0 * z, z))
         elif z == 0.0:
             out.append(np.array([math.copysign(1.0, x), 0.0, 0.0]))
@@ -301,7 +293,7 @@ def epipole_displacements(camera: Camera, actual: PlanarPose, desired: PlanarPos
     """
     out = []
     for x, z in baseline_in_camera(actual, desired):
-        if _is_symbolic(x, z):
+        if is_symbolic(x, z):
             out.append(camera.fu * x / z)
         elif z == 0.0:
             out.append(math.copysign(math.inf, x))
@@ -310,23 +302,56 @@ def epipole_displacements(camera: Camera, actual: PlanarPose, desired: PlanarPos
     return tuple(out)
 
 
+def inverse_displacement(x, z, fu, *, regularisation=0.0, u0_error=0.0):
+    """Inverse epipole displacement ``rho = 1/de = z / (fu x)`` of one camera, 1/pixel (Eq. (8)).
+
+    The one home of this formula: the geometry, the ideal measurements of the closed
+    loops and the stability maps call it.
+
+    Parameters
+    ----------
+    x, z : float or casadi.SX/MX
+        Baseline components in this camera's frame (:func:`baseline_in_camera`): ``x``
+        along image right, ``z`` along the optical axis (any common length unit).
+    fu : float or casadi.SX/MX
+        Horizontal focal length, pixels.
+    regularisation : float
+        A length ``eps`` > 0 gives ``z x / (fu (x^2 + eps^2))``: equal to ``z / (fu x)``
+        for ``|x| >> eps`` and defined (zero) on a path through ``x = z = 0`` (the goal
+        itself); for symbolic inputs only (the continuous loop's ODE).
+    u0_error : float
+        Error of the principal point the observer assumes, pixels: the measured
+        displacement is ``de - u0_error``, so ``rho = z / (fu x - u0_error z)``.
+
+    Returns
+    -------
+    float or casadi expression
+        0 for an epipole at infinity (``z = 0``). The numeric path returns ``+-inf``
+        (sign of ``z``) for an epipole at the principal point (zero denominator).
+    """
+    if is_symbolic(x, z, fu):
+        if regularisation:
+            return z * x / (fu * (x * x + regularisation * regularisation))
+        if u0_error:
+            return z / (fu * x - u0_error * z)
+        return z / (fu * x)
+    den = fu * x - u0_error * z if u0_error else fu * x
+    if den == 0.0:
+        return math.copysign(math.inf, z)
+    return z / den
+
+
 def inverse_displacements(camera: Camera, actual: PlanarPose, desired: PlanarPose):
     """Inverse epipole displacements ``(rho_a, rho_d) = (1/de_a, 1/de_d)``, 1/pixel.
 
-    ``rho = z / (fu x)`` is 0 for an epipole at infinity (the goal of the circular
-    phase), which is why the estimators and controllers use it. It is infinite only
-    when the other centre lies on this camera's optical axis (epipole at the
-    principal point): the numeric path then returns ``+-inf`` with the sign of ``z``.
+    ``rho = z / (fu x)`` (:func:`inverse_displacement`) is 0 for an epipole at infinity
+    (the goal of the circular phase), which is why the estimators and controllers use
+    it. It is infinite only when the other centre lies on this camera's optical axis
+    (epipole at the principal point): the numeric path then returns ``+-inf`` with the
+    sign of ``z``.
     """
-    out = []
-    for x, z in baseline_in_camera(actual, desired):
-        if _is_symbolic(x, z):
-            out.append(z / (camera.fu * x))
-        elif x == 0.0:
-            out.append(math.copysign(math.inf, z))
-        else:
-            out.append(z / (camera.fu * x))
-    return tuple(out)
+    return tuple(inverse_displacement(x, z, camera.fu)
+                 for x, z in baseline_in_camera(actual, desired))
 
 
 def symmetry_measures(rho_a, rho_d):
@@ -341,7 +366,7 @@ def symmetry_measures(rho_a, rho_d):
         (numeric path) if a measure is undefined: both inverse displacements infinite
         (the aligned case of Section 5, where ``m_a -> infinity``) or not a number.
     """
-    if _is_symbolic(rho_a, rho_d):
+    if is_symbolic(rho_a, rho_d):
         return rho_a + rho_d, rho_a - rho_d
     ra, rd = np.asarray(rho_a, dtype=float), np.asarray(rho_d, dtype=float)
     if np.any(np.isnan(ra)) or np.any(np.isnan(rd)):
@@ -358,7 +383,7 @@ def symmetry_measures(rho_a, rho_d):
 
 
 def _skew(t):
-    if _is_symbolic(t):
+    if is_symbolic(t):
         return ca.skew(t)
     return np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
 
@@ -387,7 +412,7 @@ def fundamental_matrix(camera: Camera, actual: PlanarPose, desired: PlanarPose):
     """Fundamental matrix ``F = K^-T E K^-1`` with ``x_d^T F x_a = 0`` (pixels)."""
     E = essential_matrix(actual, desired)
     Kinv = np.linalg.inv(camera.K)
-    if _is_symbolic(E):
+    if is_symbolic(E):
         return ca.mtimes([Kinv.T, E, Kinv])
     return Kinv.T @ E @ Kinv
 
@@ -398,7 +423,7 @@ def circular_pose(phi: float, radius: float = 1.0, centre=(0.0, 0.0)) -> PlanarP
     This is the parametrisation of the paper's Eq. (14) (Fig. 9):
     ``X = r cos phi``, ``Y = r sin phi``, ``alpha = phi + pi``.
     """
-    lib = _lib(phi, radius)
+    lib = array_lib(phi, radius)
     return PlanarPose(
         centre[0] + radius * lib.cos(phi),
         centre[1] + radius * lib.sin(phi),
@@ -439,14 +464,27 @@ def relative_configuration(actual: PlanarPose, desired: PlanarPose) -> dict:
             "r_des": float(r_des), "p": float(r_act / r_des)}
 
 
+def epipole_direction_deg(rho, fu: float):
+    """Direction ``psi`` of the epipole ``(1, 0, rho)`` on the horizon, degrees in [0, 180].
+
+    The one angle chart of the package: ``psi = atan2(1, fu rho)``, the angle of the
+    camera-frame direction ``(fu rho, 1)`` from image right. An epipole at infinity
+    (``rho = 0``) has ``psi = 90``; at the principal point (``rho = +-inf``) 0 or 180,
+    which are the same line. ``fu`` may be any positive scale (pixels; the estimators use
+    their own length scale). Vectorised over ``rho``.
+    """
+    return np.degrees(np.arctan2(1.0, fu * np.asarray(rho, dtype=float)))
+
+
 def baseline_angle(rho, fu: float):
     """The direction of the baseline line implied by an inverse displacement, degrees.
 
     The epipole ``(1, 0, rho)`` (centred homogeneous pixels) is the camera-frame
     direction ``(1, 0, fu rho)``: its angle from the image-right axis towards the
-    optical axis is ``atan(fu rho)``, in (-90, 90] (a line: the epipole does not tell
-    the sign of the baseline). ``rho = 0`` (epipole at infinity) gives 0 and
-    ``rho = +-inf`` (epipole at the principal point) gives 90. Vectorised over ``rho``.
+    optical axis is ``atan(fu rho) = 90 - psi`` (:func:`epipole_direction_deg`), in
+    (-90, 90] (a line: the epipole does not tell the sign of the baseline). ``rho = 0``
+    (epipole at infinity) gives 0 and ``rho = +-inf`` (epipole at the principal point)
+    gives 90. Vectorised over ``rho``.
     """
     r = np.asarray(rho, dtype=float)
     out = np.degrees(np.arctan(fu * r))
@@ -463,3 +501,13 @@ def baseline_angle_error(rho_est, rho_true, fu: float):
     d = np.asarray(baseline_angle(rho_est, fu)) - np.asarray(baseline_angle(rho_true, fu))
     err = np.abs((d + 90.0) % 180.0 - 90.0)
     return float(err) if np.ndim(err) == 0 else err
+
+
+def signed_area(points: np.ndarray) -> float:
+    """Signed area of a closed polygon by the shoelace formula, pixels^2.
+
+    ``points`` is ``(n, 2)`` ``(u, v)``; the area is positive when the polygon turns
+    from the u axis towards the v axis (clockwise on screen, where v points down).
+    """
+    u, v = points[:, 0], points[:, 1]
+    return 0.5 * float(np.dot(u, np.roll(v, -1)) - np.dot(v, np.roll(u, -1)))

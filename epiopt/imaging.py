@@ -70,7 +70,7 @@ import numpy as np
 from scipy import ndimage
 
 from .errors import ContourError, SceneError
-from .geometry import PlanarPose, camera_rotation
+from .geometry import PlanarPose, camera_rotation, signed_area
 from .scene import Scene
 
 __all__ = [
@@ -477,14 +477,9 @@ def _otsu(img: np.ndarray) -> float:
     return lo + (float(t) + 0.5) / 255.0 * (hi - lo)
 
 
-def _shoelace(p: np.ndarray) -> float:
-    u, v = p[:, 0], p[:, 1]
-    return 0.5 * float(np.sum(u * np.roll(v, -1) - np.roll(u, -1) * v))
-
-
 def _orient(p: np.ndarray) -> np.ndarray:
     """Positive shoelace area, start at the leftmost (then topmost) point."""
-    if _shoelace(p) < 0.0:
+    if signed_area(p) < 0.0:
         p = p[::-1]
     start = np.lexsort((p[:, 1], p[:, 0]))[0]
     return np.roll(p, -start, axis=0)
@@ -845,7 +840,7 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
             pts = _drop_backtracks(_orient(ref))
             if curvature_correction:
                 pts = _curvature_shift(pts, width * width)
-        area = abs(_shoelace(pts))
+        area = abs(signed_area(pts))
         m = cv2.moments(pts.astype(np.float32))
         centroid = (np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]]) if m["m00"] != 0
                     else pts.mean(axis=0))
@@ -946,7 +941,7 @@ def match_contours(contours_a, contours_d, *, rule: str = "order",
         if rule == "order":
             key = np.array([_centroid(p)[0] for p in pts])
         else:
-            key = -np.sqrt(np.array([abs(_shoelace(p)) for p in pts]))
+            key = -np.sqrt(np.array([abs(signed_area(p)) for p in pts]))
         srt = np.sort(key)
         if len(srt) > 1 and np.min(np.diff(srt)) < min_separation:
             what = "centroids u" if rule == "order" else "sizes (sqrt area)"

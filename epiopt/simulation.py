@@ -76,6 +76,7 @@ from .control import (
 )
 from .errors import DegenerateGeometryError, EpioptError, ScenarioError, SceneError
 from .geometry import Camera, PlanarPose
+from .jsonio import json_float
 from .scenario import NORMALISED_CAMERA, Scenario, ServoParams, load_scenario
 
 __all__ = [
@@ -164,9 +165,9 @@ def _closed_loop(phase: str, law: str, continuous: bool, sat_v: bool, sat_w: boo
         # that a path through the goal itself (x = z = 0, where z / x is 0/0) stays defined
         (xa, za), (xd, zd) = geo.baseline_in_camera(
             PlanarPose(x, y, a), PlanarPose(P["xd"], P["yd"], P["ad"]))
-        e2 = GOAL_REGULARISATION_M**2
-        rho_a = za * xa / (P["fu"] * (xa * xa + e2))
-        rho_d = zd * xd / (P["fu"] * (xd * xd + e2))
+        reg = GOAL_REGULARISATION_M
+        rho_a = geo.inverse_displacement(xa, za, P["fu"], regularisation=reg)
+        rho_d = geo.inverse_displacement(xd, zd, P["fu"], regularisation=reg)
     else:
         rho_a, rho_d = P["rho_a"], P["rho_d"]  # held since the last frame
     m_a, m_s = geo.symmetry_measures(rho_a, rho_d)
@@ -255,7 +256,7 @@ class Measurement:
         return cls(math.nan, math.nan, False, reason, details=details)
 
     def to_dict(self) -> dict:
-        return {"rho_a": _num(self.rho_a), "rho_d": _num(self.rho_d),
+        return {"rho_a": json_float(self.rho_a), "rho_d": json_float(self.rho_d),
                 "success": self.success, "reason": self.reason, "time_s": self.time_s,
                 "details": self.details}
 
@@ -314,10 +315,8 @@ class IdealSampledMeasurement:
         if self.sigma > 0:
             eps = self.rng.normal(0.0, self.sigma)
             x, z = x * math.cos(eps) + z * math.sin(eps), z * math.cos(eps) - x * math.sin(eps)
-        den = self.camera.fu * x - self.du0 * z  # de_measured = fu x / z - du0
-        if den == 0.0:
-            return math.copysign(math.inf, z)
-        return z / den
+        # de_measured = fu x / z - du0
+        return geo.inverse_displacement(x, z, self.camera.fu, u0_error=self.du0)
 
     def measure(self, pose: PlanarPose) -> Measurement:
         t0 = time.perf_counter()
@@ -413,7 +412,7 @@ class ContourMeasurement:
             return Measurement(math.nan, math.nan, False,
                                f"estimator failed: {res.reason}", dt)
         self.previous = res
-        details = {"objective": _num(getattr(res, "objective", math.nan)),
+        details = {"objective": json_float(getattr(res, "objective", math.nan)),
                    "ambiguous": bool(getattr(res, "ambiguous", False))}
         return Measurement(float(res.rho_a), float(res.rho_d), True, "", dt, details)
 
@@ -496,18 +495,6 @@ def make_measurement(name: str, scenario: Scenario) -> MeasurementModel:
 
 # ---------------------------------------------------------------- results
 
-def _num(x) -> float | None:
-    """A JSON-ready float (None for NaN; +-inf kept as strings would break JSON)."""
-    if x is None:
-        return None
-    x = float(x)
-    if math.isnan(x):
-        return None
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return x
-
-
 @dataclass
 class ServoResult:
     """The outcome of one closed-loop run.
@@ -584,13 +571,13 @@ class ServoResult:
             "final_pose": [float(fp[0]), float(fp[1]), math.degrees(float(fp[2]))],
             "desired_pose": [float(self.desired[0]), float(self.desired[1]),
                              math.degrees(float(self.desired[2]))],
-            "position_error_m": _num(self.position_error_m),
-            "orientation_error_deg": _num(self.orientation_error_deg),
+            "position_error_m": json_float(self.position_error_m),
+            "orientation_error_deg": json_float(self.orientation_error_deg),
             "converged": bool(self.converged),
             "success": bool(self.success),
-            "time_to_converge_s": _num(self.time_to_converge_s),
-            "phase_switch_s": _num(self.phase_switch_s),
-            "stop_time_s": _num(self.stop_time_s),
+            "time_to_converge_s": json_float(self.time_to_converge_s),
+            "phase_switch_s": json_float(self.phase_switch_s),
+            "stop_time_s": json_float(self.stop_time_s),
             "frames": len(self.frames) if self.loop == "sampled" else 0,
             "samples": int(len(self.times)),
             "failed_frames": sum(1 for f in self.frames if not f["success"]),
@@ -612,8 +599,8 @@ class ServoResult:
             }
             d["measurements"] = {
                 "t": self.measurement_times.tolist(),
-                "rho_a": [_num(v) for v in self.measurements[:, 0]],
-                "rho_d": [_num(v) for v in self.measurements[:, 1]],
+                "rho_a": [json_float(v) for v in self.measurements[:, 0]],
+                "rho_d": [json_float(v) for v in self.measurements[:, 1]],
             }
             d["frame_log"] = self.frames
         return d
@@ -961,7 +948,7 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> None:
             rec.measurement(t, meas.rho_a, meas.rho_d)
             frame = {"k": k, "t": float(t), "pose": [float(s[0]), float(s[1]),
                                                      math.degrees(float(s[2]))],
-                     "rho_a": _num(meas.rho_a), "rho_d": _num(meas.rho_d),
+                     "rho_a": json_float(meas.rho_a), "rho_d": json_float(meas.rho_d),
                      "success": bool(meas.success), "reason": meas.reason,
                      "time_s": float(meas.time_s)}
             ok = meas.success and not (math.isnan(meas.rho_a) or math.isnan(meas.rho_d))

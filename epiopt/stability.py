@@ -57,6 +57,7 @@ from . import geometry as geo
 from .control import LAWS, ControlParams, unknown_radius_pose, unknown_radius_rates
 from .errors import EpioptError
 from .geometry import Camera, PlanarPose
+from .jsonio import to_jsonable
 
 __all__ = [
     "BasinMap",
@@ -73,24 +74,6 @@ _UNIT = Camera(1.0, 1.0, 0.0, 0.0)
 #: Roots closer than ``GOAL_TOL * r`` to the goal are the goal (where the equations
 #: have a degenerate root); no other equilibrium lies near it (module docstring).
 GOAL_TOL = 1e-4
-
-
-def _jsonable(x):
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (float, np.floating)):
-        return None if not math.isfinite(float(x)) else float(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, complex):
-        return [x.real, x.imag]
-    return x
 
 
 # ---------------------------------------------------------------- (12) and (17)
@@ -139,7 +122,7 @@ class RelationMaps:
     fu: float = 1.0
 
     def to_dict(self) -> dict:
-        return _jsonable({"theta": self.theta, "p": self.p, "fu": self.fu,
+        return to_jsonable({"theta": self.theta, "p": self.p, "fu": self.fu,
                           "m_a": self.m_a, "m_s": self.m_s,
                           "holds": self.holds, "neighbourhood": self.neighbourhood})
 
@@ -276,7 +259,7 @@ class Equilibrium:
     def to_dict(self) -> dict:
         eig = None if self.eigenvalues is None else {
             k: [[complex(e).real, complex(e).imag] for e in v] for k, v in self.eigenvalues.items()}
-        return _jsonable({"r_hat": self.r_hat, "psi": self.psi, "pose": self.pose,
+        return to_jsonable({"r_hat": self.r_hat, "psi": self.psi, "pose": self.pose,
                           "kind": self.kind, "facing_away": self.facing_away,
                           "m_a": self.m_a, "m_s": self.m_s, "eigenvalues": eig,
                           "stable": self.stable, "note": self.note})
@@ -398,7 +381,7 @@ class BasinMap:
         return float(np.mean(self.converged))
 
     def to_dict(self) -> dict:
-        return _jsonable({
+        return to_jsonable({
             "angles_deg": self.angles_deg, "r_hat0": self.r_hat0,
             "converged": self.converged, "position_error_m": self.position_error_m,
             "orientation_error_deg": self.orientation_error_deg,

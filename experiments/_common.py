@@ -43,6 +43,7 @@ import matplotlib.pyplot as plt  # noqa: E402, F401  (re-exported for the script
 import numpy as np  # noqa: E402
 
 from epiopt.errors import EpioptError  # noqa: E402
+from epiopt.jsonio import to_jsonable  # noqa: E402
 from epiopt.parallel import get_executor  # noqa: E402
 
 __all__ = [
@@ -128,43 +129,14 @@ def executor_from(args):
     return get_executor(jobs=args.jobs, scheduler=args.scheduler)
 
 
-def to_jsonable(obj: Any) -> Any:
-    """``obj`` with numpy arrays and scalars, tuples, paths and dataclasses made plain.
-
-    Non-finite floats stay floats (written as ``NaN`` / ``Infinity``, which Python's
-    ``json`` reads back).
-    """
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, Path):
-        return str(obj)
-    if hasattr(obj, "to_dict") and callable(obj.to_dict):
-        return to_jsonable(obj.to_dict())
-    if hasattr(obj, "__dataclass_fields__"):
-        import dataclasses
-
-        return to_jsonable(dataclasses.asdict(obj))
-    if isinstance(obj, (str, int, float, bool)) or obj is None:
-        return obj
-    raise TypeError(f"cannot write {type(obj).__name__} to JSON: {obj!r}")
-
-
 def write_json(out: Path, name: str, data: Any) -> Path:
     """Write ``data`` (numpy-safe) to ``out/<name>.json`` and return the path."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / (name if name.endswith(".json") else f"{name}.json")
-    text = json.dumps(to_jsonable(data), indent=1, sort_keys=False)
+    # strict=False: a figure's numbers are written as computed (NaN / Infinity tokens,
+    # which Python's json reads back); see epiopt.jsonio
+    text = json.dumps(to_jsonable(data, strict=False), indent=1, sort_keys=False)
     path.write_text(text + "\n", encoding="utf-8")
     return path
 
@@ -335,11 +307,6 @@ def pi_gain(scenario) -> float:
     else:
         a, scale = c.lambda_a / fu, fu
     return k * a * a * scale
-
-
-def epipole_direction_deg(fu: float, rho) -> np.ndarray:
-    """Angle of the epipole direction from the optical axis, degrees (90 at infinity)."""
-    return np.degrees(np.arctan2(1.0, fu * np.asarray(rho, dtype=float)))
 
 
 def simulate_law(scenario_name: str, item: dict):

@@ -51,7 +51,6 @@ import numpy as np
 from _common import (
     check,
     draw_pose,
-    epipole_direction_deg,
     executor_from,
     finite,
     plt,
@@ -82,7 +81,7 @@ RATE_FIT_DEG = (1.0, 55.0)
 
 def frame_errors(scenario, frames: list[dict]) -> dict:
     """Exact ``(rho_a, rho_d)`` at each frame pose and the estimates' direction errors."""
-    from epiopt.geometry import PlanarPose, inverse_displacements
+    from epiopt.geometry import PlanarPose, epipole_direction_deg, inverse_displacements
 
     cam, desired = scenario.camera, scenario.params.desired
     exact, est = [], []
@@ -91,7 +90,7 @@ def frame_errors(scenario, frames: list[dict]) -> dict:
         est.append((np.nan if f["rho_a"] is None else f["rho_a"],
                     np.nan if f["rho_d"] is None else f["rho_d"]))
     exact, est = np.array(exact, dtype=float), np.array(est, dtype=float)
-    err = epipole_direction_deg(cam.fu, est) - epipole_direction_deg(cam.fu, exact)
+    err = epipole_direction_deg(est, cam.fu) - epipole_direction_deg(exact, cam.fu)
     return {"t": [f["t"] for f in frames], "rho_exact": exact.tolist(),
             "rho_estimated": est.tolist(), "direction_error_deg": err.tolist()}
 

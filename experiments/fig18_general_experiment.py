@@ -61,7 +61,6 @@ import numpy as np
 from _common import (
     check,
     draw_pose,
-    epipole_direction_deg,
     executor_from,
     finite,
     plt,
@@ -70,6 +69,7 @@ from _common import (
     simulate_law,
 )
 
+from epiopt.geometry import epipole_direction_deg
 from epiopt.parallel import parallel_map
 
 SCENARIO = "exp_general_motion"
@@ -92,14 +92,14 @@ def frame_errors(scenario, frames: list[dict]) -> dict:
     axis), per view; ``m_s_error_deg``, ``m_a_error_deg``: ``fu`` times the errors of
     ``m_s`` and ``m_a`` in degrees (near the goal ``fu m_s`` is the heading error, rad).
     """
-    from epiopt.geometry import PlanarPose, inverse_displacements
+    from epiopt.geometry import PlanarPose, epipole_direction_deg, inverse_displacements
 
     cam, desired = scenario.camera, scenario.params.desired
     exact = np.array([inverse_displacements(cam, PlanarPose.from_degrees(*f["pose"]), desired)
                       for f in frames], dtype=float)
     est = np.array([[np.nan if f[k] is None else f[k] for k in ("rho_a", "rho_d")]
                     for f in frames], dtype=float)
-    err = epipole_direction_deg(cam.fu, est) - epipole_direction_deg(cam.fu, exact)
+    err = epipole_direction_deg(est, cam.fu) - epipole_direction_deg(exact, cam.fu)
     ms = np.degrees(cam.fu * ((est[:, 0] - est[:, 1]) - (exact[:, 0] - exact[:, 1])))
     ma = np.degrees(cam.fu * ((est[:, 0] + est[:, 1]) - (exact[:, 0] + exact[:, 1])))
     return {"t": [f["t"] for f in frames], "rho_exact": exact.tolist(),
@@ -170,8 +170,8 @@ def fig19_views(scenario, pose_deg) -> dict:
             "tangents": [tangent_segments(sp, s[k], rho, cam.principal_point, cam.width)
                          for k, sp in enumerate(splines)],
         }
-    err = (epipole_direction_deg(cam.fu, [est.rho_a, est.rho_d])
-           - epipole_direction_deg(cam.fu, exact))
+    err = (epipole_direction_deg([est.rho_a, est.rho_d], cam.fu)
+           - epipole_direction_deg(exact, cam.fu))
     return {"pose": list(pose_deg), "views": views, "estimate": est.to_dict(),
             "rho_exact": list(exact), "direction_error_deg": err.tolist()}
 

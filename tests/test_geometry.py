@@ -242,3 +242,39 @@ def test_baseline_angle_error_is_the_angle_between_camera_frame_baselines():
     assert g.baseline_angle(0.0, 400.0) == 0.0
     assert g.baseline_angle(math.inf, 400.0) == 90.0
     assert math.isnan(g.baseline_angle_error(math.nan, 0.0, 400.0))
+
+
+# ------------------------------------------------------------- one home for each formula
+
+def test_inverse_displacement_variants():
+    from epiopt.geometry import inverse_displacement
+
+    # plain, at the principal point, and with an assumed principal point off by du0:
+    # the displacement seen is de - du0, reference computed from de directly
+    assert inverse_displacement(2.0, 3.0, 400.0) == pytest.approx(3.0 / 800.0)
+    assert inverse_displacement(0.0, -1.0, 400.0) == -math.inf
+    de = 400.0 * 2.0 / 3.0
+    assert inverse_displacement(2.0, 3.0, 400.0, u0_error=5.0) == pytest.approx(1 / (de - 5.0))
+    # symbolic, regularised: z x / (fu (x^2 + eps^2)), finite at x = z = 0
+    x, z = ca.SX.sym("x"), ca.SX.sym("z")
+    f = ca.Function("f", [x, z], [inverse_displacement(x, z, 400.0, regularisation=1e-3)])
+    assert float(f(0.0, 0.0)) == 0.0
+    assert float(f(2.0, 3.0)) == pytest.approx(3.0 / 800.0, rel=1e-6)
+
+
+@given(st.floats(-1e3, 1e3, allow_nan=False))
+def test_epipole_direction_and_baseline_angle_are_one_chart(rho):
+    from epiopt.geometry import baseline_angle, epipole_direction_deg
+
+    psi = epipole_direction_deg(rho, 400.0)
+    assert 0.0 <= psi <= 180.0
+    # the baseline line's angle is 90 - psi, folded into (-90, 90]
+    folded = (90.0 - psi + 90.0) % 180.0 - 90.0
+    assert abs(((baseline_angle(rho, 400.0) - folded) + 90.0) % 180.0 - 90.0) < 1e-9
+
+
+def test_signed_area_of_a_square():
+    from epiopt.geometry import signed_area
+
+    sq = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    assert signed_area(sq) == pytest.approx(4.0) and signed_area(sq[::-1]) == pytest.approx(-4.0)

@@ -43,6 +43,7 @@ import numpy as np
 
 from ..errors import ContourError, EpioptError, EstimationError
 from ..geometry import baseline_angle_error
+from ..jsonio import to_jsonable
 
 __all__ = [
     "EXACT_N_CTRL",
@@ -388,24 +389,7 @@ def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
             "d": baseline_error_deg(result.rho_d, truth["rho_d"], fu),
         }
         payload["truth"] = truth
-    return result, inputs, _clean(payload)
-
-
-def _clean(obj: Any) -> Any:
-    """JSON-ready copy: numpy values made plain, inf and nan as None."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    return obj
+    return result, inputs, to_jsonable(payload)
 
 
 def _fmt_epipole(e, rho) -> str:

@@ -18,39 +18,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from ..errors import EstimationError
+from ..jsonio import to_jsonable
 
 __all__ = ["EstimationResult", "Minimum", "Prior", "StartOutcome", "implied_focal"]
-
-
-def _finite_or_none(x: Any) -> float | None:
-    """A JSON-ready float: ``None`` for inf and nan."""
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return _finite_or_none(obj)
-    if obj is None or isinstance(obj, str):
-        return obj
-    if hasattr(obj, "to_dict"):
-        return obj.to_dict()
-    return str(obj)
 
 
 def implied_focal(rho_a: float, rho_d: float, kappa: float, rtol: float = 1e-2) -> float:
@@ -130,7 +101,7 @@ class StartOutcome:
     message: str = ""
 
     def to_dict(self) -> dict:
-        return _jsonable({
+        return to_jsonable({
             "x0": self.x0, "status": self.status, "iterations": self.iterations,
             "objective": self.objective, "time_s": self.time_s, "success": self.success,
             "solution": self.solution, "message": self.message,
@@ -173,7 +144,7 @@ class Minimum:
         return implied_focal(self.rho_a, self.rho_d, self.kappa)
 
     def to_dict(self) -> dict:
-        return _jsonable({
+        return to_jsonable({
             "rho_a": self.rho_a, "rho_d": self.rho_d, "kappa": self.kappa,
             "objective": self.objective, "starts": self.starts, "psi_deg": self.psi_deg,
             "focal_implied": self.focal_implied,
@@ -250,7 +221,7 @@ class Prior:
         return prev
 
     def to_dict(self) -> dict:
-        return _jsonable({"theta_sign": self.theta_sign, "near_symmetric": self.near_symmetric,
+        return to_jsonable({"theta_sign": self.theta_sign, "near_symmetric": self.near_symmetric,
                           "previous": self.previous_rho, "focal_range": self.focal_range})
 
 
@@ -373,7 +344,7 @@ class EstimationResult:
 
     def to_dict(self) -> dict:
         """A JSON-ready dict (infinite or undefined values become ``None``)."""
-        return _jsonable({
+        return to_jsonable({
             "rho_a": self.rho_a, "rho_d": self.rho_d, "de_a": self.de_a, "de_d": self.de_d,
             "e_a": self.e_a, "e_d": self.e_d, "m_a": self.m_a, "m_s": self.m_s,
             "kappa": self.kappa, "focal_implied": self.focal_implied,
