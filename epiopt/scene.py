@@ -53,24 +53,15 @@ paper's circular experiment of Fig. 16) in ``epiopt/data/scenes``.
 
 from __future__ import annotations
 
-import difflib
 import math
-import sys
-from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import tables
 from .errors import SceneError
 from .geometry import Camera, PlanarPose, projection_matrix
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
 
 __all__ = [
     "Conic",
@@ -79,6 +70,7 @@ __all__ = [
     "Scene",
     "Sphere",
     "Visibility",
+    "camera_from_table",
     "default_scene",
     "load_scene",
     "paper_poses",
@@ -91,32 +83,18 @@ DEFAULT_ALBEDO = 0.8
 #: Default grey level of the background (rendering), in [0, 1].
 DEFAULT_BACKGROUND = 0.2
 
-_SCENE_DIR = ("data", "scenes")
-
 
 # --------------------------------------------------------------------------- checks
 def _real(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise SceneError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise SceneError(f"{name} must be finite, got {v}")
-    return v
+    return tables.check_value(name, value, tables.real(), SceneError)
 
 
 def _vector3(name: str, value: Any) -> np.ndarray:
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
-        raise SceneError(f"{name} must be a list of 3 numbers, got {value!r}")
-    if len(value) != 3:
-        raise SceneError(f"{name} must have 3 components, got {len(value)}: {list(value)!r}")
-    return np.array([_real(f"{name}[{i}]", v) for i, v in enumerate(value)])
+    return tables.check_value(name, value, tables.vector3(), SceneError)
 
 
 def _grey(name: str, value: Any) -> float:
-    v = _real(name, value)
-    if not 0.0 <= v <= 1.0:
-        raise SceneError(f"{name} must be a grey level in [0, 1], got {v}")
-    return v
+    return tables.check_value(name, value, tables.grey(), SceneError)
 
 
 def _yaw_rotation(yaw: float) -> np.ndarray:
@@ -682,33 +660,46 @@ class Scene:
 
 
 # --------------------------------------------------------------------------- files
-_TOP_KEYS = {"name", "description", "camera", "objects", "render"}
+_FILES = tables.TomlFiles("scene", ("data", "scenes"), SceneError, "{name}.toml (shipped)")
+_TOP_KEYS = (("camera", "objects"), ("name", "description", "render"))  # required, optional
 _CAMERA_KEYS = ("fu", "fv", "u0", "v0", "width", "height")
-_RENDER_KEYS = {"background"}
-_OBJECT_KEYS = {
-    "sphere": ({"kind", "center", "radius"}, {"name", "albedo"}),
-    "ellipsoid": ({"kind", "center", "semi_axes"}, {"name", "albedo", "yaw_deg"}),
+_RENDER_KEYS = ("background",)
+_OBJECT_KEYS = {  # kind: required, optional keys
+    "sphere": (("kind", "center", "radius"), ("name", "albedo")),
+    "ellipsoid": (("kind", "center", "semi_axes"), ("name", "albedo", "yaw_deg")),
 }
 
 
-def _check_keys(where: str, table: dict, required, optional=()) -> None:
-    allowed = set(required) | set(optional)
-    for key in table:
-        if key not in allowed:
-            close = difflib.get_close_matches(key, sorted(allowed), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise SceneError(f"{where}: unknown key {key!r}{hint}; allowed: "
-                             f"{', '.join(sorted(allowed))}")
-    for key in required:
-        if key not in table:
-            raise SceneError(f"{where}: missing key {key!r}")
+def camera_from_table(table: tables.Table) -> Camera:
+    """The :class:`~epiopt.geometry.Camera` of a ``[camera]`` table (all six keys).
+
+    Parameters
+    ----------
+    table : epiopt.tables.Table
+        The table, its place in messages and the error class to raise (scene and
+        scenario files both have one).
+    """
+    table.check_keys(_CAMERA_KEYS)
+    return table.build(Camera, **{k: table.read(k, tables.real()) for k in _CAMERA_KEYS})
 
 
-def _wrap(where: str, fn, *args, **kwargs):
-    try:
-        return fn(*args, **kwargs)
-    except SceneError as exc:
-        raise SceneError(f"{where}: {exc}") from None
+def _object(table: tables.Table) -> Sphere | Ellipsoid:
+    kind = table.data.get("kind")
+    if kind is None:
+        raise table.error(f"{table.where}: missing key 'kind' (one of {sorted(_OBJECT_KEYS)})")
+    if not isinstance(kind, str) or kind not in _OBJECT_KEYS:
+        raise table.error(f"{table.where}: unknown kind {kind!r}"
+                          f"{tables.did_you_mean(kind, _OBJECT_KEYS)}; "
+                          f"allowed: {', '.join(sorted(_OBJECT_KEYS))}")
+    table.check_keys(*_OBJECT_KEYS[kind])
+    name = table.get("name", tables.string(), "")
+    albedo = table.data.get("albedo", DEFAULT_ALBEDO)
+    if kind == "sphere":
+        return table.build(Sphere, table.data["center"], table.data["radius"], name=name,
+                           albedo=albedo)
+    yaw = math.radians(table.get("yaw_deg", tables.real(), 0.0))
+    return table.build(Ellipsoid, table.data["center"], table.data["semi_axes"], yaw=yaw,
+                       name=name, albedo=albedo)
 
 
 def scene_from_dict(data: dict, source: str = "scene") -> Scene:
@@ -721,76 +712,29 @@ def scene_from_dict(data: dict, source: str = "scene") -> Scene:
     source : str
         Name used in error messages (the file name).
     """
-    if not isinstance(data, dict):
-        raise SceneError(f"{source}: a scene must be a table, got {type(data).__name__}")
-    _check_keys(source, data, {"camera", "objects"}, _TOP_KEYS - {"camera", "objects"})
-    cam_t = data["camera"]
-    if not isinstance(cam_t, dict):
-        raise SceneError(f"{source}: [camera] must be a table")
-    _check_keys(f"{source} [camera]", cam_t, _CAMERA_KEYS)
-    vals = {k: _wrap(f"{source} [camera]", _real, k, cam_t[k]) for k in _CAMERA_KEYS}
-    for k in ("width", "height"):
-        if vals[k] != int(vals[k]) or vals[k] <= 0:
-            raise SceneError(f"{source} [camera]: {k} must be a positive integer, got {cam_t[k]!r}")
-        vals[k] = int(vals[k])
-    for k in ("fu", "fv"):
-        if vals[k] <= 0:
-            raise SceneError(f"{source} [camera]: {k} must be positive, got {vals[k]}")
-    camera = Camera(**vals)
-
+    top = tables.Table(data, source, SceneError)
+    top.check_keys(*_TOP_KEYS)
+    camera = camera_from_table(top.table("camera"))
     background = DEFAULT_BACKGROUND
-    if "render" in data:
-        rt = data["render"]
-        if not isinstance(rt, dict):
-            raise SceneError(f"{source}: [render] must be a table")
-        _check_keys(f"{source} [render]", rt, (), _RENDER_KEYS)
-        if "background" in rt:
-            background = _wrap(f"{source} [render]", _grey, "background", rt["background"])
-
+    if "render" in top:
+        render = top.table("render")
+        render.check_keys(optional=_RENDER_KEYS)
+        background = render.get("background", tables.grey(), background)
     objs_t = data["objects"]
     if not isinstance(objs_t, list) or not all(isinstance(o, dict) for o in objs_t):
         raise SceneError(f"{source}: objects must be an array of tables ([[objects]])")
     if not objs_t:
         raise SceneError(f"{source}: the scene has no [[objects]]")
-    objects = []
-    for i, ot in enumerate(objs_t):
-        where = f"{source} [[objects]] #{i}"
-        kind = ot.get("kind")
-        if kind is None:
-            raise SceneError(f"{where}: missing key 'kind' (one of {sorted(_OBJECT_KEYS)})")
-        if kind not in _OBJECT_KEYS:
-            close = difflib.get_close_matches(str(kind), sorted(_OBJECT_KEYS), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise SceneError(f"{where}: unknown kind {kind!r}{hint}; "
-                             f"allowed: {', '.join(sorted(_OBJECT_KEYS))}")
-        req, opt = _OBJECT_KEYS[kind]
-        _check_keys(where, ot, req, opt)
-        name = ot.get("name", "")
-        if not isinstance(name, str):
-            raise SceneError(f"{where}: name must be a string, got {name!r}")
-        albedo = ot.get("albedo", DEFAULT_ALBEDO)
-        if kind == "sphere":
-            obj = _wrap(where, Sphere, ot["center"], ot["radius"], name=name, albedo=albedo)
-        else:
-            yaw = math.radians(_wrap(where, _real, "yaw_deg", ot.get("yaw_deg", 0.0)))
-            obj = _wrap(where, Ellipsoid, ot["center"], ot["semi_axes"], yaw=yaw, name=name,
-                        albedo=albedo)
-        objects.append(obj)
-    for key in ("name", "description"):
-        if key in data and not isinstance(data[key], str):
-            raise SceneError(f"{source}: {key} must be a string")
-    return Scene(camera, tuple(objects), background=background,
-                 name=data.get("name", ""), description=data.get("description", ""))
-
-
-def _scene_dir():
-    return resources.files("epiopt").joinpath(*_SCENE_DIR)
+    objects = tuple(_object(tables.Table(o, f"{source} [[objects]] #{i}", SceneError))
+                    for i, o in enumerate(objs_t))
+    name = top.get("name", tables.string(), "")
+    description = top.get("description", tables.string(), "")
+    return Scene(camera, objects, background=background, name=name, description=description)
 
 
 def shipped_scenes() -> list[str]:
     """Names of the scene files shipped with epiopt (``load_scene(name)`` loads one)."""
-    root = _scene_dir()
-    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+    return _FILES.names()
 
 
 def load_scene(path) -> Scene:
@@ -806,24 +750,8 @@ def load_scene(path) -> Scene:
     SceneError
         for a missing or unreadable file, invalid TOML, or a malformed scene.
     """
-    p = Path(path)
-    if not p.exists() and p.suffix == "" and str(path) in shipped_scenes():
-        text = _scene_dir().joinpath(f"{path}.toml").read_text("utf-8")
-        source = f"{path}.toml (shipped)"
-    else:
-        if not p.is_file():
-            raise SceneError(f"scene file {str(path)!r} does not exist "
-                             f"(shipped scenes: {', '.join(shipped_scenes())})")
-        try:
-            text = p.read_text("utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise SceneError(f"cannot read scene file {str(path)!r}: {exc}") from None
-        source = p.name
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{source}: invalid TOML: {exc}") from None
-    return scene_from_dict(data, source)
+    file = _FILES.load(path)
+    return scene_from_dict(file.data, file.source)
 
 
 def paper_poses() -> dict[str, PlanarPose]:
