@@ -90,6 +90,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from . import tables
 from .errors import ScenarioError
 
 __all__ = [
@@ -319,21 +320,10 @@ def saturation_scale(ux, uy, omega, v_max=None, omega_max=None):
 
 # ---------------------------------------------------------------- parameters
 
-def _positive(name: str, value, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{name} must be a number, got {value!r}") from exc
-    if isinstance(value, bool) or not math.isfinite(v):
-        raise ScenarioError(f"{name} must be a finite number, got {value!r}")
-    if v < 0 or (v == 0 and not allow_zero):
-        hint = (" (gains are positive in every law of this package; the sign "
-                "convention is handled by the law itself, see epiopt.control)")
-        raise ScenarioError(
-            f"{name} must be {'non-negative' if allow_zero else 'positive'}, got {v}"
-            + (hint if name.startswith("lambda") else "")
-        )
-    return v
+_GAIN_HINT = (" (gains are positive in every law of this package; the sign convention is "
+              "handled by the law itself, see epiopt.control)")
+_GAIN = tables.real(positive=True, hint=_GAIN_HINT)
+_OPTIONAL_POSITIVE = tables.optional(tables.real(positive=True))
 
 
 @dataclass(frozen=True)
@@ -388,43 +378,42 @@ class ControlParams:
         this many pixels (``None``: ``1e-3 fu``, chosen by the simulator).
     """
 
-    radius: float | None = None
-    lambda_t: float = 1.0
-    lambda_: float = 1.0
-    lambda_r: float = 1.0
-    lambda_a: float = 0.1
-    lambda_i: float = 0.0
-    r_hat0: float = 1.0
-    law: str = "sign"
-    sign_eps: float | None = None
-    switch_tol: float = 1e-3
-    skip_translation: bool = False
-    v_max: float | None = None
-    omega_max: float | None = None
-    aligned_tol_px: float | None = None
+    radius: float | None = tables.param(
+        None, doc='"unknown" (None, Eq. (18)-(19)) or r_des in metres (Eq. (15)-(16))',
+        check=_OPTIONAL_POSITIVE,
+        read=tables.word_or("unknown", None, tables.real(positive=True), "metres"))
+    lambda_t: float = tables.param(1.0, doc="Eq. (13) gain, pixel m/s", check=_GAIN)
+    lambda_: float = tables.param(1.0, doc="Eq. (16) gain, pixel rad/s", check=_GAIN,
+                                  key="lambda")
+    lambda_r: float = tables.param(1.0, doc="Eq. (19) radius gain, pixel m/s", check=_GAIN)
+    lambda_a: float = tables.param(0.1, doc="Eq. (19) angle gain, pixel rad/s", check=_GAIN)
+    lambda_i: float = tables.param(
+        0.0, doc="integral gain of the angular law (Section 6.1.1), pixel rad/s^2",
+        check=tables.real(nonneg=True, hint=_GAIN_HINT))
+    r_hat0: float = tables.param(1.0, doc="initial radius estimate of Eq. (19), m",
+                                 check=tables.real())
+    law: str = tables.param("sign", doc=f"sign variant of the laws, one of {LAWS}",
+                            check=tables.choice(LAWS))
+    sign_eps: float | None = tables.param(
+        None, doc="smoothing of sign(m_s), 1/pixel (default: 0 continuous, 0.5/fu sampled)",
+        check=tables.optional(tables.real(nonneg=True)))
+    switch_tol: float = tables.param(
+        1e-3, doc="leave the translation when |m_a| <= switch_tol |m_s|",
+        check=tables.real(positive=True))
+    skip_translation: bool = tables.param(False, doc="start with the circular phase",
+                                          check=tables.boolean())
+    v_max: float | None = tables.param(None, doc="linear velocity limit, m/s (none if absent)",
+                                       check=_OPTIONAL_POSITIVE)
+    omega_max: float | None = tables.param(
+        None, doc="angular velocity limit, rad/s (none if absent)",
+        check=_OPTIONAL_POSITIVE)
+    aligned_tol_px: float | None = tables.param(
+        None, doc="aligned case when both |de| <= this, px (default 1e-3 fu)",
+        check=_OPTIONAL_POSITIVE)
     extra: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        if self.radius is not None:
-            object.__setattr__(self, "radius", _positive("radius", self.radius))
-        for name in ("lambda_t", "lambda_", "lambda_r", "lambda_a"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        object.__setattr__(self, "lambda_i", _positive("lambda_i", self.lambda_i, True))
-        try:
-            r0 = float(self.r_hat0)
-        except (TypeError, ValueError) as exc:
-            raise ScenarioError(f"r_hat0 must be a number, got {self.r_hat0!r}") from exc
-        if not math.isfinite(r0):
-            raise ScenarioError(f"r_hat0 must be finite, got {self.r_hat0!r}")
-        object.__setattr__(self, "r_hat0", r0)
-        if self.law not in LAWS:
-            raise ScenarioError(f"law must be one of {LAWS}, got {self.law!r}")
-        object.__setattr__(self, "switch_tol", _positive("switch_tol", self.switch_tol))
-        if self.sign_eps is not None:
-            object.__setattr__(self, "sign_eps", _positive("sign_eps", self.sign_eps, True))
-        for name in ("v_max", "omega_max", "aligned_tol_px"):
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, _positive(name, getattr(self, name)))
+        tables.check_fields(self, ScenarioError)
 
     @property
     def circular_phase(self) -> str:

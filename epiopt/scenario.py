@@ -13,23 +13,37 @@ run)::
     initial = [0.5, -0.866, 120.0]   # x (m), y (m), alpha (deg)
     desired = [1.0, 0.0, 180.0]
     radius = "unknown"               # or r_des in metres (Eq. (15)-(16))
-    measurement = "ideal"            # "ideal" | "ideal-sampled" | "contours" | "image"
-    frame_rate_hz = 2.5
-    duration_s = 60.0
+    measurement = "contours"         # "ideal" | "ideal-sampled" | "contours" | "image"
+    frame_rate_hz = 5.0
+    duration_s = 120.0
     lambda_t = 30.0                  # Eq. (13), pixel m/s
     lambda = 20.0                    # Eq. (16), pixel rad/s
     lambda_r = 50.0                  # Eq. (19), pixel m/s
     lambda_a = 10.0                  # Eq. (19), pixel rad/s
     r_hat0 = 2.0                     # m
+    estimator = { symmetric = true }
 
-Every ``[servo]`` key is listed in :data:`SERVO_KEYS` with its default and meaning
-(among them ``law``, ``sign_eps``, ``switch_tol``, ``lambda_i`` for the PI variant,
-``v_max`` / ``omega_max`` for saturation, ``latency_s``, ``pixel_noise_px``,
-``principal_point_error_px``, ``on_failure`` / ``max_failed_frames``, and
-``estimator = { symmetric = true }`` for the vision pipeline's estimator).
 Without scene tables the camera is the normalised one of the paper's Section 6
 simulations (``K = I``: ``fu = fv = 1``, principal point 0), unless a ``[camera]``
 table gives one; ``measurement = "contours"`` and ``"image"`` need objects.
+
+Keys of ``[servo]``
+-------------------
+Each key is a field of :class:`ServoParams` or :class:`~epiopt.control.ControlParams`
+of the same name (``lambda`` is ``lambda_``); its default and one-line meaning are
+those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required.
+
+* the poses: ``initial``, ``desired``;
+* the laws: ``radius``, ``lambda_t``, ``lambda``, ``lambda_r``, ``lambda_a``,
+  ``lambda_i`` (the PI variant), ``r_hat0``, ``law``, ``sign_eps``, ``switch_tol``,
+  ``skip_translation``, ``v_max`` and ``omega_max`` (saturation), ``aligned_tol_px``;
+* the run: ``measurement``, ``frame_rate_hz``, ``duration_s``, ``output_rate_hz``,
+  ``tol_position_m``, ``tol_heading_deg``, ``max_distance_m``, ``stop_on_converged``;
+* the sampled loop: ``latency_s``, ``pixel_noise_px``, ``principal_point_error_px``,
+  ``seed``, ``on_failure``, ``max_failed_frames``, ``check_visibility``;
+* the vision pipeline: ``n_ctrl``, ``estimator`` (options of
+  :class:`~epiopt.estimation.EpipoleEstimator`), ``render_supersample``,
+  ``render_noise_sigma``.
 
 Measurements
 ------------
@@ -48,28 +62,23 @@ table and the key.
 
 from __future__ import annotations
 
-import difflib
 import math
-import sys
-from dataclasses import dataclass, field, fields, replace
-from importlib import resources
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
-from .control import LAWS, ControlParams
-from .errors import EpioptError, ScenarioError, SceneError
+from . import scene as scene_module
+from . import tables
+from .control import ControlParams
+from .errors import ScenarioError, SceneError
 from .geometry import Camera, PlanarPose
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10 only
-    import tomli as tomllib
 
 __all__ = [
     "MEASUREMENTS",
     "NORMALISED_CAMERA",
     "SERVO_KEYS",
     "Scenario",
+    "ServoKey",
     "ServoParams",
     "load_scenario",
     "scenario_from_dict",
@@ -82,73 +91,12 @@ MEASUREMENTS = ("ideal", "ideal-sampled", "contours", "image")
 #: The camera of the paper's Section 6 simulations: K = I (normalised units, fu = 1).
 NORMALISED_CAMERA = Camera(1.0, 1.0, 0.0, 0.0, 320, 240)
 
-_SCENARIO_DIR = ("data", "scenarios")
+_FILES = tables.TomlFiles("scenario", ("data", "scenarios"), ScenarioError)
 
-#: ``[servo]`` keys: default and one-line meaning (``...`` marks a required key).
-SERVO_KEYS: dict[str, tuple[Any, str]] = {
-    "initial": (..., "initial pose [x m, y m, alpha deg]"),
-    "desired": (..., "desired pose [x m, y m, alpha deg]"),
-    "radius": ("unknown", '"unknown" (Eq. (18)-(19)) or r_des in metres (Eq. (15)-(16))'),
-    "measurement": ("ideal", f"one of {MEASUREMENTS}"),
-    "frame_rate_hz": (2.5, "camera frame rate of the sampled loop, Hz"),
-    "duration_s": (60.0, "simulated time, s"),
-    "output_rate_hz": (10.0, "sampling of the recorded trajectory of the continuous loop, Hz"),
-    "lambda_t": (1.0, "Eq. (13) gain, pixel m/s"),
-    "lambda": (1.0, "Eq. (16) gain, pixel rad/s"),
-    "lambda_r": (1.0, "Eq. (19) radius gain, pixel m/s"),
-    "lambda_a": (0.1, "Eq. (19) angle gain, pixel rad/s"),
-    "lambda_i": (0.0, "integral gain of the angular law (Section 6.1.1), pixel rad/s^2"),
-    "r_hat0": (1.0, "initial radius estimate of Eq. (19), m"),
-    "law": ("sign", f"sign variant of the laws, one of {LAWS} (epiopt.control)"),
-    "switch_tol": (1e-3, "leave the translation when |m_a| <= switch_tol |m_s|"),
-    "sign_eps": (None, "smoothing of sign(m_s), 1/pixel (default: 0 continuous, 0.5/fu sampled)"),
-    "skip_translation": (False, "start with the circular phase"),
-    "v_max": (None, "linear velocity limit, m/s (none if absent)"),
-    "omega_max": (None, "angular velocity limit, rad/s (none if absent)"),
-    "aligned_tol_px": (None, "aligned case when both |de| <= this, px (default 1e-3 fu)"),
-    "latency_s": (0.0, "delay from a frame to its control being applied, s (sampled)"),
-    "pixel_noise_px": (0.0, "epipole direction noise, pixels at the principal point"),
-    "principal_point_error_px": (0.0, "error of the assumed u0, pixels"),
-    "seed": (0, "seed of the measurement noise"),
-    "tol_position_m": (1e-3, "convergence tolerance on the position, m"),
-    "tol_heading_deg": (0.1, "convergence tolerance on the heading, deg"),
-    "on_failure": ("hold", '"hold" the last control or "stop" the robot on a failed frame'),
-    "max_failed_frames": (5, "consecutive failed frames after which the run stops"),
-    "max_distance_m": (100.0, "the run stops as diverged beyond this distance from the goal, m"),
-    "check_visibility": (True, "a frame fails when an object leaves the image (needs a scene)"),
-    "stop_on_converged": (False, "end the run once converged"),
-    "n_ctrl": (None, "B-spline control points of the vision pipeline (its default if absent)"),
-    "estimator": ({}, "keyword options of epiopt.estimation.EpipoleEstimator (symmetric, ...)"),
-    "render_supersample": (4, "supersampling of rendered images (measurement = image)"),
-    "render_noise_sigma": (0.0, "image noise of rendered images, grey levels"),
-}
+_SCENARIO_META_KEYS = ("name", "description", "scene", "reference")
 
-_SCENARIO_META_KEYS = {"name", "description", "scene", "reference"}
-
-
-def _where(source: str, key: str) -> str:
-    return f"{source} [servo] {key}"
-
-
-def _real(source: str, key: str, value: Any, *, positive=False, nonneg=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{_where(source, key)} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ScenarioError(f"{_where(source, key)} must be finite, got {value!r}")
-    if positive and v <= 0:
-        raise ScenarioError(f"{_where(source, key)} must be positive, got {v}")
-    if nonneg and v < 0:
-        raise ScenarioError(f"{_where(source, key)} must be non-negative, got {v}")
-    return v
-
-
-def _pose(source: str, key: str, value: Any) -> PlanarPose:
-    if not isinstance(value, (list, tuple)) or len(value) != 3:
-        raise ScenarioError(
-            f"{_where(source, key)} must be [x m, y m, alpha deg], got {value!r}")
-    x, y, a = (_real(source, key, v) for v in value)
-    return PlanarPose.from_degrees(x, y, a)
+_POSITIVE = tables.real(positive=True)
+_NONNEG = tables.real(nonneg=True)
 
 
 @dataclass(frozen=True)
@@ -157,65 +105,64 @@ class ServoParams:
 
     Attributes mirror the ``[servo]`` keys of :data:`SERVO_KEYS` (poses as
     :class:`~epiopt.geometry.PlanarPose`, radians inside); the gains and phase options
-    are grouped in :attr:`control` (:class:`~epiopt.control.ControlParams`).
+    are grouped in :attr:`control` (:class:`~epiopt.control.ControlParams`). Each
+    field's default and meaning is its ``[servo]`` key's (``metadata["doc"]``).
     """
 
-    initial: PlanarPose
-    desired: PlanarPose
-    control: ControlParams = field(default_factory=ControlParams)
-    measurement: str = "ideal"
-    frame_rate_hz: float = 2.5
-    duration_s: float = 60.0
-    output_rate_hz: float = 10.0
-    latency_s: float = 0.0
-    pixel_noise_px: float = 0.0
-    principal_point_error_px: float = 0.0
-    seed: int | None = 0
-    tol_position_m: float = 1e-3
-    tol_heading_deg: float = 0.1
-    on_failure: str = "hold"
-    max_failed_frames: int = 5
-    max_distance_m: float = 100.0
-    check_visibility: bool = True
-    stop_on_converged: bool = False
-    n_ctrl: int | None = None
-    estimator: dict = field(default_factory=dict)
-    render_supersample: int = 4
-    render_noise_sigma: float = 0.0
+    initial: PlanarPose = tables.param(doc="initial pose [x m, y m, alpha deg]",
+                                       check=tables.instance(PlanarPose), read=tables.pose())
+    desired: PlanarPose = tables.param(doc="desired pose [x m, y m, alpha deg]",
+                                       check=tables.instance(PlanarPose), read=tables.pose())
+    control: ControlParams = tables.param(
+        doc="the gains and phase options (their keys are those of its fields)",
+        default_factory=ControlParams, check=tables.instance(ControlParams))
+    measurement: str = tables.param("ideal", doc=f"one of {MEASUREMENTS}",
+                                    check=tables.choice(MEASUREMENTS))
+    frame_rate_hz: float = tables.param(2.5, doc="camera frame rate of the sampled loop, Hz",
+                                        check=_POSITIVE)
+    duration_s: float = tables.param(60.0, doc="simulated time, s", check=_POSITIVE)
+    output_rate_hz: float = tables.param(
+        10.0, doc="sampling of the recorded trajectory of the continuous loop, Hz",
+        check=_POSITIVE)
+    latency_s: float = tables.param(
+        0.0, doc="delay from a frame to its control being applied, s (sampled)", check=_NONNEG)
+    pixel_noise_px: float = tables.param(
+        0.0, doc="epipole direction noise, pixels at the principal point", check=_NONNEG)
+    principal_point_error_px: float = tables.param(
+        0.0, doc="error of the assumed u0, pixels", check=tables.real())
+    seed: int | None = tables.param(0, doc="seed of the measurement noise",
+                                    check=tables.optional(tables.integer()))
+    tol_position_m: float = tables.param(1e-3, doc="convergence tolerance on the position, m",
+                                         check=_POSITIVE)
+    tol_heading_deg: float = tables.param(0.1, doc="convergence tolerance on the heading, deg",
+                                          check=_POSITIVE)
+    on_failure: str = tables.param(
+        "hold", doc='"hold" the last control or "stop" the robot on a failed frame',
+        check=tables.choice(("hold", "stop")))
+    max_failed_frames: int = tables.param(
+        5, doc="consecutive failed frames after which the run stops", check=tables.integer(1))
+    max_distance_m: float = tables.param(
+        100.0, doc="the run stops as diverged beyond this distance from the goal, m",
+        check=_POSITIVE)
+    check_visibility: bool = tables.param(
+        True, doc="a frame fails when an object leaves the image (needs a scene)",
+        check=tables.boolean())
+    stop_on_converged: bool = tables.param(False, doc="end the run once converged",
+                                           check=tables.boolean())
+    n_ctrl: int | None = tables.param(
+        None, doc="B-spline control points of the vision pipeline (its default if absent)",
+        check=tables.optional(tables.integer(4)))
+    estimator: dict = tables.param(
+        doc="keyword options of epiopt.estimation.EpipoleEstimator (symmetric, ...)",
+        default_factory=dict, check=tables.mapping("a table of options"))
+    render_supersample: int = tables.param(
+        4, doc="supersampling of rendered images (measurement = image)",
+        check=tables.integer(1))
+    render_noise_sigma: float = tables.param(
+        0.0, doc="image noise of rendered images, grey levels", check=_NONNEG)
 
     def __post_init__(self) -> None:
-        src = "ServoParams"
-        for name in ("initial", "desired"):
-            if not isinstance(getattr(self, name), PlanarPose):
-                raise ScenarioError(f"{name} must be a PlanarPose, got {getattr(self, name)!r}")
-        if not isinstance(self.control, ControlParams):
-            raise ScenarioError(f"control must be ControlParams, got {self.control!r}")
-        if self.measurement not in MEASUREMENTS:
-            close = difflib.get_close_matches(str(self.measurement), MEASUREMENTS, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ScenarioError(
-                f"measurement must be one of {MEASUREMENTS}, got {self.measurement!r}{hint}")
-        for name in ("frame_rate_hz", "duration_s", "output_rate_hz", "tol_position_m",
-                     "tol_heading_deg", "max_distance_m"):
-            object.__setattr__(self, name, _real(src, name, getattr(self, name), positive=True))
-        for name in ("latency_s", "pixel_noise_px", "render_noise_sigma"):
-            object.__setattr__(self, name, _real(src, name, getattr(self, name), nonneg=True))
-        object.__setattr__(self, "principal_point_error_px",
-                           _real(src, "principal_point_error_px", self.principal_point_error_px))
-        if self.on_failure not in ("hold", "stop"):
-            raise ScenarioError(f"on_failure must be 'hold' or 'stop', got {self.on_failure!r}")
-        for name, lo in (("max_failed_frames", 1), ("render_supersample", 1)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise ScenarioError(f"{name} must be an integer >= {lo}, got {v!r}")
-        if self.n_ctrl is not None and (isinstance(self.n_ctrl, bool)
-                                        or not isinstance(self.n_ctrl, int) or self.n_ctrl < 4):
-            raise ScenarioError(f"n_ctrl must be an integer >= 4, got {self.n_ctrl!r}")
-        if not isinstance(self.estimator, dict):
-            raise ScenarioError(f"estimator must be a table of options, got {self.estimator!r}")
-        if self.seed is not None and (isinstance(self.seed, bool)
-                                      or not isinstance(self.seed, int)):
-            raise ScenarioError(f"seed must be an integer, got {self.seed!r}")
+        tables.check_fields(self, ScenarioError)
         dist = math.hypot(self.initial.x - self.desired.x, self.initial.y - self.desired.y)
         if dist >= self.max_distance_m:
             raise ScenarioError(
@@ -234,6 +181,33 @@ class ServoParams:
         if ctrl:
             changes["control"] = replace(self.control, **ctrl)
         return replace(self, **changes)
+
+
+class ServoKey(NamedTuple):
+    """A ``[servo]`` key: its default (``...`` for a required key) and one-line meaning."""
+
+    default: Any
+    doc: str
+
+
+def _servo_fields() -> dict[str, tuple[type, Any]]:
+    """``[servo]`` key -> (record, field): the fields of ServoParams, ``control`` expanded."""
+    out = {}
+    for f in fields(ServoParams):
+        owner, group = ((ControlParams, fields(ControlParams)) if f.name == "control"
+                        else (ServoParams, (f,)))
+        out.update({tables.key_of(g): (owner, g) for g in group if "doc" in g.metadata})
+    return out
+
+
+_SERVO_FIELDS = _servo_fields()
+
+#: ``[servo]`` keys: default and one-line meaning (``...`` marks a required key), read
+#: from the fields of :class:`ServoParams` and :class:`~epiopt.control.ControlParams`.
+SERVO_KEYS: dict[str, ServoKey] = {
+    key: ServoKey(tables.default_of(f), f.metadata["doc"])
+    for key, (_, f) in _SERVO_FIELDS.items()
+}
 
 
 @dataclass(frozen=True)
@@ -269,84 +243,15 @@ class Scenario:
         return replace(self, params=params, **mine)
 
 
-def _servo_params(table: dict, source: str) -> ServoParams:
-    if not isinstance(table, dict):
-        raise ScenarioError(f"{source}: [servo] must be a table")
-    for key in table:
-        if key not in SERVO_KEYS:
-            close = difflib.get_close_matches(key, list(SERVO_KEYS), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ScenarioError(f"{source} [servo]: unknown key {key!r}{hint}")
-    for key, (default, _) in SERVO_KEYS.items():
-        if default is ... and key not in table:
-            raise ScenarioError(f"{source} [servo]: missing key {key!r}")
-    get = {k: table.get(k, d) for k, (d, _) in SERVO_KEYS.items()}
-    radius = get["radius"]
-    if radius == "unknown":
-        radius = None
-    elif isinstance(radius, str):
-        raise ScenarioError(f"{_where(source, 'radius')} must be \"unknown\" or metres, "
-                            f"got {radius!r}")
-    else:
-        radius = _real(source, "radius", radius, positive=True)
-    for key in ("law", "measurement", "on_failure"):
-        if not isinstance(get[key], str):
-            raise ScenarioError(f"{_where(source, key)} must be a string, got {get[key]!r}")
-    for key in ("skip_translation", "check_visibility", "stop_on_converged"):
-        if not isinstance(get[key], bool):
-            raise ScenarioError(f"{_where(source, key)} must be true or false, got {get[key]!r}")
-    try:
-        control = ControlParams(
-            radius=radius,
-            lambda_t=_real(source, "lambda_t", get["lambda_t"]),
-            lambda_=_real(source, "lambda", get["lambda"]),
-            lambda_r=_real(source, "lambda_r", get["lambda_r"]),
-            lambda_a=_real(source, "lambda_a", get["lambda_a"]),
-            lambda_i=_real(source, "lambda_i", get["lambda_i"]),
-            r_hat0=_real(source, "r_hat0", get["r_hat0"]),
-            law=get["law"],
-            switch_tol=_real(source, "switch_tol", get["switch_tol"]),
-            sign_eps=None if get["sign_eps"] is None
-            else _real(source, "sign_eps", get["sign_eps"]),
-            skip_translation=get["skip_translation"],
-            v_max=None if get["v_max"] is None else _real(source, "v_max", get["v_max"]),
-            omega_max=None if get["omega_max"] is None
-            else _real(source, "omega_max", get["omega_max"]),
-            aligned_tol_px=None if get["aligned_tol_px"] is None
-            else _real(source, "aligned_tol_px", get["aligned_tol_px"]),
-        )
-        numbers = {k: _real(source, k, get[k]) for k in (
-            "frame_rate_hz", "duration_s", "output_rate_hz", "latency_s", "pixel_noise_px",
-            "principal_point_error_px", "tol_position_m", "tol_heading_deg",
-            "max_distance_m", "render_noise_sigma")}
-        return ServoParams(
-            initial=_pose(source, "initial", get["initial"]),
-            desired=_pose(source, "desired", get["desired"]),
-            control=control, measurement=get["measurement"], seed=get["seed"],
-            on_failure=get["on_failure"], max_failed_frames=get["max_failed_frames"],
-            check_visibility=get["check_visibility"],
-            stop_on_converged=get["stop_on_converged"], n_ctrl=get["n_ctrl"],
-            estimator=get["estimator"],
-            render_supersample=get["render_supersample"], **numbers,
-        )
-    except ScenarioError as exc:
-        msg = str(exc)
-        raise ScenarioError(msg if msg.startswith(source) else f"{source} [servo]: {msg}") from None
-
-
-def _camera_table(table: Any, source: str) -> Camera:
-    keys = ("fu", "fv", "u0", "v0", "width", "height")
-    if not isinstance(table, dict):
-        raise ScenarioError(f"{source}: [camera] must be a table")
-    missing = [k for k in keys if k not in table]
-    unknown = [k for k in table if k not in keys]
-    if missing or unknown:
-        raise ScenarioError(f"{source} [camera]: missing {missing} / unknown {unknown} keys; "
-                            f"expected {keys}")
-    try:
-        return Camera(**{k: table[k] for k in keys})
-    except EpioptError as exc:
-        raise ScenarioError(f"{source} [camera]: {exc}") from None
+def _servo_params(table: tables.Table) -> ServoParams:
+    required = [k for k, spec in SERVO_KEYS.items() if spec.default is ...]
+    table.check_keys(required, [k for k in SERVO_KEYS if k not in required])
+    values: dict[type, dict[str, Any]] = {ServoParams: {}, ControlParams: {}}
+    for key, (owner, f) in _SERVO_FIELDS.items():
+        if key in table:
+            values[owner][f.name] = table.read(key, f.metadata["read"])
+    control = table.build(ControlParams, **values[ControlParams])
+    return table.build(ServoParams, control=control, **values[ServoParams])
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>", base_dir: Path | None = None,
@@ -362,30 +267,21 @@ def scenario_from_dict(data: dict, source: str = "<dict>", base_dir: Path | None
     base_dir : Path, optional
         Directory that a relative ``[scenario] scene`` path is read from.
     """
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{source}: a scenario must be a table")
+    top = tables.Table(data, source, ScenarioError)
     if "servo" not in data:
         raise ScenarioError(f"{source}: missing table [servo]")
-    meta = data.get("scenario", {})
-    if not isinstance(meta, dict):
-        raise ScenarioError(f"{source}: [scenario] must be a table")
-    for key, value in meta.items():
-        if key not in _SCENARIO_META_KEYS:
-            raise ScenarioError(f"{source} [scenario]: unknown key {key!r}; allowed: "
-                                f"{', '.join(sorted(_SCENARIO_META_KEYS))}")
-        if not isinstance(value, str):
-            raise ScenarioError(f"{source} [scenario] {key} must be a string")
-    params = _servo_params(data["servo"], source)
+    meta: dict[str, str] = {}
+    if "scenario" in top:
+        meta_table = top.table("scenario")
+        meta_table.check_keys(optional=_SCENARIO_META_KEYS)
+        meta = {k: meta_table.read(k, tables.string()) for k in meta_table.data}
+    params = _servo_params(top.table("servo"))
     scene_data = {k: v for k, v in data.items() if k not in ("servo", "scenario")}
     scene, camera = None, NORMALISED_CAMERA
     if "scene" in meta and scene_data:
         raise ScenarioError(f"{source}: give the scene either inline or as [scenario] scene, "
                             "not both")
     if "scene" in meta or "objects" in scene_data:
-        try:
-            from . import scene as scene_module
-        except ImportError as exc:  # pragma: no cover - the scene module is part of epiopt
-            raise ScenarioError(f"{source}: scenes need epiopt.scene ({exc})") from None
         try:
             if "scene" in meta:
                 ref = meta["scene"]
@@ -402,7 +298,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>", base_dir: Path | None
         extra = set(scene_data) - {"camera", "name", "description", "render"}
         if extra:
             raise ScenarioError(f"{source}: unknown tables or keys {sorted(extra)}")
-        camera = _camera_table(scene_data["camera"], source)
+        camera = scene_module.camera_from_table(top.table("camera"))
     elif scene_data:
         raise ScenarioError(f"{source}: unknown tables or keys {sorted(scene_data)} "
                             "(expected [scenario], [servo] and optionally a scene)")
@@ -415,16 +311,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>", base_dir: Path | None
                     reference=meta.get("reference", ""), source=source)
 
 
-def _scenario_dir():
-    return resources.files("epiopt").joinpath(*_SCENARIO_DIR)
-
-
 def shipped_scenarios() -> list[str]:
     """Names of the scenarios shipped in ``epiopt/data/scenarios`` (``load_scenario(name)``)."""
-    root = _scenario_dir()
-    if not root.is_dir():
-        return []
-    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+    return _FILES.names()
 
 
 def load_scenario(path) -> Scenario:
@@ -436,25 +325,5 @@ def load_scenario(path) -> Scenario:
         for a missing or unreadable file, invalid TOML, or a malformed scenario
         (the message names the file, table and key).
     """
-    p = Path(path)
-    base_dir = None
-    if not p.exists() and p.suffix == "" and str(path) in shipped_scenarios():
-        text = _scenario_dir().joinpath(f"{path}.toml").read_text("utf-8")
-        source = f"{path}.toml"
-        base_dir = None
-    else:
-        if not p.is_file():
-            names = ", ".join(shipped_scenarios())
-            raise ScenarioError(f"scenario file {str(path)!r} does not exist "
-                                f"(shipped scenarios: {names})")
-        try:
-            text = p.read_text("utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"cannot read scenario file {str(path)!r}: {exc}") from None
-        source = p.name
-        base_dir = p.parent
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: invalid TOML: {exc}") from None
-    return scenario_from_dict(data, source, base_dir)
+    file = _FILES.load(path)
+    return scenario_from_dict(file.data, file.source, file.base_dir)
