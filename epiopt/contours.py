@@ -28,9 +28,11 @@ length; optional smoothing on the same knots uses :func:`scipy.interpolate.make_
 with ``bc_type="periodic"``.
 
 Numeric evaluation (:meth:`ClosedBSpline.evaluate`) uses :class:`scipy.interpolate.BSpline`
-with periodic extrapolation; the CasADi expressions are written from the uniform cubic
-basis. The two are independent implementations of the same curve and agree to about
-1e-12 px (``tests/test_contours.py``).
+with periodic extrapolation; the CasADi expressions (and the estimator's batched
+numpy evaluation, :class:`epiopt.estimation.tangency.ContourSet`) are written from the
+uniform cubic basis :func:`bspline_basis`, its one home. The two are independent
+implementations of the same curve and agree to about 1e-12 px
+(``tests/test_contours.py``).
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ __all__ = [
     "N_CTRL_LADDER",
     "RMS_TARGET",
     "ClosedBSpline",
+    "bspline_basis",
     "bspline_function",
     "casadi_bspline",
     "choose_n_ctrl",
@@ -105,6 +108,50 @@ def _fitpack_index(n_ctrl: int) -> np.ndarray:
     which is control point ``P_{(b - 1) mod N}`` in the centred convention used here.
     """
     return (np.arange(n_ctrl + DEGREE) - 1) % n_ctrl
+
+
+def bspline_basis(f, der: int = 0) -> tuple:
+    r"""The uniform cubic B-spline basis on one knot span, or its derivative.
+
+    On the span ``[i, i + 1)`` of ``t = N s`` (local parameter ``f = t - i``) the curve
+    of the module docstring is ``x = w_0 P_{i-1} + w_1 P_i + w_2 P_{i+1} + w_3 P_{i+2}``
+    (indices modulo ``N``) with the weights
+
+    .. math::
+
+        w_0 = \frac{(1 - f)^3}{6}, \quad w_1 = \frac{3 f^3 - 6 f^2 + 4}{6}, \quad
+        w_2 = \frac{-3 f^3 + 3 f^2 + 3 f + 1}{6}, \quad w_3 = \frac{f^3}{6},
+
+    the values of :math:`\beta_3` at ``f + 1, f, f - 1, f - 2``. They sum to 1 for
+    every ``f``. Derivatives are with respect to ``f``; ``d/ds = N d/df``.
+
+    Parameters
+    ----------
+    f : float, ndarray, or CasADi SX/MX
+        Local parameter(s) in ``[0, 1)`` (the polynomials are valid for any value, but
+        are the curve only on the span); arrays are evaluated elementwise.
+    der : {0, 1, 2}
+        Derivative order with respect to ``f``.
+
+    Returns
+    -------
+    tuple of 4
+        ``(w_0, w_1, w_2, w_3)``, each of the type and shape of ``f``.
+
+    Raises
+    ------
+    ContourError
+        For another derivative order.
+    """
+    if der == 0:
+        return ((1 - f) ** 3 / 6, (3 * f**3 - 6 * f**2 + 4) / 6,
+                (-3 * f**3 + 3 * f**2 + 3 * f + 1) / 6, f**3 / 6)
+    if der == 1:
+        return (-((1 - f) ** 2) / 2, (3 * f**2 - 4 * f) / 2,
+                (-3 * f**2 + 2 * f + 1) / 2, f**2 / 2)
+    if der == 2:
+        return (1 - f, 3 * f - 2, 1 - 3 * f, f)
+    raise ContourError(f"derivative order must be 0, 1 or 2, got {der!r}")
 
 
 class ClosedBSpline:
@@ -494,22 +541,6 @@ def fit_closed_bspline(points, n_ctrl: int | None = None,
 # ---------------------------------------------------------------------------------------
 # CasADi evaluation
 # ---------------------------------------------------------------------------------------
-def _basis(f, der: int):
-    """Uniform cubic B-spline weights of ``P_{i-1}, P_i, P_{i+1}, P_{i+2}`` at local ``f``.
-
-    ``der``-th derivative with respect to ``f``; works for floats, numpy and CasADi.
-    """
-    if der == 0:
-        return ((1 - f) ** 3 / 6, (3 * f**3 - 6 * f**2 + 4) / 6,
-                (-3 * f**3 + 3 * f**2 + 3 * f + 1) / 6, f**3 / 6)
-    if der == 1:
-        return (-((1 - f) ** 2) / 2, (3 * f**2 - 4 * f) / 2,
-                (-3 * f**2 + 2 * f + 1) / 2, f**2 / 2)
-    if der == 2:
-        return (1 - f, 3 * f - 2, 1 - 3 * f, f)
-    raise ContourError(f"derivative order must be 0, 1 or 2, got {der!r}")
-
-
 def _casadi_expressions(s, coeffs, n_ctrl: int) -> tuple:
     """Point and first two derivatives (2x1 each) of the closed spline at ``s``.
 
@@ -532,7 +563,7 @@ def _casadi_expressions(s, coeffs, n_ctrl: int) -> tuple:
         sel_v.append(ca.dot(mask, cv[perm]))
     out = []
     for der in range(3):
-        w = _basis(f, der)
+        w = bspline_basis(f, der)
         scale = float(n) ** der          # d/ds = N d/df
         xu = scale * sum(wk * qk for wk, qk in zip(w, sel_u, strict=True))
         xv = scale * sum(wk * qk for wk, qk in zip(w, sel_v, strict=True))
