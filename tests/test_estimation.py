@@ -34,7 +34,7 @@ from epiopt.estimation import (
 from epiopt.estimation.problem import SOLVER_COUNTS
 from epiopt.estimation.result import Minimum, implied_focal
 from epiopt.estimation.selection import choose
-from epiopt.estimation.starts import ContourSet
+from epiopt.estimation.tangency import ContourSet
 from epiopt.geometry import (
     PlanarPose,
     circular_pose,

@@ -16,7 +16,8 @@ from test_estimation import CAM, PP, SCENE, error, splines
 
 from epiopt.errors import EstimationError
 from epiopt.estimation import EpipoleEstimator, EstimatorOptions, grid_search
-from epiopt.estimation.starts import scaled_points, t_from_rho, tangent_table
+from epiopt.estimation.charts import scaled_points, t_from_rho
+from epiopt.estimation.labels import tangent_table
 from epiopt.geometry import PlanarPose, circular_pose, inverse_displacements
 from epiopt.tangents import conic_tangents
 

@@ -30,9 +30,10 @@ reported as ambiguity.
 
 from __future__ import annotations
 
-from .estimator import METHODS, EpipoleEstimator, EstimatorOptions
+from .estimator import METHODS, EpipoleEstimator
 from .grid import grid_search
 from .inputs import MIN_OBJECTS, UNKNOWNS
+from .options import EstimatorOptions
 from .problem import BUILD_COUNTS
 from .result import EstimationResult, Minimum, Prior, StartOutcome
 

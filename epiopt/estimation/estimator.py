@@ -22,7 +22,7 @@ Cold solve
     2. the best distinct candidates (grid and profile minima, and sub-cell crossings
        of pairs of label equations, which find narrow minima on the floors of long
        valleys) are the IPOPT starts, their tangency parameters refined by a few
-       Newton steps on the splines;
+       Newton steps on the splines (:class:`epiopt.estimation.tangency.ContourSet`);
     3. each start is solved; solutions that are not on the two outer tangents of every
        contour are rejected; the rest are grouped into distinct minima, the best (or
        the prior's choice) is returned, and ambiguity is flagged
@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,122 +46,21 @@ import numpy as np
 from ..contours import ClosedBSpline
 from ..errors import EstimationError
 from . import inputs
+from .charts import canonical_t, pixel_scale, rho_from_t, scaled_points, t_from_rho
+from .grid import grid_search
+from .labels import label_objective, tangent_table
 from .nlp import KAPPA_MAX, KAPPA_MIN, build_default
+from .options import EstimatorOptions
 from .paper import build_paper
 from .problem import Problem, RunOutcome, get_problem, ipopt_options, sqp_options
 from .result import EstimationResult, Prior, StartOutcome
 from .selection import Candidate, choose, cluster
-from .starts import (
-    ContourSet,
-    GridStart,
-    canonical_t,
-    grid_starts,
-    label_objective,
-    rho_from_t,
-    scaled_points,
-    t_from_rho,
-    tangent_table,
-)
+from .starts import GridStart, grid_starts
+from .tangency import ContourSet
 
-__all__ = ["METHODS", "EpipoleEstimator", "EstimatorOptions"]
+__all__ = ["METHODS", "EpipoleEstimator"]
 
 METHODS = ("nlp", "paper", "grid")
-
-
-@dataclass(frozen=True)
-class EstimatorOptions:
-    """Settings of :class:`EpipoleEstimator` (every field has a working default)."""
-
-    n_starts: int = 6
-    """Largest number of IPOPT starts of a cold solve (distinct grid candidates)."""
-    start_separation_deg: float = 3.0
-    """Smallest distance (degrees of epipole direction, in one view at least) between
-    two starts of a cold solve."""
-    start_grid: int = 48
-    """Epipole directions per view of the coarse start grid (``start_grid - 1``
-    values of ``psi`` in (0, 180) degrees, 90 included: the epipole at infinity)."""
-    n_samples: int = 96
-    """Polygon samples per contour for the start grid and the solution checks."""
-    newton_steps: int = 3
-    """Newton steps on the tangency condition that refine a start's tangency points."""
-    max_iter: int = 100
-    """IPOPT iteration limit of a cold start."""
-    warm_max_iter: int = 30
-    """Iteration limit of a warm start (SQP, then IPOPT)."""
-    warm_sqp: bool = True
-    """Warm starts of the default form run CasADi's exact-Hessian SQP method first (no
-    IPOPT set-up per call: about four times faster), then IPOPT's warm start if it
-    does not converge (:mod:`epiopt.estimation.problem`)."""
-    tol: float = 1e-10
-    """IPOPT convergence tolerance."""
-    ipopt: dict = field(default_factory=dict)
-    """Extra IPOPT options (``{"linear_solver": "mumps"}``...), for every solver."""
-    kappa_sign: int = 1
-    """Sign of the label scale ``kappa = p = r_act / r_des``: +1 when the optical axes
-    meet in front of both cameras (every configuration of the paper), -1 when they
-    meet behind one of them, 0 to try both (twice the candidates)."""
-    max_objective: float = 1e-4
-    """Largest objective of a usable estimate, default form (``1 - cos`` of the angle
-    between the label vectors; 1e-4 is a label mismatch of about 1.4 %). Larger means
-    the contours do not satisfy the epipolar geometry: wrong correspondence, wrong
-    variant, or bad contours."""
-    paper_max_rms_px: float = 1.0
-    """Largest RMS distance (pixels) per cost term of a usable estimate, paper forms."""
-    distinct_deg: float = 0.5
-    """Solutions whose epipole directions agree within this angle (degrees) in both
-    views are the same minimum."""
-    ambiguity_factor: float = 10.0
-    """A second minimum with an objective within this factor of the best is ambiguity."""
-    objective_floor: float = 1e-12
-    """Objectives below this (default form) count as equal when judging ambiguity."""
-    paper_objective_floor_px2: float = 1e-4
-    """The same for the paper forms, pixels squared."""
-    horizon_symmetry_tol: float = 0.01
-    """A contour whose mirror image about the horizon lies within this fraction of
-    its size is symmetric about the horizon (counts as one equation, see
-    :mod:`epiopt.estimation.inputs`)."""
-    support_tol: float = 2e-3
-    """Tolerance (fraction of the contour size) of the outer-tangent check."""
-    scale: float | None = None
-    """Pixel scale ``L`` of the scaled unknowns ``r = L rho``; None: the focal length
-    when given, else ``2 max(u0, v0)`` (the image size for a central principal point),
-    at least the contours' extent."""
-    paper_w_max_factor: float = 1e3
-    """Paper forms: a start at infinity (``rho = 0``) becomes ``w = factor * L``."""
-    grid_resolution: float = 0.25
-    """Resolution (degrees of epipole direction) of ``method="grid"``."""
-    grid_samples: int = 256
-    """Polygon samples per contour of ``method="grid"``."""
-    grid_max_objective: float = 1e-2
-    """Largest objective of a usable grid-search estimate (the best cell is up to half
-    a resolution step from the minimum, where the objective is larger)."""
-
-    def __post_init__(self) -> None:
-        ints = ("n_starts", "start_grid", "n_samples", "max_iter", "warm_max_iter",
-                "grid_samples")
-        for name in ints:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise EstimationError(f"EstimatorOptions.{name} must be a positive integer, "
-                                      f"got {v!r}")
-        if self.start_grid < 4 or self.n_samples < 8:
-            raise EstimationError("EstimatorOptions: start_grid >= 4 and n_samples >= 8 needed")
-        if self.kappa_sign not in (1, -1, 0):
-            raise EstimationError(f"EstimatorOptions.kappa_sign must be +1, -1 or 0, got "
-                                  f"{self.kappa_sign!r}")
-        for name in ("tol", "max_objective", "paper_max_rms_px", "distinct_deg",
-                     "ambiguity_factor", "objective_floor", "start_separation_deg",
-                     "paper_objective_floor_px2", "grid_max_objective",
-                     "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",
-                     "grid_resolution"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise EstimationError(f"EstimatorOptions.{name} must be a positive number, "
-                                      f"got {v!r}")
-        if self.scale is not None and not (math.isfinite(self.scale) and self.scale > 0):
-            raise EstimationError(f"EstimatorOptions.scale must be positive, got {self.scale}")
-        if not isinstance(self.ipopt, dict):
-            raise EstimationError("EstimatorOptions.ipopt must be a dict of IPOPT options")
 
 
 @dataclass
@@ -470,13 +369,7 @@ class EpipoleEstimator:
         samples_d = [s.sample(n) for s in sd]
         inputs.check_identifiable(samples_a, samples_d, pp[1], self.variant,
                                   self.options.horizon_symmetry_tol)
-        if focal is not None and self.options.scale is None:
-            L = focal
-        elif self.options.scale is not None:
-            L = float(self.options.scale)
-        else:
-            ext = max(float(np.max(np.abs(p - np.asarray(pp)))) for p in samples_a + samples_d)
-            L = max(2.0 * max(abs(pp[0]), abs(pp[1])), ext, 1.0)
+        L = pixel_scale(pp, samples_a + samples_d, focal=focal, scale=self.options.scale)
         phi = focal / L if focal is not None else 1.0
         polys_a = [scaled_points(p, pp, L) for p in samples_a]
         polys_d = [scaled_points(p, pp, L) for p in samples_d]
@@ -528,7 +421,6 @@ class EpipoleEstimator:
         if warm_start is not None and not isinstance(warm_start, EstimationResult):
             raise EstimationError("warm_start must be the EstimationResult of a previous solve")
         if self.method == "grid":
-            from .grid import grid_search
             return grid_search(splines_a, splines_d, principal_point, focal=focal,
                                calibrated=self.calibrated, symmetric=self.symmetric,
                                resolution=self.options.grid_resolution,

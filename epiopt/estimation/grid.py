@@ -5,9 +5,9 @@ Section 6.1.2). The baseline here is the plain version of that: evaluate the obj
 on a uniform grid of epipole directions in both views and take the best cell. It works
 on *polygon* contours (no splines needed; a spline is sampled), with the epipolar
 tangents of a polygon found as its extreme vertices in the pencil of lines through the
-epipole (:func:`epiopt.estimation.starts.tangent_table`), and is vectorised with
+epipole (:func:`epiopt.estimation.labels.tangent_table`), and is vectorised with
 numpy (the sums over tangents are matrix products, see
-:func:`epiopt.estimation.starts.label_objective`).
+:func:`epiopt.estimation.labels.label_objective`).
 
 Grid
     Homogeneous epipoles ``e = (cos t, 0, sin t)`` (scaled centred coordinates,
@@ -43,9 +43,11 @@ from scipy import ndimage
 from ..contours import ClosedBSpline
 from ..errors import EstimationError
 from . import inputs
+from .charts import angle_grid, pixel_scale, rho_from_t, scaled_points
+from .labels import label_objective, tangent_table
+from .options import EstimatorOptions
 from .result import EstimationResult, Prior, StartOutcome
 from .selection import Candidate, choose, cluster
-from .starts import angle_grid, label_objective, rho_from_t, scaled_points, tangent_table
 
 __all__ = ["grid_search"]
 
@@ -147,8 +149,6 @@ def grid_search(contours_a, contours_d, principal_point, *, resolution: float = 
     EstimationResult
         ``method = "grid"``; ``starts`` holds one entry describing the grid.
     """
-    from .estimator import EstimatorOptions
-
     t0 = time.perf_counter()
     o = options if options is not None else EstimatorOptions()
     inputs.check_image_shapes(image_shapes)
@@ -177,13 +177,7 @@ def grid_search(contours_a, contours_d, principal_point, *, resolution: float = 
                               f"({len(polys_a)} and {len(polys_d)})")
     inputs.check_n_objects(len(polys_a), variant)
     inputs.check_identifiable(polys_a, polys_d, pp[1], variant, o.horizon_symmetry_tol)
-    if scale is not None:
-        L = float(scale)
-    elif focal is not None:
-        L = focal
-    else:
-        ext = max(float(np.max(np.abs(p - np.asarray(pp)))) for p in polys_a + polys_d)
-        L = max(2.0 * max(abs(pp[0]), abs(pp[1])), ext, 1.0)
+    L = pixel_scale(pp, polys_a + polys_d, focal=focal, scale=scale)
     phi = focal / L if focal is not None else 1.0
     sa = [scaled_points(p, pp, L) for p in polys_a]
     sd = [scaled_points(p, pp, L) for p in polys_d]

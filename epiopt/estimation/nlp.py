@@ -10,7 +10,7 @@ when it is known): ``tan t = L rho`` with ``rho = 1 / de`` the inverse displacem
 cameras, where ``rho`` diverges): both are ordinary points of this chart, and ``t`` is,
 for ``L = fu``, the angle of the baseline from the image plane. The other unknowns are
 the label scale ``kappa'`` (``eta_d = kappa' eta_a`` in the labels of
-:mod:`epiopt.estimation.starts`; ``kappa' = p cos t_a / cos t_d``) and the B-spline
+:mod:`epiopt.estimation.labels`; ``kappa' = p cos t_a / cos t_d``) and the B-spline
 parameters ``s`` of the tangency points, two (the outer tangents) per object and view.
 
 With centred, scaled contour coordinates ``x(s) = (u, v)``, ``x'(s) = (u', v')``:

@@ -25,8 +25,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..geometry import epipole_direction_deg
+from .charts import angle_distance_deg
 from .result import Minimum, Prior
-from .starts import angle_distance_deg, psi_deg
 
 __all__ = ["Choice", "choose", "cluster"]
 
@@ -44,7 +45,8 @@ class Candidate:
 
 
 def _psi_deg(rho: float, scale: float) -> float:
-    return float(psi_deg(rho, scale))
+    """The epipole direction (degrees) of :func:`epiopt.geometry.epipole_direction_deg`."""
+    return float(epipole_direction_deg(rho, scale))
 
 
 def cluster(cands: list[Candidate], scale: float, distinct_deg: float) -> list[Minimum]:
