@@ -2,7 +2,8 @@
 
 References are independent of the code under test: exact ellipses (conic matrices and
 their parametric form, with the exact point-to-ellipse distance), finite differences,
-the normal equations of least squares, and the area of an ellipse (pi a b).
+the normal equations of least squares, the area of an ellipse (pi a b), and scipy's
+cardinal cubic B-spline for the basis.
 """
 
 from __future__ import annotations
@@ -14,11 +15,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import interpolate
 
 from epiopt.contours import (
     N_CTRL_LADDER,
     RMS_TARGET,
     ClosedBSpline,
+    bspline_basis,
     bspline_function,
     casadi_bspline,
     choose_n_ctrl,
@@ -226,6 +229,57 @@ def test_coefficients_layout_round_trip(spline24):
     np.testing.assert_array_equal(c[n:], spline24.ctrl[:, 1])
     back = ClosedBSpline.from_coefficients(c)
     np.testing.assert_array_equal(back.ctrl, spline24.ctrl)
+
+
+# ---------------------------------------------------------------------------------------
+# the uniform cubic basis
+# ---------------------------------------------------------------------------------------
+#: Local parameters of one knot span, both ends of [0, 1) included.
+F_SPAN = np.r_[np.linspace(0.0, 1.0, 201)[:-1], 1.0 - 2**-52]
+
+
+def test_bspline_basis_is_a_partition_of_unity():
+    w = np.array(bspline_basis(F_SPAN))
+    assert w.shape == (4, F_SPAN.size)
+    np.testing.assert_allclose(w.sum(axis=0), 1.0, rtol=0.0, atol=1e-15)  # a few ulps
+    assert np.all(w >= 0.0)
+    # the derivatives of a constant sum vanish
+    for der in (1, 2):
+        np.testing.assert_allclose(np.sum(bspline_basis(F_SPAN, der), axis=0), 0.0,
+                                   atol=1e-14)
+
+
+def test_bspline_basis_is_the_cardinal_cubic_bspline():
+    """Reference: scipy's B-spline on the knots -2..2, at f + 1, f, f - 1, f - 2."""
+    beta = interpolate.BSpline.basis_element(np.arange(-2.0, 3.0), extrapolate=False)
+    for der in (0, 1, 2):
+        b = beta.derivative(der) if der else beta
+        ref = np.array([b(F_SPAN + 1.0), b(F_SPAN), b(F_SPAN - 1.0), b(F_SPAN - 2.0)])
+        np.testing.assert_allclose(np.array(bspline_basis(F_SPAN, der)), ref, rtol=0.0,
+                                   atol=1e-14)
+
+
+def test_bspline_basis_derivatives_match_finite_differences():
+    f = np.linspace(0.05, 0.95, 19)
+    h = 1e-6
+    for der in (1, 2):
+        fd = (np.array(bspline_basis(f + h, der - 1))
+              - np.array(bspline_basis(f - h, der - 1))) / (2 * h)
+        np.testing.assert_allclose(np.array(bspline_basis(f, der)), fd, rtol=0.0, atol=1e-8)
+
+
+def test_bspline_basis_is_vectorised_and_symbolic():
+    f = np.random.default_rng(1).uniform(0.0, 1.0, (3, 5))
+    fs = ca.SX.sym("f")
+    for der in (0, 1, 2):
+        w = bspline_basis(f, der)
+        assert all(wk.shape == f.shape for wk in w)
+        fn = ca.Function("w", [fs], list(bspline_basis(fs, der)))
+        for (i, j), fij in np.ndenumerate(f):
+            got = [float(v) for v in fn(fij)]
+            np.testing.assert_allclose(got, [wk[i, j] for wk in w], rtol=1e-15, atol=1e-16)
+    with pytest.raises(ContourError):
+        bspline_basis(0.5, 3)
 
 
 # ---------------------------------------------------------------------------------------

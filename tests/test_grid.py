@@ -1,8 +1,9 @@
-"""Tests of the grid-search baseline (epiopt.estimation.grid) and its polygon tangents.
+"""Tests of the grid-search baseline (epiopt.estimation.grid).
 
-References: exact epipoles (:func:`epiopt.geometry.inverse_displacements`), exact conic
-tangents (:func:`epiopt.tangents.conic_tangents`), and the NLP estimator (agreement
-between methods, to the grid's resolution).
+Its polygon tangents and objective are tested in ``tests/test_labels.py``.
+
+References: exact epipoles (:func:`epiopt.geometry.inverse_displacements`) and the NLP
+estimator (agreement between methods, to the grid's resolution).
 """
 
 from __future__ import annotations
@@ -16,10 +17,7 @@ from test_estimation import CAM, PP, SCENE, error, splines
 
 from epiopt.errors import EstimationError
 from epiopt.estimation import EpipoleEstimator, EstimatorOptions, grid_search
-from epiopt.estimation.charts import scaled_points, t_from_rho
-from epiopt.estimation.labels import tangent_table
 from epiopt.geometry import PlanarPose, circular_pose, inverse_displacements
-from epiopt.tangents import conic_tangents
 
 
 @pytest.fixture(scope="module")
@@ -78,27 +76,6 @@ def test_grid_covers_the_principal_point_and_negative_p():
                       focal=CAM.fu, options=EstimatorOptions(kappa_sign=0))
     assert res.success and res.kappa < 0
     assert error(res, truth) <= 0.5
-
-
-def test_polygon_tangent_tables_match_exact_conic_tangents(views):
-    a, _, _, _ = views
-    L = 320.0
-    conics = SCENE.apparent_contours(a)
-    polys = [scaled_points(c.sample(2000), PP, L) for c in conics]
-    rhos = np.array([-0.004, -0.001, 0.0, 0.0015, 0.003])
-    table = tangent_table(polys, t_from_rho(rhos, L))
-    assert not table.inside.any()
-    for i, rho in enumerate(rhos):
-        for k, conic in enumerate(conics):
-            exact = (conic_tangents(conic.matrix, rho, PP).points - PP) / L
-            found = np.column_stack([table.u[i, k], table.v[i, k]])
-            dist = np.min(np.hypot(*(found[:, None, :] - exact[None, :, :]).transpose(2, 0, 1)),
-                          axis=1) * L
-            assert np.all(dist < 0.2), dist  # within a polygon edge (about 0.1 px)
-    # an epipole inside a contour is flagged
-    centre = (conics[0].center - PP) / L
-    inside = tangent_table(polys, [math.atan2(1.0, centre[0])])  # e = (cx, 0): not inside
-    assert not inside.inside[0, 0]
 
 
 def test_grid_bad_input():
