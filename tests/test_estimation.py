@@ -402,6 +402,18 @@ def test_result_fields_and_json(general, views):
     assert json.loads(json.dumps(inf.to_dict()))["de_a"] is None
 
 
+def test_a_failed_result_reports_the_best_rejected_minimum():
+    m = Minimum(1e-3, -2e-3, 0.9, 0.5, [0], (10.0, 20.0))
+    res = EstimationResult.failed("too large", [m, Minimum(0.0, 0.0, 1.0, 0.7, [1])],
+                                  method="grid", scale=400.0)
+    assert not res.success and res.reason == "too large" and len(res.minima) == 2
+    assert (res.rho_a, res.rho_d, res.kappa, res.objective) == (1e-3, -2e-3, 0.9, 0.5)
+    assert res.method == "grid" and res.scale == 400.0
+    none = EstimationResult.failed("nothing", [])
+    assert not none.success and none.minima == []
+    assert all(math.isnan(v) for v in (none.rho_a, none.rho_d, none.kappa, none.objective))
+
+
 def test_tangency_points_are_exact_outer_tangents(general, views):
     """The tangency points found are the exact conic tangency points at the estimate."""
     a, d = circular_pose(math.radians(-30), 1.3), desired_pose()

@@ -22,6 +22,7 @@ from epiopt.estimation.labels import (
     TangentTable,
     calibrated_kappa,
     label_objective,
+    p_from_kappa,
     tangent_table,
 )
 from epiopt.geometry import circular_pose, inverse_displacements, relative_configuration
@@ -164,3 +165,19 @@ def test_objective_vanishes_at_the_true_epipoles(phi, r):
     assert kappa[0] * math.cos(td_) / math.cos(ta_) == pytest.approx(p, rel=1e-5)
     Jc, _ = label_objective(tab_a, tab_d, "calibrated", phi=1.0, outer=False)
     assert Jc[0] < 1e-10 and Jc[1] > 1e-6
+
+
+def test_p_from_kappa_is_the_label_scale_of_the_true_configuration():
+    """``p`` of Section 3.2 from ``kappa'`` of the calibrated relation, and the limit at
+    the principal point."""
+    a, d = circular_pose(math.radians(-40), 1.3), desired_pose()
+    ra, rd = inverse_displacements(CAM, a, d)
+    p = relative_configuration(a, d)["p"]
+    ta, td = float(t_from_rho(ra, 300.0)), float(t_from_rho(rd, 300.0))
+    k = float(calibrated_kappa(ta, td, CAM.fu / 300.0))
+    assert p_from_kappa(k, ta, td) == pytest.approx(p, rel=1e-12)
+    assert p_from_kappa(-k, ta, td) == pytest.approx(-p, rel=1e-12)
+    assert p_from_kappa(2.0, 0.0, 0.0) == 2.0
+    t_pp = math.acos(0.0)  # cos is not exactly 0 at pi/2 in floating point
+    assert abs(p_from_kappa(1.0, t_pp, 0.0)) > 1e15
+    assert p_from_kappa(-1.0, 0.0, 0.0) == -1.0

@@ -26,6 +26,16 @@ How many objects each variant needs is in :mod:`epiopt.estimation.inputs`: gener
 counts for less than a general object (one condition instead of two), so two spheres,
 or the paper's football and ball, often leave a second exact solution, which is
 reported as ambiguity.
+
+Modules, down the road of a solve: :mod:`~.options` (:class:`EstimatorOptions`),
+:mod:`~.inputs` (checks, identifiability), :mod:`~.charts` (the epipole angle chart
+``tan t = L rho`` and the scale ``L``), :mod:`~.labels` (polygon tangents on grids of
+epipoles and the label objective), :mod:`~.starts` (the IPOPT starts from a coarse
+grid), :mod:`~.tangency` (tangency points on the splines: Newton refinement and the
+outer-tangent check), :mod:`~.nlp`, :mod:`~.paper` and :mod:`~.problem` (the NLPs and
+their solvers), :mod:`~.selection` (distinct minima, ambiguity, priors),
+:mod:`~.result` (the records), :mod:`~.estimator` and :mod:`~.grid` (the two
+estimators), :mod:`~.plotting` (figures of a result).
 """
 
 from __future__ import annotations

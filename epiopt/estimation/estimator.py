@@ -48,7 +48,7 @@ from ..errors import EstimationError
 from . import inputs
 from .charts import canonical_t, pixel_scale, rho_from_t, scaled_points, t_from_rho
 from .grid import grid_search
-from .labels import label_objective, tangent_table
+from .labels import label_objective, p_from_kappa, tangent_table
 from .nlp import KAPPA_MAX, KAPPA_MIN, build_default
 from .options import EstimatorOptions
 from .paper import build_paper
@@ -245,14 +245,6 @@ class EpipoleEstimator:
         den = float(a @ a)
         return float(a @ b / den) if den > 0 else math.nan
 
-    @staticmethod
-    def _p_from_kappa(kappa: float, t_a: float, t_d: float) -> float:
-        """``kappa = p = kappa' cos t_d / cos t_a`` (the label scale of the notes)."""
-        ca_ = math.cos(t_a)
-        if ca_ == 0.0:
-            return math.copysign(math.inf, kappa)
-        return kappa * math.cos(t_d) / ca_
-
     # ------------------------------------------------------------------ checks
     def _solution_problems(self, d: _Data, t_a: float, t_d: float, s_a, s_d) -> str:
         if not (math.isfinite(t_a) and math.isfinite(t_d)
@@ -315,7 +307,7 @@ class EpipoleEstimator:
         x0_info = {"rho_a": float(rho_from_t(start.t_a, d.L)),
                    "rho_d": float(rho_from_t(start.t_d, d.L)), "origin": origin}
         if not self.symmetric:
-            x0_info["kappa"] = self._p_from_kappa(kappa0, start.t_a, start.t_d)
+            x0_info["kappa"] = p_from_kappa(kappa0, start.t_a, start.t_d)
         kw: dict[str, Any] = {}
         if warm_state is not None:
             kw = {"warm": True, "lam_x0": warm_state["lam_x"], "lam_g0": warm_state["lam_g"]}
@@ -327,7 +319,7 @@ class EpipoleEstimator:
             return outcome, None
         t_a, t_d, kappa, sa, sd = self._decode(prob, d, out.x)
         rho_a, rho_d = float(rho_from_t(t_a, d.L)), float(rho_from_t(t_d, d.L))
-        p_kappa = self._p_from_kappa(kappa, t_a, t_d)
+        p_kappa = p_from_kappa(kappa, t_a, t_d)
         outcome.solution = {"rho_a": rho_a, "rho_d": rho_d, "kappa": p_kappa}
         if not out.converged:
             outcome.message = f"IPOPT did not converge ({out.status})"
@@ -559,11 +551,5 @@ class EpipoleEstimator:
                       "(contours that do not correspond, the wrong variant, or poor contours)")
         if notes:
             reason = reason + " (" + "; ".join(notes) + ")"
-        best = minima[0] if minima else None
-        return EstimationResult(
-            rho_a=best.rho_a if best else math.nan, rho_d=best.rho_d if best else math.nan,
-            kappa=best.kappa if best else math.nan,
-            objective=best.objective if best else math.nan, success=False, reason=reason,
-            minima=minima, starts=outcomes, method=self.method, variant=self.variant,
-            principal_point=d.pp, scale=d.L,
-        )
+        return EstimationResult.failed(reason, minima, starts=outcomes, method=self.method,
+                                       variant=self.variant, principal_point=d.pp, scale=d.L)

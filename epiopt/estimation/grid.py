@@ -44,7 +44,7 @@ from ..contours import ClosedBSpline
 from ..errors import EstimationError
 from . import inputs
 from .charts import angle_grid, pixel_scale, rho_from_t, scaled_points
-from .labels import label_objective, tangent_table
+from .labels import label_objective, p_from_kappa, tangent_table
 from .options import EstimatorOptions
 from .result import EstimationResult, Prior, StartOutcome
 from .selection import Candidate, choose, cluster
@@ -203,12 +203,8 @@ def grid_search(contours_a, contours_d, principal_point, *, resolution: float = 
                        key=lambda f: f[0])[: 4 * n_keep]
         n_cells = len(t) ** 2
 
-    def p_of(kap, i, k):  # kappa = p = kappa' cos t_d / cos t_a
-        ca_ = math.cos(ta.t[i])
-        return kap * math.cos(td.t[k]) / ca_ if ca_ != 0 else math.copysign(math.inf, kap)
-
     cands = [Candidate(-1, float(rho_from_t(ta.t[i], L)), float(rho_from_t(td.t[k], L)),
-                       p_of(kap, i, k), Jv, {"i": i, "k": k, "sign": sign})
+                       p_from_kappa(kap, ta.t[i], td.t[k]), Jv, {"i": i, "k": k, "sign": sign})
              for Jv, kap, i, k, sign in found]
     for c in cands:
         c.start = 0
@@ -221,8 +217,7 @@ def grid_search(contours_a, contours_d, principal_point, *, resolution: float = 
                          status="grid", iterations=0,
                          objective=minima[0].objective if minima else math.nan,
                          time_s=elapsed, success=bool(minima))
-    base = dict(minima=minima, starts=[start], method="grid", variant=variant,
-                principal_point=pp, scale=L)
+    base = dict(starts=[start], method="grid", variant=variant, principal_point=pp, scale=L)
     if choice.minimum is None:
         if not minima:
             reason = "every grid cell puts an epipole inside a contour"
@@ -231,12 +226,7 @@ def grid_search(contours_a, contours_d, principal_point, *, resolution: float = 
         else:
             reason = (f"the best grid cell has objective {minima[0].objective:.3g} > {fmax:g}: "
                       "the contours do not satisfy the epipolar geometry of planar motion")
-        best = minima[0] if minima else None
-        return EstimationResult(
-            rho_a=best.rho_a if best else math.nan, rho_d=best.rho_d if best else math.nan,
-            kappa=best.kappa if best else math.nan,
-            objective=best.objective if best else math.nan, success=False, reason=reason,
-            time_s=elapsed, **base)
+        return EstimationResult.failed(reason, minima, time_s=elapsed, **base)
     m = choice.minimum
     i, k = m.state["i"], m.state["k"]
     idx_a = ta.idx[i]
@@ -249,4 +239,4 @@ def grid_search(contours_a, contours_d, principal_point, *, resolution: float = 
     return EstimationResult(
         rho_a=m.rho_a, rho_d=m.rho_d, kappa=m.kappa, objective=m.objective, success=True,
         reason=choice.note, ambiguous=choice.ambiguous, tangents=tangents,
-        chosen_by=choice.chosen_by, time_s=elapsed, **base)
+        chosen_by=choice.chosen_by, time_s=elapsed, minima=minima, **base)

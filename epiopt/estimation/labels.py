@@ -53,6 +53,7 @@ __all__ = [
     "TangentTable",
     "calibrated_kappa",
     "label_objective",
+    "p_from_kappa",
     "tangent_table",
 ]
 
@@ -155,6 +156,19 @@ def calibrated_kappa(t_a, t_d, phi: float, kappa_sign: int = 1) -> np.ndarray:
     ca, sa = np.cos(t_a), np.sin(t_a)
     cd, sd = np.cos(t_d), np.sin(t_d)
     return kappa_sign * np.sqrt((ca**2 + phi**2 * sa**2) / (cd**2 + phi**2 * sd**2))
+
+
+def p_from_kappa(kappa_prime: float, t_a: float, t_d: float) -> float:
+    """The label scale ``kappa = p = kappa' cos t_d / cos t_a`` (module docstring).
+
+    ``kappa'`` is the scale of the pencil map in the angle chart; ``p = r_act / r_des``
+    of Section 3.2 is that of the labels ``eta = v / (1 - rho u)``. ``+-inf`` (the sign
+    of ``kappa'``) when the actual epipole is at the principal point (``cos t_a = 0``).
+    """
+    ca_ = math.cos(t_a)
+    if ca_ == 0.0:
+        return math.copysign(math.inf, kappa_prime)
+    return kappa_prime * math.cos(t_d) / ca_
 
 
 def label_objective(ta: TangentTable, td: TangentTable, variant: str, *, phi: float = 1.0,

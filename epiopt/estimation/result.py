@@ -291,6 +291,21 @@ class EstimationResult:
     chosen_by: str = "objective"
     solver_state: dict | None = field(default=None, repr=False)
 
+    @classmethod
+    def failed(cls, reason: str, minima: list[Minimum], **fields: Any) -> EstimationResult:
+        """A failed result (``success = False``) that reports the best minimum found.
+
+        ``rho_a``, ``rho_d``, ``kappa`` and ``objective`` are those of ``minima[0]`` (the
+        best, rejected, minimum), NaN when none was found; ``fields`` are the other
+        attributes.
+        """
+        best = minima[0] if minima else None
+        return cls(rho_a=best.rho_a if best else math.nan,
+                   rho_d=best.rho_d if best else math.nan,
+                   kappa=best.kappa if best else math.nan,
+                   objective=best.objective if best else math.nan, success=False,
+                   reason=reason, minima=minima, **fields)
+
     # ------------------------------------------------------------ derived values
     @property
     def de_a(self) -> float:
