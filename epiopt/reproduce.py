@@ -1,11 +1,8 @@
-"""The registry of figure scripts and the runner behind ``epiopt reproduce``.
+"""The runner behind ``epiopt reproduce``: run figure scripts, cache their output.
 
-The figure scripts live in the ``experiments/`` folder of a source checkout (next
-to the installed package, or any folder given as ``experiments``); nothing in
-``epiopt`` imports them. Each registry entry names one script and the paper
-figures (or new figures) it draws; one script may draw several paper figures
-(``fig16_circular_experiment.py`` draws Figs. 16 and 17), and selecting any of
-its names runs it once.
+Which scripts draw which figures is the registry of :mod:`epiopt.registry` (each
+script of ``experiments/`` declares its own entry); its names are importable from
+here too. Nothing in ``epiopt`` imports the scripts: each runs as its own process.
 
 Running a script
 ----------------
@@ -49,22 +46,39 @@ from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
 
+from . import registry as _registry
 from .errors import EpioptError
 from .parallel import check_jobs, require_dask
+from .registry import (
+    DECLARATION,
+    FigureScript,
+    default_experiments_dir,
+    discover,
+    figure_names,
+    find_experiments_dir,
+    list_lines,
+    read_declaration,
+    registry_for,
+    select,
+)
 
 __all__ = [
     "CACHE_FILE",
-    "REGISTRY",
+    "DECLARATION",
+    "REGISTRY",  # noqa: F822 (module __getattr__: read at each use)
     "FigureRun",
     "FigureScript",
     "ReproduceInterrupted",
     "ReproduceReport",
     "cache_key",
     "default_experiments_dir",
+    "discover",
     "figure_names",
     "find_experiments_dir",
     "library_versions",
     "list_lines",
+    "read_declaration",
+    "registry_for",
     "reproduce",
     "select",
 ]
@@ -79,220 +93,10 @@ LOG_FILE = "log.txt"
 CACHE_FORMAT = 1
 
 
-@dataclass(frozen=True)
-class FigureScript:
-    """One figure script and the figures it draws.
-
-    Parameters
-    ----------
-    key : str
-        Name of the output folder ``OUT/<key>`` (and a selectable alias).
-    script : str
-        File name of the script in the experiments folder.
-    figures : tuple of (name, description)
-        The names a user selects it by, each with a one-line description: paper
-        figure numbers (``"fig16"``) for paper figures, a short word for new ones.
-    paper : bool
-        Whether the figures are the paper's (else: new figures of this project).
-    data : tuple of (str or None, str)
-        Data folders the script reads, as ``(environment variable, default)``: the
-        folder named by the variable when it is set, else the default path relative
-        to the folder that holds the source checkout. Their files are part of the
-        cache key.
-    """
-
-    key: str
-    script: str
-    figures: tuple[tuple[str, str], ...]
-    paper: bool
-    data: tuple[tuple[str | None, str], ...] = ()
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(name for name, _ in self.figures)
-
-
-#: Every figure ``epiopt reproduce`` knows, paper figures first, in the paper's order.
-REGISTRY: tuple[FigureScript, ...] = (
-    FigureScript(
-        "fig06", "fig06_epipolar_tangents.py",
-        (("fig06", "symmetric case: epipolar tangents in both views for the exact "
-                   "and a wrong epipole"),
-         ("fig07", "general case: upper and lower epipolar tangents for the exact "
-                   "and a wrong epipole pair")),
-        paper=True),
-    FigureScript(
-        "fig11", "fig11_unknown_radius.py",
-        (("fig11", "circular motion of unknown radius: trajectories for r_hat0 = "
-                   "0.1r, r, 2r, 3r"),),
-        paper=True),
-    FigureScript(
-        "fig12", "fig12_general_motion.py",
-        (("fig12", "general planar motion: translation then rotation, r_hat0 = 3r "
-                   "and r_hat0 = 0"),),
-        paper=True),
-    FigureScript(
-        "fig13", "fig13_gain_sweep.py",
-        (("fig13", "unknown radius, r_hat0 = 3r: trajectories for lambda_r = "
-                   "0.5, 1, 2 (printed lambda_a = 1, and a reduced lambda_a)"),),
-        paper=True),
-    FigureScript(
-        "fig16", "fig16_circular_experiment.py",
-        (("fig16", "circular-motion experiment (simulated views): setup and "
-                   "trajectory, football only"),
-         ("fig17", "circular-motion experiment: final and desired apparent "
-                   "contours superimposed")),
-        paper=True),
-    FigureScript(
-        "fig18", "fig18_general_experiment.py",
-        (("fig19", "general-motion experiment: actual and desired views with the "
-                   "four epipolar tangents"),
-         ("fig20", "general-motion experiment: robot positions during the "
-                   "translation"),
-         ("fig21", "general-motion experiment: robot positions while tracking the "
-                   "circle"),
-         ("fig22", "general-motion experiment: optical-axis orientations at seven "
-                   "sampling times")),
-        paper=True),
-    FigureScript(
-        "relations", "newfig_relations.py",
-        (("relations", "maps over (theta, p) of where relations (12) and (17) hold, "
-                       "as printed and in epiopt's convention"),),
-        paper=False),
-    FigureScript(
-        "stability", "newfig_stability.py",
-        (("stability", "closed loop of Eq. (18)-(19): equilibria and basins of "
-                       "attraction"),),
-        paper=False),
-    FigureScript(
-        "bench_estimation", "bench_estimation.py",
-        (("bench_estimation", "epipole estimation: NLP vs grid search, paper forms "
-                              "vs default form (accuracy and time)"),),
-        paper=False),
-    FigureScript(
-        "robustness", "newfig_robustness.py",
-        (("robustness", "Monte Carlo of contour noise and principal-point error: "
-                        "epipole and servoing errors"),),
-        paper=False),
-    FigureScript(
-        "realphotos", "realphotos.py",
-        (("realphotos", "Middlebury dinoSparseRing photographs: estimated vs true "
-                        "epipoles"),),
-        paper=False,
-        data=(("EPIOPT_MIDDLEBURY", "shared/data/middlebury-dinoSparseRing"),)),
-    FigureScript(
-        "bench_contours", "bench_contours.py",
-        (("bench_contours", "rendered-and-extracted contours vs exact conics: "
-                            "sub-pixel accuracy and time"),),
-        paper=False),
-    FigureScript(
-        "bench_bspline", "bench_bspline.py",
-        (("bench_bspline", "closed B-spline fits: error vs number of control "
-                           "points, and fitting time"),),
-        paper=False),
-    FigureScript(
-        "bench_servo_ideal", "bench_servo_ideal.py",
-        (("bench_servo_ideal", "ideal closed loop at the paper's settings: final errors "
-                               "on both sides of the goal, continuous vs sampled"),),
-        paper=False),
-    FigureScript(
-        "bench_servo", "bench_servo.py",
-        (("bench_servo", "vision-in-the-loop servoing: per-frame cost and final "
-                         "accuracy"),),
-        paper=False),
-)
-
-
-# --------------------------------------------------------------------------- registry
-
-
-def figure_names(registry: Sequence[FigureScript] = REGISTRY) -> list[str]:
-    """Every selectable figure name, in listing order (paper figures, then new ones)."""
-    paper = [n for fs in registry if fs.paper for n in fs.names]
-    new = [n for fs in registry if not fs.paper for n in fs.names]
-    return paper + new
-
-
-def select(
-    names: Iterable[str] | None, registry: Sequence[FigureScript] = REGISTRY
-) -> list[FigureScript]:
-    """The scripts that draw the named figures, each once, in registry order.
-
-    ``None`` or an empty list selects every script. A script's ``key`` is accepted
-    as an alias of its figures (``fig18`` runs the script of Figs. 19-22).
-
-    Raises
-    ------
-    EpioptError
-        for an unknown name, listing the valid ones.
-    """
-    names = list(names or [])
-    if not names:
-        return list(registry)
-    lookup: dict[str, FigureScript] = {}
-    for fs in registry:
-        lookup.setdefault(fs.key, fs)
-        for n in fs.names:
-            lookup[n] = fs
-    unknown = [n for n in names if n not in lookup]
-    if unknown:
-        plural = "s" if len(unknown) > 1 else ""
-        raise EpioptError(
-            f"unknown figure name{plural} {', '.join(map(repr, unknown))}; valid names: "
-            + ", ".join(figure_names(registry))
-        )
-    chosen = {lookup[n].key for n in names}
-    return [fs for fs in registry if fs.key in chosen]
-
-
-def default_experiments_dir() -> Path:
-    """``experiments/`` of the source checkout that holds the installed package."""
-    import epiopt
-
-    return Path(epiopt.__file__).resolve().parents[1] / "experiments"
-
-
-def find_experiments_dir(path: str | os.PathLike | None = None) -> Path:
-    """The folder of the figure scripts: ``path``, or the checkout's ``experiments/``.
-
-    Raises
-    ------
-    EpioptError
-        when the folder does not exist (for example with a non-editable install,
-        which ships no figure scripts).
-    """
-    folder = Path(path) if path is not None else default_experiments_dir()
-    if not folder.is_dir():
-        how = "" if path is not None else (
-            " (the figure scripts are in the source checkout, next to the epiopt "
-            "package; pass --experiments DIR to point at them)"
-        )
-        raise EpioptError(f"experiments folder not found: {folder}{how}")
-    return folder.resolve()
-
-
-def list_lines(
-    experiments_dir: Path | None, registry: Sequence[FigureScript] = REGISTRY
-) -> list[str]:
-    """The lines of ``epiopt reproduce --list``: one per figure name.
-
-    Paper figures come first (by figure number), then a header and the new
-    figures. A figure whose script is missing from ``experiments_dir`` (or every
-    figure, when it is ``None``) is marked ``(not yet available)``.
-    """
-    width = max(len(n) for n in figure_names(registry))
-    lines: list[str] = []
-    for paper in (True, False):
-        if not paper:
-            lines.append("new figures:")
-        for fs in registry:
-            if fs.paper != paper:
-                continue
-            available = experiments_dir is not None and (experiments_dir / fs.script).is_file()
-            mark = "" if available else " (not yet available)"
-            for name, description in fs.figures:
-                lines.append(f"{name:<{width}}  {description}  [{fs.script}]{mark}")
-    return lines
+def __getattr__(name: str):
+    if name == "REGISTRY":  # epiopt.registry.REGISTRY, read from the scripts at each use
+        return _registry.REGISTRY
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ----------------------------------------------------------------------------- cache
@@ -744,7 +548,7 @@ def reproduce(
     force: bool = False,
     experiments: str | os.PathLike | None = None,
     timeout: float | None = None,
-    registry: Sequence[FigureScript] = REGISTRY,
+    registry: Sequence[FigureScript] | None = None,
     callback: Callable[[FigureRun], None] | None = None,
 ) -> ReproduceReport:
     """Regenerate figures by running their scripts, skipping unchanged ones.
@@ -770,8 +574,9 @@ def reproduce(
         Folder of the figure scripts (default: the checkout's ``experiments/``).
     timeout : float, optional
         Seconds after which a script is stopped and reported as ``"timeout"``.
-    registry : sequence of FigureScript
-        The figure registry (tests pass a smaller one).
+    registry : sequence of FigureScript, optional
+        The figure registry (default: :func:`registry_for` the experiments folder;
+        tests pass a smaller one).
     callback : callable, optional
         Called with each :class:`FigureRun` as it finishes (for a progress bar).
 
@@ -790,13 +595,15 @@ def reproduce(
         finished figures stay cached, so a rerun resumes.
     """
     t_start = time.perf_counter()
+    experiments_dir = find_experiments_dir(experiments)
+    if registry is None:
+        registry = registry_for(experiments_dir)
     selected = select(names, registry)
     n_jobs = check_jobs(jobs)
     if timeout is not None and not timeout > 0:
         raise EpioptError(f"timeout must be a positive number of seconds, got {timeout!r}")
     if scheduler:
         require_dask()
-    experiments_dir = find_experiments_dir(experiments)
     out_dir = _check_writable(Path(out))
 
     # Parallelism: N scripts at once, and the N cores shared among them (a script run

@@ -34,6 +34,17 @@ from epiopt.contours import (
 )
 from epiopt.scene import Conic
 
+#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
+FIGURE = {
+    "key": "bench_bspline",
+    "paper": False,
+    "order": 70,
+    "figures": [
+        ["bench_bspline", "closed B-spline fits: error vs number of control points, and "
+                          "fitting time"],
+    ],
+}
+
 MAJOR_AXES = (20.0, 40.0, 60.0, 80.0)  # full major axis, pixels
 RATIOS = (1.0, 0.7, 0.4)  # minor / major
 NOISE = 0.1  # px, per coordinate

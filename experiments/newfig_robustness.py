@@ -49,6 +49,17 @@ from _common import check, executor_from, finite, plt, run, save_figure
 
 from epiopt.parallel import parallel_map
 
+#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
+FIGURE = {
+    "key": "robustness",
+    "paper": False,
+    "order": 40,
+    "figures": [
+        ["robustness", "Monte Carlo of contour noise and principal-point error: epipole and "
+                       "servoing errors"],
+    ],
+}
+
 EXPERIMENTS = ("exp_general_motion", "exp_circular_known")
 NOISE = (0.0, 0.02, 0.04)
 PP_ERROR_PX = (0.0, 2.0, 5.0)

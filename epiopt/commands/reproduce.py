@@ -68,8 +68,9 @@ def run(args: argparse.Namespace) -> int:
             print(line)
         return 0
 
-    selected = rp.select(args.names)  # unknown names fail before any work
     folder = rp.find_experiments_dir(args.experiments)
+    registry = rp.registry_for(folder)
+    selected = rp.select(args.names, registry)  # unknown names fail before any work
     available = [fs for fs in selected if (folder / fs.script).is_file()]
     from tqdm.auto import tqdm
 
@@ -89,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
             report = rp.reproduce(
                 args.names, args.out, quick=args.quick, jobs=args.jobs,
                 scheduler=args.scheduler, force=args.force,
-                experiments=args.experiments, timeout=args.timeout, callback=on_done,
+                experiments=folder, timeout=args.timeout, registry=registry,
+                callback=on_done,
             )
     except rp.ReproduceInterrupted as exc:
         bar.close()
