@@ -1,4 +1,4 @@
-"""Tests of `epiopt reproduce` (epiopt.reproduce), epiopt.parallel and experiments/_common.
+"""Tests of `epiopt reproduce` (epiopt.registry, epiopt.reproduce) and experiments/_common.
 
 Most tests run the real command on a tiny fake experiments folder (``--experiments``)
 whose scripts carry registry file names but only write a file, count their runs, fail
@@ -24,13 +24,6 @@ import pytest
 from epiopt import reproduce as rp
 from epiopt.cli import main
 from epiopt.errors import EpioptError
-from epiopt.parallel import (
-    SerialExecutor,
-    check_jobs,
-    get_executor,
-    parallel_map,
-    require_dask,
-)
 
 REPO = Path(__file__).resolve().parents[1]
 EXPERIMENTS = REPO / "experiments"
@@ -169,6 +162,124 @@ def test_missing_experiments_folder_is_a_clean_error(tmp_path, capsys):
                  str(tmp_path / "out"), "--quiet"])
     assert code == 2
     assert "experiments folder not found" in capsys.readouterr().err
+
+
+# -------------------------------------------------------------------- declarations
+
+DECLARED = '''\
+"""A figure script that declares itself."""
+import sys
+
+import no_such_module_anywhere  # a broken import: the script is listed all the same
+
+#: Registry entry.
+FIGURE = {
+    "key": "%(key)s",
+    "paper": %(paper)s,
+    "order": %(order)d,
+    "figures": [["%(key)s", "a figure " "in two literals"], ["%(key)s_b", "its twin"]],
+    "data": [["FAKE_DATA", "some/folder"], [None, "other/folder"]],
+}
+'''
+
+
+def write_declared(folder: Path, script: str, key: str, *, paper=False, order=10) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / script
+    path.write_text(DECLARED % {"key": key, "paper": paper, "order": order}, encoding="utf-8")
+    return path
+
+
+def test_discovery_reads_declarations_without_importing_and_skips_other_scripts(tmp_path):
+    exp = tmp_path / "exp"
+    write_declared(exp, "newfig_b.py", "b", order=20)
+    write_declared(exp, "newfig_a.py", "a", order=30)
+    write_declared(exp, "paperfig.py", "fig99", paper=True, order=99)
+    write_declared(exp, "_helper.py", "helper")  # a helper module, never a figure
+    (exp / "plain.py").write_text("FIGURES = {'key': 'not-a-declaration'}\nx = 1\n")
+    (exp / "notes.txt").write_text("FIGURE = {}\n")
+    found = rp.discover(exp)
+    # paper figures first, then by "order": b (20) before a (30), not by file name
+    assert [fs.script for fs in found] == ["paperfig.py", "newfig_b.py", "newfig_a.py"]
+    b = found[1]
+    assert b == rp.FigureScript(
+        "b", "newfig_b.py", (("b", "a figure in two literals"), ("b_b", "its twin")),
+        paper=False, data=(("FAKE_DATA", "some/folder"), (None, "other/folder")), order=20)
+    assert found[0].paper is True and found[0].names == ("fig99", "fig99_b")
+    assert rp.read_declaration(exp / "plain.py") is None
+    assert rp.discover(tmp_path / "none") == ()
+
+
+@pytest.mark.parametrize("value,why", [
+    ("[1, 2]", "must be a dict"),
+    ('{"key": "k", "paper": False, "figures": [["k", "d"]]}', "missing field(s) ['order']"),
+    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "d"]], "title": "t"}',
+     "unknown field(s) ['title']"),
+    ('{"key": "a/b", "paper": False, "order": 1, "figures": [["k", "d"]]}', "folder name"),
+    ('{"key": "k", "paper": 1, "order": 1, "figures": [["k", "d"]]}', "True or False"),
+    ('{"key": "k", "paper": False, "order": 1.5, "figures": [["k", "d"]]}', "whole number"),
+    ('{"key": "k", "paper": False, "order": 1, "figures": []}', "'figures' is empty"),
+    ('{"key": "k", "paper": False, "order": 1, "figures": [["k"]]}', "pairs"),
+    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "  "]]}', "description"),
+    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "d"]], "data": [[1, "x"]]}',
+     "pairs"),
+    ('dict(key="k")', "malformed node"),
+    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "d"]]}\nFIGURE = {}',
+     "assigned 2 times"),
+    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "d" ]]', "never closed"),
+])
+def test_a_malformed_declaration_is_an_error_naming_the_file(tmp_path, value, why, capsys):
+    exp = tmp_path / "exp"
+    write_declared(exp, "good.py", "good")
+    (exp / "broken_fig.py").write_text(f'"""Doc."""\nFIGURE = {value}\n', encoding="utf-8")
+    with pytest.raises(EpioptError) as info:
+        rp.discover(exp)
+    message = str(info.value)
+    assert str(exp / "broken_fig.py") in message and why in message
+    assert main(["reproduce", "--list", "--experiments", str(exp)]) == 2
+    assert "broken_fig.py" in capsys.readouterr().err
+
+
+def test_a_name_declared_by_two_scripts_is_an_error(tmp_path):
+    exp = tmp_path / "exp"
+    write_declared(exp, "one.py", "same")
+    write_declared(exp, "two.py", "same")
+    with pytest.raises(EpioptError, match=r"'same' is declared by both one.py and two.py"):
+        rp.discover(exp)
+
+
+def test_registry_is_every_script_of_experiments_that_declares_one():
+    # Independent of the parser: a declaration is a line that starts with "FIGURE = {".
+    declaring = {p.name for p in EXPERIMENTS.glob("*.py")
+                 if not p.name.startswith("_")
+                 and any(ln.startswith("FIGURE = {") for ln in p.read_text().splitlines())}
+    assert {fs.script for fs in rp.REGISTRY} == declaring
+    assert len(declaring) >= len(PAPER_NAMES) // 2
+    assert rp.registry_for() == rp.REGISTRY == rp.registry_for(EXPERIMENTS)
+
+
+def test_another_folder_adds_figures_and_its_declarations_win(tmp_path, capsys):
+    exp = tmp_path / "exp"
+    write_declared(exp, "extra.py", "extra", order=5)  # with a broken import
+    write_fake(exp, "fig12_general_motion.py")  # no declaration: the checkout's fig12
+    fig11 = write_declared(exp, "fig11_unknown_radius.py", "fig11", paper=True, order=11)
+    registry = rp.registry_for(exp)
+    by_key = {fs.key: fs for fs in registry}
+    assert set(by_key) == {fs.key for fs in rp.REGISTRY} | {"extra"}
+    assert by_key["fig11"] == rp.read_declaration(fig11)  # the folder's version
+    assert by_key["fig12"] in rp.REGISTRY
+    assert [fs.key for fs in registry if not fs.paper][0] == "extra"  # order 5
+    assert main(["reproduce", "--list", "--experiments", str(exp)]) == 0
+    lines = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines()[:-1]}
+    assert "a figure in two literals  [extra.py]" in lines["extra"]
+    assert "fig11_b" in lines and "(not yet available)" in lines["fig06"]
+    assert "(not yet available)" not in lines["fig12"]
+    # A declared script of the folder runs like any other.
+    write_fake(exp, "extra.py")
+    (exp / "extra.py").write_text((exp / "extra.py").read_text() + "\n" + DECLARED.split(
+        "#: Registry entry.\n")[1] % {"key": "extra", "paper": False, "order": 5})
+    report = rp.reproduce(["extra_b"], tmp_path / "out", experiments=exp)
+    assert [(r.key, r.status) for r in report.runs] == [("extra", "ok")]
 
 
 # -------------------------------------------------------------------------------- cache
@@ -398,70 +509,6 @@ def test_bad_jobs_and_scheduler_options(fake, capsys, monkeypatch):
     assert fake.runs() == []
 
 
-# ----------------------------------------------------------------------------- parallel
-
-
-def _square(x):
-    return x * x
-
-
-def _fail_on_three(x):
-    if x == 3:
-        raise ValueError("three")
-    return x
-
-
-def test_serial_executor_behaves_like_a_future_executor():
-    ex = SerialExecutor()
-    assert ex.submit(_square, 4).result() == 16
-    future = ex.submit(_fail_on_three, 3)
-    assert isinstance(future.exception(), ValueError)
-    assert list(ex.map(_square, [1, 2, 3])) == [1, 4, 9]
-    ex.shutdown()
-    with pytest.raises(RuntimeError):
-        ex.submit(_square, 1)
-
-
-def test_process_pool_gives_the_serial_results_in_order():
-    items = list(range(12))
-    with get_executor(jobs=1) as ex:
-        assert isinstance(ex, SerialExecutor)
-        serial = parallel_map(_square, items, executor=ex)
-    with get_executor(jobs=2) as ex:
-        pooled = parallel_map(_square, items, executor=ex)
-    assert serial == pooled == [x * x for x in items]
-    with get_executor(jobs=2) as ex, pytest.raises(ValueError, match="three"):
-        parallel_map(_fail_on_three, items, executor=ex)
-
-
-def test_check_jobs():
-    assert check_jobs(3) == 3
-    assert check_jobs(0) == check_jobs(-1) == max(1, os.cpu_count() or 1)
-    for bad in (-2, 1.5, "two", True, None):
-        with pytest.raises(EpioptError):
-            check_jobs(bad)
-
-
-def test_missing_dask_is_a_clear_error(monkeypatch):
-    monkeypatch.setitem(sys.modules, "dask.distributed", None)
-    with pytest.raises(EpioptError, match=r"pip install 'epiopt\[dask\]'"):
-        require_dask()
-    with pytest.raises(EpioptError, match="dask"), get_executor(scheduler="tcp://x:1"):
-        pass
-
-
-def test_dask_local_cluster_runs_a_sweep():
-    distributed = pytest.importorskip(
-        "distributed", reason="dask.distributed is not installed (pip install epiopt[dask])"
-    )
-    with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None) \
-            as cluster:
-        with get_executor(scheduler=cluster.scheduler_address) as ex:
-            assert parallel_map(_square, range(6), executor=ex) == [0, 1, 4, 9, 16, 25]
-            with pytest.raises(ValueError, match="three"):
-                parallel_map(_fail_on_three, range(5), executor=ex)
-
-
 # ------------------------------------------------------------------------------ _common
 
 
@@ -612,7 +659,7 @@ def test_every_script_in_experiments_is_registered():
     scripts = {p.name for p in EXPERIMENTS.glob("*.py") if not p.name.startswith("_")}
     assert scripts <= registered, (
         f"scripts in experiments/ that `epiopt reproduce` does not know: "
-        f"{sorted(scripts - registered)}; add them to epiopt.reproduce.REGISTRY")
+        f"{sorted(scripts - registered)}; declare FIGURE in them (see epiopt.registry)")
 
 
 def test_experiments_dir_is_found_next_to_the_package():
