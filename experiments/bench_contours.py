@@ -41,16 +41,10 @@ from epiopt.geometry import PlanarPose, circular_pose
 from epiopt.imaging import extract_contours, render
 from epiopt.scene import default_scene, paper_poses
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "bench_contours",
-    "paper": False,
-    "order": 60,
-    "figures": [
-        ["bench_contours", "rendered-and-extracted contours vs exact conics: sub-pixel "
-                           "accuracy and time"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "bench_contours", "paper": False, "order": 60, "figures": [
+    ["bench_contours", "rendered-and-extracted contours vs exact conics: sub-pixel accuracy "
+                       "and time"]]}
 
 NOISE_GL = (0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0)  # 8-bit grey levels
 BLUR = (0.0, 0.5, 1.0, 2.0, 3.0)  # pixels

@@ -142,16 +142,10 @@ from epiopt.imaging import extract_contours, match_contours, render
 from epiopt.scene import Ellipsoid, Scene, Sphere, default_scene, paper_poses
 from epiopt.tangents import conic_tangents, tangent_parameters
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "bench_estimation",
-    "paper": False,
-    "order": 30,
-    "figures": [
-        ["bench_estimation", "epipole estimation: NLP vs grid search, paper forms vs default "
-                             "form (accuracy and time)"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "bench_estimation", "paper": False, "order": 30, "figures": [
+    ["bench_estimation", "epipole estimation: NLP vs grid search, paper forms vs default form "
+                         "(accuracy and time)"]]}
 
 # ----------------------------------------------------------------------------- settings
 SEED = 20240607

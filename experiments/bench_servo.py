@@ -54,15 +54,9 @@ from _common import check, executor_from, finite, pi_gain, plt, run, save_figure
 
 from epiopt.parallel import parallel_map
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "bench_servo",
-    "paper": False,
-    "order": 90,
-    "figures": [
-        ["bench_servo", "vision-in-the-loop servoing: per-frame cost and final accuracy"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "bench_servo", "paper": False, "order": 90, "figures": [
+    ["bench_servo", "vision-in-the-loop servoing: per-frame cost and final accuracy"]]}
 
 EXPERIMENTS = ("exp_circular_known", "exp_general_motion")
 STAGES = ("render", "extract", "match", "fit", "estimate", "other", "control")

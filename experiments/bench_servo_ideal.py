@@ -28,16 +28,10 @@ from _common import check, executor_from, finite, plt, run, save_figure
 
 from epiopt.parallel import parallel_map
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "bench_servo_ideal",
-    "paper": False,
-    "order": 80,
-    "figures": [
-        ["bench_servo_ideal", "ideal closed loop at the paper's settings: final errors on "
-                              "both sides of the goal, continuous vs sampled"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "bench_servo_ideal", "paper": False, "order": 80, "figures": [
+    ["bench_servo_ideal", "ideal closed loop at the paper's settings: final errors on both "
+                          "sides of the goal, continuous vs sampled"]]}
 
 FIG11 = ("fig11_rhat0_0p1", "fig11_rhat0_1", "fig11_rhat0_2", "fig11_rhat0_3")
 FIG12 = ("fig12_rhat0_3", "fig12_rhat0_0")

@@ -48,18 +48,12 @@ from epiopt.geometry import circular_pose, inverse_displacements, relative_confi
 from epiopt.scene import default_scene
 from epiopt.tangents import conic_tangents
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "fig06",
-    "paper": True,
-    "order": 6,
-    "figures": [
-        ["fig06", "symmetric case: epipolar tangents in both views for the exact and a wrong "
-                  "epipole"],
-        ["fig07", "general case: upper and lower epipolar tangents for the exact and a wrong "
-                  "epipole pair"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "fig06", "paper": True, "order": 6, "figures": [
+    ["fig06", "symmetric case: epipolar tangents in both views for the exact and a wrong "
+              "epipole"],
+    ["fig07", "general case: upper and lower epipolar tangents for the exact and a wrong "
+              "epipole pair"]]}
 
 THETA_DEG = 60.0  # phi_d - phi_a (as in the paper's experiments)
 P_GENERAL = 1.5  # r_act / r_des of Fig. 7 (p = 2 would put e_d at infinity)

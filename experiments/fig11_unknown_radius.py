@@ -37,16 +37,9 @@ from _common import (
 
 from epiopt.parallel import parallel_map
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "fig11",
-    "paper": True,
-    "order": 11,
-    "figures": [
-        ["fig11", "circular motion of unknown radius: trajectories for r_hat0 = 0.1r, r, 2r, "
-                  "3r"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "fig11", "paper": True, "order": 11, "figures": [
+    ["fig11", "circular motion of unknown radius: trajectories for r_hat0 = 0.1r, r, 2r, 3r"]]}
 
 SCENARIOS = ("fig11_rhat0_0p1", "fig11_rhat0_1", "fig11_rhat0_2", "fig11_rhat0_3")
 RADIUS = 1.0  # r = r_des of the paper, metres

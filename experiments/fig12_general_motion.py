@@ -45,16 +45,9 @@ from _common import (
 
 from epiopt.parallel import parallel_map
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "fig12",
-    "paper": True,
-    "order": 12,
-    "figures": [
-        ["fig12", "general planar motion: translation then rotation, r_hat0 = 3r and r_hat0 = "
-                  "0"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "fig12", "paper": True, "order": 12, "figures": [
+    ["fig12", "general planar motion: translation then rotation, r_hat0 = 3r and r_hat0 = 0"]]}
 
 SCENARIOS = ("fig12_rhat0_3", "fig12_rhat0_0")  # solid, dashed
 RADIUS = 1.0

@@ -47,16 +47,10 @@ from _common import (
 from epiopt.geometry import Camera, PlanarPose, inverse_displacements
 from epiopt.parallel import parallel_map
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "fig13",
-    "paper": True,
-    "order": 13,
-    "figures": [
-        ["fig13", "unknown radius, r_hat0 = 3r: trajectories for lambda_r = 0.5, 1, 2 "
-                  "(printed lambda_a = 1, and a reduced lambda_a)"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "fig13", "paper": True, "order": 13, "figures": [
+    ["fig13", "unknown radius, r_hat0 = 3r: trajectories for lambda_r = 0.5, 1, 2 (printed "
+              "lambda_a = 1, and a reduced lambda_a)"]]}
 
 SCENARIOS = ("fig13_lambda_r_0p5", "fig13_lambda_r_1", "fig13_lambda_r_2")
 RADIUS = 1.0

@@ -62,18 +62,11 @@ from _common import (
 
 from epiopt.parallel import parallel_map
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "fig16",
-    "paper": True,
-    "order": 16,
-    "figures": [
-        ["fig16", "circular-motion experiment (simulated views): setup and trajectory, "
-                  "football only"],
-        ["fig17", "circular-motion experiment: final and desired apparent contours "
-                  "superimposed"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "fig16", "paper": True, "order": 16, "figures": [
+    ["fig16", "circular-motion experiment (simulated views): setup and trajectory, football "
+              "only"],
+    ["fig17", "circular-motion experiment: final and desired apparent contours superimposed"]]}
 
 SCENARIO = "exp_circular_known"
 TOL_POSITION_M, TOL_HEADING_DEG = 0.01, 0.5

@@ -72,20 +72,13 @@ from _common import (
 
 from epiopt.parallel import parallel_map
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "fig18",
-    "paper": True,
-    "order": 19,
-    "figures": [
-        ["fig19", "general-motion experiment: actual and desired views with the four epipolar "
-                  "tangents"],
-        ["fig20", "general-motion experiment: robot positions during the translation"],
-        ["fig21", "general-motion experiment: robot positions while tracking the circle"],
-        ["fig22", "general-motion experiment: optical-axis orientations at seven sampling "
-                  "times"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "fig18", "paper": True, "order": 19, "figures": [
+    ["fig19", "general-motion experiment: actual and desired views with the four epipolar "
+              "tangents"],
+    ["fig20", "general-motion experiment: robot positions during the translation"],
+    ["fig21", "general-motion experiment: robot positions while tracking the circle"],
+    ["fig22", "general-motion experiment: optical-axis orientations at seven sampling times"]]}
 
 SCENARIO = "exp_general_motion"
 TOL_POSITION_M, TOL_HEADING_DEG = 0.01, 0.5

@@ -46,16 +46,10 @@ from epiopt.geometry import (
 from epiopt.parallel import parallel_map
 from epiopt.stability import relation_maps
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "relations",
-    "paper": False,
-    "order": 10,
-    "figures": [
-        ["relations", "maps over (theta, p) of where relations (12) and (17) hold, as printed "
-                      "and in epiopt's convention"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "relations", "paper": False, "order": 10, "figures": [
+    ["relations", "maps over (theta, p) of where relations (12) and (17) hold, as printed and "
+                  "in epiopt's convention"]]}
 
 #: K = I, as in the paper's Section 3 (m_a and m_s then in units of 1/focal length).
 CAMERA = Camera(fu=1.0, fv=1.0, u0=0.0, v0=0.0, width=2, height=2)

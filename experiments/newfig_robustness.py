@@ -49,16 +49,10 @@ from _common import check, executor_from, finite, plt, run, save_figure
 
 from epiopt.parallel import parallel_map
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "robustness",
-    "paper": False,
-    "order": 40,
-    "figures": [
-        ["robustness", "Monte Carlo of contour noise and principal-point error: epipole and "
-                       "servoing errors"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "robustness", "paper": False, "order": 40, "figures": [
+    ["robustness", "Monte Carlo of contour noise and principal-point error: epipole and "
+                   "servoing errors"]]}
 
 EXPERIMENTS = ("exp_general_motion", "exp_circular_known")
 NOISE = (0.0, 0.02, 0.04)

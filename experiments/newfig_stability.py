@@ -87,15 +87,9 @@ from epiopt.scenario import Scenario, ServoParams, load_scenario
 from epiopt.simulation import simulate
 from epiopt.stability import basin_map, closed_loop_field, equilibria, relation_maps
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "stability",
-    "paper": False,
-    "order": 20,
-    "figures": [
-        ["stability", "closed loop of Eq. (18)-(19): equilibria and basins of attraction"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "stability", "paper": False, "order": 20, "figures": [
+    ["stability", "closed loop of Eq. (18)-(19): equilibria and basins of attraction"]]}
 
 #: Radius of the circle (m), focal length (K = I) and the package's default gains.
 R = 1.0

@@ -77,16 +77,10 @@ from epiopt.estimation import EpipoleEstimator, EstimatorOptions, Prior
 from epiopt.geometry import inverse_displacements, wrap_angle
 from epiopt.tangents import tangent_parameters
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "realphotos",
-    "paper": False,
-    "order": 50,
-    "figures": [
-        ["realphotos", "Middlebury dinoSparseRing photographs: estimated vs true epipoles"],
-    ],
-    "data": [["EPIOPT_MIDDLEBURY", "shared/data/middlebury-dinoSparseRing"]],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "realphotos", "paper": False, "order": 50, "figures": [
+    ["realphotos", "Middlebury dinoSparseRing photographs: estimated vs true epipoles"]],
+    "data": [["EPIOPT_MIDDLEBURY", "shared/data/middlebury-dinoSparseRing"]]}
 
 #: Data folder given on the command line (``--data``), else None (env / default).
 DATA_PATH: str | None = None
