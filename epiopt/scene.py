@@ -482,6 +482,25 @@ class Conic:
             return f"Conic(ellipse centre=({u:.3f}, {v:.3f}), semi_axes=({a:.3f}, {b:.3f}))"
         return f"Conic({self._C.tolist()})"
 
+    @classmethod
+    def from_ellipse(cls, u: float, v: float, a: float, b: float, angle: float) -> Conic:
+        """The ellipse of centre ``(u, v)``, semi-axes ``a``, ``b`` (pixels), and ``angle``.
+
+        ``angle`` (radians) turns the ``a`` axis from the u axis towards v. The matrix is
+        ``[[A, -A c], [-(A c)^T, c^T A c - 1]]`` with ``A = R diag(1/a^2, 1/b^2) R^T``.
+        """
+        if not (a > 0.0 and b > 0.0):
+            raise SceneError(f"semi-axes must be positive, got {a!r}, {b!r}")
+        co, si = math.cos(angle), math.sin(angle)
+        R = np.array([[co, -si], [si, co]])
+        A = R @ np.diag([1.0 / a**2, 1.0 / b**2]) @ R.T
+        c = np.array([u, v], dtype=float)
+        m = np.zeros((3, 3))
+        m[:2, :2] = A
+        m[:2, 2] = m[2, :2] = -A @ c
+        m[2, 2] = c @ A @ c - 1.0
+        return cls(m)
+
 
 def image_conic(camera: Camera, pose: PlanarPose, obj: _QuadricObject) -> Conic:
     """The exact apparent contour of one object: ``C = inv(P Q* P^T)`` (no checks)."""

@@ -34,16 +34,10 @@ from epiopt.contours import (
 )
 from epiopt.scene import Conic
 
-#: Registry entry of `epiopt reproduce` (a literal: read without importing this script).
-FIGURE = {
-    "key": "bench_bspline",
-    "paper": False,
-    "order": 70,
-    "figures": [
-        ["bench_bspline", "closed B-spline fits: error vs number of control points, and "
-                          "fitting time"],
-    ],
-}
+#: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
+FIGURE = {"key": "bench_bspline", "paper": False, "order": 70, "figures": [
+    ["bench_bspline", "closed B-spline fits: error vs number of control points, and fitting "
+                      "time"]]}
 
 MAJOR_AXES = (20.0, 40.0, 60.0, 80.0)  # full major axis, pixels
 RATIOS = (1.0, 0.7, 0.4)  # minor / major
@@ -53,19 +47,6 @@ SPACING = 1.0  # px between contour points
 EVAL_SAMPLES = 2000
 #: error goal for a single fixed NLP structure (worst case over 40-80 px ellipses)
 FIXED_GOAL = 0.05
-
-
-def ellipse_conic(cx, cy, a, b, phi) -> Conic:
-    """The :class:`Conic` of an ellipse with centre, semi-axes and orientation (pixels)."""
-    c, s = math.cos(phi), math.sin(phi)
-    r = np.array([[c, -s], [s, c]])
-    a2 = r @ np.diag([1 / a**2, 1 / b**2]) @ r.T
-    ctr = np.array([cx, cy])
-    m = np.zeros((3, 3))
-    m[:2, :2] = a2
-    m[:2, 2] = m[2, :2] = -a2 @ ctr
-    m[2, 2] = ctr @ a2 @ ctr - 1.0
-    return Conic(m)
 
 
 def arc_length_samples(conic: Conic, spacing: float) -> np.ndarray:
@@ -97,7 +78,7 @@ def compute(args) -> dict:
         for ratio in RATIOS:
             a = major / 2
             phi = float(rng.uniform(-np.pi / 2, np.pi / 2))
-            conic = ellipse_conic(160.0, 120.0, a, a * ratio, phi)
+            conic = Conic.from_ellipse(160.0, 120.0, a, a * ratio, phi)
             pts = arc_length_samples(conic, SPACING)
             m = len(pts)
             ladder = [n for n in N_CTRL_LADDER if MIN_POINTS_PER_CTRL * n <= m]

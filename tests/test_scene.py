@@ -203,6 +203,27 @@ def test_conic_methods_against_dense_sampling():
     assert not Conic(np.diag([1.0, -1.0, -1.0])).is_ellipse  # a hyperbola
 
 
+def test_conic_from_ellipse_against_the_parametric_curve():
+    u0, v0, a, b, th = 150.0, 100.0, 40.0, 15.0, 0.6
+    conic = Conic.from_ellipse(u0, v0, a, b, th)
+    t = np.linspace(0, 2 * np.pi, 50, endpoint=False)
+    c, s = math.cos(th), math.sin(th)
+    u = u0 + c * a * np.cos(t) - s * b * np.sin(t)
+    v = v0 + s * a * np.cos(t) + c * b * np.sin(t)
+    np.testing.assert_allclose(conic(u, v), 0.0, atol=1e-12)
+    assert conic(u0, v0) == pytest.approx(-1.0, abs=1e-12)  # normalised: -1 at the centre
+    np.testing.assert_allclose(conic.center, [u0, v0], atol=1e-10)
+    assert conic.semi_axes == pytest.approx((a, b), rel=1e-12)
+    assert conic.angle == pytest.approx(th, abs=1e-12)
+    # the first semi-axis need not be the major one
+    tall = Conic.from_ellipse(0.0, 0.0, 10.0, 20.0, 0.3)
+    assert tall.semi_axes == pytest.approx((20.0, 10.0), rel=1e-12)
+    assert tall.angle == pytest.approx(0.3 - math.pi / 2, abs=1e-12)
+    for bad in ((0.0, 1.0), (1.0, -2.0), (math.nan, 1.0)):
+        with pytest.raises(SceneError, match="semi-axes must be positive"):
+            Conic.from_ellipse(0.0, 0.0, *bad, 0.0)
+
+
 @pytest.mark.parametrize("pose, what", [
     (PlanarPose(1.0, 0.0, 0.0), "behind the camera"),
     (PlanarPose(-0.7, 0.6, 0.0), "straddles the camera plane"),

@@ -1,7 +1,8 @@
 """Tests of epiopt.tangents: epipolar tangents from a horizon point to closed contours.
 
 References: closed-form tangents to a circle, the exact geometry of ellipses (conic
-matrices built here, point-on-conic, supporting lines), dense samples of the true
+matrices from Conic.from_ellipse, itself checked against the parametric curve in
+test_scene.py; point-on-conic, supporting lines), dense samples of the true
 curves (extreme line directions from e), and agreement of the spline and conic methods.
 """
 
@@ -17,6 +18,7 @@ from scipy.optimize import brentq
 
 from epiopt.contours import fit_closed_bspline
 from epiopt.errors import ContourError
+from epiopt.scene import Conic
 from epiopt.tangents import conic_tangents, tangent_parameters
 
 PP = np.array([160.0, 120.0])  # principal point of a 320 x 240 image
@@ -27,15 +29,7 @@ PP = np.array([160.0, 120.0])  # principal point of a 320 x 240 image
 # ---------------------------------------------------------------------------------------
 def ellipse_conic(cx, cy, a, b, phi):
     """3x3 point-conic matrix of the ellipse (pixels): x^T C x = 0 on it, < 0 inside."""
-    c, s = math.cos(phi), math.sin(phi)
-    r = np.array([[c, -s], [s, c]])
-    a2 = r @ np.diag([1 / a**2, 1 / b**2]) @ r.T
-    ctr = np.array([cx, cy])
-    m = np.zeros((3, 3))
-    m[:2, :2] = a2
-    m[:2, 2] = m[2, :2] = -a2 @ ctr
-    m[2, 2] = ctr @ a2 @ ctr - 1.0
-    return m
+    return Conic.from_ellipse(cx, cy, a, b, phi).matrix
 
 
 def ellipse_points(cx, cy, a, b, phi, n, t0=0.0):
