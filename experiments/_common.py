@@ -43,23 +43,27 @@ import matplotlib.pyplot as plt  # noqa: E402, F401  (re-exported for the script
 import numpy as np  # noqa: E402
 
 from epiopt.errors import EpioptError  # noqa: E402
-from epiopt.parallel import get_executor  # noqa: E402
+from epiopt.parallel import get_executor, parallel_map  # noqa: E402
 
 __all__ = [
     "STYLE",
     "SelfCheckError",
     "assert_close",
     "check",
+    "check_converged",
+    "draw_circle",
+    "draw_distances",
     "draw_pose",
     "executor_from",
     "finite",
     "make_parser",
-    "parse_args",
     "plt",
     "read_json",
     "run",
+    "run_scenarios",
     "save_figure",
     "simulate_scenario",
+    "sweep",
     "to_jsonable",
     "write_json",
 ]
@@ -99,7 +103,7 @@ def check(condition: Any, message: str) -> None:
 
 
 def make_parser(description: str | None = None, stem: str | None = None):
-    """The argument parser every figure script shares."""
+    """The argument parser every figure script shares (see :func:`run`)."""
     stem = stem or Path(sys.argv[0]).stem
     parser = argparse.ArgumentParser(
         description=(description or "").strip() or None,
@@ -118,14 +122,19 @@ def make_parser(description: str | None = None, stem: str | None = None):
     return parser
 
 
-def parse_args(argv=None, description: str | None = None, stem: str | None = None):
-    """Parse the common options (see :func:`make_parser`)."""
-    return make_parser(description, stem).parse_args(argv)
-
-
 def executor_from(args):
     """``epiopt.parallel.get_executor`` for the script's ``--jobs`` and ``--scheduler``."""
     return get_executor(jobs=args.jobs, scheduler=args.scheduler)
+
+
+def sweep(args, fn: Callable, items, desc: str) -> list:
+    """``[fn(item) for item in items]`` on the script's executor, in order.
+
+    Runs on :func:`executor_from` ``(args)``, with a progress bar labelled ``desc``
+    unless ``--quiet``; ``fn`` must be picklable (module-level) for ``--jobs N > 1``.
+    """
+    with executor_from(args) as ex:
+        return parallel_map(fn, items, executor=ex, progress=not args.quiet, desc=desc)
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -201,15 +210,20 @@ def run(
     checks: Callable[[dict], None],
     description: str | None = None,
     argv=None,
+    options: Callable[[argparse.ArgumentParser], None] | None = None,
 ) -> None:
     """Parse options, compute, save, plot and self-check; exit with the status.
 
-    Exits 0 when every check held, 1 on :class:`SelfCheckError`, 2 on any other
-    error (an :class:`epiopt.EpioptError` prints one line, anything else its
-    traceback).
+    ``options``, if given, adds a script's own options to the parser of
+    :func:`make_parser`; ``compute`` sees them in its ``args``. Exits 0 when every
+    check held, 1 on :class:`SelfCheckError`, 2 on any other error (an
+    :class:`epiopt.EpioptError` prints one line, anything else its traceback).
     """
     stem = Path(sys.argv[0]).stem
-    args = parse_args(argv, description, stem)
+    parser = make_parser(description, stem)
+    if options is not None:
+        options(parser)
+    args = parser.parse_args(argv)
     matplotlib.rcParams.update(STYLE)
     t0 = time.perf_counter()
     try:
@@ -280,6 +294,12 @@ def simulate_scenario(item: dict) -> dict:
     return out
 
 
+def run_scenarios(args, names, overrides: dict, desc: str) -> list[dict]:
+    """:func:`simulate_scenario` of each shipped scenario in ``names`` with ``overrides``."""
+    return sweep(args, simulate_scenario,
+                 [{"scenario": name, "overrides": overrides} for name in names], desc)
+
+
 def draw_pose(ax, pose_deg, color, label=None, length: float = 0.15, **kw) -> None:
     """A camera pose ``[x m, y m, alpha deg]`` as a dot and an arrow along its axis."""
     x, y, a = pose_deg
@@ -288,6 +308,39 @@ def draw_pose(ax, pose_deg, color, label=None, length: float = 0.15, **kw) -> No
                         y + length * math.sin(math.radians(a))),
                 xytext=(x, y), arrowprops={"arrowstyle": "->", "color": color, "lw": 1.4},
                 zorder=5)
+
+
+def draw_circle(ax, radius: float, centre=(0.0, 0.0), label: str | None = None) -> None:
+    """The circle of ``radius`` (m) about ``centre`` that the circular motions follow."""
+    phi = np.linspace(0, 2 * math.pi, 361)
+    ax.plot(centre[0] + radius * np.cos(phi), centre[1] + radius * np.sin(phi), color="0.75",
+            lw=0.8, ls="--", label=label)
+
+
+def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float) -> list:
+    """Trajectories in ``ax`` and their distance to the goal against time in ``ax_err``.
+
+    ``runs`` are :func:`simulate_scenario` results (read back from JSON), labelled by
+    their ``r_hat0`` in units of ``radius``, one line style each; returns the lines.
+    """
+    lines = []
+    for run_, ls in zip(runs, styles, strict=False):
+        tr, goal = run_["trajectory"], run_["scenario"]["desired"]
+        label = rf"$\hat r_0 = {run_['scenario']['control']['r_hat0'] / radius:g}\,r$"
+        (line,) = ax.plot(tr["x"], tr["y"], ls=ls, label=label)
+        err = np.hypot(finite(tr["x"]) - goal[0], finite(tr["y"]) - goal[1])
+        ax_err.semilogy(finite(tr["t"]), np.maximum(err, 1e-12), ls=ls,
+                        color=line.get_color(), label=label)
+        lines.append(line)
+    return lines
+
+
+def check_converged(run_: dict, tol_position_m: float, tol_heading_deg: float,
+                    name: str) -> None:
+    """Self-check that a run converged with final errors within the tolerances (m, deg)."""
+    check(run_["converged"] and run_["position_error_m"] <= tol_position_m
+          and run_["orientation_error_deg"] <= tol_heading_deg,
+          f"{name} did not converge to the goal: {run_['reason']}")
 
 
 def assert_close(a, b, tol: float, what: str) -> None:

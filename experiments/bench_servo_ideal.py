@@ -24,9 +24,7 @@ import math
 import time
 
 import numpy as np
-from _common import check, executor_from, finite, plt, run, save_figure
-
-from epiopt.parallel import parallel_map
+from _common import check, finite, plt, run, save_figure, sweep
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "bench_servo_ideal", "paper": False, "order": 80, "figures": [
@@ -101,10 +99,7 @@ def items(quick: bool) -> list[dict]:
 
 
 def compute(args) -> dict:
-    work = items(args.quick)
-    with executor_from(args) as ex:
-        runs = parallel_map(run_one, work, executor=ex, progress=not args.quiet,
-                            desc="bench_servo_ideal")
+    runs = sweep(args, run_one, items(args.quick), "bench_servo_ideal")
     header = (f"{'run':34s} {'pos err (m)':>12s} {'head err (deg)':>14s} {'r_hat':>9s} "
               f"{'t_conv (s)':>10s} {'switch (s)':>10s} {'wall (s)':>8s}")
     print(header)

@@ -26,16 +26,16 @@ import math
 import numpy as np
 from _common import (
     check,
+    check_converged,
+    draw_circle,
+    draw_distances,
     draw_pose,
-    executor_from,
     finite,
     plt,
     run,
+    run_scenarios,
     save_figure,
-    simulate_scenario,
 )
-
-from epiopt.parallel import parallel_map
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig11", "paper": True, "order": 11, "figures": [
@@ -48,30 +48,15 @@ TOL_POSITION_M, TOL_HEADING_DEG = 1e-4, 0.01
 
 def compute(args) -> dict:
     overrides = {"output_rate_hz": 2.0} if args.quick else {}
-    items = [{"scenario": name, "overrides": overrides} for name in SCENARIOS]
-    with executor_from(args) as ex:
-        runs = parallel_map(simulate_scenario, items, executor=ex,
-                            progress=not args.quiet, desc="fig11")
+    runs = run_scenarios(args, SCENARIOS, overrides, "fig11")
     return {"radius": RADIUS, "centre": [0.0, 0.0], "runs": runs}
 
 
 def plot(data: dict, out) -> None:
     fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 4.4), constrained_layout=True,
                                      gridspec_kw={"width_ratios": [1.15, 1]})
-    phi = np.linspace(0, 2 * math.pi, 361)
-    r = data["radius"]
-    ax.plot(r * np.cos(phi), r * np.sin(phi), color="0.75", lw=0.8, ls="--",
-            label="circle of radius r")
-    styles = ["-", "--", "-.", ":"]
-    for run_, ls in zip(data["runs"], styles, strict=False):
-        tr = run_["trajectory"]
-        k = run_["scenario"]["control"]["r_hat0"] / r
-        label = rf"$\hat r_0 = {k:g}\,r$"
-        (line,) = ax.plot(tr["x"], tr["y"], ls=ls, label=label)
-        goal = run_["scenario"]["desired"]
-        err = np.hypot(finite(tr["x"]) - goal[0], finite(tr["y"]) - goal[1])
-        ax_err.semilogy(finite(tr["t"]), np.maximum(err, 1e-12), ls=ls,
-                        color=line.get_color(), label=label)
+    draw_circle(ax, data["radius"], label="circle of radius r")
+    draw_distances(ax, ax_err, data["runs"], ["-", "--", "-.", ":"], data["radius"])
     first = data["runs"][0]["scenario"]
     draw_pose(ax, first["initial"], "k", r"start $c_i$")
     draw_pose(ax, first["desired"], "#D55E00", r"goal $c_d$")
@@ -100,9 +85,7 @@ def checks(data: dict) -> None:
     for run_ in data["runs"]:
         sc = run_["scenario"]
         k = sc["control"]["r_hat0"] / r
-        check(run_["converged"] and run_["position_error_m"] <= TOL_POSITION_M
-              and run_["orientation_error_deg"] <= TOL_HEADING_DEG,
-              f"r_hat0 = {k:g} r did not converge to the goal: {run_['reason']}")
+        check_converged(run_, TOL_POSITION_M, TOL_HEADING_DEG, f"r_hat0 = {k:g} r")
         r_goal = math.hypot(*sc["desired"][:2])
         r_hat = finite(run_["trajectory"]["r_hat"])
         check(abs(r_hat[-1] - r_goal) < 1e-3,

@@ -34,16 +34,16 @@ import math
 import numpy as np
 from _common import (
     check,
+    check_converged,
+    draw_circle,
+    draw_distances,
     draw_pose,
-    executor_from,
     finite,
     plt,
     run,
+    run_scenarios,
     save_figure,
-    simulate_scenario,
 )
-
-from epiopt.parallel import parallel_map
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig12", "paper": True, "order": 12, "figures": [
@@ -55,31 +55,18 @@ TOL_POSITION_M, TOL_HEADING_DEG = 1e-4, 0.01
 
 
 def compute(args) -> dict:
-    overrides = {"output_rate_hz": 4.0} if args.quick else {"output_rate_hz": 20.0}
-    items = [{"scenario": name, "overrides": overrides} for name in SCENARIOS]
-    with executor_from(args) as ex:
-        runs = parallel_map(simulate_scenario, items, executor=ex,
-                            progress=not args.quiet, desc="fig12")
+    overrides = {"output_rate_hz": 4.0 if args.quick else 20.0}
+    runs = run_scenarios(args, SCENARIOS, overrides, "fig12")
     return {"radius": RADIUS, "centre": [0.0, 0.0], "runs": runs}
 
 
 def plot(data: dict, out) -> None:
     fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 4.6), constrained_layout=True,
                                      gridspec_kw={"width_ratios": [1.1, 1]})
-    phi = np.linspace(0, 2 * math.pi, 361)
-    r = data["radius"]
-    ax.plot(r * np.cos(phi), r * np.sin(phi), color="0.75", lw=0.8, ls="--",
-            label="circle through $c_d$ about o")
+    draw_circle(ax, data["radius"], label="circle through $c_d$ about o")
     ax.plot(*data["centre"], "+", color="0.4", ms=8)
-    for run_, ls in zip(data["runs"], ["-", "--"], strict=True):
-        tr = run_["trajectory"]
-        k = run_["scenario"]["control"]["r_hat0"] / r
-        label = rf"$\hat r_0 = {k:g}\,r$"
-        (line,) = ax.plot(tr["x"], tr["y"], ls=ls, label=label)
-        t = finite(tr["t"])
-        goal = run_["scenario"]["desired"]
-        err = np.hypot(finite(tr["x"]) - goal[0], finite(tr["y"]) - goal[1])
-        ax_err.semilogy(t, np.maximum(err, 1e-12), ls=ls, color=line.get_color(), label=label)
+    lines = draw_distances(ax, ax_err, data["runs"], ["-", "--"], data["radius"])
+    for run_, line in zip(data["runs"], lines, strict=True):
         if run_["phase_switch_s"] is not None:
             ax_err.axvline(run_["phase_switch_s"], color=line.get_color(), lw=0.6, ls=":")
     sc = data["runs"][0]
@@ -112,9 +99,7 @@ def checks(data: dict) -> None:
         x0, y0, a0 = run_["scenario"]["initial"]
         k = run_["scenario"]["control"]["r_hat0"] / r
         name = f"r_hat0 = {k:g} r"
-        check(run_["converged"] and run_["position_error_m"] <= TOL_POSITION_M
-              and run_["orientation_error_deg"] <= TOL_HEADING_DEG,
-              f"{name} did not converge to the goal: {run_['reason']}")
+        check_converged(run_, TOL_POSITION_M, TOL_HEADING_DEG, name)
         tr = run_["trajectory"]
         t_switch = run_["phase_switch_s"]
         check(t_switch is not None, f"{name}: the translation phase never ended")

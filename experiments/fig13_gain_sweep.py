@@ -35,17 +35,18 @@ import math
 import numpy as np
 from _common import (
     check,
+    check_converged,
+    draw_circle,
     draw_pose,
-    executor_from,
     finite,
     plt,
     run,
     save_figure,
     simulate_scenario,
+    sweep,
 )
 
 from epiopt.geometry import Camera, PlanarPose, inverse_displacements
-from epiopt.parallel import parallel_map
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig13", "paper": True, "order": 13, "figures": [
@@ -68,9 +69,7 @@ def compute(args) -> dict:
                "output_rate_hz": 4.0 if args.quick else 20.0}
     items = ([{"scenario": n, "overrides": paper} for n in SCENARIOS]
              + [{"scenario": n, "overrides": reduced} for n in SCENARIOS])
-    with executor_from(args) as ex:
-        runs = parallel_map(simulate_scenario, items, executor=ex,
-                            progress=not args.quiet, desc="fig13")
+    runs = sweep(args, simulate_scenario, items, "fig13")
     lambda_a_paper = runs[0]["scenario"]["control"]["lambda_a"]
     return {"radius": RADIUS, "centre": [0.0, 0.0],
             "r_hat0": runs[0]["scenario"]["control"]["r_hat0"] / RADIUS,
@@ -81,11 +80,9 @@ def compute(args) -> dict:
 def plot(data: dict, out) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.6), constrained_layout=True,
                              sharex=True, sharey=True)
-    phi = np.linspace(0, 2 * math.pi, 361)
-    r = data["radius"]
     for ax, key, la in ((axes[0], "paper", data["lambda_a_paper"]),
                         (axes[1], "reduced", data["lambda_a_reduced"])):
-        ax.plot(r * np.cos(phi), r * np.sin(phi), color="0.75", lw=0.8, ls="--")
+        draw_circle(ax, data["radius"])
         for run_, ls in zip(data[key], ["-", "--", "-."], strict=True):
             tr = run_["trajectory"]
             label = rf"$\lambda_r = {run_['scenario']['control']['lambda_r']:g}$"
@@ -115,10 +112,8 @@ def checks(data: dict) -> None:
     check(data["lambda_a_paper"] == 1.0, "the Fig. 13 scenarios no longer use lambda_a = 1")
     for run_ in data["reduced"]:
         lr = run_["scenario"]["control"]["lambda_r"]
-        check(run_["converged"] and run_["position_error_m"] <= TOL_POSITION_M
-              and run_["orientation_error_deg"] <= TOL_HEADING_DEG,
-              f"lambda_a = {LAMBDA_A_REDUCED:g}, lambda_r = {lr:g} did not converge: "
-              f"{run_['reason']}")
+        check_converged(run_, TOL_POSITION_M, TOL_HEADING_DEG,
+                        f"lambda_a = {LAMBDA_A_REDUCED:g}, lambda_r = {lr:g}")
     unit = Camera(1.0, 1.0, 0.0, 0.0)
     for run_ in data["paper"]:
         if run_["converged"]:

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import check, executor_from, finite, plt, run, save_figure
+from _common import check, finite, plt, run, save_figure, sweep
 from matplotlib.colors import ListedColormap
 
 from epiopt.geometry import (
@@ -43,7 +43,6 @@ from epiopt.geometry import (
     relative_configuration,
     symmetry_measures,
 )
-from epiopt.parallel import parallel_map
 from epiopt.stability import relation_maps
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
@@ -91,9 +90,7 @@ def compute(args) -> dict:
     # Reference on a sub-grid (every 4th theta, every 4th p, and p = 1).
     sub_t = theta[::4]
     sub_i = sorted(set(range(0, p.size, 4)) | {p.size // 2})
-    with executor_from(args) as ex:
-        rows = parallel_map(row, [(float(t), p[sub_i].tolist()) for t in sub_t],
-                            executor=ex, progress=not args.quiet, desc="relations")
+    rows = sweep(args, row, [(float(t), p[sub_i].tolist()) for t in sub_t], "relations")
     reference = {k: np.array([r[k] for r in rows]).T for k in rows[0]}  # (n_sub_p, n_t)
     return {"camera": {"fu": CAMERA.fu, "u0": CAMERA.u0}, "maps": maps,
             "reference": {"theta_index": list(range(0, theta.size, 4)),
