@@ -101,20 +101,30 @@ def view_data(camera, conics, rho: float, kind: str) -> dict:
                      for eta in t.labels]}
 
 
-def contours(conics, n: int) -> list:
-    return [c.sample(n).tolist() for c in conics]
+def case(scene, p: float, n: int, rows) -> dict:
+    """The two views of one case and its rows ``rows(camera, conics_a, conics_d, rho)``.
 
-
-def symmetric_case(scene, n: int) -> dict:
-    """Fig. 6: p = 1; the line of the same label through -w in the desired view."""
-    cam = scene.camera
+    Desired camera at ``phi_d = 0`` on the unit circle, actual one at ``phi_a = phi_d -
+    theta`` at distance ``p``, both looking at the origin; ``rho`` the exact epipoles.
+    """
     desired = circular_pose(0.0, 1.0)
-    actual = circular_pose(-math.radians(THETA_DEG), 1.0)
+    actual = circular_pose(-math.radians(THETA_DEG), p)
     conics_a, conics_d = scene.check_visible(actual), scene.check_visible(desired)
-    rho_a, rho_d = inverse_displacements(cam, actual, desired)
+    rho = inverse_displacements(scene.camera, actual, desired)
+    rc = relative_configuration(actual, desired)
+    return {"actual_pose": actual.as_array(), "desired_pose": desired.as_array(),
+            "configuration": {"theta_deg": math.degrees(rc["theta"]), "p": rc["p"]},
+            "rho_exact": list(rho),
+            "contours_actual": [c.sample(n).tolist() for c in conics_a],
+            "contours_desired": [c.sample(n).tolist() for c in conics_d],
+            "rows": rows(scene.camera, conics_a, conics_d, rho)}
+
+
+def symmetric_rows(cam, conics_a, conics_d, rho) -> dict:
+    """Fig. 6: p = 1; the line of the same label through -w in the desired view."""
     rows = {}
     for name, factor in (("wrong", WRONG_SYMMETRIC), ("exact", 1.0)):
-        rho_g = rho_a / factor  # de -> factor * de
+        rho_g = rho[0] / factor  # de -> factor * de
         va = view_data(cam, conics_a, rho_g, "tangents from w")
         vd = view_data(cam, conics_d, -rho_g, "true tangents from -w")
         # Remark 1: opposite slope through -w, i.e. the same label eta in the other view
@@ -123,52 +133,33 @@ def symmetric_case(scene, n: int) -> dict:
                       "transferred": transferred,
                       "transferred_gaps": [line_gap(ln, conics_d[OBJECT].matrix)
                                            for ln in transferred]}
-    return {"actual_pose": actual.as_array(), "desired_pose": desired.as_array(),
-            "configuration": _config(actual, desired),
-            "rho_exact": [rho_a, rho_d],
-            "contours_actual": contours(conics_a, n), "contours_desired": contours(conics_d, n),
-            "rows": rows}
+    return rows
 
 
-def general_case(scene, n: int) -> dict:
+def general_rows(cam, conics_a, conics_d, rho) -> dict:
     """Fig. 7: p != 1; the fourth tangent from Eq. (10), each of the four in turn."""
-    cam = scene.camera
-    desired = circular_pose(0.0, 1.0)
-    actual = circular_pose(-math.radians(THETA_DEG), P_GENERAL)
-    conics_a, conics_d = scene.check_visible(actual), scene.check_visible(desired)
-    rho_a, rho_d = inverse_displacements(cam, actual, desired)
     rows = {}
     for name, (fa, fd) in (("wrong", WRONG_GENERAL), ("exact", (1.0, 1.0))):
-        va = view_data(cam, conics_a, rho_a / fa, "tangents from w'")
-        vd = view_data(cam, conics_d, rho_d / fd, "tangents from w")
+        va = view_data(cam, conics_a, rho[0] / fa, "tangents from w'")
+        vd = view_data(cam, conics_d, rho[1] / fd, "tangents from w")
         (ua, la), (ud, ld) = va["labels"], vd["labels"]
         # Eq. (10) in label form: eta_u' / eta_l' = eta_u / eta_l. Predict each of the
         # four from the other three (the four terms of the cost (11)).
         predicted = {
-            "desired_lower": ("desired", 1, ud * la / ua),
-            "desired_upper": ("desired", 0, ld * ua / la),
-            "actual_lower": ("actual", 1, ua * ld / ud),
-            "actual_upper": ("actual", 0, la * ud / ld),
+            "desired_lower": ("desired", ud * la / ua),
+            "desired_upper": ("desired", ld * ua / la),
+            "actual_lower": ("actual", ua * ld / ud),
+            "actual_upper": ("actual", la * ud / ld),
         }
         fourth = {}
-        for key, (view, _, eta) in predicted.items():
-            rho = va["rho"] if view == "actual" else vd["rho"]
-            conic = (conics_a if view == "actual" else conics_d)[OBJECT].matrix
-            line = line_pixels(rho, eta, cam.principal_point)
+        for key, (view, eta) in predicted.items():
+            rho_v, conics = (va["rho"], conics_a) if view == "actual" else (vd["rho"], conics_d)
+            line = line_pixels(rho_v, eta, cam.principal_point)
             fourth[key] = {"view": view, "label": eta, "line": line,
-                           "gap": line_gap(line, conic)}
+                           "gap": line_gap(line, conics[OBJECT].matrix)}
         rows[name] = {"factors": [fa, fd], "actual": va, "desired": vd, "fourth": fourth,
                       "cost_11": sum(abs(f["gap"]) for f in fourth.values())}
-    return {"actual_pose": actual.as_array(), "desired_pose": desired.as_array(),
-            "configuration": _config(actual, desired),
-            "rho_exact": [rho_a, rho_d],
-            "contours_actual": contours(conics_a, n), "contours_desired": contours(conics_d, n),
-            "rows": rows}
-
-
-def _config(actual, desired) -> dict:
-    rc = relative_configuration(actual, desired)
-    return {"theta_deg": math.degrees(rc["theta"]), "p": rc["p"]}
+    return rows
 
 
 def compute(args) -> dict:
@@ -178,19 +169,20 @@ def compute(args) -> dict:
     return {"camera": {"fu": cam.fu, "fv": cam.fv, "u0": cam.u0, "v0": cam.v0,
                        "width": cam.width, "height": cam.height},
             "scene": scene.name, "object": OBJECT,
-            "fig06": symmetric_case(scene, n), "fig07": general_case(scene, n)}
+            "fig06": case(scene, 1.0, n, symmetric_rows),
+            "fig07": case(scene, P_GENERAL, n, general_rows)}
 
 
 # ---------------------------------------------------------------------- drawing
 
 
-def _draw_line(ax, line, width, height, **kw):
+def _draw_line(ax, line, cam, **kw):
     a, b, c = line
     if abs(b) >= abs(a):  # not steep: v as a function of u
-        u = np.array([-0.5, width - 0.5])
+        u = np.array([-0.5, cam["width"] - 0.5])
         v = -(a * u + c) / b
     else:
-        v = np.array([-0.5, height - 0.5])
+        v = np.array([-0.5, cam["height"] - 0.5])
         u = -(b * v + c) / a
     ax.plot(u, v, **kw)
 
@@ -211,32 +203,45 @@ def _frame(ax, cam, contours_, title):
     ax.grid(False)
 
 
-def _epipole_note(ax, rho, cam, name):
+def _epipole_note(ax, rho, name):
     de = 1.0 / rho if rho != 0 else math.inf
     ax.text(0.02, 0.03, f"{name}: u - u0 = {de:.0f} px", transform=ax.transAxes,
             fontsize=7, color="0.25")
 
 
-def plot_fig06(data, cam, out):
-    d = data["fig06"]
+def _panels(d, cam, title_a, title_d, names):
+    """The 2x2 figure of one case: (wrong, exact) rows of (actual, desired) views.
+
+    Draws the frames, the tangents from the guess in the actual view and the epipole
+    notes (``names`` of the two guesses); returns the figure and, per row, the row's
+    data and its two axes.
+    """
     fig, axes = plt.subplots(2, 2, figsize=(8.6, 6.6), constrained_layout=True)
+    rows = []
     for row, name in enumerate(("wrong", "exact")):
         r = d["rows"][name]
         ax_a, ax_d = axes[row]
-        _frame(ax_a, cam, d["contours_actual"],
-               f"({'ac'[row]}) actual view, {name} guess: tangents through w")
-        _frame(ax_d, cam, d["contours_desired"],
-               f"({'bd'[row]}) desired view: opposite slopes through -w")
+        _frame(ax_a, cam, d["contours_actual"], f"({'ac'[row]}) " + title_a.format(name))
+        _frame(ax_d, cam, d["contours_desired"], f"({'bd'[row]}) " + title_d)
         for line in r["actual"]["lines"]:
-            _draw_line(ax_a, line, cam["width"], cam["height"], color="#0072B2", lw=1.2)
+            _draw_line(ax_a, line, cam, color="#0072B2", lw=1.2)
+        _epipole_note(ax_a, r["actual"]["rho"], names[0])
+        _epipole_note(ax_d, r["desired"]["rho"], names[1])
+        rows.append((r, ax_a, ax_d))
+    return fig, rows
+
+
+def plot_fig06(data, cam, out):
+    d = data["fig06"]
+    fig, rows = _panels(d, cam, "actual view, {} guess: tangents through w",
+                        "desired view: opposite slopes through -w", ("w", "-w"))
+    for r, _, ax_d in rows:
         for which, line, gap in zip(("upper", "lower"), r["transferred"],
                                     r["transferred_gaps"], strict=True):
-            _draw_line(ax_d, line, cam["width"], cam["height"], color="#D55E00", lw=1.2,
-                       ls="--", label=f"{which}: mismatch {gap:+.2f} px")
+            _draw_line(ax_d, line, cam, color="#D55E00", lw=1.2, ls="--",
+                       label=f"{which}: mismatch {gap:+.2f} px")
         for line in r["desired"]["lines"]:
-            _draw_line(ax_d, line, cam["width"], cam["height"], color="0.6", lw=0.6)
-        _epipole_note(ax_a, r["actual"]["rho"], cam, "w")
-        _epipole_note(ax_d, r["desired"]["rho"], cam, "-w")
+            _draw_line(ax_d, line, cam, color="0.6", lw=0.6)
         ax_d.legend(loc="upper right", fontsize=7)
     c = d["configuration"]
     fig.suptitle(f"Fig. 6: symmetric case (theta = {c['theta_deg']:.0f} deg, p = "
@@ -247,25 +252,14 @@ def plot_fig06(data, cam, out):
 
 def plot_fig07(data, cam, out):
     d = data["fig07"]
-    fig, axes = plt.subplots(2, 2, figsize=(8.6, 6.6), constrained_layout=True)
-    for row, name in enumerate(("wrong", "exact")):
-        r = d["rows"][name]
-        ax_a, ax_d = axes[row]
-        _frame(ax_a, cam, d["contours_actual"],
-               f"({'ac'[row]}) actual view, {name} guess w': upper and lower tangents")
-        _frame(ax_d, cam, d["contours_desired"],
-               f"({'bd'[row]}) desired view: upper tangent from w, lower from Eq. (10)")
-        for line in r["actual"]["lines"]:
-            _draw_line(ax_a, line, cam["width"], cam["height"], color="#0072B2", lw=1.2)
-        _draw_line(ax_d, r["desired"]["lines"][0], cam["width"], cam["height"],
-                   color="#0072B2", lw=1.2)
-        _draw_line(ax_d, r["desired"]["lines"][1], cam["width"], cam["height"],
-                   color="0.6", lw=0.6)
+    fig, rows = _panels(d, cam, "actual view, {} guess w': upper and lower tangents",
+                        "desired view: upper tangent from w, lower from Eq. (10)", ("w'", "w"))
+    for r, _, ax_d in rows:
+        _draw_line(ax_d, r["desired"]["lines"][0], cam, color="#0072B2", lw=1.2)
+        _draw_line(ax_d, r["desired"]["lines"][1], cam, color="0.6", lw=0.6)
         f = r["fourth"]["desired_lower"]
-        _draw_line(ax_d, f["line"], cam["width"], cam["height"], color="#D55E00", lw=1.2,
-                   ls="--", label=f"from Eq. (10): mismatch {f['gap']:+.2f} px")
-        _epipole_note(ax_a, r["actual"]["rho"], cam, "w'")
-        _epipole_note(ax_d, r["desired"]["rho"], cam, "w")
+        _draw_line(ax_d, f["line"], cam, color="#D55E00", lw=1.2, ls="--",
+                   label=f"from Eq. (10): mismatch {f['gap']:+.2f} px")
         ax_d.legend(loc="upper right", fontsize=7, title=f"cost (11): {r['cost_11']:.3g} px",
                     title_fontsize=7)
     c = d["configuration"]
