@@ -317,11 +317,13 @@ def draw_circle(ax, radius: float, centre=(0.0, 0.0), label: str | None = None) 
             lw=0.8, ls="--", label=label)
 
 
-def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float) -> list:
-    """Trajectories in ``ax`` and their distance to the goal against time in ``ax_err``.
+def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float,
+                   tol_position_m: float, xlabel: str = "t (s)") -> list:
+    """Trajectories in ``ax`` (X, Y in m) and their distance to the goal in ``ax_err``.
 
     ``runs`` are :func:`simulate_scenario` results (read back from JSON), labelled by
-    their ``r_hat0`` in units of ``radius``, one line style each; returns the lines.
+    their ``r_hat0`` in units of ``radius``, one line style each; the distance (log
+    scale, against time) has the position tolerance dotted. Returns the lines.
     """
     lines = []
     for run_, ls in zip(runs, styles, strict=False):
@@ -332,6 +334,14 @@ def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float) -> list:
         ax_err.semilogy(finite(tr["t"]), np.maximum(err, 1e-12), ls=ls,
                         color=line.get_color(), label=label)
         lines.append(line)
+    ax.set_aspect("equal")
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    ax_err.axhline(tol_position_m, color="0.5", lw=0.8, ls=":")
+    ax_err.set_xlabel(xlabel)
+    ax_err.set_ylabel("distance to the goal (m)")
+    ax_err.set_title("Position error")
+    ax_err.legend()
     return lines
 
 

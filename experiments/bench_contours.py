@@ -237,15 +237,19 @@ def report(data: dict) -> None:
         print(_row(name, e))
 
 
+#: The four error measures of the plot: key, label, marker and line style.
+MEASURES = (("points_rms", "contour points, RMS", "o-"),
+            ("points_max", "contour points, max", "o--"),
+            ("spline_rms", "B-spline, RMS", "s-"),
+            ("spline_max", "B-spline, max", "s--"))
+
+
 def plot(data: dict, out) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
     ax = axes[0]
     g = np.array([float(k) for k in data["noise"]])
     pos = g > 0
-    for key, label, style in (("points_rms", "contour points, RMS", "o-"),
-                              ("points_max", "contour points, max", "o--"),
-                              ("spline_rms", "B-spline, RMS", "s-"),
-                              ("spline_max", "B-spline, max", "s--")):
+    for key, label, style in MEASURES:
         vals = np.array([e.get(key, np.nan) for e in data["noise"].values()])
         ax.loglog(g[pos], vals[pos], style, ms=3, label=label)
     ax.axhline(0.1, color="grey", lw=0.8, ls=":")
@@ -256,10 +260,7 @@ def plot(data: dict, out) -> None:
     ax.legend(fontsize=7)
     ax = axes[1]
     b = np.array([float(k) for k in data["blur"]])
-    for key, label, style in (("points_rms", "contour points, RMS", "o-"),
-                              ("points_max", "contour points, max", "o--"),
-                              ("spline_rms", "B-spline, RMS", "s-"),
-                              ("spline_max", "B-spline, max", "s--")):
+    for key, label, style in MEASURES:
         ax.plot(b, [e.get(key, np.nan) for e in data["blur"].values()], style, ms=3,
                 label=label)
     ax.set_xlabel("camera blur sigma (px)")

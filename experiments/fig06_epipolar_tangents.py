@@ -40,6 +40,7 @@ asymmetric estimators need two objects.)
 from __future__ import annotations
 
 import math
+from dataclasses import asdict
 
 import numpy as np
 from _common import check, finite, plt, run, save_figure
@@ -166,8 +167,7 @@ def compute(args) -> dict:
     scene = default_scene()
     cam = scene.camera
     n = 120 if args.quick else 400
-    return {"camera": {"fu": cam.fu, "fv": cam.fv, "u0": cam.u0, "v0": cam.v0,
-                       "width": cam.width, "height": cam.height},
+    return {"camera": asdict(cam),
             "scene": scene.name, "object": OBJECT,
             "fig06": case(scene, 1.0, n, symmetric_rows),
             "fig07": case(scene, P_GENERAL, n, general_rows)}

@@ -56,13 +56,11 @@ def plot(data: dict, out) -> None:
     fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 4.4), constrained_layout=True,
                                      gridspec_kw={"width_ratios": [1.15, 1]})
     draw_circle(ax, data["radius"], label="circle of radius r")
-    draw_distances(ax, ax_err, data["runs"], ["-", "--", "-.", ":"], data["radius"])
+    draw_distances(ax, ax_err, data["runs"], ["-", "--", "-.", ":"], data["radius"],
+                   TOL_POSITION_M)
     first = data["runs"][0]["scenario"]
     draw_pose(ax, first["initial"], "k", r"start $c_i$")
     draw_pose(ax, first["desired"], "#D55E00", r"goal $c_d$")
-    ax.set_aspect("equal")
-    ax.set_xlabel("X (m)")
-    ax.set_ylabel("Y (m)")
     xs = np.concatenate([finite(r_["trajectory"]["x"]) for r_ in data["runs"]])
     ys = np.concatenate([finite(r_["trajectory"]["y"]) for r_ in data["runs"]])
     ax.set_xlim(np.nanmin(xs) - 0.25, np.nanmax(xs) + 0.25)
@@ -71,11 +69,6 @@ def plot(data: dict, out) -> None:
     c = first["control"]
     ax.set_title(rf"Trajectories, unknown radius ($\lambda_r = {c['lambda_r']:g}$, "
                  rf"$\lambda_a = {c['lambda_a']:g}$)")
-    ax_err.axhline(TOL_POSITION_M, color="0.5", lw=0.8, ls=":")
-    ax_err.set_xlabel("t (s)")
-    ax_err.set_ylabel("distance to the goal (m)")
-    ax_err.set_title("Position error")
-    ax_err.legend()
     save_figure(fig, out, "fig11")
 
 

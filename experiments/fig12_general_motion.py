@@ -65,7 +65,8 @@ def plot(data: dict, out) -> None:
                                      gridspec_kw={"width_ratios": [1.1, 1]})
     draw_circle(ax, data["radius"], label="circle through $c_d$ about o")
     ax.plot(*data["centre"], "+", color="0.4", ms=8)
-    lines = draw_distances(ax, ax_err, data["runs"], ["-", "--"], data["radius"])
+    lines = draw_distances(ax, ax_err, data["runs"], ["-", "--"], data["radius"],
+                           TOL_POSITION_M, "t (s)  (dotted vertical: end of the translation)")
     for run_, line in zip(data["runs"], lines, strict=True):
         if run_["phase_switch_s"] is not None:
             ax_err.axvline(run_["phase_switch_s"], color=line.get_color(), lw=0.6, ls=":")
@@ -75,20 +76,12 @@ def plot(data: dict, out) -> None:
     draw_pose(ax, sc["scenario"]["initial"], "k", r"start $c_a$", length=0.2)
     draw_pose(ax, c_i, "0.45", r"$c_i$ (end of the translation)", length=0.2)
     draw_pose(ax, sc["scenario"]["desired"], "#D55E00", r"goal $c_d$", length=0.2)
-    ax.set_aspect("equal")
     ax.set_xlim(-1.3, 1.0)
     ax.set_ylim(-2.0, -0.35)
-    ax.set_xlabel("X (m)")
-    ax.set_ylabel("Y (m)")
     ax.legend(loc="upper left", fontsize=7)
     c = sc["scenario"]["control"]
     ax.set_title(rf"General planar motion ($\lambda = {c['lambda_t']:g}$, "
                  rf"$\lambda_r = {c['lambda_r']:g}$, $\lambda_a = {c['lambda_a']:g}$)")
-    ax_err.axhline(TOL_POSITION_M, color="0.5", lw=0.8, ls=":")
-    ax_err.set_xlabel("t (s)  (dotted vertical: end of the translation)")
-    ax_err.set_ylabel("distance to the goal (m)")
-    ax_err.set_title("Position error")
-    ax_err.legend()
     save_figure(fig, out, "fig12")
 
 

@@ -56,10 +56,10 @@ of the issue: the median pair error of the calibrated estimator is at most 2 deg
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import math
 import time
+from dataclasses import asdict
 
 import numpy as np
 from _common import check, finite, plt, run, save_figure
@@ -82,8 +82,6 @@ FIGURE = {"key": "realphotos", "paper": False, "order": 50, "figures": [
     ["realphotos", "Middlebury dinoSparseRing photographs: estimated vs true epipoles"]],
     "data": [["EPIOPT_MIDDLEBURY", "shared/data/middlebury-dinoSparseRing"]]}
 
-#: Data folder given on the command line (``--data``), else None (env / default).
-DATA_PATH: str | None = None
 #: Ring steps k of the view pairs (i, i + k).
 STEPS, QUICK_STEPS = (2, 3, 4, 5), (3, 4)
 #: Ladder of control-point numbers for the dinosaur's contours: the package ladder plus
@@ -241,7 +239,7 @@ def _figure_data(ds, i, j, splines, results) -> dict:
 
 
 def compute(args) -> dict:
-    ds = load_middlebury_ring(DATA_PATH)
+    ds = load_middlebury_ring(args.data)
     cam = ds.camera
     views, contours = _views(ds)
     usable = sorted(contours)
@@ -292,9 +290,7 @@ def compute(args) -> dict:
         figure = _figure_data(ds, *FIG_PAIR, {k: splines[(LADDER, k)] for k in usable},
                               fig_results)
     return {
-        "data": str(ds.path), "camera": {"fu": cam.fu, "fv": cam.fv, "u0": cam.u0,
-                                         "v0": cam.v0, "width": cam.width,
-                                         "height": cam.height},
+        "data": str(ds.path), "camera": asdict(cam),
         "ring": {"radius_m": ds.ring.radius, "plane_residual_m": ds.ring.plane_residual,
                  "circle_residual_m": ds.ring.circle_residual},
         "poses": [p.as_array() for p in ds.poses],
@@ -409,14 +405,10 @@ def checks(data: dict) -> None:
           f"{s['n_ambiguous']} ambiguous)")
 
 
-def _main() -> None:
-    global DATA_PATH
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--data", metavar="DIR", default=None)
-    known, rest = pre.parse_known_args()
-    DATA_PATH = known.data
-    run(compute, plot, checks, __doc__, argv=rest)
+def options(parser) -> None:
+    parser.add_argument("--data", metavar="DIR", help="the dinoSparseRing folder (default: "
+                        "$EPIOPT_MIDDLEBURY, else ../shared/data/middlebury-dinoSparseRing)")
 
 
 if __name__ == "__main__":
-    _main()
+    run(compute, plot, checks, __doc__, options=options)
