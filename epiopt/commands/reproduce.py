@@ -51,7 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="no progress bar and no table; only warnings and failures")
     parser.add_argument("--experiments", metavar="DIR",
                         help="folder of the figure scripts (default: experiments/ of the "
-                        "source checkout)")
+                        "source checkout); the figures its scripts declare add to, and "
+                        "win over, the checkout's")
     parser.add_argument("--timeout", type=float, default=1800.0, metavar="SECONDS",
                         help="stop a figure script after this long and report it "
                         "(default: %(default)g)")
