@@ -51,7 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="no progress bar and no table; only warnings and failures")
     parser.add_argument("--experiments", metavar="DIR",
                         help="folder of the figure scripts (default: experiments/ of the "
-                        "source checkout)")
+                        "source checkout); the figures its scripts declare add to, and "
+                        "win over, the checkout's")
     parser.add_argument("--timeout", type=float, default=1800.0, metavar="SECONDS",
                         help="stop a figure script after this long and report it "
                         "(default: %(default)g)")
@@ -68,8 +69,9 @@ def run(args: argparse.Namespace) -> int:
             print(line)
         return 0
 
-    selected = rp.select(args.names)  # unknown names fail before any work
     folder = rp.find_experiments_dir(args.experiments)
+    registry = rp.registry_for(folder)
+    selected = rp.select(args.names, registry)  # unknown names fail before any work
     available = [fs for fs in selected if (folder / fs.script).is_file()]
     from tqdm.auto import tqdm
 
@@ -89,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
             report = rp.reproduce(
                 args.names, args.out, quick=args.quick, jobs=args.jobs,
                 scheduler=args.scheduler, force=args.force,
-                experiments=args.experiments, timeout=args.timeout, callback=on_done,
+                experiments=folder, timeout=args.timeout, registry=registry,
+                callback=on_done,
             )
     except rp.ReproduceInterrupted as exc:
         bar.close()
