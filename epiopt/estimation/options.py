@@ -61,7 +61,31 @@ class EstimatorOptions:
     """Solutions whose epipole directions agree within this angle (degrees) in both
     views are the same minimum."""
     ambiguity_factor: float = 10.0
-    """A second minimum with an objective within this factor of the best is ambiguity."""
+    """Grid search only (its objective is not weighted by the contour noise): a second
+    minimum with an objective within this factor of the best is ambiguity."""
+    ambiguity_level: float = 0.99
+    """Level of the chi-square test that tells minima apart (NLP and paper forms): a
+    minimum whose weighted residual ``chi2`` exceeds the best one's by less than the
+    ``ambiguity_level`` quantile of a chi-square law with one degree of freedom is not
+    significantly worse, and makes the estimate ambiguous
+    (:mod:`epiopt.estimation.uncertainty`)."""
+    fit_level: float = 0.9999
+    """Goodness of fit: the best minimum's ``chi2`` above this quantile of its
+    chi-square law (``2 K - p`` degrees of freedom) means the contours do not fit a
+    planar motion within their noise, and the estimate fails."""
+    noise_floor_px: float = 0.005
+    """Smallest contour noise (pixels) of the weights and the uncertainty: errors that
+    no fit residual shows (the sub-pixel edge bias of rendered and extracted contours,
+    about 0.004 px in ``experiments/bench_contours.py``)."""
+    noise_inflation: float = 2.0
+    """Factor on the contour noise estimated from a fit's residual, for neighbouring
+    contour points whose errors are correlated (edges found on a smoothed image)."""
+    accept_ambiguous: bool = False
+    """Return the best candidate of an ambiguous estimate with ``success = True`` (still
+    flagged ``ambiguous``, every candidate in the result) instead of failing."""
+    identical_views_sigma: float = 3.0
+    """Views whose contours coincide within this many noise standard deviations are
+    refused as identical (no measurable baseline)."""
     objective_floor: float = 1e-12
     """Objectives below this (default form) count as equal when judging ambiguity."""
     paper_objective_floor_px2: float = 1e-4
@@ -99,8 +123,16 @@ class EstimatorOptions:
         if self.kappa_sign not in (1, -1, 0):
             raise EstimationError(f"EstimatorOptions.kappa_sign must be +1, -1 or 0, got "
                                   f"{self.kappa_sign!r}")
+        for name in ("ambiguity_level", "fit_level"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0 < v < 1):
+                raise EstimationError(f"EstimatorOptions.{name} must be a probability in "
+                                      f"(0, 1), got {v!r}")
+        if not isinstance(self.accept_ambiguous, bool):
+            raise EstimationError("EstimatorOptions.accept_ambiguous must be a bool")
         for name in ("tol", "max_objective", "paper_max_rms_px", "distinct_deg",
                      "ambiguity_factor", "objective_floor", "start_separation_deg",
+                     "noise_floor_px", "noise_inflation", "identical_views_sigma",
                      "paper_objective_floor_px2", "grid_max_objective",
                      "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",
                      "grid_resolution"):

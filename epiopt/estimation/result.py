@@ -128,6 +128,22 @@ class Minimum:
         ``scale = fu`` this is the angle between the baseline and the optical axis, a
         line, so modulo 180 degrees; 90 degrees is the epipole at infinity). Used to
         tell minima apart.
+    chi2 : float
+        Sum of the squared residuals weighted by the contour noise at the minimum's
+        maximum-likelihood refinement (:mod:`epiopt.estimation.uncertainty`); NaN where
+        not assessed (grid search).
+    dof : int
+        Degrees of freedom of ``chi2`` (``2 K - p``).
+    std_deg : (float, float)
+        First-order standard deviation of the baseline direction in views a and d,
+        degrees (NaN where not assessed or singular).
+    orientation : Orientation or None
+        The oriented epipoles and the relative rotation the minimum implies
+        (:mod:`epiopt.estimation.orientation`).
+    rejected : str
+        Why the minimum is not a candidate ("" when it is one): a failed orientation
+        (cheirality) check, a prior, or a weighted residual significantly worse than
+        the best one's.
     """
 
     rho_a: float
@@ -137,6 +153,16 @@ class Minimum:
     starts: list[int] = field(default_factory=list)
     psi_deg: tuple[float, float] = (math.nan, math.nan)
     state: dict | None = field(default=None, repr=False)
+    chi2: float = math.nan
+    dof: int = 0
+    std_deg: tuple[float, float] = (math.nan, math.nan)
+    orientation: Any = None
+    rejected: str = ""
+
+    @property
+    def theta_deg(self) -> float:
+        """The relative rotation ``alpha_d - alpha_a`` the minimum implies, degrees."""
+        return self.orientation.theta_deg if self.orientation is not None else math.nan
 
     @property
     def focal_implied(self) -> float:
@@ -147,7 +173,9 @@ class Minimum:
         return to_jsonable({
             "rho_a": self.rho_a, "rho_d": self.rho_d, "kappa": self.kappa,
             "objective": self.objective, "starts": self.starts, "psi_deg": self.psi_deg,
-            "focal_implied": self.focal_implied,
+            "focal_implied": self.focal_implied, "chi2": self.chi2, "dof": self.dof,
+            "std_deg": self.std_deg, "theta_deg": self.theta_deg,
+            "orientation": self.orientation, "rejected": self.rejected,
         })
 
 
@@ -240,14 +268,28 @@ class EstimationResult:
         Objective at the chosen minimum (dimensionless for the default form and the
         grid search, pixels squared for the paper's forms).
     success : bool
-        Whether the estimate can be used.
+        Whether the estimate can be used: exactly one candidate is left after the
+        orientation checks, the priors and the chi-square test (or the caller accepted
+        an ambiguous estimate, ``EstimatorOptions.accept_ambiguous``).
     reason : str
         Why not (or a note, for example about ambiguity), "" otherwise.
     ambiguous : bool
-        Another distinct minimum has an objective within ``ambiguity_factor`` of the
-        chosen one (and survived the prior's filters).
+        More than one candidate is left: another distinct minimum's weighted residual
+        is not significantly worse than the chosen one's (chi-square test at
+        ``EstimatorOptions.ambiguity_level``; a factor ``ambiguity_factor`` on the
+        objective for the grid search). An ambiguous estimate has ``success = False``
+        unless accepted; :attr:`candidates` lists them all.
     minima : list of Minimum
-        Every distinct minimum found, best objective first.
+        Every distinct minimum found, best objective first (each with why it was
+        rejected, if it was).
+    std_deg : (float, float)
+        First-order standard deviation of the chosen baseline direction in views a and
+        d, degrees (:mod:`epiopt.estimation.uncertainty`; NaN where not assessed).
+    chi2, dof : float, int
+        The chosen minimum's weighted residual and its degrees of freedom.
+    noise_px : (list of float, list of float)
+        The contour noise (pixels) of each object in views a and d that weighted the
+        residuals.
     starts : list of StartOutcome
         Every start tried, including screened ones, in order.
     time_s : float
@@ -290,6 +332,27 @@ class EstimationResult:
     warm: bool = False
     chosen_by: str = "objective"
     solver_state: dict | None = field(default=None, repr=False)
+    std_deg: tuple[float, float] = (math.nan, math.nan)
+    chi2: float = math.nan
+    dof: int = 0
+    noise_px: tuple[list, list] = ((), ())
+
+    @property
+    def candidates(self) -> list[Minimum]:
+        """The minima left after the checks and the test (more than one: ambiguous)."""
+        return [m for m in self.minima if not m.rejected]
+
+    @property
+    def theta_deg(self) -> float:
+        """Relative rotation ``alpha_d - alpha_a`` of the chosen minimum, degrees."""
+        best = self._chosen()
+        return best.theta_deg if best is not None else math.nan
+
+    def _chosen(self) -> Minimum | None:
+        for m in self.minima:
+            if m.rho_a == self.rho_a and m.rho_d == self.rho_d:
+                return m
+        return None
 
     @classmethod
     def failed(cls, reason: str, minima: list[Minimum], **fields: Any) -> EstimationResult:
@@ -370,4 +433,7 @@ class EstimationResult:
             "time_s": self.time_s, "tangents": self.tangents, "method": self.method,
             "variant": self.variant, "principal_point": self.principal_point,
             "scale": self.scale, "warm": self.warm, "chosen_by": self.chosen_by,
+            "std_deg": self.std_deg, "chi2": self.chi2, "dof": self.dof,
+            "theta_deg": self.theta_deg, "noise_px": self.noise_px,
+            "candidates": [self.minima.index(m) for m in self.candidates],
         })
