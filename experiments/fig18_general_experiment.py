@@ -145,20 +145,16 @@ def tangent_segments(spline, s_pair, rho: float, pp, width: int) -> list[list[fl
 
 def fig19_views(scenario, pose_deg) -> dict:
     """Re-run the vision pipeline on one frame: images, splines, estimate, tangents."""
-    from epiopt.contours import fit_closed_bspline
     from epiopt.estimation import EpipoleEstimator
     from epiopt.geometry import PlanarPose, inverse_displacements
-    from epiopt.imaging import extract_contours, match_contours, render
+    from epiopt.pipeline import two_view_splines
 
     p, cam, scene = scenario.params, scenario.camera, scenario.scene
     pose = PlanarPose.from_degrees(*pose_deg)
-    img_a = render(scene, pose, supersample=p.render_supersample)
-    img_d = render(scene, p.desired, supersample=p.render_supersample)
-    ca = extract_contours(img_a, expected=len(scene.objects))
-    cd = extract_contours(img_d, expected=len(scene.objects))
-    by_d = {j: i for i, j in match_contours(ca, cd)}
-    sa = [fit_closed_bspline(ca[by_d[j]], n_ctrl=p.n_ctrl) for j in range(len(cd))]
-    sd = [fit_closed_bspline(c, n_ctrl=p.n_ctrl) for c in cd]
+    views = two_view_splines(scene, pose, p.desired, "image", n_ctrl=p.n_ctrl,
+                             render_options={"supersample": p.render_supersample},
+                             extract_options={"expected": len(scene.objects)})
+    (img_a, img_d), sa, sd = views.images, views.splines_a, views.splines_d
     est = EpipoleEstimator(len(scene.objects), **p.estimator).solve(sa, sd, cam.principal_point)
     exact = inverse_displacements(cam, pose, p.desired)
     views = {}

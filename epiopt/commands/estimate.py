@@ -47,7 +47,6 @@ from ..jsonio import to_jsonable
 
 __all__ = [
     "EXACT_N_CTRL",
-    "EXACT_SAMPLES",
     "METHOD_CHOICES",
     "EstimateInputs",
     "add_arguments",
@@ -65,9 +64,6 @@ METHOD_CHOICES = {
     "paper-eq9": ("paper", True),
     "paper-eq11": ("paper", False),
 }
-
-#: Samples of an exact conic that the B-spline of ``--source exact`` is fitted to.
-EXACT_SAMPLES = 512
 
 #: Control points of the ``--source exact`` B-splines unless ``--n-ctrl`` is given
 #: (fit residual about 3e-5 px for the default scene's contours; the automatic rule of
@@ -218,43 +214,15 @@ def _read_image(path: str) -> np.ndarray:
     return img
 
 
-def _noisy(points: np.ndarray, sigma: float, rng) -> np.ndarray:
-    if sigma <= 0:
-        return points
-    return points + rng.normal(0.0, sigma, size=points.shape)
-
-
-def _fit(points_list, n_ctrl, view: str):
-    from ..contours import fit_closed_bspline
-
-    out = []
-    for k, p in enumerate(points_list):
-        try:
-            out.append(fit_closed_bspline(p, n_ctrl=n_ctrl))
-        except ContourError as exc:
-            raise ContourError(f"contour {k} of the {view} view: {exc}") from None
-    return out
-
-
-def _extract_pairs(image_a, image_d, threshold):
-    from .. import imaging
-
-    kw = {} if threshold is None else {"threshold": threshold}
-    ca = imaging.extract_contours(image_a, **kw)
-    cd = imaging.extract_contours(image_d, **kw)
-    if not ca or not cd:
-        which = "actual" if not ca else "desired"
-        raise ContourError(f"no object contour found in the {which} image (try --threshold)")
-    pairs = imaging.match_contours(ca, cd)
-    if not pairs:
-        raise ContourError("no contour of the actual image matches one of the desired image")
-    return ([np.asarray(ca[i], dtype=float) for i, _ in pairs],
-            [np.asarray(cd[j], dtype=float) for _, j in pairs],
-            {"contours_found": [len(ca), len(cd)], "pairs": [list(p) for p in pairs]})
-
-
 def prepare_inputs(args: argparse.Namespace) -> EstimateInputs:
     """Build the contours of both views from the command-line options.
+
+    The two-view pipeline of :mod:`epiopt.pipeline`: exact conics or rendered images of
+    a scene (:func:`~epiopt.pipeline.two_view_contours`), or two image files
+    (:func:`~epiopt.pipeline.match_images`); then the point noise and the B-spline fit
+    (:meth:`~epiopt.pipeline.TwoViewContours.fit`). With ``--seed`` the random numbers
+    are drawn in a fixed order: the two render seeds (image source), then the noise of
+    the actual view's points, then the desired view's.
 
     Raises
     ------
@@ -263,11 +231,13 @@ def prepare_inputs(args: argparse.Namespace) -> EstimateInputs:
         sizes, or contours that cannot be extracted or fitted.
     """
     from ..estimation.inputs import check_image_shapes
+    from ..pipeline import NoContourError, TwoViewContours, match_images, two_view_contours
 
     rng = np.random.default_rng(args.seed)
     if args.n_ctrl is not None and args.n_ctrl < 4:
         raise EpioptError(f"--n-ctrl must be at least 4, got {args.n_ctrl}")
     info: dict[str, Any] = {"noise_px": args.noise, "seed": args.seed}
+    extract = {} if args.threshold is None else {"threshold": args.threshold}
     if args.images is None:
         from ..geometry import inverse_displacements
         from ..scene import load_scene
@@ -287,22 +257,21 @@ def prepare_inputs(args: argparse.Namespace) -> EstimateInputs:
                  else [pp[0] + 1.0 / rho_true[1], pp[1]]}
         info.update(scene=str(args.scene or "default"), source=args.source,
                     actual=list(args.actual), desired=list(args.desired))
-        images = None
         if args.source == "exact":
             if args.image_noise:
                 raise EpioptError("--image-noise needs --source image")
-            pa = [c.sample(EXACT_SAMPLES) for c in scene.apparent_contours(pose_a)]
-            pd = [c.sample(EXACT_SAMPLES) for c in scene.apparent_contours(pose_d)]
-            info["exact_samples"] = EXACT_SAMPLES
+            # the B-splines are fitted to epiopt.pipeline.EXACT_SAMPLES samples per conic
+            views = two_view_contours(scene, pose_a, pose_d, "exact")
         else:
-            from .. import imaging
-
             seeds = rng.integers(0, 2**31 - 1, size=2)
-            images = tuple(
-                imaging.render(scene, pose, noise_sigma=args.image_noise, seed=int(s))
-                for pose, s in ((pose_a, seeds[0]), (pose_d, seeds[1])))
-            pa, pd, more = _extract_pairs(images[0], images[1], args.threshold)
-            info.update(more, image_noise=args.image_noise)
+            try:
+                views = two_view_contours(scene, pose_a, pose_d, "image",
+                                          seeds=(int(seeds[0]), int(seeds[1])),
+                                          render_options={"noise_sigma": args.image_noise},
+                                          extract_options=extract)
+            except NoContourError as exc:
+                raise ContourError(f"{exc} (try --threshold)") from None
+            views.info["image_noise"] = args.image_noise
         fu = args.focal if args.focal is not None else cam.fu
         size = (cam.width, cam.height)
         camera_fu = fu
@@ -317,28 +286,27 @@ def prepare_inputs(args: argparse.Namespace) -> EstimateInputs:
             raise EpioptError("--images needs --principal-point U0 V0 (pixels)")
         img_a, img_d = _read_image(args.images[0]), _read_image(args.images[1])
         check_image_shapes((img_a.shape, img_d.shape))
-        images = (img_a, img_d)
         pp = tuple(args.principal_point)
-        pa, pd, more = _extract_pairs(img_a, img_d, args.threshold)
-        info.update(more, images=list(args.images), source="images")
+        try:
+            pa, pd, more = match_images(img_a, img_d, extract_options=extract)
+        except NoContourError as exc:
+            raise ContourError(f"{exc} (try --threshold)") from None
+        views = TwoViewContours(pa, pd, (img_a, img_d),
+                                {**more, "images": list(args.images), "source": "images"})
         truth = None
         fu = args.focal
         camera_fu = args.focal
         size = (int(img_a.shape[1]), int(img_a.shape[0]))
-    pa = [_noisy(np.asarray(p, dtype=float), args.noise, rng) for p in pa]
-    pd = [_noisy(np.asarray(p, dtype=float), args.noise, rng) for p in pd]
     n_ctrl = args.n_ctrl
     if n_ctrl is None and args.images is None and args.source == "exact":
         n_ctrl = EXACT_N_CTRL
-    sa, sd = _fit(pa, n_ctrl, "actual"), _fit(pd, n_ctrl, "desired")
-    info["points"] = [[len(p) for p in pa], [len(p) for p in pd]]
-    info["n_ctrl"] = [[s.n_ctrl for s in sa], [s.n_ctrl for s in sd]]
-    info["fit_rms_px"] = [[s.rms_residual for s in sa], [s.rms_residual for s in sd]]
+    fitted = views.fit(n_ctrl, noise_px=args.noise, rng=rng)
+    info.update(fitted.info)
     if args.calibrated and fu is None:
         raise EstimationError("--calibrated needs the focal length: give --focal FU (pixels)")
     focal = fu if (args.calibrated or args.focal is not None) else None
-    return EstimateInputs(sa, sd, (float(pp[0]), float(pp[1])), size, focal, camera_fu,
-                          images, truth, info)
+    return EstimateInputs(fitted.splines_a, fitted.splines_d, (float(pp[0]), float(pp[1])),
+                          size, focal, camera_fu, fitted.images, truth, info)
 
 
 def _estimator(args: argparse.Namespace, n_objects: int):
