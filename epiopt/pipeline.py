@@ -14,6 +14,8 @@ Stages (each a function, usable on its own)
     :func:`scene_order`
         With a scene known, which object each extracted contour shows (nearest exact
         conic centre): the correspondence without the matching rule.
+    :func:`contour_errors`
+        How far contour points are from the exact conics.
     :func:`perturb_points`, :func:`fit_splines`
         Gaussian noise on contour points; closed B-splines of one view
         (:func:`epiopt.contours.fit_closed_bspline`), errors naming the view and contour.
@@ -49,6 +51,7 @@ __all__ = [
     "ReferenceContours",
     "TwoViewContours",
     "TwoViewSplines",
+    "contour_errors",
     "exact_points",
     "fit_splines",
     "image_contours",
@@ -221,6 +224,28 @@ def scene_order(scene: Scene, pose: PlanarPose, contours: Sequence) -> list[int]
     if sorted(owner) != list(range(len(scene.objects))):
         raise ContourError("extracted contours do not map one to one to the objects")
     return owner
+
+
+def contour_errors(scene: Scene, pose: PlanarPose, points: Sequence[np.ndarray],
+                   ) -> list[list[float]]:
+    """Per contour: mean signed and RMS distance of its points to the exact conic, pixels.
+
+    Each contour is compared with the exact apparent contour whose centre is nearest to
+    the mean of its points (:meth:`epiopt.scene.Conic.distance`, negative inside).
+
+    Returns
+    -------
+    list of [float, float]
+        ``[mean_signed, rms]`` per contour, pixels.
+    """
+    conics = scene.apparent_contours(pose)
+    out = []
+    for p in points:
+        p = np.asarray(p, dtype=float)
+        k = int(np.argmin([np.hypot(*(c.center - p.mean(axis=0))) for c in conics]))
+        d = conics[k].distance(p, signed=True)
+        out.append([float(np.mean(d)), float(np.sqrt(np.mean(d * d)))])
+    return out
 
 
 def perturb_points(points: Sequence[np.ndarray], sigma: float, rng: np.random.Generator,

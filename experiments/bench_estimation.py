@@ -1,40 +1,23 @@
 """Epipole estimation benchmark: accuracy and speed of the NLP, grid search and paper forms.
 
 Configurations (seeded; every range is in ``data.json["settings"]``)
-    The camera of the default scene (320x240, fu = 400 px, principal point (160, 120)).
-    The desired camera looks at a point ``o`` from ``r_des`` in [0.8, 1.3] m; the actual
-    camera looks at ``o`` from ``r_act = p r_des`` with its optical axis turned by
-    ``theta`` (the relative configuration of Section 3.2, optical axes meeting in front
-    of both cameras): ``|theta|`` uniform in [5, 60] deg with a random sign, ``p``
-    uniform in [0.6, 1.6], the desired viewing direction uniform in [0, 360) deg. Two
-    objects, two rugby-ball-like prolate spheroids (semi-axes 0.12-0.18 x 0.055-0.09 m,
-    long axis horizontal, random yaw), rest on a
-    floor 0.30 to 0.42 m below the camera (entirely below the camera's height), at a
-    bearing uniform in the desired camera's field of view and 0.8 to 3 m from it. A draw
-    is kept only if both objects are fully inside both images (3 px margin), at least
-    4 px apart (no occlusion) and at least 5 px in semi-minor axis; otherwise it is
-    redrawn (the acceptance rate is recorded; it biases the kept ``(theta, p)``, which
-    are recorded too). This is the set 'general'. The set 'near', on which the accuracy
-    targets are checked, is drawn the same way except that both objects lie in the disc
-    of radius 0.5 m about ``o``, the point where both optical axes meet (the centre of
-    the servoing's circular motion): at 1.2-1.8 m from the cameras, larger in the image
-    (acceptance about 2 %: most draws put an object below the image). Why the targets
-    are checked there, and what 'general' shows: "Which set is checked", below. The
-    symmetric set (for Eq. (9)) is drawn like 'general' with
-    ``p = 1``. The set "paper-objects" is drawn the same way with the paper's objects, a
-    football-like prolate spheroid (0.10-0.16 x 0.065-0.10 m) and a sphere (radius
-    0.06-0.11 m); it is reported, not checked.
-Why two non-spherical objects (:data:`OBJECT_SETS_WHY`)
-    The issue's targets are for "random general-case configurations with two objects".
-    A sphere gives only one condition on the epipoles (its two tangent planes through a
-    horizontal baseline depend only on the line's distance from the centre), so
-    football + sphere is, uncalibrated, a just-determined problem (3 conditions for the
-    3 unknowns rho_a, rho_d, kappa) with near-ambiguous minima: on rendered images the
-    default NLP had median 1.81 deg, P95 65.9 deg, 31 % gross there (200
-    configurations), and more control points made it worse (median 2.4, 4.5, 7.6,
-    11.7 deg for the automatic choice, 24, 32, 48). Two non-spherical objects give four
-    label equations for three unknowns. The object sizes are those of balls a user
-    would put down; nothing is chosen per configuration.
+    Drawn by :func:`epiopt.configurations.make_configurations` (its docstring says how)
+    with its default ranges and the default scene's camera (320x240, fu = 400 px,
+    principal point (160, 120)). Set 'general': two rugby-ball-like prolate spheroids
+    along the desired camera's view (placement "view", 0.8 to 3 m from it). Set 'near',
+    on which the accuracy targets are checked: the same with both objects in the disc of
+    radius 0.5 m about ``o``, the point where both optical axes meet (placement "centre";
+    1.2-1.8 m from the cameras, larger in the image; acceptance about 2 %: most draws put
+    an object below the image). Why the targets are checked there, and what 'general'
+    shows: "Which set is checked", below. The symmetric set (for Eq. (9)): 'general' with
+    ``p = 1``. The set "paper-objects": 'general' with the paper's objects, a
+    football-like prolate spheroid and a sphere; it is reported, not checked.
+Why two non-spherical objects
+    The issue's targets are for "random general-case configurations with two objects";
+    a sphere gives only one condition on the epipoles, so the paper's football + sphere
+    is, uncalibrated, just determined: :data:`OBJECT_SETS_WHY` (also in data.json) has
+    the argument and the numbers. The object sizes are those of balls a user would put
+    down; nothing is chosen per configuration.
 Which set is checked (changed in session 2, after the analysis below)
     With two objects and the focal length unknown, the four label equations determine
     the three unknowns ``(rho_a, rho_d, kappa)`` with one equation to spare, and the
@@ -58,23 +41,19 @@ What limits the uncalibrated image accuracy
     expected median error is about 0.007 x 120 = 0.9 deg. The calibrated variant
     (about 10 deg/px) meets the image targets.
 Error measure
-    The angle between the estimated and the true baseline in each camera, degrees: the
-    baseline through the camera centre and the epipole ``u0 + 1 / rho`` has the
-    direction ``atan2(1, fu rho)`` from the optical axis, a line (modulo 180 deg). A
-    configuration's error is the larger of its two cameras'. A failed estimate
-    (``success = False``) counts as 90 deg, the largest possible error. A gross failure
-    is an error above 5 deg (failures included).
-Contours
+    :mod:`epiopt.estimation.accuracy`: the larger of the two cameras' baseline-angle
+    errors, degrees; a failed estimate counts as 90 deg, a gross failure is an error
+    above 5 deg (failures included).
+Contours (:mod:`epiopt.pipeline`)
     "exact": the B-spline with 48 control points least-squares fitted to 512 samples of
     the exact conic (residual about 1e-5 px; 32 control points, used until session 2,
     leave about 1e-4 px, enough for a median of 0.003 deg on the 'near' set, where
     the objects are larger in the image; with the package's automatic number of
     control points, 12 here at its 0.02 px target, the error floor of the
     uncalibrated NLP is degrees, see below). "image": the scene rendered at 320x240
-    (supersample 4, no noise), contours extracted with sub-pixel edges
-    (:func:`epiopt.imaging.extract_contours`), matched
-    (:func:`~epiopt.imaging.match_contours`) and fitted with the automatic number of
-    control points (:func:`epiopt.contours.choose_n_ctrl`).
+    (supersample 4, no noise), contours extracted with sub-pixel edges, paired with the
+    objects through the scene (``order="scene"``; whether the left-to-right rule agrees
+    is recorded) and fitted with the automatic number of control points.
 Methods
     ``nlp``: the package's default, the uncalibrated general case
     (``EpipoleEstimator(2)``, cold multi-start); ``nlp-cal``: the same with the focal
@@ -84,13 +63,9 @@ Methods
     The targets are checked for ``nlp`` (:data:`TARGET_METHOD`).
 Conditioning
     For each configuration the linearised sensitivity of the epipole directions to the
-    tangent labels (intercepts of the epipolar tangents with the vertical through the
-    principal point) is computed from the exact conics
-    (:func:`epiopt.tangents.conic_tangents`): the 2-norm of the direction rows of the
-    pseudo-inverse of the Jacobian of the label equations ``eta_d = kappa eta_a`` with
-    respect to the unknowns, in degrees per pixel of label error. It is a property of
-    the geometry, not of an estimator: it tells how much a contour error of a fraction
-    of a pixel costs.
+    tangent labels, degrees per pixel of label error, and the first-order error the
+    rendered contours cause (:mod:`epiopt.estimation.sensitivity`): properties of the
+    geometry and of the contours, not of an estimator.
 Studies
     1. accuracy and failures of every method on the general set, exact and image;
     2. the symmetric set: Eq. (9) against the default form;
@@ -127,33 +102,41 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from _common import check, finite, plt, run, save_figure
 
-from epiopt.commands.estimate import baseline_error_deg
-from epiopt.contours import fit_closed_bspline
-from epiopt.errors import ContourError, EpioptError
+from epiopt.configurations import DEFAULT_RANGES as RANGES
+from epiopt.configurations import (
+    Configuration,
+    accepts,
+    general_motion_poses,
+    make_configurations,
+)
+from epiopt.errors import EpioptError
 from epiopt.estimation import BUILD_COUNTS, EpipoleEstimator, grid_search
+from epiopt.estimation.accuracy import (
+    FAILURE_DEG,
+    GROSS_DEG,
+    Score,
+    error_summary,
+    failed_score,
+    timed_score,
+)
+from epiopt.estimation.sensitivity import first_order_error, label_jacobian, label_sensitivity
 from epiopt.geometry import PlanarPose, circular_pose, inverse_displacements
-from epiopt.imaging import extract_contours, match_contours, render
-from epiopt.scene import Ellipsoid, Scene, Sphere, default_scene, paper_poses
-from epiopt.tangents import conic_tangents, tangent_parameters
+from epiopt.pipeline import (
+    EXACT_SAMPLES,
+    contour_errors,
+    exact_points,
+    fit_splines,
+    two_view_contours,
+)
+from epiopt.scene import Scene, default_scene, paper_poses
 
 # ----------------------------------------------------------------------------- settings
 SEED = 20240607
-THETA_ABS_DEG = (5.0, 60.0)
-P_RANGE = (0.6, 1.6)
-R_DES_M = (0.8, 1.3)
-FLOOR_DEPTH_M = (0.30, 0.42)
-OBJECT_DISTANCE_M = (0.8, 3.0)  # from the desired camera ("view" placement)
-NEAR_RADIUS_M = 0.5  # "centre" placement: objects in this disc about the axes' meeting point
-FOOTBALL_AXES_M = ((0.10, 0.16), (0.065, 0.10))  # long semi-axis, short semi-axes
-SPHERE_RADIUS_M = (0.06, 0.11)
-RUGBY_AXES_M = ((0.12, 0.18), (0.055, 0.09))  # long semi-axis, short semi-axes
-ELLIPSOID_AXES_M = ((0.10, 0.16), (0.05, 0.09), (0.06, 0.10))  # long, wide, high
 #: Objects of the target set ("general", "symmetric") and of the reported-only set
 #: "paper-objects" (the paper's football and ball); see OBJECT_SETS_WHY.
 TARGET_OBJECTS = ("rugby", "rugby")
@@ -171,10 +154,7 @@ OBJECT_SETS_WHY = (
     "choice, 24, 32, 48). Two non-spherical ellipsoids give 4 label equations for 3 "
     "unknowns. The football + sphere set is kept, reported but not checked "
     "('paper-objects'), so that the degeneracy stays visible.")
-MARGIN_PX, GAP_PX, MIN_SEMI_AXIS_PX = 3.0, 4.0, 5.0
-EXACT_N_CTRL, EXACT_SAMPLES = 48, 512
-GROSS_DEG = 5.0
-FAIL_DEG = 90.0
+EXACT_N_CTRL = 48
 GRID_DEFAULT_RES = 0.25
 GRID_RESOLUTIONS = (16.0, 8.0, 4.0, 2.0, 1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125)
 GRID_RESOLUTIONS_QUICK = (8.0, 4.0, 2.0, 1.0, 0.5, 0.25)
@@ -216,294 +196,16 @@ AT_LEAST = ("grid_error_ratio_at_equal_time", "grid_time_ratio_to_nlp_accuracy")
 QUICK_CHECKED = ("exact_median_deg",)
 
 
-# ----------------------------------------------------------------------------- configs
-@dataclass
-class Config:
-    """One random configuration: a two-object scene and an (actual, desired) pose pair."""
-
-    index: int
-    scene: Scene
-    actual: PlanarPose
-    desired: PlanarPose
-    theta_deg: float
-    p: float
-    r_des: float
-    phi_d_deg: float
-
-    def describe(self) -> dict:
-        objs = []
-        for o in self.scene.objects:
-            d = {"kind": o.kind, "center": o.center.tolist()}
-            if o.kind == "sphere":
-                d["radius"] = o.radius
-            else:
-                d["semi_axes"] = o.semi_axes.tolist()
-                d["yaw_deg"] = math.degrees(o.yaw)
-            objs.append(d)
-        return {"index": self.index, "theta_deg": self.theta_deg, "p": self.p,
-                "r_des": self.r_des, "phi_d_deg": self.phi_d_deg,
-                "actual": [self.actual.x, self.actual.y, self.actual.alpha_deg],
-                "desired": [self.desired.x, self.desired.y, self.desired.alpha_deg],
-                "objects": objs}
-
-
-def _visible(scene: Scene, pose: PlanarPose) -> bool:
-    try:
-        vis = scene.visibility(pose, margin=MARGIN_PX, min_gap=GAP_PX)
-    except EpioptError:  # behind the camera, straddling its plane
-        return False
-    return vis.ok and all(min(v.conic.semi_axes) >= MIN_SEMI_AXIS_PX for v in vis.objects)
-
-
-def _object(rng, kind: str, x: float, y: float, floor: float):
-    """One random object of ``kind`` resting on the floor at ``(x, y)``."""
-    if kind == "sphere":
-        r = rng.uniform(*SPHERE_RADIUS_M)
-        return Sphere([x, y, -floor + r], r, name="sphere")
-    if kind == "football":  # prolate spheroid, long axis horizontal
-        a = rng.uniform(*FOOTBALL_AXES_M[0])
-        b = rng.uniform(*FOOTBALL_AXES_M[1])
-        return Ellipsoid([x, y, -floor + b], [a, b, b], yaw=rng.uniform(0, math.pi),
-                         name="football")
-    if kind == "rugby":  # prolate spheroid, long axis horizontal
-        a = rng.uniform(*RUGBY_AXES_M[0])
-        b = rng.uniform(*RUGBY_AXES_M[1])
-        return Ellipsoid([x, y, -floor + b], [a, b, b], yaw=rng.uniform(0, math.pi),
-                         name="rugby")
-    if kind == "ellipsoid":  # tri-axial: long, wide, high semi-axes
-        a, b, c = (rng.uniform(*r) for r in ELLIPSOID_AXES_M)
-        return Ellipsoid([x, y, -floor + c], [a, b, c], yaw=rng.uniform(0, math.pi),
-                         name="ellipsoid")
-    raise ValueError(kind)
-
-
-def _draw(rng, camera, symmetric: bool, index: int,
-          kinds: tuple[str, str] = TARGET_OBJECTS, placement: str = "view") -> Config | None:
-    theta = math.radians(rng.uniform(*THETA_ABS_DEG)) * rng.choice((-1.0, 1.0))
-    p = 1.0 if symmetric else rng.uniform(*P_RANGE)
-    r_des = rng.uniform(*R_DES_M)
-    phi_d = rng.uniform(0.0, 2.0 * math.pi)
-    desired = circular_pose(phi_d, r_des)
-    actual = circular_pose(phi_d - theta, p * r_des)  # theta = alpha_d - alpha_a
-    floor = rng.uniform(*FLOOR_DEPTH_M)
-    half_fov = math.atan2(0.5 * camera.width, camera.fu)
-    objs = []
-    for kind in kinds:
-        if placement == "centre":  # uniform in the disc about o, the world origin
-            rad = NEAR_RADIUS_M * math.sqrt(rng.uniform())
-            ang = rng.uniform(0.0, 2.0 * math.pi)
-            x, y = rad * math.cos(ang), rad * math.sin(ang)
-        else:
-            beta = desired.alpha + rng.uniform(-half_fov, half_fov)
-            dist = rng.uniform(*OBJECT_DISTANCE_M)
-            x, y = desired.x + dist * math.cos(beta), desired.y + dist * math.sin(beta)
-        objs.append(_object(rng, kind, x, y, floor))
-    scene = Scene(camera, tuple(objs))
-    if not (_visible(scene, actual) and _visible(scene, desired)):
-        return None
-    return Config(index, scene, actual, desired, math.degrees(theta), p, r_des,
-                  math.degrees(phi_d))
-
-
-def make_configs(n: int, seed: int, camera, symmetric: bool = False,
-                 kinds: tuple[str, str] = TARGET_OBJECTS, placement: str = "view",
-                 max_draws_per_config: int = 5000) -> tuple[list[Config], int]:
-    """``n`` seeded random configurations and the number of draws they took."""
-    rng = np.random.default_rng(seed)
-    out, draws = [], 0
-    while len(out) < n:
-        draws += 1
-        if draws > max_draws_per_config * max(n, 1):
-            raise RuntimeError(f"only {len(out)} of {n} configurations accepted in {draws} "
-                               "draws")
-        c = _draw(rng, camera, symmetric, len(out), kinds, placement)
-        if c is not None:
-            out.append(c)
-    return out, draws
-
-
 # ----------------------------------------------------------------------------- contours
-def exact_points(scene: Scene, pose: PlanarPose) -> list[np.ndarray]:
-    return [c.sample(EXACT_SAMPLES) for c in scene.apparent_contours(pose)]
+def exact_splines(scene: Scene, pose: PlanarPose) -> list:
+    """The B-splines with EXACT_N_CTRL control points of one exact view."""
+    return fit_splines(exact_points(scene, pose), EXACT_N_CTRL)
 
 
-def image_points(scene: Scene, pose_a: PlanarPose, pose_d: PlanarPose):
-    """Rendered and extracted contours of both views (pixels), in the scene's object order.
-
-    Each extracted contour is assigned to the object whose exact conic has the nearest
-    centre (the correspondence is known here: the benchmark measures the estimate, not
-    the matching). Also returns whether :func:`epiopt.imaging.match_contours` (the
-    left-to-right rule) gives the same pairs.
-    """
-    views = []
-    for pose in (pose_a, pose_d):
-        found = extract_contours(render(scene, pose), expected=len(scene.objects))
-        centres = np.array([c.center for c in scene.apparent_contours(pose)])
-        owner = [int(np.argmin(np.hypot(*(centres - np.mean(p, axis=0)).T))) for p in found]
-        if sorted(owner) != list(range(len(scene.objects))):
-            raise ContourError("extracted contours do not map one to one to the objects")
-        views.append(([np.asarray(found[owner.index(k)]) for k in range(len(owner))], owner,
-                      found))
-    (pa, own_a, fa), (pd, own_d, fd) = views
-    try:
-        pairs = match_contours(fa, fd)
-        rule_ok = all(own_a[i] == own_d[j] for i, j in pairs)
-    except ContourError:
-        rule_ok = False
-    return pa, pd, rule_ok
-
-
-def contour_error(scene: Scene, pose: PlanarPose, points: list[np.ndarray]) -> list[list]:
-    """Per contour: (mean signed, RMS) distance of points to the exact conic, pixels."""
-    conics = scene.apparent_contours(pose)
-    out = []
-    for p in points:
-        k = int(np.argmin([np.hypot(*(c.center - p.mean(axis=0))) for c in conics]))
-        d = conics[k].distance(p, signed=True)
-        out.append([float(np.mean(d)), float(np.sqrt(np.mean(d * d)))])
-    return out
-
-
-def fit(points: list[np.ndarray], n_ctrl=None, noise: float = 0.0, rng=None):
-    if noise > 0:
-        points = [p + rng.normal(0.0, noise, p.shape) for p in points]
-    return [fit_closed_bspline(p, n_ctrl=n_ctrl) for p in points]
-
-
-# ----------------------------------------------------------------------------- errors
-def solve_record(solve, truth, fu) -> dict:
-    """Run ``solve()`` (returns an EstimationResult) and record error, success, time."""
-    t0 = time.perf_counter()
-    try:
-        res = solve()
-    except EpioptError as exc:
-        return {**_failed(f"error: {exc}"), "time_s": time.perf_counter() - t0}
-    wall = time.perf_counter() - t0
-    ea = baseline_error_deg(res.rho_a, truth[0], fu)
-    ed = baseline_error_deg(res.rho_d, truth[1], fu)
-    ok = res.success and math.isfinite(ea) and math.isfinite(ed)
-    near = [max(baseline_error_deg(m.rho_a, truth[0], fu), baseline_error_deg(m.rho_d, truth[1],
-                                                                              fu))
-            for m in res.minima]
-    return {"err_a": ea, "err_d": ed, "err": max(ea, ed) if ok else FAIL_DEG,
-            "success": bool(res.success), "time_s": wall, "reason": res.reason,
-            "ambiguous": bool(res.ambiguous), "warm": bool(res.warm),
-            "n_starts": res.n_starts_run, "n_minima": len(res.minima),
-            "truth_in_minima": any(x <= GROSS_DEG for x in near), "result": res}
-
-
-def _failed(reason: str) -> dict:
-    return {"err_a": math.nan, "err_d": math.nan, "err": FAIL_DEG, "success": False,
-            "time_s": math.nan, "reason": reason, "ambiguous": False, "warm": False,
-            "n_starts": 0, "n_minima": 0, "truth_in_minima": False}
-
-
-def _collect(records: list[dict]) -> dict:
+def _collect(scores: list[Score]) -> dict:
     keys = ("err_a", "err_d", "err", "success", "time_s", "ambiguous", "reason", "n_starts",
             "n_minima", "truth_in_minima")
-    return {k: [r[k] for r in records] for k in keys}
-
-
-def stats(errors, times=None, ambiguous=None, truth_in_minima=None, success=None) -> dict:
-    """Median, 95th percentile, gross-failure fraction (failures count as 90 deg); the
-    numbers of ambiguous results, of failed ones, and of gross errors where a returned
-    minimum other than the chosen one is within 5 deg of the truth."""
-    e = finite(errors)
-    e = np.where(np.isnan(e), FAIL_DEG, e)
-    out = {"n": int(e.size), "median_deg": float(np.median(e)) if e.size else math.nan,
-           "p95_deg": float(np.percentile(e, 95)) if e.size else math.nan,
-           "gross_frac": float(np.mean(e > GROSS_DEG)) if e.size else math.nan}
-    if times is not None:
-        t = finite(times)
-        out["median_time_ms"] = float(np.nanmedian(t) * 1e3) if np.any(np.isfinite(t)) \
-            else math.nan
-    if ambiguous is not None:
-        out["ambiguous"] = int(np.sum(ambiguous))
-    if success is not None:
-        out["failed"] = int(np.sum(~np.asarray(success, bool)))
-    if truth_in_minima is not None:
-        out["gross_truth_in_minima"] = int(np.sum((e > GROSS_DEG)
-                                                  & np.asarray(truth_in_minima, bool)))
-    return out
-
-
-# ----------------------------------------------------------------------------- conditioning
-def _labels(conics, psi: float, fu: float, pp) -> np.ndarray:
-    rho = math.cos(psi) / math.sin(psi) / fu
-    return np.concatenate([conic_tangents(c.matrix, rho, pp).labels for c in conics])
-
-
-def _label_jacobian(c: Config, calibrated: bool, h: float = 1e-6):
-    """Jacobian of the label residuals at the truth, and the exact labels and ``kappa``.
-
-    See :func:`label_sensitivity`. Returns ``(J, la, ld, kappa)``; unknowns
-    ``(psi_a, psi_d[, kappa])`` in radians.
-    """
-    cam = c.scene.camera
-    pp, fu = cam.principal_point, cam.fu
-    ca, cd = c.scene.apparent_contours(c.actual), c.scene.apparent_contours(c.desired)
-    tr = inverse_displacements(cam, c.actual, c.desired)
-    pa = math.atan2(1.0, fu * tr[0]) if math.isfinite(tr[0]) else 0.0
-    pd = math.atan2(1.0, fu * tr[1]) if math.isfinite(tr[1]) else 0.0
-    la, ld = _labels(ca, pa, fu, pp), _labels(cd, pd, fu, pp)
-    kappa = float(np.dot(la, ld) / np.dot(la, la))
-    dla = (_labels(ca, pa + h, fu, pp) - _labels(ca, pa - h, fu, pp)) / (2 * h)
-    dld = (_labels(cd, pd + h, fu, pp) - _labels(cd, pd - h, fu, pp)) / (2 * h)
-    if calibrated:
-        def kap(a, d):
-            return math.sin(d) / math.sin(a)
-        dka = (kap(pa + h, pd) - kap(pa - h, pd)) / (2 * h)
-        dkd = (kap(pa, pd + h) - kap(pa, pd - h)) / (2 * h)
-        J = np.column_stack([-kappa * dla - dka * la, dld - dkd * la])
-    else:
-        J = np.column_stack([-kappa * dla, dld, -la])
-    return J, la, ld, kappa
-
-
-def first_order_error(c: Config, splines_a, splines_d, calibrated: bool, jac=None) -> float:
-    """The error (deg) that the contours' own label errors cause at first order.
-
-    The labels of the outer tangents from the TRUE epipoles to the given (image)
-    B-splines (:func:`epiopt.tangents.tangent_parameters`) minus those of the exact
-    conics are the label errors ``da``, ``dd`` (the two tangents of an object are
-    paired by sorting their labels); the least-squares change of the unknowns is
-    ``-pinv(J) (dd - kappa da)``, and the larger of its two epipole-direction components
-    is returned. An estimator that finds the minimum nearest the truth has this error
-    to first order, whatever its algorithm: it is what the contours allow. ``nan`` when
-    a tangent cannot be computed. ``jac``: the :func:`_label_jacobian` of ``c``, if
-    already computed.
-    """
-    cam = c.scene.camera
-    tr = inverse_displacements(cam, c.actual, c.desired)
-    J, la, ld, kappa = _label_jacobian(c, calibrated) if jac is None else jac
-
-    def errors(splines, rho, exact):
-        out = np.empty(len(exact))
-        for k, sp in enumerate(splines):
-            got = np.sort(tangent_parameters(sp, rho, cam.principal_point).outer_labels)
-            order = 2 * k + np.argsort(exact[2 * k:2 * k + 2])
-            out[order] = got - exact[order]
-        return out
-
-    try:
-        da, dd = errors(splines_a, tr[0], la), errors(splines_d, tr[1], ld)
-    except EpioptError:
-        return math.nan
-    dx = -np.linalg.pinv(J) @ (dd - kappa * da)
-    return math.degrees(float(np.max(np.abs(dx[:2]))))
-
-
-def label_sensitivity(c: Config, calibrated: bool, h: float = 1e-6, jac=None) -> float:
-    """Degrees of epipole-direction error per pixel of tangent-label error (linearised).
-
-    Unknowns ``(psi_a, psi_d, kappa)`` (general) or ``(psi_a, psi_d)`` with
-    ``kappa = sin(psi_d) / sin(psi_a)`` (calibrated: ``kappa = sqrt((1 + fu^2 rho_a^2) /
-    (1 + fu^2 rho_d^2))``, design notes section 5); residuals ``eta_d - kappa eta_a`` of
-    the exact outer tangents (pixels). Returns the 2-norm of the ``psi`` rows of the
-    Jacobian's pseudo-inverse, in degrees per pixel.
-    """
-    J = (_label_jacobian(c, calibrated, h) if jac is None else jac)[0]
-    return math.degrees(float(np.linalg.norm(np.linalg.pinv(J)[:2], 2)))
+    return {k: [getattr(r, k) for r in scores] for k in keys}
 
 
 # ----------------------------------------------------------------------------- studies
@@ -517,11 +219,11 @@ def _estimators() -> dict:
     }
 
 
-def warm_up(ests, config: Config) -> None:
+def warm_up(ests, config: Configuration) -> None:
     """One untimed solve per method, so that no timed solve includes building an NLP."""
     cam = config.scene.camera
-    sa = fit(exact_points(config.scene, config.actual), EXACT_N_CTRL)
-    sd = fit(exact_points(config.scene, config.desired), EXACT_N_CTRL)
+    sa = exact_splines(config.scene, config.actual)
+    sd = exact_splines(config.scene, config.desired)
     for m in (*ests, "grid"):
         try:
             res = _solver(ests, m, sa, sd, cam)()
@@ -554,36 +256,39 @@ def study_accuracy(configs, methods, ests, bar, sensitivity: bool = False) -> di
         jac = {}
         if sensitivity:
             for m in ("nlp", "nlp-cal"):
-                jac[m] = _label_jacobian(c, m == "nlp-cal")
-                res["sensitivity_deg_per_px"][m].append(
-                    label_sensitivity(c, m == "nlp-cal", jac=jac[m]))
-        sa = fit(exact_points(c.scene, c.actual), EXACT_N_CTRL)
-        sd = fit(exact_points(c.scene, c.desired), EXACT_N_CTRL)
+                jac[m] = label_jacobian(c.scene, c.actual, c.desired,
+                                        calibrated=m == "nlp-cal")
+                res["sensitivity_deg_per_px"][m].append(label_sensitivity(jac[m]))
+        sa = exact_splines(c.scene, c.actual)
+        sd = exact_splines(c.scene, c.desired)
         for m in methods:
-            res["exact"][m].append(solve_record(_solver(ests, m, sa, sd, cam), truth, cam.fu))
+            res["exact"][m].append(timed_score(_solver(ests, m, sa, sd, cam), truth, cam.fu))
         try:
-            pa, pd, rule_ok = image_points(c.scene, c.actual, c.desired)
-            ia, id_ = fit(pa), fit(pd)
+            # contours paired with the objects through the scene (known correspondence:
+            # the benchmark measures the estimate, not the matching); info["rule_agrees"]:
+            # whether the left-to-right rule of match_contours gives the same pairs
+            views = two_view_contours(c.scene, c.actual, c.desired, "image", order="scene")
+            fitted = views.fit()
+            ia, id_ = fitted.splines_a, fitted.splines_d
         except EpioptError as exc:
-            res["image_contour_error_px"].append(None)
-            res["image_n_ctrl"].append(None)
-            res["order_rule_ok"].append(None)
+            for key in ("image_contour_error_px", "image_n_ctrl", "order_rule_ok"):
+                res[key].append(None)
             if sensitivity:
                 for m in ("nlp", "nlp-cal"):
                     res["first_order_deg"][m].append(math.nan)
             for m in methods:
-                res["image"][m].append(_failed(f"contours: {exc}"))
+                res["image"][m].append(failed_score(f"contours: {exc}"))
         else:
-            res["image_contour_error_px"].append(contour_error(c.scene, c.actual, pa)
-                                                 + contour_error(c.scene, c.desired, pd))
+            res["image_contour_error_px"].append(
+                contour_errors(c.scene, c.actual, views.points_a)
+                + contour_errors(c.scene, c.desired, views.points_d))
             res["image_n_ctrl"].append([s.n_ctrl for s in ia + id_])
-            res["order_rule_ok"].append(rule_ok)
+            res["order_rule_ok"].append(views.info["rule_agrees"])
             if sensitivity:
                 for m in ("nlp", "nlp-cal"):
-                    res["first_order_deg"][m].append(
-                        first_order_error(c, ia, id_, m == "nlp-cal", jac=jac[m]))
+                    res["first_order_deg"][m].append(first_order_error(jac[m], ia, id_))
             for m in methods:
-                res["image"][m].append(solve_record(_solver(ests, m, ia, id_, cam), truth,
+                res["image"][m].append(timed_score(_solver(ests, m, ia, id_, cam), truth,
                                                     cam.fu))
         bar.update(1)
     for src in ("exact", "image"):
@@ -598,13 +303,13 @@ def study_grid(configs, resolutions, nlp_exact, bar) -> dict:
     for i, c in enumerate(configs):
         cam = c.scene.camera
         truth = inverse_displacements(cam, c.actual, c.desired)
-        sa = fit(exact_points(c.scene, c.actual), EXACT_N_CTRL)
-        sd = fit(exact_points(c.scene, c.desired), EXACT_N_CTRL)
+        sa = exact_splines(c.scene, c.actual)
+        sd = exact_splines(c.scene, c.desired)
         for j, res in enumerate(resolutions):
             def solve(res=res, sa=sa, sd=sd, pp=cam.principal_point):
                 return grid_search(sa, sd, pp, resolution=res)
-            r = solve_record(solve, truth, cam.fu)
-            err[i, j], tim[i, j] = r["err"], r["time_s"]
+            r = timed_score(solve, truth, cam.fu)
+            err[i, j], tim[i, j] = r.err, r.time_s
         bar.update(1)
     n = len(configs)
     return {"resolutions_deg": list(resolutions), "err": err, "time_s": tim,
@@ -619,13 +324,14 @@ def study_noise(configs, sigmas, ests, seed, bar) -> dict:
     """Error against Gaussian contour-point noise (pixels) added before the fit."""
     out = {"sigmas_px": list(sigmas)}
     for src, m in NOISE_CURVES:
-        out[f"{src}/{m}"] = np.full((len(configs), len(sigmas)), FAIL_DEG)
+        out[f"{src}/{m}"] = np.full((len(configs), len(sigmas)), FAILURE_DEG)
     for i, c in enumerate(configs):
         cam = c.scene.camera
         truth = inverse_displacements(cam, c.actual, c.desired)
-        pts = {"exact": (exact_points(c.scene, c.actual), exact_points(c.scene, c.desired))}
+        pts = {"exact": two_view_contours(c.scene, c.actual, c.desired, "exact")}
         try:
-            pts["image"] = image_points(c.scene, c.actual, c.desired)[:2]
+            pts["image"] = two_view_contours(c.scene, c.actual, c.desired, "image",
+                                             order="scene")
         except EpioptError:
             pts["image"] = None
         for j, s in enumerate(sigmas):
@@ -634,38 +340,22 @@ def study_noise(configs, sigmas, ests, seed, bar) -> dict:
                     continue
                 rng = np.random.default_rng([seed, i, j, k])
                 try:
-                    sa, sd = fit(pts[src][0], None, s, rng), fit(pts[src][1], None, s, rng)
+                    fitted = pts[src].fit(noise_px=s, rng=rng)
                 except EpioptError:
                     continue
                 for src2, m in NOISE_CURVES:
                     if src2 == src:
-                        r = solve_record(_solver(ests, m, sa, sd, cam), truth, cam.fu)
-                        out[f"{src}/{m}"][i, j] = r["err"]
+                        r = timed_score(_solver(ests, m, fitted.splines_a, fitted.splines_d,
+                                                 cam), truth, cam.fu)
+                        out[f"{src}/{m}"][i, j] = r.err
         bar.update(1)
     return out
 
 
 def trajectory(n_frames: int | None) -> list[PlanarPose]:
-    """The paper's general-motion path at 2.5 frames/s: translation, then the arc.
-
-    1 m along the optical axis from (1, -sqrt 3, 120 deg) to the 1 m circle in
-    ``TRAJ_TRANSLATION_S`` at constant speed, then along the circle from polar angle
-    -60 deg towards 0 with ``phi(t) = -60 deg exp(-t / tau)`` for ``TRAJ_ARC_S``.
-    ``n_frames`` evenly spread frames of it (all when None).
-    """
-    poses = paper_poses()
-    a, b = poses["initial_general"], poses["initial_circular"]
-    dt = 1.0 / FRAME_RATE_HZ
-    out = []
-    for k in range(int(round(TRAJ_TRANSLATION_S / dt))):
-        t = k * dt / TRAJ_TRANSLATION_S
-        out.append(PlanarPose(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.alpha))
-    for k in range(int(round(TRAJ_ARC_S / dt)) + 1):
-        out.append(circular_pose(math.radians(-60.0) * math.exp(-k * dt / TRAJ_ARC_TAU_S)))
-    if n_frames is not None:
-        idx = np.unique(np.linspace(0, len(out) - 1, n_frames).round().astype(int))
-        out = [out[i] for i in idx]
-    return out
+    """The paper's general-motion path at FRAME_RATE_HZ (``n_frames`` of it, or all)."""
+    return general_motion_poses(FRAME_RATE_HZ, translation_s=TRAJ_TRANSLATION_S,
+                                arc_s=TRAJ_ARC_S, arc_tau_s=TRAJ_ARC_TAU_S, n_frames=n_frames)
 
 
 def study_warm(est: EpipoleEstimator, n_frames, bar) -> dict:
@@ -674,9 +364,9 @@ def study_warm(est: EpipoleEstimator, n_frames, bar) -> dict:
     cam = scene.camera
     pp = cam.principal_point
     desired = paper_poses()["desired"]
-    sd = fit(exact_points(scene, desired), EXACT_N_CTRL)
+    sd = exact_splines(scene, desired)
     poses = trajectory(n_frames)
-    frames = [fit(exact_points(scene, p), EXACT_N_CTRL) for p in poses]
+    frames = [exact_splines(scene, p) for p in poses]
     r0 = est.solve(frames[0], sd, pp)  # warm-up, untimed: builds the warm solver
     est.solve(frames[0], sd, pp, warm_start=r0)
     rec = {k: [] for k in ("warm_time_s", "warm_err", "warm_used", "warm_success",
@@ -691,17 +381,17 @@ def study_warm(est: EpipoleEstimator, n_frames, bar) -> dict:
         else:
             def solve(sa=sa):
                 return est.solve(sa, sd, pp)
-        r = solve_record(solve, truth, cam.fu)
-        prev = r.get("result")
-        rec["warm_time_s"].append(r["time_s"])
-        rec["warm_err"].append(r["err"])
-        rec["warm_used"].append(r["warm"])
-        rec["warm_success"].append(r["success"])
-        c = solve_record(lambda sa=sa: est.solve(sa, sd, pp), truth, cam.fu)
-        rec["cold_time_s"].append(c["time_s"])
-        rec["cold_err"].append(c["err"])
-        rec["cold_success"].append(c["success"])
-        rec["cold_ambiguous"].append(c["ambiguous"])
+        r = timed_score(solve, truth, cam.fu)
+        prev = r.result
+        rec["warm_time_s"].append(r.time_s)
+        rec["warm_err"].append(r.err)
+        rec["warm_used"].append(r.warm)
+        rec["warm_success"].append(r.success)
+        c = timed_score(lambda sa=sa: est.solve(sa, sd, pp), truth, cam.fu)
+        rec["cold_time_s"].append(c.time_s)
+        rec["cold_err"].append(c.err)
+        rec["cold_success"].append(c.success)
+        rec["cold_ambiguous"].append(c.ambiguous)
         rec["dist_to_goal_m"].append(math.hypot(pose.x - desired.x, pose.y - desired.y))
         bar.update(1)
     rec["frame_rate_hz"] = FRAME_RATE_HZ
@@ -720,22 +410,22 @@ def study_approach(configs, thetas, ests, bar) -> dict:
                                                               for _ in configs]}
     for i, c in enumerate(configs):
         cam = c.scene.camera
-        sd = fit(exact_points(c.scene, c.desired), EXACT_N_CTRL)
+        sd = exact_splines(c.scene, c.desired)
         sgn = math.copysign(1.0, c.theta_deg)
         for j, th in enumerate(thetas):
             actual = circular_pose(math.radians(c.phi_d_deg - sgn * th), c.r_des)
-            if not _visible(c.scene, actual):
+            if not accepts(c.scene, actual):
                 continue
             truth = inverse_displacements(cam, actual, c.desired)
             out["dist_m"][i, j] = math.hypot(actual.x - c.desired.x, actual.y - c.desired.y)
             out["de_true_px"][i, j] = abs(1.0 / truth[0]) if truth[0] != 0 else math.inf
-            sa = fit(exact_points(c.scene, actual), EXACT_N_CTRL)
+            sa = exact_splines(c.scene, actual)
             for m in APPROACH_METHODS:
-                r = solve_record(_solver(ests, m, sa, sd, cam), truth, cam.fu)
-                out[m]["err"][i, j] = r["err"]
-                out[m]["success"][i, j] = r["success"]
-                out[m]["time_s"][i, j] = r["time_s"]
-                out[m]["reason"][i][j] = r["reason"]
+                r = timed_score(_solver(ests, m, sa, sd, cam), truth, cam.fu)
+                out[m]["err"][i, j] = r.err
+                out[m]["success"][i, j] = r.success
+                out[m]["time_s"][i, j] = r.time_s
+                out[m]["reason"][i][j] = r.reason
         bar.update(1)
     return out
 
@@ -743,7 +433,7 @@ def study_approach(configs, thetas, ests, bar) -> dict:
 # ----------------------------------------------------------------------------- ratios
 def grid_ratios(g: dict) -> dict:
     """The two grid-vs-NLP ratios, read off the median error-vs-time curve."""
-    med_e = np.median(np.where(np.isnan(g["err"]), FAIL_DEG, g["err"]), axis=0)
+    med_e = np.median(np.where(np.isnan(g["err"]), FAILURE_DEG, g["err"]), axis=0)
     med_t = np.nanmedian(g["time_s"], axis=0)
     nlp_e = float(np.median(g["nlp_err"]))
     nlp_t = float(np.nanmedian(g["nlp_time_s"]))
@@ -810,11 +500,14 @@ def compute(args) -> dict:
     size = QUICK if args.quick else FULL
     camera = default_scene().camera
     t_start = time.perf_counter()
-    general, draws_g = make_configs(size["n_general"], SEED, camera)
-    near, draws_n = make_configs(size["n_near"], SEED + 3, camera, placement="centre")
-    paper_objs, draws_p = make_configs(size["n_paper"], SEED + 2, camera,
-                                       kinds=PAPER_OBJECTS)
-    symmetric, draws_s = make_configs(size["n_symmetric"], SEED + 1, camera, symmetric=True)
+    general, draws_g = make_configurations(size["n_general"], SEED, camera,
+                                           kinds=TARGET_OBJECTS)
+    near, draws_n = make_configurations(size["n_near"], SEED + 3, camera, kinds=TARGET_OBJECTS,
+                                        placement="centre")
+    paper_objs, draws_p = make_configurations(size["n_paper"], SEED + 2, camera,
+                                              kinds=PAPER_OBJECTS)
+    symmetric, draws_s = make_configurations(size["n_symmetric"], SEED + 1, camera,
+                                             kinds=TARGET_OBJECTS, symmetric=True)
     ests = _estimators()
     warm_up(ests, general[0])
     n_traj = len(trajectory(size["traj_frames"]))
@@ -842,8 +535,9 @@ def compute(args) -> dict:
                         ("symmetric", sym)):
         for src in ("exact", "image"):
             for m, rec in block[src].items():
-                summary[name][f"{src}/{m}"] = stats(rec["err"], rec["time_s"], rec["ambiguous"],
-                                                    rec["truth_in_minima"], rec["success"])
+                summary[name][f"{src}/{m}"] = error_summary(
+                    rec["err"], rec["time_s"], rec["ambiguous"], rec["truth_in_minima"],
+                    rec["success"])
     ratios = grid_ratios(grid)
     noise_fits = {k: noise_fit(noise["sigmas_px"], noise[k]) for k in
                   (f"{s}/{m}" for s, m in NOISE_CURVES)}
@@ -879,29 +573,28 @@ def compute(args) -> dict:
     first_order = {name: {m: {**pct(v), "gross_frac": float(np.mean(finite(v) > GROSS_DEG))}
                           for m, v in blk["first_order_deg"].items()}
                    for name, blk in (("near", nea), ("general", gen))}
-    sens_paper = {m: {"median": float(np.median(v)), "p10": float(np.percentile(v, 10)),
-                      "p90": float(np.percentile(v, 90))}
-                  for m, v in pap["sensitivity_deg_per_px"].items()}
+    sens_paper = {m: pct(v) for m, v in pap["sensitivity_deg_per_px"].items()}
     data = {
         "settings": {
             "seed": SEED, "camera": {"fu": camera.fu, "fv": camera.fv, "u0": camera.u0,
                                      "v0": camera.v0, "width": camera.width,
                                      "height": camera.height},
-            "theta_abs_deg": THETA_ABS_DEG, "theta_sign": "random", "p": P_RANGE,
-            "r_des_m": R_DES_M, "floor_depth_m": FLOOR_DEPTH_M,
-            "object_distance_from_desired_m": OBJECT_DISTANCE_M,
+            "theta_abs_deg": RANGES.theta_abs_deg, "theta_sign": "random", "p": RANGES.p,
+            "r_des_m": RANGES.r_des_m, "floor_depth_m": RANGES.floor_depth_m,
+            "object_distance_from_desired_m": RANGES.object_distance_m,
             "object_bearing": "uniform in the desired camera's horizontal field of view",
-            "near_radius_m": NEAR_RADIUS_M,
+            "near_radius_m": RANGES.near_radius_m,
             "near_placement": "uniform in the disc of this radius about the point where "
                               "both optical axes meet (the world origin)",
             "target_set": TARGET_SET,
             "target_objects": TARGET_OBJECTS, "paper_objects": PAPER_OBJECTS,
-            "object_sets_why": OBJECT_SETS_WHY, "rugby_axes_m": RUGBY_AXES_M,
-            "football_axes_m": FOOTBALL_AXES_M, "sphere_radius_m": SPHERE_RADIUS_M,
-            "margin_px": MARGIN_PX, "gap_px": GAP_PX, "min_semi_axis_px": MIN_SEMI_AXIS_PX,
+            "object_sets_why": OBJECT_SETS_WHY, "rugby_axes_m": RANGES.rugby_axes_m,
+            "football_axes_m": RANGES.football_axes_m,
+            "sphere_radius_m": RANGES.sphere_radius_m, "margin_px": RANGES.margin_px,
+            "gap_px": RANGES.gap_px, "min_semi_axis_px": RANGES.min_semi_axis_px,
             "exact_n_ctrl": EXACT_N_CTRL, "exact_samples": EXACT_SAMPLES,
             "image_n_ctrl": "automatic (epiopt.contours.choose_n_ctrl)",
-            "gross_deg": GROSS_DEG, "failure_counts_as_deg": FAIL_DEG,
+            "gross_deg": GROSS_DEG, "failure_counts_as_deg": FAILURE_DEG,
             "grid_default_resolution_deg": GRID_DEFAULT_RES, "sizes": size,
             "acceptance": {"general": len(general) / draws_g, "near": len(near) / draws_n,
                            "paper-objects": len(paper_objs) / draws_p,
@@ -956,7 +649,7 @@ def _met(key: str, value, limit) -> bool:
 def summary_table(data: dict) -> str:
     lines = ["# bench_estimation" + (" (quick)" if data.get("quick") else ""), "",
              f"Error: {data['settings']['error']}; a failed estimate counts as "
-             f"{FAIL_DEG:g} deg; gross = above {GROSS_DEG:g} deg.", "",
+             f"{FAILURE_DEG:g} deg; gross = above {GROSS_DEG:g} deg.", "",
              "| set | contours / method | n | median (deg) | p95 (deg) | gross | failed | "
              "gross, truth among the minima | ambiguous | median time (ms) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -1167,7 +860,7 @@ def plot(data: dict, out: Path) -> None:
         ax.invert_xaxis()
         ax.set_xlabel("theta to the goal along the circle (deg; epipoles -> infinity)")
         ax.legend(fontsize=7)
-    axes[0].set_ylabel(f"median baseline angle error (deg; failure = {FAIL_DEG:g})")
+    axes[0].set_ylabel(f"median baseline angle error (deg; failure = {FAILURE_DEG:g})")
     axes[1].set_ylabel("fraction of successful estimates")
     axes[1].set_ylim(-0.05, 1.05)
     fig.suptitle("the paper's forms (Eq. (9), (11), in w) vs the default form near the goal, "
