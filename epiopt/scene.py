@@ -171,6 +171,30 @@ class _QuadricObject:
         M = self.rotation * self.semi_axes_array[None, :]
         return M @ M.T
 
+    def footprint(self, n: int = 73) -> np.ndarray:
+        """The outline of the object seen from above (world ``(x, y)``, metres).
+
+        The orthographic shadow on the ground plane of ``(x - c)^T A^-1 (x - c) <= 1`` is
+        the ellipse ``(p - c_xy)^T A_xy^-1 (p - c_xy) = 1`` of the 2x2 block ``A_xy`` of the
+        shape matrix (:meth:`shape_matrix`); its points are ``c_xy + L (cos t, sin t)``
+        with the Cholesky factor ``L L^T = A_xy``.
+
+        Parameters
+        ----------
+        n : int
+            Number of points, at ``t`` evenly spaced from 0 to ``2 pi`` inclusive (a
+            closed polygon: the first point is repeated last); at least 3.
+
+        Returns
+        -------
+        ndarray, shape (n, 2)
+        """
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
+            raise SceneError(f"a footprint needs an integer n >= 3 points, got {n!r}")
+        L = np.linalg.cholesky(np.asarray(self.shape_matrix())[:2, :2])
+        t = np.linspace(0.0, 2.0 * math.pi, int(n))
+        return (np.asarray(self.center)[:2, None] + L @ np.vstack([np.cos(t), np.sin(t)])).T
+
     def depth_range(self, pose: PlanarPose) -> tuple[float, float]:
         """Smallest and largest depth (metres, along the optical axis) of the surface."""
         z = np.array([math.cos(pose.alpha), math.sin(pose.alpha), 0.0])

@@ -60,10 +60,13 @@ EXACT_TOL_PX, WRONG_MIN_PX = 1e-6, 0.1
 def line_pixels(rho: float, eta: float, pp) -> list[float]:
     """The line through ``e = (1, 0, rho)`` with label ``eta``, pixel coordinates.
 
-    Centred: ``l = (-rho eta, -1, eta)``; shifted by the principal point.
+    Centred: ``l = (-rho eta, -1, eta)``, the line through ``e`` and the centred point
+    ``(0, eta)`` (:func:`epiopt.plotting.lines.epipolar_line`); shifted by the principal
+    point, not normalised.
     """
-    a, b, c = -rho * eta, -1.0, eta
-    return [a, b, c - a * pp[0] - b * pp[1]]
+    from epiopt.plotting.lines import epipolar_line
+
+    return epipolar_line(rho, (0.0, eta), pp, centred=True, normalise=False).tolist()
 
 
 def line_gap(line, conic_matrix) -> float:
@@ -178,14 +181,13 @@ def compute(args) -> dict:
 
 
 def _draw_line(ax, line, width, height, **kw):
-    a, b, c = line
-    if abs(b) >= abs(a):  # not steep: v as a function of u
-        u = np.array([-0.5, width - 0.5])
-        v = -(a * u + c) / b
-    else:
-        v = np.array([-0.5, height - 0.5])
-        u = -(b * v + c) / a
-    ax.plot(u, v, **kw)
+    from epiopt.plotting.lines import clip_line, image_box
+
+    seg = clip_line(line, image_box(width, height))
+    if seg is not None:  # a line that misses the image is not drawn (its label still is)
+        ax.plot(seg[:, 0], seg[:, 1], **kw)
+    elif kw.get("label"):
+        ax.plot([], [], **kw)
 
 
 def _frame(ax, cam, contours_, title):

@@ -316,6 +316,8 @@ STYLES = {"true": ("#009E73", "-", "true"),
 
 
 def _draw_view(ax, fig_data, col, img):
+    from epiopt.plotting.lines import image_box, tangent_segment
+
     pp = np.array(fig_data["principal_point"])
     w, h = fig_data["size"]
     ax.imshow(img, cmap="gray", vmin=0, vmax=1, extent=(-0.5, w - 0.5, h - 0.5, -0.5))
@@ -327,12 +329,11 @@ def _draw_view(ax, fig_data, col, img):
         rho, tp = ent["rho"][col], ent["tangent_points"][col]
         if tp is None:
             continue
-        # the epipole is far outside the image: draw the tangent lines towards it
-        e = pp + np.array([1.0 / rho if rho != 0 else 1e9, 0.0])
+        # the epipole is far outside the image: the tangent lines across it
         for p in np.array(tp):
-            d = p - e
-            ax.plot(e[0] + np.array([0.0, 1.15]) * d[0], e[1] + np.array([0.0, 1.15]) * d[1],
-                    color=color, ls=ls, lw=1.0)
+            seg = tangent_segment(rho, p, pp, image_box(w, h))
+            if seg is not None:
+                ax.plot(seg[:, 0], seg[:, 1], color=color, ls=ls, lw=1.0)
             ax.plot(*p, "o", color=color, ms=3)
         ax.plot([], [], color=color, ls=ls, label=f"{label}: de = {1 / rho:.0f} px")
     ax.set_xlim(-0.5, w - 0.5)

@@ -195,7 +195,8 @@ def test_overlay_lines_are_tangent_to_the_exact_conics_and_pass_through_the_epip
     """The drawing's computation (no matplotlib): checked against the exact conics."""
     from epiopt.contours import fit_closed_bspline
     from epiopt.estimation import EstimationResult
-    from epiopt.estimation.plotting import clip_line, estimate_overlay
+    from epiopt.plotting.estimate import estimate_overlay
+    from epiopt.plotting.lines import clip_line
 
     scene = default_scene()
     cam, (ra, rd) = truth(ACTUAL_2, DESIRED)

@@ -444,7 +444,7 @@ def format_summary(payload: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     result, inputs, payload = estimate(args)
     if args.plot:
-        from ..estimation.plotting import estimate_overlay, save_estimate_plot
+        from ..plotting.estimate import estimate_overlay, save_estimate_plot
 
         truth = None
         if inputs.truth is not None:

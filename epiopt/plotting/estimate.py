@@ -19,12 +19,11 @@ Computing is separate from drawing:
 
 The tangent lines are the lines through the horizon epipole ``e = (1, 0, rho)``
 (centred homogeneous coordinates, ``rho = 1 / de`` in 1/pixel) and the tangency
-points ``x``: ``l = e x x = (-rho v, rho u - 1, v)``, which stays finite at
-``rho = 0`` (the horizontal lines of an epipole at infinity) and for vertical
-tangents. The tangency points are the estimator's own (``result.tangents``, the
-B-spline parameters at the optimum) when it gives them for both views, otherwise the
-outer tangents of :func:`epiopt.tangents.tangent_parameters` at the estimated
-epipole.
+points ``x`` (:func:`epiopt.plotting.lines.epipolar_line`), clipped to the axes by
+:func:`epiopt.plotting.lines.clip_line`. The tangency points are the estimator's own
+(``result.tangents``, the B-spline parameters at the optimum) when it gives them for
+both views, otherwise the outer tangents of :func:`epiopt.tangents.tangent_parameters`
+at the estimated epipole.
 """
 
 from __future__ import annotations
@@ -38,13 +37,13 @@ import numpy as np
 
 from ..contours import ClosedBSpline
 from ..errors import ContourError, EstimationError
+from ..estimation.result import EstimationResult
 from ..tangents import tangent_parameters
-from .result import EstimationResult
+from .lines import clip_line, epipolar_line
 
 __all__ = [
     "EstimateOverlay",
     "ViewOverlay",
-    "clip_line",
     "estimate_overlay",
     "plot_estimate",
     "save_estimate_plot",
@@ -150,55 +149,6 @@ class EstimateOverlay:
 
 
 # --------------------------------------------------------------------------- compute
-def _line_pixels(rho: float, point_px: np.ndarray, pp: tuple[float, float]) -> np.ndarray:
-    """Line through ``e = (1, 0, rho)`` (centred) and a pixel point, in pixel coordinates."""
-    u, v = point_px[0] - pp[0], point_px[1] - pp[1]
-    a, b, c = -rho * v, rho * u - 1.0, v  # e x (u, v, 1), centred
-    line = np.array([a, b, c - a * pp[0] - b * pp[1]])
-    n = math.hypot(line[0], line[1])
-    return line / n if n > 0 else np.full(3, np.nan)
-
-
-def clip_line(line, box) -> np.ndarray | None:
-    """The segment of a line inside a box, or None when the line misses it.
-
-    Parameters
-    ----------
-    line : (3,) array_like
-        ``(a, b, c)`` with ``a u + b v + c = 0`` (pixels).
-    box : (u_min, u_max, v_min, v_max)
-
-    Returns
-    -------
-    ndarray, shape (2, 2) or None
-        The two end points ``(u, v)``.
-    """
-    a, b, c = (float(x) for x in line)
-    u0, u1, v0, v1 = box
-    if not all(math.isfinite(x) for x in (a, b, c)) or (a == 0 and b == 0):
-        return None
-    pts = []
-    if b != 0:
-        for u in (u0, u1):
-            v = -(a * u + c) / b
-            if v0 - 1e-9 <= v <= v1 + 1e-9:
-                pts.append((u, v))
-    if a != 0:
-        for v in (v0, v1):
-            u = -(b * v + c) / a
-            if u0 - 1e-9 <= u <= u1 + 1e-9:
-                pts.append((u, v))
-    if len(pts) < 2:
-        return None
-    pts = np.array(pts)
-    # the two points farthest apart (corners can be found twice)
-    d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1)
-    i, j = np.unravel_index(int(np.argmax(d)), d.shape)
-    if d[i, j] == 0:
-        return None
-    return pts[[i, j]]
-
-
 def _epipole_px(rho: float, pp) -> tuple[float, float] | None:
     if rho is None or not math.isfinite(rho) or rho == 0.0:
         return None
@@ -307,7 +257,7 @@ def estimate_overlay(result: EstimationResult, splines_a, splines_d, *,
         for k in range(len(splines)):
             for j in range(2):
                 if np.all(np.isfinite(pts[k, j])):
-                    lines[k, j] = _line_pixels(rho, pts[k, j], pp)
+                    lines[k, j] = epipolar_line(rho, pts[k, j], pp)
         trho = true[i]
         views.append(ViewOverlay(
             view=view, image_size=_image_size(image_size, images, i), principal_point=pp,
