@@ -30,23 +30,33 @@ every integrator runs over ``[0, 1]`` with the interval length ``h`` as a parame
 so one integrator per phase serves every step of every run (integrators are built
 once per process and cached, never inside the time loop).
 
-Rules for bad situations (each ends in :attr:`ServoResult.reason` with the time)
----------------------------------------------------------------------------------
+Rules for bad situations (each ends in :attr:`ServoResult.stop_kind`, a
+:class:`~epiopt.records.StopKind`, and in the human-readable :attr:`ServoResult.reason`
+with the time)
+-------------------------------------------------------------------------------------
 * A failed frame (estimator failure, object out of the image, measurement error):
   ``on_failure = "hold"`` keeps the last command (the zero-order hold goes on),
   ``"stop"`` halts the robot until a good frame; after ``max_failed_frames``
-  consecutive failures the run stops. Every failure is listed in
+  consecutive failures the run stops (``FAILED_FRAMES``, or ``NOT_VISIBLE`` when the
+  last one failed because the objects are not in view). Every failure is listed in
   :attr:`ServoResult.events`.
 * Continuous loop: objects leaving the image (when a scene is given and
-  ``check_visibility``) stop the run.
-* The aligned case (both epipoles at the principal point, Section 5) and an infinite
-  or NaN measurement stop the run (no law is defined there).
-* An integrator failure, a non-finite state or a distance to the goal above
-  ``max_distance_m`` stop the run ("diverged").
-* The goal not reached within ``duration_s``: the run completes with
-  ``converged = False`` and the final errors in the reason.
+  ``check_visibility``) stop the run (``NOT_VISIBLE``).
+* The aligned case (both epipoles at the principal point, Section 5: ``ALIGNED``), an
+  infinite (``EPIPOLE_AT_PRINCIPAL_POINT``) or NaN (``NAN_MEASUREMENT``) measurement
+  stop the run (no law is defined there).
+* An integrator failure (``INTEGRATOR_FAILED``, or ``EPIPOLE_AT_PRINCIPAL_POINT`` when
+  the last state it reached has an epipole there), a non-finite state (``NON_FINITE``)
+  or a distance to the goal above ``max_distance_m`` (``DIVERGED``) stop the run.
+* The goal not reached within ``duration_s``: the run completes (``COMPLETED``, or
+  ``STALLED`` when the robot is at rest) with ``converged = False`` and the final
+  errors in the reason.
 * Malformed parameters, gains of the wrong sign: :class:`~epiopt.errors.ScenarioError`
   before the run starts.
+
+The measurement models are in :mod:`epiopt.measurement`, the records
+(:class:`~epiopt.records.ServoResult`, :class:`~epiopt.records.Frame`) in
+:mod:`epiopt.records`, the drawings of a run in :mod:`epiopt.plotting.servo`.
 """
 
 from __future__ import annotations
@@ -54,9 +64,8 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, runtime_checkable
 
 import casadi as ca
 import numpy as np
@@ -75,22 +84,33 @@ from .control import (
     unknown_radius_velocity,
 )
 from .errors import DegenerateGeometryError, EpioptError, ScenarioError, SceneError
-from .geometry import Camera, PlanarPose
-from .jsonio import json_float
+from .geometry import PlanarPose
+
+# the measurement models and the run's records live in their own modules; their names
+# stay importable from here
+from .measurement import (
+    ContourMeasurement,
+    IdealSampledMeasurement,
+    ImageMeasurement,
+    Measurement,
+    MeasurementModel,
+    make_measurement,
+)
+from .records import Frame, ServoResult, StopKind
 from .scenario import NORMALISED_CAMERA, Scenario, ServoParams, load_scenario
 
 __all__ = [
     "STATE_NAMES",
-    "IdealSampledMeasurement",
     "ContourMeasurement",
+    "Frame",
+    "IdealSampledMeasurement",
     "ImageMeasurement",
     "IntegratorOptions",
     "Measurement",
     "MeasurementModel",
     "ServoResult",
-    "animate_result",
+    "StopKind",
     "make_measurement",
-    "plot_trajectory",
     "simulate",
 ]
 
@@ -216,396 +236,6 @@ def _outputs_function(phase: str, law: str, continuous: bool, sat_v: bool,
                        ["s", "p"], ["out"])
 
 
-# ---------------------------------------------------------------- measurements
-
-@dataclass
-class Measurement:
-    """One measurement of the inverse epipole displacements.
-
-    Attributes
-    ----------
-    rho_a, rho_d : float
-        ``1/de_a``, ``1/de_d`` in 1/pixel (0: epipole at infinity; infinite: epipole at
-        the principal point). NaN when ``success`` is False.
-    success : bool
-    reason : str
-        Why the measurement failed (empty on success).
-    time_s : float
-        Computation time, seconds.
-    details : dict
-        Model-specific information (JSON-ready).
-    """
-
-    rho_a: float
-    rho_d: float
-    success: bool = True
-    reason: str = ""
-    time_s: float = 0.0
-    details: dict = field(default_factory=dict)
-
-    @property
-    def m_a(self) -> float:
-        return self.rho_a + self.rho_d
-
-    @property
-    def m_s(self) -> float:
-        return self.rho_a - self.rho_d
-
-    @classmethod
-    def failure(cls, reason: str, **details) -> Measurement:
-        return cls(math.nan, math.nan, False, reason, details=details)
-
-    def to_dict(self) -> dict:
-        return {"rho_a": json_float(self.rho_a), "rho_d": json_float(self.rho_d),
-                "success": self.success, "reason": self.reason, "time_s": self.time_s,
-                "details": self.details}
-
-
-@runtime_checkable
-class MeasurementModel(Protocol):
-    """What the sampled loop needs from a measurement: ``measure(pose) -> Measurement``.
-
-    The desired view is fixed when the model is made; ``measure`` is called once per
-    camera frame with the robot's true pose (``PlanarPose``, numeric) and must not
-    raise for a bad view: it returns ``Measurement.failure(reason)``.
-    """
-
-    def measure(self, pose: PlanarPose) -> Measurement: ...
-
-
-class IdealSampledMeasurement:
-    """Exact epipoles at the frames, with optional noise and principal-point error.
-
-    Parameters
-    ----------
-    camera : Camera
-    desired : PlanarPose
-    pixel_noise_px : float
-        Standard deviation of the error of each epipole's *direction*, expressed in
-        pixels at the principal point: the direction of the other centre seen from
-        the camera is turned by ``N(0, (sigma / fu)^2)`` radians. (Additive noise on
-        ``de`` itself would vanish at the goal, where ``de`` is infinite; a direction
-        error of this size is what a contour-based estimate near the image centre has.)
-    principal_point_error_px : float
-        The controller assumes ``u0 + error``: ``de_measured = de - error``, so
-        ``rho_measured = rho / (1 - error rho)``. (It does not move the goal, where
-        both ``rho`` are 0.)
-    seed : int or None
-        Seed of the noise generator.
-    scene : epiopt.scene.Scene, optional
-        With ``check_visibility``, a frame fails when an object is not fully in the
-        image (or is behind the camera, or objects overlap).
-    """
-
-    name = "ideal-sampled"
-
-    def __init__(self, camera: Camera, desired: PlanarPose, *, pixel_noise_px: float = 0.0,
-                 principal_point_error_px: float = 0.0, seed: int | None = 0, scene=None,
-                 check_visibility: bool = True, margin_px: float = 1.0) -> None:
-        self.camera = camera
-        self.desired = desired
-        self.sigma = float(pixel_noise_px) / camera.fu
-        self.du0 = float(principal_point_error_px)
-        self.rng = np.random.default_rng(seed)
-        self.scene = scene
-        self.check_visibility = bool(check_visibility) and scene is not None
-        self.margin_px = margin_px
-
-    def _rho(self, x: float, z: float) -> float:
-        if self.sigma > 0:
-            eps = self.rng.normal(0.0, self.sigma)
-            x, z = x * math.cos(eps) + z * math.sin(eps), z * math.cos(eps) - x * math.sin(eps)
-        # de_measured = fu x / z - du0
-        return geo.inverse_displacement(x, z, self.camera.fu, u0_error=self.du0)
-
-    def measure(self, pose: PlanarPose) -> Measurement:
-        t0 = time.perf_counter()
-        if self.check_visibility:
-            try:
-                vis = self.scene.visibility(pose, margin=self.margin_px)
-            except SceneError as exc:
-                return Measurement.failure(f"object not visible: {exc}")
-            if not vis.ok:
-                return Measurement.failure("object not visible: " + "; ".join(vis.problems))
-        try:
-            (xa, za), (xd, zd) = geo.baseline_in_camera(pose, self.desired)
-        except DegenerateGeometryError:
-            # at the goal's position: no baseline, no epipoles; report both at infinity
-            # (rho = 0, the limit of the goal), so that the commands vanish
-            return Measurement(0.0, 0.0, True, "", time.perf_counter() - t0,
-                               {"coincident_centres": True})
-        ra, rd = self._rho(xa, za), self._rho(xd, zd)
-        return Measurement(ra, rd, True, "", time.perf_counter() - t0)
-
-
-def _missing(what: str, exc: Exception) -> ScenarioError:
-    return ScenarioError(
-        f"measurement needs {what}, which is not available yet ({type(exc).__name__}: {exc}); "
-        "use measurement = 'ideal' or 'ideal-sampled'")
-
-
-class ContourMeasurement:
-    """Vision pipeline on exact contours: conics -> points -> B-splines -> estimator.
-
-    The desired view's splines are fitted once; each frame samples the exact apparent
-    contours (:meth:`epiopt.scene.Scene.apparent_contours`), fits closed B-splines
-    (:func:`epiopt.contours.fit_closed_bspline`) and solves the epipole NLP
-    (:class:`epiopt.estimation.EpipoleEstimator`, built once), warm-started from the
-    previous frame.
-
-    Raises
-    ------
-    ScenarioError
-        if the contour or estimation modules are not available, naming what is
-        missing.
-    """
-
-    name = "contours"
-
-    def __init__(self, scene, desired: PlanarPose, *, n_ctrl: int | None = None,
-                 n_points: int = 256, check_visibility: bool = True,
-                 estimator_kwargs: dict | None = None,
-                 principal_point_error_px: float = 0.0) -> None:
-        try:
-            from .contours import fit_closed_bspline
-        except ImportError as exc:
-            raise _missing("epiopt.contours.fit_closed_bspline", exc) from None
-        try:
-            from .estimation import EpipoleEstimator
-        except ImportError as exc:
-            raise _missing("epiopt.estimation.EpipoleEstimator", exc) from None
-        if scene is None:
-            raise ScenarioError("the contours measurement needs a scene with objects")
-        self.scene = scene
-        self.fit = fit_closed_bspline
-        self.n_ctrl = n_ctrl
-        self.n_points = n_points
-        self.check_visibility = check_visibility
-        # the principal point the robot assumes: off by principal_point_error_px in u0
-        u0, v0 = scene.camera.principal_point
-        self.principal_point = (u0 + float(principal_point_error_px), v0)
-        try:
-            self.splines_d = self._splines(desired)
-        except EpioptError as exc:
-            raise ScenarioError(f"the desired view cannot be used: {exc}") from None
-        kwargs = dict(estimator_kwargs or {})
-        if n_ctrl is not None:
-            kwargs.setdefault("n_ctrl", n_ctrl)
-        self.estimator = EpipoleEstimator(len(scene.objects), **kwargs)
-        self.previous = None
-
-    def _conics(self, pose: PlanarPose):
-        if self.check_visibility:
-            return self.scene.check_visible(pose)
-        return self.scene.apparent_contours(pose)
-
-    def _splines(self, pose: PlanarPose):
-        conics = self._conics(pose)
-        return [self.fit(c.sample(self.n_points), n_ctrl=self.n_ctrl) for c in conics]
-
-    def _estimate(self, splines_a) -> Measurement:
-        t0 = time.perf_counter()
-        res = self.estimator.solve(splines_a, self.splines_d, self.principal_point,
-                                   warm_start=self.previous)
-        dt = time.perf_counter() - t0
-        if not res.success:
-            return Measurement(math.nan, math.nan, False,
-                               f"estimator failed: {res.reason}", dt)
-        self.previous = res
-        details = {"objective": json_float(getattr(res, "objective", math.nan)),
-                   "ambiguous": bool(getattr(res, "ambiguous", False))}
-        return Measurement(float(res.rho_a), float(res.rho_d), True, "", dt, details)
-
-    def measure(self, pose: PlanarPose) -> Measurement:
-        try:
-            splines_a = self._splines(pose)
-        except EpioptError as exc:
-            return Measurement.failure(f"contours: {exc}")
-        try:
-            return self._estimate(splines_a)
-        except EpioptError as exc:
-            return Measurement.failure(f"estimator: {exc}")
-
-
-class ImageMeasurement(ContourMeasurement):
-    """Vision pipeline on rendered images: render -> extract -> match -> fit -> estimate.
-
-    Uses :func:`epiopt.imaging.render`, :func:`epiopt.imaging.extract_contours` and
-    :func:`epiopt.imaging.match_contours` for both views (the desired image once).
-    """
-
-    name = "image"
-
-    def __init__(self, scene, desired: PlanarPose, *, supersample: int = 4,
-                 noise_sigma: float = 0.0, seed: int | None = 0, **kwargs) -> None:
-        try:
-            from .imaging import extract_contours, match_contours, render
-        except ImportError as exc:
-            raise _missing("epiopt.imaging (render, extract_contours, match_contours)",
-                           exc) from None
-        self.render, self.extract, self.match = render, extract_contours, match_contours
-        self.supersample, self.noise_sigma = supersample, noise_sigma
-        self.rng = np.random.default_rng(seed)
-        self.contours_d = None
-        super().__init__(scene, desired, **kwargs)
-
-    def _contours(self, pose: PlanarPose):
-        if self.check_visibility:
-            self.scene.check_visible(pose)
-        seed = int(self.rng.integers(2**31))
-        image = self.render(self.scene, pose, supersample=self.supersample,
-                            noise_sigma=self.noise_sigma, seed=seed)
-        return self.extract(image)
-
-    def _splines(self, pose: PlanarPose):
-        contours = self._contours(pose)
-        if self.contours_d is None:  # the desired view (first call)
-            self.contours_d = contours
-            return [self.fit(c, n_ctrl=self.n_ctrl) for c in contours]
-        pairs = self.match(contours, self.contours_d)
-        if len(pairs) != len(self.contours_d):
-            raise EpioptError(f"matched {len(pairs)} of {len(self.contours_d)} contours")
-        by_d = {j: i for i, j in pairs}
-        return [self.fit(contours[by_d[j]], n_ctrl=self.n_ctrl)
-                for j in range(len(self.contours_d))]
-
-
-def make_measurement(name: str, scenario: Scenario) -> MeasurementModel:
-    """The measurement model a scenario names (``"ideal-sampled"``, ``"contours"``, ``"image"``)."""
-    p = scenario.params
-    if name in ("ideal", "ideal-sampled"):
-        return IdealSampledMeasurement(
-            scenario.camera, p.desired, pixel_noise_px=p.pixel_noise_px,
-            principal_point_error_px=p.principal_point_error_px, seed=p.seed,
-            scene=scenario.scene, check_visibility=p.check_visibility)
-    if name == "contours":
-        return ContourMeasurement(scenario.scene, p.desired, n_ctrl=p.n_ctrl,
-                                  check_visibility=p.check_visibility,
-                                  estimator_kwargs=p.estimator,
-                                  principal_point_error_px=p.principal_point_error_px)
-    if name == "image":
-        return ImageMeasurement(scenario.scene, p.desired, n_ctrl=p.n_ctrl,
-                                check_visibility=p.check_visibility,
-                                supersample=p.render_supersample,
-                                noise_sigma=p.render_noise_sigma, seed=p.seed,
-                                estimator_kwargs=p.estimator,
-                                principal_point_error_px=p.principal_point_error_px)
-    raise ScenarioError(f"unknown measurement {name!r}")
-
-
-# ---------------------------------------------------------------- results
-
-@dataclass
-class ServoResult:
-    """The outcome of one closed-loop run.
-
-    Attributes
-    ----------
-    times : (N,) seconds of the recorded samples.
-    poses : (N, 3) ``[x m, y m, alpha rad]`` at the samples (world frame).
-    phases : list of str, the phase at each sample.
-    controls : (N, 3) commanded robot velocity ``[u_x m/s, u_y m/s, omega rad/s]``.
-    states : (N, 3) controller states ``[r_hat m, psi rad, integral]``.
-    measurement_times : (M,) seconds; measurements : (M, 2) ``[rho_a, rho_d]`` in 1/pixel
-        as the controller saw them (continuous loop: at the samples; sampled loop: at
-        the frames, NaN for a failed frame).
-    frames : list of dict, one per camera frame of the sampled loop (time, pose,
-        measurement, phase, whether it was used).
-    events : list of dict ``{"t": s, "kind": str, "message": str}``.
-    loop : ``"continuous"`` or ``"sampled"``.
-    success : bool, the run ended normally (False: stopped by a rule, see ``reason``).
-    converged : bool, the final pose is within the tolerances.
-    reason : str, how the run ended.
-    stop_time_s : float or None, when a stop rule fired.
-    time_to_converge_s : float or None, first time after which the error stays within
-        the tolerances.
-    phase_switch_s : float or None, when the circular phase started.
-    position_error_m, orientation_error_deg : final errors.
-    desired : ``[x, y, alpha rad]``; name : scenario name; wall_time_s : float.
-    """
-
-    times: np.ndarray
-    poses: np.ndarray
-    phases: list
-    controls: np.ndarray
-    states: np.ndarray
-    measurement_times: np.ndarray
-    measurements: np.ndarray
-    frames: list
-    events: list
-    loop: str
-    success: bool
-    converged: bool
-    reason: str
-    stop_time_s: float | None
-    time_to_converge_s: float | None
-    phase_switch_s: float | None
-    position_error_m: float
-    orientation_error_deg: float
-    desired: np.ndarray
-    tolerances: dict
-    name: str = ""
-    measurement: str = ""
-    wall_time_s: float = 0.0
-
-    @property
-    def final_pose(self) -> np.ndarray:
-        """``[x m, y m, alpha rad]`` at the end of the run."""
-        return self.poses[-1]
-
-    @property
-    def position_errors(self) -> np.ndarray:
-        return np.hypot(self.poses[:, 0] - self.desired[0], self.poses[:, 1] - self.desired[1])
-
-    @property
-    def orientation_errors_deg(self) -> np.ndarray:
-        return np.degrees(np.abs(np.angle(np.exp(1j * (self.poses[:, 2] - self.desired[2])))))
-
-    def to_dict(self, trajectory: bool = False) -> dict:
-        """A JSON-ready summary (``trajectory=True`` adds the sampled arrays)."""
-        fp = self.final_pose
-        d = {
-            "name": self.name,
-            "measurement": self.measurement,
-            "loop": self.loop,
-            "final_pose": [float(fp[0]), float(fp[1]), math.degrees(float(fp[2]))],
-            "desired_pose": [float(self.desired[0]), float(self.desired[1]),
-                             math.degrees(float(self.desired[2]))],
-            "position_error_m": json_float(self.position_error_m),
-            "orientation_error_deg": json_float(self.orientation_error_deg),
-            "converged": bool(self.converged),
-            "success": bool(self.success),
-            "time_to_converge_s": json_float(self.time_to_converge_s),
-            "phase_switch_s": json_float(self.phase_switch_s),
-            "stop_time_s": json_float(self.stop_time_s),
-            "frames": len(self.frames) if self.loop == "sampled" else 0,
-            "samples": int(len(self.times)),
-            "failed_frames": sum(1 for f in self.frames if not f["success"]),
-            "reason": self.reason,
-            "events": self.events,
-            "tolerances": self.tolerances,
-            "duration_s": float(self.times[-1]) if len(self.times) else 0.0,
-            "wall_time_s": self.wall_time_s,
-        }
-        if trajectory:
-            d["trajectory"] = {
-                "t": self.times.tolist(),
-                "x": self.poses[:, 0].tolist(), "y": self.poses[:, 1].tolist(),
-                "alpha_deg": np.degrees(self.poses[:, 2]).tolist(),
-                "phase": list(self.phases),
-                "u_x": self.controls[:, 0].tolist(), "u_y": self.controls[:, 1].tolist(),
-                "omega": self.controls[:, 2].tolist(),
-                "r_hat": self.states[:, 0].tolist(), "psi": self.states[:, 1].tolist(),
-            }
-            d["measurements"] = {
-                "t": self.measurement_times.tolist(),
-                "rho_a": [json_float(v) for v in self.measurements[:, 0]],
-                "rho_d": [json_float(v) for v in self.measurements[:, 1]],
-            }
-            d["frame_log"] = self.frames
-        return d
-
-
 # ---------------------------------------------------------------- the runner
 
 class _Recorder:
@@ -616,7 +246,7 @@ class _Recorder:
         self.u: list[np.ndarray] = []
         self.mt: list[float] = []
         self.m: list[tuple[float, float]] = []
-        self.frames: list[dict] = []
+        self.frames: list[Frame] = []
         self.events: list[dict] = []
 
     def sample(self, t: float, s: np.ndarray, phase: str, u) -> None:
@@ -634,11 +264,13 @@ class _Recorder:
 
 
 class _Stop(Exception):
-    """Internal: a stop rule fired (``state``: the last good state, if known)."""
+    """Internal: a run ended early (``state``: the last good state, if known)."""
 
-    def __init__(self, t: float, message: str, state: np.ndarray | None = None) -> None:
+    def __init__(self, t: float, kind: StopKind, message: str,
+                 state: np.ndarray | None = None) -> None:
         super().__init__(message)
         self.t = t
+        self.kind = kind
         self.message = message
         self.state = state
 
@@ -699,8 +331,9 @@ class _Run:
             first = str(exc).strip().splitlines()
             msg = next((ln for ln in first if "CV_" in ln or "failed" in ln.lower()),
                        first[-1] if first else "")
-            raise _Stop(t0, f"the integrator failed between t = {t0:.4g} s and "
-                        f"{t0 + h:.4g} s ({phase} phase): {msg.strip()[:160]}") from None
+            raise _Stop(t0, StopKind.INTEGRATOR_FAILED,
+                        f"the integrator failed between t = {t0:.4g} s and {t0 + h:.4g} s "
+                        f"({phase} phase): {msg.strip()[:160]}") from None
         return out.reshape(len(STATE_NAMES), n_out)
 
     # phase changes -----------------------------------------------------
@@ -719,11 +352,11 @@ class _Run:
     # checks --------------------------------------------------------------
     def check_state(self, t: float, s: np.ndarray) -> None:
         if not np.all(np.isfinite(s)):
-            raise _Stop(t, f"the state became non-finite at t = {t:.4g} s")
+            raise _Stop(t, StopKind.NON_FINITE, f"the state became non-finite at t = {t:.4g} s")
         dist = math.hypot(s[0] - self.p.desired.x, s[1] - self.p.desired.y)
         if dist > self.p.max_distance_m:
-            raise _Stop(t, f"diverged: {dist:.3g} m from the goal at t = {t:.4g} s "
-                        f"(max_distance_m = {self.p.max_distance_m})")
+            raise _Stop(t, StopKind.DIVERGED, f"diverged: {dist:.3g} m from the goal at "
+                        f"t = {t:.4g} s (max_distance_m = {self.p.max_distance_m})")
 
     def ideal_measure(self, s: np.ndarray) -> tuple[float, float] | None:
         """Exact ``(rho_a, rho_d)`` at a state (None at the goal itself)."""
@@ -735,14 +368,16 @@ class _Run:
     def check_measures(self, t: float, rho_a: float, rho_d: float) -> None:
         if not (math.isfinite(rho_a) and math.isfinite(rho_d)):
             if math.isnan(rho_a) or math.isnan(rho_d):
-                raise _Stop(t, f"the measurement is NaN at t = {t:.4g} s")
+                raise _Stop(t, StopKind.NAN_MEASUREMENT,
+                            f"the measurement is NaN at t = {t:.4g} s")
             if is_aligned(rho_a, rho_d, self.aligned_tol):
-                raise _Stop(t, self._aligned_message(t))
-            raise _Stop(t, f"an epipole is at the principal point at t = {t:.4g} s "
-                        "(the other centre on this camera's optical axis): m_a and m_s are "
-                        "infinite and the laws undefined")
+                raise _Stop(t, StopKind.ALIGNED, self._aligned_message(t))
+            raise _Stop(t, StopKind.EPIPOLE_AT_PRINCIPAL_POINT,
+                        f"an epipole is at the principal point at t = {t:.4g} s (the other "
+                        "centre on this camera's optical axis): m_a and m_s are infinite "
+                        "and the laws undefined")
         if is_aligned(rho_a, rho_d, self.aligned_tol):
-            raise _Stop(t, self._aligned_message(t))
+            raise _Stop(t, StopKind.ALIGNED, self._aligned_message(t))
 
     def _aligned_message(self, t: float) -> str:
         return (f"aligned case at t = {t:.4g} s: both epipoles within {self.aligned_tol:.3g} px "
@@ -757,10 +392,11 @@ class _Run:
         try:
             vis = scene.visibility(PlanarPose(*s[:3]))
         except SceneError as exc:
-            raise _Stop(t, f"objects left the field of view at t = {t:.4g} s: {exc}") from None
+            raise _Stop(t, StopKind.NOT_VISIBLE,
+                        f"objects left the field of view at t = {t:.4g} s: {exc}") from None
         if not vis.ok:
-            raise _Stop(t, f"objects left the field of view at t = {t:.4g} s: "
-                        + "; ".join(vis.problems))
+            raise _Stop(t, StopKind.NOT_VISIBLE, f"objects left the field of view at "
+                        f"t = {t:.4g} s: " + "; ".join(vis.problems))
 
     def errors(self, s) -> tuple[float, float]:
         d = self.p.desired
@@ -773,8 +409,9 @@ class _Run:
         return pos <= self.p.tol_position_m and head <= self.p.tol_heading_deg
 
 
-def _continuous_loop(run: _Run, bar) -> None:
-    """Ideal measurements inside the ODE; switch located by bisection."""
+def _continuous_loop(run: _Run, bar) -> StopKind | None:
+    """Ideal measurements inside the ODE; switch located by bisection (returns as
+    :func:`_sampled_loop`)."""
     p, rec, opt = run.p, run.rec, run.options
     T = p.duration_s
     dt = T / max(1, math.ceil(T * p.output_rate_hz - 1e-9))
@@ -782,7 +419,7 @@ def _continuous_loop(run: _Run, bar) -> None:
     rec.sample(t, s, "idle", (0.0, 0.0, 0.0))  # replaced below once the phase is known
     m = run.ideal_measure(s)
     if m is None:
-        raise _Stop(0.0, "the initial pose is the goal")
+        raise _Stop(0.0, StopKind.GOAL_AT_START, "the initial pose is the goal")
     rec.measurement(t, *m)
     run.check_measures(0.0, *m)
     run.check_visible(0.0, s)
@@ -815,7 +452,7 @@ def _continuous_loop(run: _Run, bar) -> None:
             run.check_state(tj, sj)
             m = run.ideal_measure(sj)
             if m is None:
-                raise _Stop(tj, "reached the goal exactly")
+                raise _Stop(tj, StopKind.GOAL_REACHED, "reached the goal exactly")
             run.check_measures(tj, *m)
             run.check_visible(tj, sj)
             m_a, m_s = m[0] + m[1], m[0] - m[1]
@@ -838,7 +475,7 @@ def _continuous_loop(run: _Run, bar) -> None:
             t, s = tj, sj
             if p.stop_on_converged and run.within_tolerance(sj):
                 bar.update(bar.total - bar.n)
-                return
+                return StopKind.CONVERGED
         bar.update(min(bar.total, t) - bar.n)
         if pending is not None:
             if pending.state is not None and pending.t > t:
@@ -848,6 +485,7 @@ def _continuous_loop(run: _Run, bar) -> None:
                 if m_fail is not None:
                     rec.measurement(pending.t, *m_fail)
             raise pending
+    return None
 
 
 def _locate_failure(run: _Run, phase: str, s0: np.ndarray, t0: float, dt: float,
@@ -867,16 +505,18 @@ def _locate_failure(run: _Run, phase: str, s0: np.ndarray, t0: float, dt: float,
         return exc
     t_fail = t0 + lo * dt
     hint = ""
+    kind = StopKind.INTEGRATOR_FAILED
     m = run.ideal_measure(s_lo)
     if m is not None and not any(math.isnan(v) for v in m):
         de = [1.0 / v if v != 0 else math.inf for v in m]
         hint = (f"; last reached t = {t_fail:.6g} s with de_a = {de[0]:.3g} px, "
                 f"de_d = {de[1]:.3g} px")
         if min(abs(d) for d in de) < 0.05 * run.camera.fu:
+            kind = StopKind.EPIPOLE_AT_PRINCIPAL_POINT  # what made the integrator fail
             hint += (" (an epipole at the principal point: the other centre is on this "
                      "camera's optical axis, where m_a and m_s are infinite)")
-    return _Stop(t_fail, f"the integrator failed at t = {t_fail:.6g} s ({phase} phase){hint}",
-                 s_lo)
+    return _Stop(t_fail, kind,
+                 f"the integrator failed at t = {t_fail:.6g} s ({phase} phase){hint}", s_lo)
 
 
 def _locate_switch(run: _Run, t0: float, s0: np.ndarray, dt: float) -> tuple[float, np.ndarray]:
@@ -896,8 +536,23 @@ def _locate_switch(run: _Run, t0: float, s0: np.ndarray, dt: float) -> tuple[flo
     return t0 + hi * dt, s_hi
 
 
-def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> None:
-    """Measurements at the frames, commands held (zero-order hold), optional latency."""
+def _frame(k: int, t: float, s: np.ndarray, meas: Measurement,
+           exact: tuple[float, float] | None, phase: str, used: bool) -> Frame:
+    """The record of frame ``k`` (``exact``: the true rho pair, None at the goal)."""
+    return Frame(index=k, t=float(t), pose=PlanarPose(*(float(v) for v in s[:3])),
+                 rho_a=float(meas.rho_a), rho_d=float(meas.rho_d), success=bool(meas.success),
+                 reason=meas.reason, phase=phase, used=used,
+                 rho_exact=(math.nan, math.nan) if exact is None
+                 else (float(exact[0]), float(exact[1])),
+                 measure_time_s=float(meas.time_s))
+
+
+def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
+    """Measurements at the frames, commands held (zero-order hold), optional latency.
+
+    Returns ``StopKind.CONVERGED`` when ``stop_on_converged`` ended the run, None at the
+    end of the duration; raises :class:`_Stop` for a stop rule.
+    """
     p, rec, opt = run.p, run.rec, run.options
     T, L = p.duration_s, p.latency_s
     period = 1.0 / p.frame_rate_hz
@@ -946,17 +601,13 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> None:
             except EpioptError as exc:  # a model that raises is treated as a failed frame
                 meas = Measurement.failure(f"{type(exc).__name__}: {exc}")
             rec.measurement(t, meas.rho_a, meas.rho_d)
-            frame = {"k": k, "t": float(t), "pose": [float(s[0]), float(s[1]),
-                                                     math.degrees(float(s[2]))],
-                     "rho_a": json_float(meas.rho_a), "rho_d": json_float(meas.rho_d),
-                     "success": bool(meas.success), "reason": meas.reason,
-                     "time_s": float(meas.time_s)}
+            exact = run.ideal_measure(s)  # the truth at the frame, for the record
             ok = meas.success and not (math.isnan(meas.rho_a) or math.isnan(meas.rho_d))
             if ok:
                 try:
                     run.check_measures(t, meas.rho_a, meas.rho_d)
                 except _Stop:
-                    rec.frames.append(frame | {"phase": run.supervisor.phase})
+                    rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
                     raise
                 failures = 0
                 new_phase = run.supervisor.update(t, meas.m_a, meas.m_s)
@@ -967,15 +618,15 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> None:
                 reason = meas.reason or "measurement failed"
                 rec.event(t, "frame_failed", f"frame {k}: {reason}")
                 if failures >= p.max_failed_frames:
-                    rec.frames.append(frame | {"phase": run.supervisor.phase})
-                    raise _Stop(t, f"{failures} consecutive failed frames (last at t = "
-                                f"{t:.4g} s: {reason})")
+                    rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
+                    why = StopKind.NOT_VISIBLE if meas.not_visible else StopKind.FAILED_FRAMES
+                    raise _Stop(t, why, f"{failures} consecutive failed frames (last at "
+                                f"t = {t:.4g} s: {reason})")
                 if p.on_failure == "hold":
                     command = last_good if last_good is not None else ("idle", 0.0, 0.0)
                 else:
                     command = ("idle", 0.0, 0.0)
-            frame["phase"] = command[0]
-            rec.frames.append(frame)
+            rec.frames.append(_frame(k, t, s, meas, exact, command[0], ok))
             commands[k] = command
             if L == 0.0:
                 kind = "apply"
@@ -992,7 +643,8 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> None:
             if rec.t and rec.t[-1] == t and rec.phase[-1] == "idle":
                 rec.phase[-1] = active[0]  # the sample at this instant starts the command
             if p.stop_on_converged and run.within_tolerance(s):
-                return
+                return StopKind.CONVERGED
+    return None
 
 
 def _as_scenario(obj) -> Scenario:
@@ -1058,24 +710,24 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
 
     t0 = time.perf_counter()
     stop: _Stop | None = None
+    early: StopKind | None = None
     with tqdm(total=p.duration_s, disable=quiet, unit="s", leave=False,
               desc=scenario.name or "simulate", bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s"
               ) as bar:
         try:
-            if sampled:
-                _sampled_loop(run, model, bar)
-            else:
-                _continuous_loop(run, bar)
+            early = _sampled_loop(run, model, bar) if sampled else _continuous_loop(run, bar)
         except _Stop as exc:
             stop = exc
             run.rec.event(exc.t, "stop", exc.message)
-    return _finish(run, stop, "sampled" if sampled else "continuous",
+    return _finish(run, stop, early, "sampled" if sampled else "continuous",
                    getattr(model, "name", p.measurement if not sampled else "custom"),
                    time.perf_counter() - t0)
 
 
-def _finish(run: _Run, stop: _Stop | None, loop: str, measurement: str,
-            wall: float) -> ServoResult:
+def _finish(run: _Run, stop: _Stop | None, early: StopKind | None, loop: str,
+            measurement: str, wall: float) -> ServoResult:
+    """The result of a run that ended by ``stop`` (a rule), ``early`` (stop_on_converged)
+    or, when both are None, at the end of its duration."""
     rec, p = run.rec, run.p
     times = np.array(rec.t)
     S = np.array(rec.s).reshape(-1, len(STATE_NAMES))
@@ -1085,15 +737,15 @@ def _finish(run: _Run, stop: _Stop | None, loop: str, measurement: str,
     pos_err = np.hypot(poses[:, 0] - d.x, poses[:, 1] - d.y)
     head_err = np.degrees(np.abs(np.angle(np.exp(1j * (poses[:, 2] - d.alpha)))))
     within = (pos_err <= p.tol_position_m) & (head_err <= p.tol_heading_deg)
-    at_goal_exactly = stop is not None and stop.message in (
-        "the initial pose is the goal", "reached the goal exactly")
+    kind = stop.kind if stop is not None else (early or StopKind.COMPLETED)
+    at_goal_exactly = kind.at_goal
     converged = bool(within[-1]) or at_goal_exactly
     t_conv = None
     if converged:
         outside = np.nonzero(~within)[0]
         t_conv = float(times[0]) if outside.size == 0 else (
             float(times[outside[-1] + 1]) if outside[-1] + 1 < len(times) else float(times[-1]))
-    success = stop is None or at_goal_exactly
+    success = kind.ended_normally
     tol = {"position_m": p.tol_position_m, "heading_deg": p.tol_heading_deg}
     final = f"final error {pos_err[-1]:.3g} m, {head_err[-1]:.3g} deg"
     if stop is not None and not at_goal_exactly:
@@ -1107,6 +759,7 @@ def _finish(run: _Run, stop: _Stop | None, loop: str, measurement: str,
         reason = f"not converged within the duration ({p.duration_s:g} s): {final}"
         u = np.array(rec.u[-1]) if rec.u else np.zeros(3)
         if np.all(np.abs(u) < 1e-9) and rec.m and all(math.isfinite(v) for v in rec.m[-1]):
+            kind = StopKind.STALLED
             ra, rd = rec.m[-1]
             scale = max(abs(ra), abs(rd), 1e-300)
             same_heading = head_err[-1] <= p.tol_heading_deg
@@ -1127,195 +780,9 @@ def _finish(run: _Run, stop: _Stop | None, loop: str, measurement: str,
         times=times, poses=poses, phases=list(rec.phase), controls=controls,
         states=S[:, 3:], measurement_times=np.array(rec.mt), measurements=m,
         frames=rec.frames, events=rec.events, loop=loop, success=success,
-        converged=converged, reason=reason,
+        converged=converged, reason=reason, stop_kind=kind,
         stop_time_s=None if stop is None else float(stop.t),
         time_to_converge_s=t_conv, phase_switch_s=run.phase_switch,
         position_error_m=float(pos_err[-1]), orientation_error_deg=float(head_err[-1]),
         desired=desired, tolerances=tol, name=run.scenario.name, measurement=measurement,
         wall_time_s=wall)
-
-
-# ---------------------------------------------------------------- drawing (separate from compute)
-
-_PHASE_COLOURS = {"idle": "0.6", "translation": "#0072B2", "circular": "#D55E00",
-                  "circular_unknown": "#009E73"}
-
-
-def _footprints(scene):
-    """``(xy (n, 2) polygon)`` of each object's outline seen from above (world metres)."""
-    out = []
-    if scene is None:
-        return out
-    t = np.linspace(0.0, 2.0 * math.pi, 73)
-    for obj in scene.objects:
-        # outline from above: the 2x2 block of the shape matrix A (x^T A^-1 x = 1)
-        L = np.linalg.cholesky(np.asarray(obj.shape_matrix())[:2, :2])
-        pts = np.asarray(obj.center)[:2, None] + L @ np.vstack([np.cos(t), np.sin(t)])
-        out.append((pts.T, getattr(obj, "name", "") or type(obj).__name__.lower()))
-    return out
-
-
-def _arrow(ax, x, y, a, length, **kw):
-    ax.annotate("", xy=(x + length * math.cos(a), y + length * math.sin(a)), xytext=(x, y),
-                arrowprops={"arrowstyle": "->", **kw})
-
-
-def plot_trajectory(result: ServoResult, ax=None, *, scene=None, arrows: int = 30,
-                    title: str | None = None):
-    """Draw a run seen from above: the path by phase, the camera heading at the frames.
-
-    Parameters
-    ----------
-    result : ServoResult
-    ax : matplotlib Axes, optional (a new figure when None)
-    scene : epiopt.scene.Scene, optional; its objects are drawn as outlines.
-    arrows : int
-        At most this many heading arrows (at the camera frames of the sampled loop, at
-        evenly spaced samples of the continuous loop).
-    title : str, optional
-
-    Returns
-    -------
-    matplotlib Axes
-    """
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6, 5.5), constrained_layout=True)
-    P = result.poses
-    span = max(np.ptp(P[:, 0]), np.ptp(P[:, 1]), abs(result.desired[0] - P[0, 0]),
-               abs(result.desired[1] - P[0, 1]), 0.2)
-    L = 0.08 * span
-    phases = np.array(result.phases)
-    start = 0
-    seen = set()
-    for i in range(1, len(phases) + 1):
-        if i == len(phases) or phases[i] != phases[start]:
-            ph = phases[start]
-            seg = P[max(0, start - 1):i]
-            ax.plot(seg[:, 0], seg[:, 1], color=_PHASE_COLOURS.get(ph, "k"), lw=1.6,
-                    label=None if ph in seen else ph.replace("_", " "))
-            seen.add(ph)
-            start = i
-    if result.loop == "sampled" and result.frames:
-        idx = [np.searchsorted(result.times, f["t"]) for f in result.frames]
-    else:
-        idx = list(range(len(result.times)))
-    idx = sorted(set(idx))
-    if len(idx) > arrows:
-        idx = [idx[int(k)] for k in np.linspace(0, len(idx) - 1, arrows)]
-    for i in idx:
-        i = min(i, len(P) - 1)
-        _arrow(ax, P[i, 0], P[i, 1], P[i, 2], L, color="0.35", lw=0.8)
-    for xy, name in _footprints(scene):
-        ax.fill(xy[:, 0], xy[:, 1], color="0.85", ec="0.5", lw=0.8)
-        ax.annotate(name, xy.mean(axis=0), ha="center", va="center", fontsize=7)
-    ax.plot(P[0, 0], P[0, 1], "ko", ms=5, label="start")
-    _arrow(ax, P[0, 0], P[0, 1], P[0, 2], 2 * L, color="k", lw=1.4)
-    d = result.desired
-    ax.plot(d[0], d[1], "o", color="#CC79A7", ms=6, label="goal")
-    _arrow(ax, d[0], d[1], d[2], 2 * L, color="#CC79A7", lw=1.4)
-    ax.plot(P[-1, 0], P[-1, 1], "x", color="k", ms=6, label="end")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("X (m)")
-    ax.set_ylabel("Y (m)")
-    ax.legend(loc="best", fontsize=8)
-    status = "converged" if result.converged else ("stopped" if not result.success
-                                                   else "not converged")
-    ax.set_title(title or f"{result.name or 'run'} ({result.measurement}, {status})",
-                 fontsize=10)
-    return ax
-
-
-def _draw_view(ax, camera: Camera, scene, pose: PlanarPose, rho: float, title: str):
-    """One camera view: the exact apparent contours, the horizon and the epipole."""
-    ax.clear()
-    W, H = camera.width, camera.height
-    ax.set_xlim(-0.5, W - 0.5)
-    ax.set_ylim(H - 0.5, -0.5)
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
-    ax.set_title(title, fontsize=8)
-    ax.axhline(camera.v0, color="0.7", lw=0.6)
-    if scene is not None:
-        try:
-            conics = scene.apparent_contours(pose)
-        except SceneError:
-            conics = []
-        for c in conics:
-            pts = c.sample(120)
-            ax.fill(pts[:, 0], pts[:, 1], color="0.3")
-    if math.isfinite(rho) and rho != 0.0:
-        u = camera.u0 + 1.0 / rho
-        if -0.5 <= u <= W - 0.5:
-            ax.plot(u, camera.v0, "o", color="#D55E00", ms=5)
-        else:
-            edge = W - 3 if u > W else 2
-            ax.annotate("", xy=(edge, camera.v0), xytext=(W / 2 + (edge - W / 2) * 0.8,
-                                                         camera.v0),
-                        arrowprops={"arrowstyle": "->", "color": "#D55E00"})
-    ax.text(2, H - 4, "e at infinity" if rho == 0 else f"1/de = {rho:.3g} /px",
-            fontsize=7, color="#D55E00")
-
-
-def animate_result(result: ServoResult, path, *, scenario: Scenario | None = None,
-                   fps: int = 8, max_frames: int = 120, dpi: int = 80) -> Path:
-    """Write an animated GIF of a run: the robot from above and both camera views.
-
-    The views are drawn from the exact apparent contours of the scenario's scene
-    (conics), with the horizon and the epipole (an arrow when it is outside the
-    image); without a scene only the horizon and the epipoles are drawn.
-
-    Parameters
-    ----------
-    result : ServoResult
-    path : str or Path, the ``.gif`` to write (matplotlib's Pillow writer).
-    scenario : Scenario, optional; camera and scene of the views.
-    fps, max_frames, dpi : animation settings.
-    """
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
-    camera = scenario.camera if scenario is not None else NORMALISED_CAMERA
-    scene = scenario.scene if scenario is not None else None
-    desired = PlanarPose(*result.desired)
-    idx = np.unique(np.linspace(0, len(result.times) - 1,
-                                min(max_frames, len(result.times))).astype(int))
-    fig = plt.figure(figsize=(9, 4.6), dpi=dpi)
-    gs = fig.add_gridspec(2, 2, width_ratios=[1.3, 1])
-    ax_top = fig.add_subplot(gs[:, 0])
-    ax_a = fig.add_subplot(gs[0, 1])
-    ax_d = fig.add_subplot(gs[1, 1])
-    plot_trajectory(result, ax_top, scene=scene, arrows=0)
-    (robot,) = ax_top.plot([], [], "s", color="k", ms=7)
-    heading = ax_top.annotate("", xy=(0, 0), xytext=(0, 0),
-                              arrowprops={"arrowstyle": "->", "color": "k", "lw": 1.6})
-    clock = ax_top.text(0.02, 0.02, "", transform=ax_top.transAxes, fontsize=8)
-    P = result.poses
-    L = 0.15 * max(np.ptp(P[:, 0]), np.ptp(P[:, 1]), 0.2)
-
-    def rho_pair(pose):
-        try:
-            return geo.inverse_displacements(camera, pose, desired)
-        except DegenerateGeometryError:
-            return (0.0, 0.0)
-
-    def update(k):
-        i = idx[k]
-        x, y, a = P[i]
-        robot.set_data([x], [y])
-        heading.xy = (x + L * math.cos(a), y + L * math.sin(a))
-        heading.set_position((x, y))
-        clock.set_text(f"t = {result.times[i]:.1f} s  ({result.phases[i].replace('_', ' ')})")
-        pose = PlanarPose(x, y, a)
-        ra, rd = rho_pair(pose)
-        _draw_view(ax_a, camera, scene, pose, ra, "actual view")
-        _draw_view(ax_d, camera, scene, desired, rd, "desired view")
-        return (robot, heading, clock)
-
-    anim = FuncAnimation(fig, update, frames=len(idx), blit=False)
-    path = Path(path)
-    anim.save(str(path), writer=PillowWriter(fps=fps))
-    plt.close(fig)
-    return path

@@ -362,7 +362,9 @@ class BasinMap:
     position_error_m, orientation_error_deg, time_to_converge_s : (m, n) float (NaN:
         not converged / not available).
     outcome : (m, n) str: ``"converged"``, ``"not converged"``, ``"stopped"``.
-    reasons : (m, n) str, the runs' reasons.
+    reasons : (m, n) str, the runs' reasons (human text).
+    stop_kinds : (m, n) str, the runs' :class:`~epiopt.records.StopKind` values (what
+        a caller branches on).
     settings : dict, the parameters shared by every run.
     """
 
@@ -374,6 +376,7 @@ class BasinMap:
     time_to_converge_s: np.ndarray
     outcome: np.ndarray
     reasons: np.ndarray
+    stop_kinds: np.ndarray
     settings: dict = field(default_factory=dict)
 
     @property
@@ -386,7 +389,8 @@ class BasinMap:
             "converged": self.converged, "position_error_m": self.position_error_m,
             "orientation_error_deg": self.orientation_error_deg,
             "time_to_converge_s": self.time_to_converge_s, "outcome": self.outcome,
-            "reasons": self.reasons, "settings": self.settings,
+            "reasons": self.reasons, "stop_kinds": self.stop_kinds,
+            "settings": self.settings,
             "fraction_converged": self.fraction_converged})
 
     def save(self, path) -> Path:
@@ -425,7 +429,7 @@ def _basin_run(item: dict) -> dict:
     return {"converged": res.converged, "position_error_m": res.position_error_m,
             "orientation_error_deg": res.orientation_error_deg,
             "time_to_converge_s": res.time_to_converge_s, "outcome": outcome,
-            "reason": res.reason}
+            "reason": res.reason, "stop_kind": res.stop_kind.value}
 
 
 def basin_map(angles_deg, r_hat0, *, r: float = 1.0, lambda_r: float = 1.0,
@@ -494,4 +498,5 @@ def basin_map(angles_deg, r_hat0, *, r: float = 1.0, lambda_r: float = 1.0,
 
     return BasinMap(angles, r0s, grid("converged", bool), grid("position_error_m"),
                     grid("orientation_error_deg"), grid("time_to_converge_s"),
-                    grid("outcome", object), grid("reason", object), shared)
+                    grid("outcome", object), grid("reason", object),
+                    grid("stop_kind", object), shared)

@@ -3,7 +3,7 @@
 The paper's two experiments re-enacted in simulation with rendered camera images
 (shipped scenarios ``exp_circular_known``, Section 6.1.1, and ``exp_general_motion``,
 Section 6.1.2: 2.5 frames/s, the printed gains, ``measurement = "image"``). Every
-camera frame runs the whole vision loop of :class:`epiopt.simulation.ImageMeasurement`:
+camera frame runs the whole vision loop of :class:`epiopt.measurement.ImageMeasurement`:
 render the image (:func:`epiopt.imaging.render`), extract the contours
 (:func:`~epiopt.imaging.extract_contours`), match them to the desired view
 (:func:`~epiopt.imaging.match_contours`), fit closed B-splines
@@ -87,7 +87,7 @@ class TimedImageMeasurement:
     name = "image"
 
     def __init__(self, scenario):
-        from epiopt.simulation import ImageMeasurement, make_measurement
+        from epiopt.measurement import ImageMeasurement, make_measurement
 
         t0 = time.perf_counter()
         self.current: dict = {}

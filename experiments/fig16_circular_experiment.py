@@ -60,6 +60,7 @@ from _common import (
 )
 
 from epiopt.parallel import parallel_map
+from epiopt.plotting.lines import draw_footprint
 
 SCENARIO = "exp_circular_known"
 TOL_POSITION_M, TOL_HEADING_DEG = 0.01, 0.5
@@ -79,19 +80,19 @@ QUICK_DURATION_S = 60.0
 RATE_FIT_DEG = (1.0, 55.0)
 
 
-def frame_errors(scenario, frames: list[dict]) -> dict:
-    """Exact ``(rho_a, rho_d)`` at each frame pose and the estimates' direction errors."""
-    from epiopt.geometry import PlanarPose, epipole_direction_deg, inverse_displacements
+def frame_errors(scenario, frames) -> dict:
+    """Exact ``(rho_a, rho_d)`` at each frame pose and the estimates' direction errors.
 
-    cam, desired = scenario.camera, scenario.params.desired
-    exact, est = [], []
-    for f in frames:
-        exact.append(inverse_displacements(cam, PlanarPose.from_degrees(*f["pose"]), desired))
-        est.append((np.nan if f["rho_a"] is None else f["rho_a"],
-                    np.nan if f["rho_d"] is None else f["rho_d"]))
-    exact, est = np.array(exact, dtype=float), np.array(est, dtype=float)
-    err = epipole_direction_deg(est, cam.fu) - epipole_direction_deg(exact, cam.fu)
-    return {"t": [f["t"] for f in frames], "rho_exact": exact.tolist(),
+    ``frames``: the run's :class:`epiopt.simulation.Frame` records (the loop stores the
+    exact pair of :func:`epiopt.geometry.inverse_displacements` at each frame pose).
+    """
+    from epiopt.geometry import epipole_direction_deg
+
+    fu = scenario.camera.fu
+    exact = np.array([f.rho_exact for f in frames], dtype=float).reshape(-1, 2)
+    est = np.array([f.rho for f in frames], dtype=float).reshape(-1, 2)
+    err = epipole_direction_deg(est, fu) - epipole_direction_deg(exact, fu)
+    return {"t": [f.t for f in frames], "rho_exact": exact.tolist(),
             "rho_estimated": est.tolist(), "direction_error_deg": err.tolist()}
 
 
@@ -107,14 +108,12 @@ def view_contours(scenario, pose) -> dict:
             "conics": [c.sample(180).tolist() for c in conics]}
 
 
-def visibility_margins(scenario, poses_deg) -> list[float]:
+def visibility_margins(scenario, poses) -> list[float]:
     """Smallest distance (px) of the objects' contours to the image border per pose."""
-    from epiopt.geometry import PlanarPose
-
     cam = scenario.camera
     out = []
-    for pose in poses_deg:
-        vis = scenario.scene.visibility(PlanarPose.from_degrees(*pose), margin=0.0)
+    for pose in poses:
+        vis = scenario.scene.visibility(pose, margin=0.0)
         m = min(min(v.bbox[0] + 0.5, cam.width - 0.5 - v.bbox[1], v.bbox[2] + 0.5,
                     cam.height - 0.5 - v.bbox[3]) for v in vis.objects)
         out.append(m if vis.ok else -abs(m) - 1.0)
@@ -126,7 +125,7 @@ def run_law(item: dict) -> dict:
     from epiopt.geometry import PlanarPose
     scenario, res, out = simulate_law(SCENARIO, item)
     out["frame_errors"] = frame_errors(scenario, res.frames)
-    out["visibility_margin_px"] = visibility_margins(scenario, [f["pose"] for f in res.frames])
+    out["visibility_margin_px"] = visibility_margins(scenario, [f.pose for f in res.frames])
     out["final_view"] = view_contours(scenario, PlanarPose(*res.final_pose))
     return out
 
@@ -142,9 +141,6 @@ def compute(args) -> dict:
                             desc="fig16")
     p, cam = scenario.params, scenario.camera
     obj = scenario.scene.objects[0]
-    L = np.linalg.cholesky(np.asarray(obj.shape_matrix())[:2, :2])
-    t = np.linspace(0.0, 2.0 * math.pi, 73)
-    footprint = (np.asarray(obj.center)[:2, None] + L @ np.vstack([np.cos(t), np.sin(t)])).T
     summary = {}
     for r in runs:
         err = finite(r["frame_errors"]["direction_error_deg"]).reshape(-1, 2)
@@ -174,7 +170,7 @@ def compute(args) -> dict:
         "camera": {"fu": cam.fu, "u0": cam.u0, "v0": cam.v0, "width": cam.width,
                    "height": cam.height},
         "object": {"name": obj.name, "center": list(map(float, obj.center)),
-                   "footprint": footprint.tolist(),
+                   "footprint": obj.footprint().tolist(),
                    "distance_from_centre_m": float(np.hypot(*obj.center[:2]))},
         "desired_view": view_contours(scenario, p.desired),
         "time_constant_s": 2.0 * cam.fu / p.control.lambda_,
@@ -212,10 +208,7 @@ def plot(data: dict, out) -> None:
     R = sc["radius_m"]
     ax.plot(R * np.cos(phi), R * np.sin(phi), color="0.75", lw=0.8, ls="--",
             label="circle, r = 1 m")
-    fp = np.array(data["object"]["footprint"])
-    ax.fill(fp[:, 0], fp[:, 1], color="0.8", ec="0.4", lw=0.8)
-    ax.annotate(data["object"]["name"], fp.mean(axis=0), ha="center", va="center",
-                fontsize=7)
+    draw_footprint(ax, data["object"]["footprint"], data["object"]["name"])
     ax.plot(0, 0, "+", color="0.3")
     for law, r in runs.items():
         tr = r["trajectory"]
@@ -224,7 +217,7 @@ def plot(data: dict, out) -> None:
         if law == "P":
             frames = r["frame_log"]
             for f in frames[:: max(1, len(frames) // 12)]:
-                x, y, a = f["pose"]
+                x, y, a = f["pose_deg"]
                 ax.annotate("", xy=(x + 0.12 * math.cos(math.radians(a)),
                                     y + 0.12 * math.sin(math.radians(a))), xytext=(x, y),
                             arrowprops={"arrowstyle": "->", "color": "0.45", "lw": 0.7})

@@ -71,6 +71,7 @@ from _common import (
 
 from epiopt.geometry import epipole_direction_deg
 from epiopt.parallel import parallel_map
+from epiopt.plotting.lines import draw_footprint, image_box, tangent_segment
 
 SCENARIO = "exp_general_motion"
 TOL_POSITION_M, TOL_HEADING_DEG = 0.01, 0.5
@@ -85,36 +86,32 @@ FIG19_AFTER_SWITCH_S = 5.0
 FIG22_FRACTIONS = (0.0, 1 / 32, 1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0)
 
 
-def frame_errors(scenario, frames: list[dict]) -> dict:
+def frame_errors(scenario, frames) -> dict:
     """Exact ``(rho_a, rho_d)`` at each frame pose and the estimates' errors.
 
+    ``frames``: the run's :class:`epiopt.simulation.Frame` records (the loop stores the
+    exact pair of :func:`epiopt.geometry.inverse_displacements` at each frame pose).
     ``direction_error_deg``: estimated minus exact epipole directions (from the optical
     axis), per view; ``m_s_error_deg``, ``m_a_error_deg``: ``fu`` times the errors of
     ``m_s`` and ``m_a`` in degrees (near the goal ``fu m_s`` is the heading error, rad).
     """
-    from epiopt.geometry import PlanarPose, epipole_direction_deg, inverse_displacements
-
-    cam, desired = scenario.camera, scenario.params.desired
-    exact = np.array([inverse_displacements(cam, PlanarPose.from_degrees(*f["pose"]), desired)
-                      for f in frames], dtype=float)
-    est = np.array([[np.nan if f[k] is None else f[k] for k in ("rho_a", "rho_d")]
-                    for f in frames], dtype=float)
+    cam = scenario.camera
+    exact = np.array([f.rho_exact for f in frames], dtype=float).reshape(-1, 2)
+    est = np.array([f.rho for f in frames], dtype=float).reshape(-1, 2)
     err = epipole_direction_deg(est, cam.fu) - epipole_direction_deg(exact, cam.fu)
     ms = np.degrees(cam.fu * ((est[:, 0] - est[:, 1]) - (exact[:, 0] - exact[:, 1])))
     ma = np.degrees(cam.fu * ((est[:, 0] + est[:, 1]) - (exact[:, 0] + exact[:, 1])))
-    return {"t": [f["t"] for f in frames], "rho_exact": exact.tolist(),
+    return {"t": [f.t for f in frames], "rho_exact": exact.tolist(),
             "rho_estimated": est.tolist(), "direction_error_deg": err.tolist(),
             "m_s_error_deg": ms.tolist(), "m_a_error_deg": ma.tolist()}
 
 
-def visibility(scenario, poses_deg) -> dict:
+def visibility(scenario, poses) -> dict:
     """Per pose: smallest contour distance to the image border and between objects (px)."""
-    from epiopt.geometry import PlanarPose
-
     cam = scenario.camera
     margins, gaps, ok = [], [], []
-    for pose in poses_deg:
-        vis = scenario.scene.visibility(PlanarPose.from_degrees(*pose), margin=0.0)
+    for pose in poses:
+        vis = scenario.scene.visibility(pose, margin=0.0)
         margins.append(min(min(v.bbox[0] + 0.5, cam.width - 0.5 - v.bbox[1], v.bbox[2] + 0.5,
                                cam.height - 0.5 - v.bbox[3]) for v in vis.objects))
         gaps.append(min(vis.gaps.values()) if vis.gaps else math.inf)
@@ -122,24 +119,23 @@ def visibility(scenario, poses_deg) -> dict:
     return {"margin_px": margins, "gap_px": gaps, "ok": ok}
 
 
-def tangent_segments(spline, s_pair, rho: float, pp, width: int) -> list[list[float]]:
-    """The two epipolar tangent lines of one contour, clipped to ``0 <= u <= width``.
+def tangent_segments(spline, s_pair, rho: float, pp, width: int,
+                     height: int | None = None) -> list[list[float]]:
+    """The two epipolar tangent lines of one contour, clipped to the image.
 
     Each line passes through its tangency point ``x(s)`` and the horizon epipole
-    ``e = (1, 0, rho)`` (centred homogeneous): direction ``(1 - rho u, -rho v)`` in
-    centred coordinates, horizontal when the epipole is at infinity.
+    ``e = (1, 0, rho)`` (:func:`epiopt.plotting.lines.tangent_segment`); per line
+    ``[u0, v0, u1, v1, x_u, x_v]``: the end points in the ``width x height`` image
+    (``height`` defaults to ``2 v0``; NaN end points when the line misses it) and the
+    tangency point, pixels.
     """
+    box = image_box(width, 2.0 * pp[1] if height is None else height)
     out = []
     for s in np.asarray(s_pair, dtype=float):
         x = spline.evaluate(float(s))
-        u, v = x[0] - pp[0], x[1] - pp[1]
-        d = np.array([1.0 - rho * u, -rho * v])
-        if abs(d[0]) < 1e-12:
-            out.append([x[0], 0.0, x[0], 2.0 * pp[1]])
-            continue
-        t0, t1 = (-0.5 - x[0]) / d[0], (width - 0.5 - x[0]) / d[0]
-        out.append([x[0] + t0 * d[0], x[1] + t0 * d[1], x[0] + t1 * d[0], x[1] + t1 * d[1],
-                    x[0], x[1]])
+        seg = tangent_segment(rho, x, pp, box)
+        ends = [math.nan] * 4 if seg is None else seg.ravel().tolist()
+        out.append([*ends, float(x[0]), float(x[1])])
     return out
 
 
@@ -180,14 +176,15 @@ def run_law(item: dict) -> dict:
     """One run of the experiment in the image loop (picklable work item)."""
     scenario, res, out = simulate_law(SCENARIO, item)
     out["frame_errors"] = frame_errors(scenario, res.frames)
-    out["visibility"] = visibility(scenario, [f["pose"] for f in res.frames])
+    out["visibility"] = visibility(scenario, [f.pose for f in res.frames])
     if item["law"] == "P":
         frames = res.frames
         t19 = (res.phase_switch_s or 0.0) + FIG19_AFTER_SWITCH_S
-        k = min(range(len(frames)), key=lambda i: abs(frames[i]["t"] - t19))
-        out["fig19"] = {"frame": k, "t": frames[k]["t"],
-                        "loop_estimate": [frames[k]["rho_a"], frames[k]["rho_d"]],
-                        **fig19_views(scenario, frames[k]["pose"])}
+        k = min(range(len(frames)), key=lambda i: abs(frames[i].t - t19))
+        f19 = out["frame_log"][k]  # the JSON form: the pose in degrees, NaN as None
+        out["fig19"] = {"frame": k, "t": f19["t"],
+                        "loop_estimate": [f19["rho_a"], f19["rho_d"]],
+                        **fig19_views(scenario, f19["pose_deg"])}
     return out
 
 
@@ -211,13 +208,8 @@ def compute(args) -> dict:
         runs = parallel_map(run_law, items, executor=ex, progress=not args.quiet,
                             desc="fig18")
     p, cam = scenario.params, scenario.camera
-    t = np.linspace(0.0, 2.0 * math.pi, 73)
-    objects = []
-    for obj in scenario.scene.objects:
-        L = np.linalg.cholesky(np.asarray(obj.shape_matrix())[:2, :2])
-        fp = (np.asarray(obj.center)[:2, None] + L @ np.vstack([np.cos(t), np.sin(t)])).T
-        objects.append({"name": obj.name, "center": list(map(float, obj.center)),
-                        "footprint": fp.tolist()})
+    objects = [{"name": obj.name, "center": list(map(float, obj.center)),
+                "footprint": obj.footprint().tolist()} for obj in scenario.scene.objects]
     summary = {}
     for r in runs:
         fe = r["frame_errors"]
@@ -275,8 +267,7 @@ def _scene_from_above(ax, data, *, circle=True):
         R = sc["radius_m"]
         ax.plot(R * np.cos(phi), R * np.sin(phi), color="0.75", lw=0.8, ls="--")
     for obj in data["objects"]:
-        fp = np.array(obj["footprint"])
-        ax.fill(fp[:, 0], fp[:, 1], color="0.8", ec="0.4", lw=0.8)
+        draw_footprint(ax, obj["footprint"])
     ax.plot(*sc["centre"], "+", color="0.3")
     ax.set_aspect("equal")
     ax.set_xlabel("X (m)")
@@ -285,7 +276,7 @@ def _scene_from_above(ax, data, *, circle=True):
 
 def _poses(ax, frames, color, every=1, length=0.12):
     for f in frames[::every]:
-        x, y, a = f["pose"]
+        x, y, a = f["pose_deg"]
         ax.plot(x, y, "o", color=color, ms=2.5)
         ax.annotate("", xy=(x + length * math.cos(math.radians(a)),
                             y + length * math.sin(math.radians(a))), xytext=(x, y),
@@ -343,7 +334,7 @@ def plot(data: dict, out) -> None:
     _poses(ax, trans, "#0072B2", every=max(1, len(trans) // 25))
     draw_pose(ax, sc["initial"], "k", "start $c_a$")
     if circ:
-        draw_pose(ax, circ[0]["pose"], "#009E73", "end of translation $c_i$")
+        draw_pose(ax, circ[0]["pose_deg"], "#009E73", "end of translation $c_i$")
     draw_pose(ax, sc["desired"], "#CC79A7", "goal $c_d$")
     ax.set_xlim(-1.1, 1.4)
     ax.set_ylim(-1.9, 0.8)
@@ -358,7 +349,7 @@ def plot(data: dict, out) -> None:
     _scene_from_above(ax, data)
     _poses(ax, circ, "#009E73", every=max(1, len(circ) // 30))
     if circ:
-        draw_pose(ax, circ[0]["pose"], "k", "$c_i$")
+        draw_pose(ax, circ[0]["pose_deg"], "k", "$c_i$")
     draw_pose(ax, sc["desired"], "#CC79A7", "goal $c_d$")
     ax.set_xlim(-1.1, 1.4)
     ax.set_ylim(-1.2, 0.8)
@@ -406,7 +397,7 @@ def plot(data: dict, out) -> None:
                 label="target optical axis")
         for n, k in enumerate(part):
             f = frames[k]
-            x, y, a = f["pose"]
+            x, y, a = f["pose_deg"]
             c = colours[(n + (0 if part is idx[:4] else 4)) % len(colours)]
             ax.plot([x, x + L * math.cos(math.radians(a))], [y, y + L * math.sin(math.radians(a))],
                     color=c, lw=0.9, ls="--")
@@ -460,7 +451,7 @@ def checks(data: dict) -> None:
     check(P["fig19"]["estimate"]["success"] and e19.max() <= tol["fig19_deg"],
           f"Fig. 19: the re-run estimate is off by {e19.max():.3g} deg")
     idx = fig22_frames(P)
-    head = [abs((P["frame_log"][k]["pose"][2] - sc["desired"][2] + 180) % 360 - 180)
+    head = [abs((P["frame_log"][k]["pose_deg"][2] - sc["desired"][2] + 180) % 360 - 180)
             for k in idx]
     check(all(b < a for a, b in zip(head, head[1:], strict=False)) or data["quick"],
           f"Fig. 22: the heading errors at the seven frames do not decrease: {head}")

@@ -18,10 +18,11 @@ frames/s, the printed gains, 300 s), in a grid of cells:
   the tangents are nearly horizontal and a tilt of ``dv / de`` moves their labels by a
   sizeable fraction of a pixel.
 
-Each run records its outcome (the reason of :class:`epiopt.simulation.ServoResult`),
-final position and heading errors, failed frames, and the errors of the per-frame
-estimates against the exact geometry (:func:`epiopt.geometry.inverse_displacements`):
-the heading equivalent ``fu |dm_s|`` of the ``m_s`` error (what the angular laws see) at
+Each run records its outcome (the stop kind and the reason of
+:class:`epiopt.simulation.ServoResult`), final position and heading errors, failed
+frames, and the errors of the per-frame estimates against the exact geometry (the
+pair of :func:`epiopt.geometry.inverse_displacements` each frame record carries): the
+heading equivalent ``fu |dm_s|`` of the ``m_s`` error (what the angular laws see) at
 every frame, and the epipole direction errors while the heading error is above 5 deg
 (near the goal the directions of the two-object estimate are poorly determined, see
 ``fig18_general_experiment.py``). A run is a success when it ends normally with the final
@@ -60,9 +61,9 @@ CONDITIONED_HEADING_DEG = 5.0
 
 def run_one(item: dict) -> dict:
     """One Monte Carlo run (picklable work item)."""
-    from epiopt.geometry import PlanarPose, inverse_displacements
+    from epiopt.measurement import ImageMeasurement, make_measurement
     from epiopt.scenario import load_scenario
-    from epiopt.simulation import ImageMeasurement, make_measurement, simulate
+    from epiopt.simulation import simulate
 
     scenario = load_scenario(item["scenario"]).replace(
         render_noise_sigma=item["noise"], seed=item["seed"], **item["overrides"])
@@ -78,15 +79,14 @@ def run_one(item: dict) -> dict:
     d = res.to_dict()
     cam, desired = scenario.camera, scenario.params.desired
     ms_err, dir_err = [], []
-    for f in res.frames:
-        if not f["success"]:
+    for f in res.frames:  # epiopt.simulation.Frame: the estimate and the exact pair
+        if not f.success:
             continue
-        pose = PlanarPose.from_degrees(*f["pose"])
-        xa, xd = inverse_displacements(cam, pose, desired)
-        ms_err.append(math.degrees(cam.fu * abs((f["rho_a"] - f["rho_d"]) - (xa - xd))))
-        head = abs(math.degrees(math.remainder(pose.alpha - desired.alpha, 2 * math.pi)))
+        xa, xd = f.rho_exact
+        ms_err.append(math.degrees(cam.fu * abs((f.rho_a - f.rho_d) - (xa - xd))))
+        head = abs(math.degrees(math.remainder(f.pose.alpha - desired.alpha, 2 * math.pi)))
         if head > CONDITIONED_HEADING_DEG:
-            for est, ex in ((f["rho_a"], xa), (f["rho_d"], xd)):
+            for est, ex in ((f.rho_a, xa), (f.rho_d, xd)):
                 dir_err.append(abs(math.degrees(math.atan2(1.0, cam.fu * est)
                                                 - math.atan2(1.0, cam.fu * ex))))
     tol = d["tolerances"]
@@ -99,7 +99,8 @@ def run_one(item: dict) -> dict:
             "position_error_m": d["position_error_m"],
             "orientation_error_deg": d["orientation_error_deg"],
             "failed_frames": d["failed_frames"], "frames": d["frames"],
-            "stop_time_s": d["stop_time_s"], "reason": d["reason"],
+            "stop_time_s": d["stop_time_s"], "stop_kind": d["stop_kind"],
+            "reason": d["reason"],
             "m_s_error_deg": {"median": float(np.median(ms_err)) if ms_err else None,
                               "max": float(np.max(ms_err)) if ms_err else None},
             "direction_error_deg": {"median": float(np.median(dir_err)) if dir_err else None,

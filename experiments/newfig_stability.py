@@ -48,9 +48,10 @@ angle ``Delta`` (both signs) times ``r_hat0`` for
     20 s per run: too slow for a map.)
 
 Each cell records its outcome (converged / not converged within the duration /
-stopped), a class of the reason (:func:`classify`), the final errors, the time to
-converge and the reason text; the vision map also lists the cells whose class differs
-from its exact-epipole twin.
+stopped), its stop kind (:class:`epiopt.simulation.StopKind`) and the class derived
+from both (:func:`classify`), the final errors, the time to converge and the reason
+text; the vision map also lists the cells whose class differs from its exact-epipole
+twin.
 
 Self-checks: one spurious equilibrium per ``Delta``, at the closed form above (``r_hat``,
 ``psi`` and pose), facing away, with ``m_a = m_s = 0``; its eigenvalues agree with the
@@ -84,7 +85,7 @@ from epiopt import geometry as geo
 from epiopt.control import ControlParams
 from epiopt.geometry import Camera, PlanarPose
 from epiopt.scenario import Scenario, ServoParams, load_scenario
-from epiopt.simulation import simulate
+from epiopt.simulation import StopKind, simulate
 from epiopt.stability import basin_map, closed_loop_field, equilibria, relation_maps
 
 #: Radius of the circle (m), focal length (K = I) and the package's default gains.
@@ -142,16 +143,29 @@ def grids(quick: bool) -> dict:
 
 # ---------------------------------------------------------------- classification
 
-def classify(outcome: str, reason: str, orientation_error_deg: float | None,
+#: The class of a run stopped by a rule, by its stop kind (anything else: "other").
+STOPPED_CLASSES = {
+    StopKind.DIVERGED: "diverged",
+    StopKind.ALIGNED: "aligned",
+    StopKind.EPIPOLE_AT_PRINCIPAL_POINT: "principal_point",
+    StopKind.NOT_VISIBLE: "not_visible",
+    StopKind.FAILED_FRAMES: "measurement",
+    StopKind.INTEGRATOR_FAILED: "integrator",
+}
+
+
+def classify(outcome: str, stop_kind: StopKind | str, orientation_error_deg: float | None,
              tol_heading_deg: float) -> str:
-    """The class (a key of :data:`CLASSES`) of one cell, from its outcome and reason.
+    """The class (a key of :data:`CLASSES`) of one cell, from its outcome and stop kind.
 
     Not converged: ``"translation_left"`` when the heading is the goal's (within the
     tolerance) but not the position (the limit of Eq. (19) on ``theta = 0`` stated in
     :mod:`epiopt.control`), ``"facing_away"`` for a heading error above 90 deg,
-    ``"stalled"`` when the simulator reports the robot at rest elsewhere, else
-    ``"slow"``. Stopped: by the rule that fired (:mod:`epiopt.simulation`).
+    ``"stalled"`` when the simulator reports the robot at rest elsewhere
+    (``StopKind.STALLED``), else ``"slow"``. Stopped: by the rule that fired
+    (:data:`STOPPED_CLASSES`; :class:`epiopt.simulation.StopKind`, a value or its string).
     """
+    kind = StopKind(stop_kind)
     if outcome == "converged":
         return "converged"
     if outcome == "not converged":
@@ -160,22 +174,8 @@ def classify(outcome: str, reason: str, orientation_error_deg: float | None,
             return "translation_left"
         if err > 90.0:
             return "facing_away"
-        return "stalled" if "has stopped" in reason else "slow"
-    text = reason.lower()
-    if "diverged" in text:
-        return "diverged"
-    if "aligned case" in text:
-        return "aligned"
-    if "principal point" in text:
-        return "principal_point"
-    if any(w in text for w in ("not visible", "field of view", "outside the",
-                               "behind the camera")):
-        return "not_visible"
-    if "failed frames" in text:
-        return "measurement"
-    if "integrator failed" in text:
-        return "integrator"
-    return "other"
+        return "stalled" if kind is StopKind.STALLED else "slow"
+    return STOPPED_CLASSES.get(kind, "other")
 
 
 def summarise(basin: dict, r: float = R) -> dict:
@@ -184,9 +184,9 @@ def summarise(basin: dict, r: float = R) -> dict:
     r0 = finite(basin["r_hat0"]) / r
     err = np.array(basin["orientation_error_deg"], dtype=object)
     tol = basin["settings"]["tol_heading_deg"]
-    classes = [[classify(o, s, None if e is None else float(e), tol)
-                for o, s, e in zip(orow, srow, erow, strict=True)]
-               for orow, srow, erow in zip(basin["outcome"], basin["reasons"], err,
+    classes = [[classify(o, k, None if e is None else float(e), tol)
+                for o, k, e in zip(orow, krow, erow, strict=True)]
+               for orow, krow, erow in zip(basin["outcome"], basin["stop_kinds"], err,
                                            strict=True)]
     conv = np.array(basin["converged"], dtype=bool)
     in_r = (r0 >= CLAIM_R_HAT0[0] - 1e-12) & (r0 <= CLAIM_R_HAT0[1] + 1e-12)

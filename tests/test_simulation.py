@@ -1,5 +1,8 @@
 """Closed-loop simulation (epiopt.simulation) against closed forms and second methods.
 
+The measurement models are tested in test_measurement.py, the drawings of a run in
+test_plotting.py.
+
 Independent references:
 
 * known radius, on the circle: ``theta_dot = -lambda tan(theta/2) / fu`` (Eq. (16) with
@@ -9,7 +12,10 @@ Independent references:
 * translation: ``r_act_dot = -lambda_t sign(m_s) m_a`` with the closed form of ``m_a``,
   integrated by scipy's ``solve_ivp``; the switch point solved from
   ``(p - 1/p) / (p + 1/p - 2 cos theta) = switch_tol``;
-* the ideal continuous loop against the sampled loop at a high frame rate.
+* the ideal continuous loop against the sampled loop at a high frame rate;
+* the exact epipoles each frame record carries against the projection of the other
+  camera centre by the 3x4 camera matrix (a second route to Eq. (8));
+* every stop rule's :class:`~epiopt.simulation.StopKind` from a start built to fire it.
 """
 
 from __future__ import annotations
@@ -28,8 +34,9 @@ from epiopt import Camera, PlanarPose, ScenarioError
 from epiopt import geometry as g
 from epiopt import simulation as sim
 from epiopt.control import ControlParams
+from epiopt.measurement import IdealSampledMeasurement, Measurement
 from epiopt.scenario import Scenario, ServoParams, load_scenario, scenario_from_dict
-from epiopt.simulation import IdealSampledMeasurement, Measurement, simulate
+from epiopt.simulation import Frame, StopKind, simulate
 
 DESIRED = g.circular_pose(0.0)  # (1, 0) looking at the origin
 PIXEL_CAMERA = Camera(300.0, 300.0, 160.0, 120.0)
@@ -60,6 +67,7 @@ def test_fig11_unknown_radius_reaches_the_goal_from_both_sides(side, r_hat0):
     assert res.states[-1, 0] == pytest.approx(1.0, abs=1e-4)  # r_hat -> r
     assert res.phase_switch_s == 0.0  # the start is on the circle: m_a = 0
     assert_finite(res)
+    assert res.stop_kind is StopKind.COMPLETED  # the duration was reached
 
 
 def test_exact_radius_estimate_keeps_the_camera_on_the_circle():
@@ -93,7 +101,7 @@ def test_zero_order_hold_matches_the_exact_recursion():
     for _ in res.frames:
         ref.append(phi)
         phi += T * lam * math.tan((0.0 - phi) / 2) / fu  # rate held for one frame
-    frame_phi = [math.atan2(f["pose"][1], f["pose"][0]) for f in res.frames]
+    frame_phi = [math.atan2(f.pose.y, f.pose.x) for f in res.frames]
     np.testing.assert_allclose(frame_phi, ref, atol=1e-9)
     assert len(res.frames) == 21
 
@@ -216,23 +224,6 @@ def test_noise_and_principal_point_error():
     assert a.position_error_m < 0.02
 
 
-def test_ideal_sampled_measurement_models():
-    camera = Camera(400.0, 400.0, 160.0, 120.0)
-    actual = PlanarPose.from_degrees(0.5, -0.866, 120.0)
-    m = IdealSampledMeasurement(camera, DESIRED).measure(actual)
-    assert (m.rho_a, m.rho_d) == pytest.approx(g.inverse_displacements(camera, actual, DESIRED))
-    biased = IdealSampledMeasurement(camera, DESIRED, principal_point_error_px=4.0).measure(actual)
-    assert 1 / biased.rho_a == pytest.approx(1 / m.rho_a - 4.0)  # de measured from u0 + 4
-    at_goal = IdealSampledMeasurement(camera, DESIRED).measure(DESIRED)
-    assert at_goal.success and (at_goal.rho_a, at_goal.rho_d) == (0.0, 0.0)
-    assert at_goal.details["coincident_centres"]
-    res = simulate(ServoParams(initial=DESIRED, desired=DESIRED, duration_s=2.0,
-                               measurement="ideal-sampled"))
-    assert res.success and res.converged and np.all(res.controls == 0)
-    res = simulate(ServoParams(initial=DESIRED, desired=DESIRED, duration_s=2.0))
-    assert res.success and res.converged and "the initial pose is the goal" in res.reason
-
-
 def test_saturation_limits_the_commanded_velocity():
     params = ServoParams(initial=g.circular_pose(-1.0, 2.0), desired=DESIRED, duration_s=20.0,
                          control=ControlParams(lambda_t=30.0, v_max=0.05, omega_max=0.02))
@@ -271,7 +262,7 @@ def test_one_failed_frame_holds_the_command_and_is_reported():
     (event,) = [e for e in res.events if e["kind"] == "frame_failed"]
     assert event["t"] == pytest.approx(1.2) and "frame 3" in event["message"]
     assert np.isnan(res.measurements[3]).all()
-    assert res.frames[3]["phase"] == res.frames[2]["phase"]
+    assert res.frames[3].phase == res.frames[2].phase
 
 
 def test_stop_rule_halts_the_robot_during_failures():
@@ -294,6 +285,7 @@ def test_persistent_failures_stop_the_run_with_the_time():
     assert res.stop_time_s == pytest.approx(7 * 0.4)
     assert "3 consecutive failed frames" in res.reason and "t = 2.8 s" in res.reason
     assert_finite(res)
+    assert res.stop_kind is StopKind.FAILED_FRAMES
 
 
 def test_objects_leaving_the_field_of_view():
@@ -303,8 +295,10 @@ def test_objects_leaving_the_field_of_view():
     res = simulate(away)
     assert not res.success and "t = 0.4 s" in res.reason
     assert "not visible" in res.reason or "behind the camera" in res.reason
+    assert res.stop_kind is StopKind.NOT_VISIBLE
     cont = simulate(away, measurement="ideal")
     assert not cont.success and "left the field of view at t = 0 s" in cont.reason
+    assert cont.stop_kind is StopKind.NOT_VISIBLE
 
 
 def test_goal_not_reached_within_the_duration():
@@ -312,6 +306,7 @@ def test_goal_not_reached_within_the_duration():
     assert res.success and not res.converged
     assert "not converged within the duration (5 s)" in res.reason
     assert res.time_to_converge_s is None
+    assert res.stop_kind is StopKind.COMPLETED
 
 
 def test_aligned_case_stops_clearly():
@@ -321,6 +316,7 @@ def test_aligned_case_stops_clearly():
         assert not res.success and "aligned case" in res.reason
         assert res.stop_time_s == 0.0
         assert_finite(res)
+        assert res.stop_kind is StopKind.ALIGNED and not res.stop_kind.ended_normally
 
 
 def test_paper_signs_fail_without_a_nan_trajectory():
@@ -336,12 +332,143 @@ def test_integrator_failure_is_reported_with_its_time():
     assert "principal point" in res.reason
     assert res.times[-1] == pytest.approx(res.stop_time_s)
     assert_finite(res)
+    # the integrator failed because an epipole reached the principal point
+    assert res.stop_kind is StopKind.EPIPOLE_AT_PRINCIPAL_POINT
 
 
 def test_divergence_bound():
     res = simulate(unknown_radius(60.0, 2.0, measurement="ideal-sampled", max_distance_m=1.2),
                    sign_eps=0.0)
     assert not res.success and "diverged" in res.reason
+    assert res.stop_kind is StopKind.DIVERGED
+
+
+# ---------------------------------------------------------------- stop kinds
+
+class ConstantMeasurement:
+    """The same successful measurement ``(rho_a, rho_d)`` at every frame."""
+
+    name = "constant"
+
+    def __init__(self, rho_a, rho_d):
+        self.rho = (rho_a, rho_d)
+
+    def measure(self, pose):
+        return Measurement(*self.rho)
+
+
+def test_start_at_the_goal_ends_normally():
+    at_goal = ServoParams(initial=DESIRED, desired=DESIRED, duration_s=2.0)
+    cont = simulate(at_goal)  # no epipoles at the goal: the continuous loop ends at once
+    assert cont.stop_kind is StopKind.GOAL_AT_START and cont.stop_kind.at_goal
+    assert cont.success and cont.converged and cont.stop_kind.ended_normally
+    samp = simulate(at_goal, measurement="ideal-sampled")  # rho = 0 at the frames
+    assert samp.stop_kind is StopKind.COMPLETED and samp.success and samp.converged
+    assert all(math.isnan(v) for f in samp.frames for v in f.rho_exact)  # no baseline
+
+
+def test_every_frame_failing_stops_the_run_where_the_rule_says():
+    params = unknown_radius(60.0, 2.0, measurement="ideal-sampled", max_failed_frames=3)
+    unit = Camera(1.0, 1.0, 0.0, 0.0)
+    res = simulate(params, measurement=FlakyMeasurement(unit, DESIRED, range(1000)))
+    assert res.stop_kind is StopKind.FAILED_FRAMES and not res.success
+    assert res.stop_time_s == pytest.approx(2 * 0.4)  # frames 0, 1, 2
+    assert [f.index for f in res.frames] == [0, 1, 2]
+    assert not any(f.success or f.used for f in res.frames)
+    assert [f.phase for f in res.frames[:2]] == ["idle"] * 2  # no command was ever given
+    np.testing.assert_array_equal(res.poses, np.broadcast_to(res.poses[0], res.poses.shape))
+
+
+def test_an_epipole_measured_at_the_principal_point_stops_the_run():
+    params = unknown_radius(60.0, 2.0, measurement="ideal-sampled", duration_s=2.0)
+    one = simulate(params, measurement=ConstantMeasurement(math.inf, 0.1))
+    assert one.stop_kind is StopKind.EPIPOLE_AT_PRINCIPAL_POINT and one.stop_time_s == 0.0
+    assert "an epipole is at the principal point" in one.reason
+    both = simulate(params, measurement=ConstantMeasurement(math.inf, -math.inf))
+    assert both.stop_kind is StopKind.ALIGNED and "aligned case" in both.reason
+    assert len(both.frames) == 1 and not both.frames[0].used
+
+
+@pytest.mark.parametrize("measurement", ["ideal", "ideal-sampled"])
+def test_stop_on_converged_ends_the_run_early(measurement):
+    params = unknown_radius(60.0, 1.0, measurement=measurement, duration_s=150.0,
+                            stop_on_converged=True).replace(tol_position_m=1e-2,
+                                                            tol_heading_deg=1.0)
+    res = simulate(params)
+    assert res.stop_kind is StopKind.CONVERGED and res.success and res.converged
+    assert res.times[-1] < 100.0 and res.stop_time_s is None
+    assert res.position_error_m <= 1e-2 and res.orientation_error_deg <= 1.0
+    full = simulate(params.replace(stop_on_converged=False), duration_s=res.times[-1])
+    assert full.stop_kind is StopKind.COMPLETED  # the same run to the same time
+
+
+def test_a_robot_at_rest_away_from_the_goal_is_stalled():
+    # m_s = 0 and m_a != 0 at every frame: the translation law commands nothing
+    params = ServoParams(initial=g.circular_pose(-1.0, 2.0), desired=DESIRED, duration_s=2.0,
+                         measurement="ideal-sampled")
+    res = simulate(params, measurement=ConstantMeasurement(0.01, 0.01))
+    assert res.stop_kind is StopKind.STALLED and res.success and not res.converged
+    assert "has stopped" in res.reason and np.all(res.controls == 0)
+
+
+# ---------------------------------------------------------------- frame records
+
+def epipole_rho(camera, pose, other):
+    """``1/de`` of the other centre's image (the epipole) by the 3x4 camera matrix.
+
+    Built here from the camera axes (x image-right ``(sin a, -cos a, 0)``, y down, z the
+    optical axis ``(cos a, sin a, 0)``): ``e = K R_cw (C_other - C)``, ``de = e_u / e_w -
+    u0``, ``rho = e_w / (e_u - u0 e_w)`` (0 at infinity).
+    """
+    a = pose.alpha
+    R_cw = np.array([[math.sin(a), -math.cos(a), 0.0], [0.0, 0.0, -1.0],
+                     [math.cos(a), math.sin(a), 0.0]])
+    e = camera.K @ R_cw @ np.array([other.x - pose.x, other.y - pose.y, 0.0])
+    return e[2] / (e[0] - camera.u0 * e[2])
+
+
+def test_frame_records_carry_the_exact_epipoles_of_their_poses():
+    lam, T = 20.0, 0.4
+    params = ServoParams(initial=g.circular_pose(-1.0), desired=DESIRED, duration_s=8.0,
+                         control=ControlParams(radius=1.0, lambda_=lam),
+                         measurement="ideal-sampled", frame_rate_hz=1 / T)
+    res = simulate(Scenario(params, PIXEL_CAMERA))
+    assert len(res.frames) == 21 and all(isinstance(f, Frame) for f in res.frames)
+    for k, f in enumerate(res.frames):
+        assert f.index == k and f.t == pytest.approx(k * T)
+        assert f.success and f.used and f.reason == "" and f.phase == "circular"
+        i = int(np.argmin(np.abs(res.times - f.t)))
+        np.testing.assert_allclose(f.pose.as_array(), res.poses[i], rtol=0, atol=1e-12)
+        ref = (epipole_rho(PIXEL_CAMERA, f.pose, DESIRED),
+               epipole_rho(PIXEL_CAMERA, DESIRED, f.pose))
+        np.testing.assert_allclose(f.rho_exact, ref, rtol=1e-9)
+        np.testing.assert_allclose(f.rho, ref, rtol=1e-9)  # exact measurement, no noise
+    # the measurements the controller saw are the frames' ones
+    np.testing.assert_array_equal(res.measurements, [f.rho for f in res.frames])
+
+
+def test_run_json_is_strict_and_keeps_the_frames():
+    params = unknown_radius(60.0, 2.0, measurement="ideal-sampled", duration_s=2.0)
+    unit = Camera(1.0, 1.0, 0.0, 0.0)
+    res = simulate(params, measurement=FlakyMeasurement(unit, DESIRED, [3]))
+    text = json.dumps(res.to_dict(trajectory=True), allow_nan=False)
+    d = json.loads(text)
+    assert d["stop_kind"] == "completed" and d["failed_frames"] == 1
+    log = d["frame_log"]
+    assert len(log) == len(res.frames) == 6
+    bad = log[3]
+    assert bad["rho_a"] is None and bad["rho_d"] is None  # NaN -> null
+    assert not bad["success"] and not bad["used"] and "frame 3" in bad["reason"]
+    for entry, f in zip(log, res.frames, strict=True):
+        x, y, a = entry["pose_deg"]
+        assert (x, y) == (f.pose.x, f.pose.y) and a == pytest.approx(math.degrees(f.pose.alpha))
+        assert entry["rho_exact"] == pytest.approx(list(f.rho_exact))
+        assert entry["t"] == f.t and entry["index"] == f.index and entry["phase"] == f.phase
+    # a run stopped on an infinite measurement is strict JSON too
+    inf = simulate(params, measurement=ConstantMeasurement(math.inf, 0.1))
+    d = json.loads(json.dumps(inf.to_dict(trajectory=True), allow_nan=False))
+    assert d["stop_kind"] == "epipole_at_principal_point"
+    assert d["frame_log"][0]["rho_a"] is None and d["frame_log"][0]["rho_d"] == 0.1
 
 
 # ---------------------------------------------------------------- inputs and results
@@ -429,17 +556,6 @@ def test_cli_summary_and_plot(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_animation_writes_a_gif(tmp_path):
-    scenario = load_scenario("exp_general_motion").replace(duration_s=2.0)
-    res = simulate(scenario)
-    path = sim.animate_result(res, tmp_path / "a.gif", scenario=scenario, max_frames=4)
-    from PIL import Image
-
-    with Image.open(path) as im:
-        assert im.format == "GIF" and im.n_frames == 4
-
-
-@pytest.mark.slow
 def test_cli_animation(tmp_path):
     gif = tmp_path / "t.gif"
     out = run_cli("--scenario", "exp_circular_known", "--duration", "4", "--animate", str(gif))
@@ -460,52 +576,10 @@ def test_cli_bad_scenario_is_one_line_error(tmp_path, capsys):
 
 # ---------------------------------------------------------------- vision in the loop
 
-def epipole_angles(camera, rho_a, rho_d):
-    """Directions of the epipoles from the optical axis, degrees (defined at infinity)."""
-    return [math.degrees(math.atan2(1.0, camera.fu * r)) for r in (rho_a, rho_d)]
-
-
-def test_contour_measurement_agrees_with_the_exact_epipoles():
-    scenario = load_scenario("exp_general_motion")
-    vision = sim.make_measurement("contours", scenario)
-    ideal = sim.make_measurement("ideal-sampled", scenario)
-    for pose in (scenario.params.initial, PlanarPose.from_degrees(0.6, -0.7, 140.0),
-                 PlanarPose.from_degrees(0.95, -0.1, 175.0)):
-        m, ref = vision.measure(pose), ideal.measure(pose)
-        assert m.success, m.reason
-        np.testing.assert_allclose(epipole_angles(scenario.camera, m.rho_a, m.rho_d),
-                                   epipole_angles(scenario.camera, ref.rho_a, ref.rho_d),
-                                   atol=0.2)
-
-
 def test_vision_loop_follows_the_ideal_sampled_loop():
     scenario = load_scenario("exp_general_motion").replace(duration_s=4.0)
     vision = simulate(scenario, measurement="contours")
     ideal = simulate(scenario, measurement="ideal-sampled")
     assert vision.success and len(vision.frames) == 11
-    assert all(f["success"] for f in vision.frames)
+    assert all(f.success for f in vision.frames)
     np.testing.assert_allclose(vision.poses[-1, :2], ideal.poses[-1, :2], atol=2e-3)
-
-
-def test_image_measurement_agrees_with_the_exact_epipoles():
-    scenario = load_scenario("exp_general_motion")
-    vision = sim.make_measurement("image", scenario)
-    ideal = sim.make_measurement("ideal-sampled", scenario)
-    for pose in (scenario.params.initial, PlanarPose.from_degrees(0.6, -0.7, 140.0)):
-        m, ref = vision.measure(pose), ideal.measure(pose)
-        assert m.success, m.reason
-        np.testing.assert_allclose(epipole_angles(scenario.camera, m.rho_a, m.rho_d),
-                                   epipole_angles(scenario.camera, ref.rho_a, ref.rho_d),
-                                   atol=2.0)
-    away = vision.measure(PlanarPose.from_degrees(1.0, -1.732, 20.0))
-    assert not away.success and "behind the camera" in away.reason
-
-
-def test_missing_pipeline_stage_is_named(monkeypatch):
-    scenario = load_scenario("exp_general_motion")
-    monkeypatch.setitem(sys.modules, "epiopt.imaging", None)  # import fails
-    with pytest.raises(ScenarioError, match="epiopt.imaging"):
-        simulate(scenario, measurement="image")
-    monkeypatch.setitem(sys.modules, "epiopt.estimation", None)
-    with pytest.raises(ScenarioError, match="EpipoleEstimator"):
-        simulate(scenario, measurement="contours")

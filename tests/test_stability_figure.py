@@ -167,19 +167,18 @@ def test_cell_classes_are_consistent_with_the_outcomes(script, data):
 
 def test_classify_reads_the_simulator_reasons(script):
     c = script.classify
-    assert c("converged", "converged: ...", 0.01, 0.1) == "converged"
-    assert c("not converged", "not converged within the duration", 1e-6, 0.1) == \
+    K = script.StopKind
+    assert c("converged", K.COMPLETED, 0.01, 0.1) == "converged"
+    assert c("not converged", K.COMPLETED, 1e-6, 0.1) == \
         "translation_left"
-    assert c("not converged", "not converged within the duration", 180.0, 0.1) == \
+    assert c("not converged", K.COMPLETED, 180.0, 0.1) == \
         "facing_away"
-    assert c("not converged", "...; the robot has stopped with ...", 20.0, 0.1) == "stalled"
-    assert c("stopped", "stopped at t = 1 s: diverged: 50.1 m from the goal", 3.0, 0.1) == \
+    assert c("not converged", K.STALLED, 20.0, 0.1) == "stalled"
+    assert c("stopped", K.DIVERGED, 3.0, 0.1) == \
         "diverged"
-    assert c("stopped", "stopped at t = 1.6 s: 5 consecutive failed frames (last at t = 1.6 "
-             "s: contours: object 0 (ellipsoid 'football') is outside the 320x240 image",
+    assert c("stopped", K.NOT_VISIBLE,
              30.0, 0.1) == "not_visible"
-    assert c("stopped", "stopped at t = 2 s: 5 consecutive failed frames (estimator "
-             "failed: ...)", 3.0, 0.1) == "measurement"
+    assert c("stopped", K.FAILED_FRAMES, 3.0, 0.1) == "measurement"
 
 
 @pytest.mark.slow

@@ -1,6 +1,7 @@
 """Vision in the loop: the image measurement (render -> extract -> fit -> estimate) at the
 camera frames of the sampled loop, against the exact epipolar geometry, and the rules for
-a frame whose estimate fails (epiopt.simulation, module docstring).
+a frame whose estimate fails (epiopt.simulation, module docstring; the models are in
+epiopt.measurement).
 
 Reference values come from :func:`epiopt.geometry.inverse_displacements` at the recorded
 frame poses and from the documented control law (Eq. (13) with the smoothed sign), not
@@ -15,9 +16,10 @@ import math
 import numpy as np
 import pytest
 
-from epiopt.geometry import PlanarPose, circular_pose, inverse_displacements
+from epiopt.geometry import circular_pose, inverse_displacements
+from epiopt.measurement import ImageMeasurement, make_measurement
 from epiopt.scenario import load_scenario
-from epiopt.simulation import ImageMeasurement, make_measurement, simulate
+from epiopt.simulation import StopKind, simulate
 
 #: Tolerances, degrees. The epipoles of these views are 600 px to infinity away from the
 #: principal point and the contours 30 to 70 px across: a contour error of 0.01 px moves
@@ -39,9 +41,8 @@ def direction_deg(fu, rho):
 
 def frame_arrays(scenario, result):
     """``(estimated, exact)`` ``(rho_a, rho_d)`` per frame, (K, 2) arrays."""
-    est = np.array([[f["rho_a"], f["rho_d"]] for f in result.frames], dtype=float)
-    exact = np.array([inverse_displacements(scenario.camera, PlanarPose.from_degrees(*f["pose"]),
-                                            scenario.params.desired)
+    est = np.array([[f.rho_a, f.rho_d] for f in result.frames], dtype=float)
+    exact = np.array([inverse_displacements(scenario.camera, f.pose, scenario.params.desired)
                       for f in result.frames])
     return est, exact
 
@@ -52,9 +53,11 @@ def test_image_loop_estimates_follow_the_exact_geometry_general_motion():
     res = simulate(scenario)
     assert res.success, res.reason
     assert res.measurement == "image" and len(res.frames) == 6
-    assert all(f["success"] for f in res.frames)
-    assert all(f["phase"] == "translation" for f in res.frames)
+    assert all(f.success for f in res.frames)
+    assert all(f.phase == "translation" for f in res.frames)
     est, exact = frame_arrays(scenario, res)
+    # the loop's own record of the exact pair is the same
+    np.testing.assert_allclose([f.rho_exact for f in res.frames], exact, rtol=1e-12)
     fu = scenario.camera.fu
     err = np.abs(direction_deg(fu, est) - direction_deg(fu, exact))
     assert err.max() <= TOL_DIRECTION_GENERAL_DEG, err
@@ -73,7 +76,7 @@ def test_image_loop_estimates_follow_the_exact_geometry_circular_motion():
     scenario = load_scenario("exp_circular_known").replace(
         initial=circular_pose(math.radians(-40.0)), duration_s=2.0)
     res = simulate(scenario)
-    assert res.success and all(f["success"] for f in res.frames), res.reason
+    assert res.success and all(f.success for f in res.frames), res.reason
     est, exact = frame_arrays(scenario, res)
     np.testing.assert_allclose(est[:, 1], -est[:, 0], rtol=1e-12)  # symmetric: rho_d = -rho_a
     fu = scenario.camera.fu
@@ -130,17 +133,18 @@ def test_failed_estimate_holds_the_last_command(general):
     model = corrupt_contours(make_measurement("image", general), frames=[3])
     res = simulate(general, measurement=model)
     assert res.success, res.reason
-    assert [f["success"] for f in res.frames] == [True] * 3 + [False] + [True] * 3
+    assert [f.success for f in res.frames] == [True] * 3 + [False] + [True] * 3
+    assert [f.used for f in res.frames] == [True] * 3 + [False] + [True] * 3
     bad = res.frames[3]
-    assert bad["reason"].startswith("estimator failed") and bad["t"] == pytest.approx(1.2)
+    assert bad.reason.startswith("estimator failed") and bad.t == pytest.approx(1.2)
     (event,) = [e for e in res.events if e["kind"] == "frame_failed"]
     assert event["t"] == pytest.approx(1.2) and "frame 3" in event["message"]
     assert np.isnan(res.measurements[3]).all()
-    assert bad["phase"] == "translation"
+    assert bad.phase == "translation"
     # during (1.2, 1.6] s the robot moves with the command of frame 2 (t = 0.8 s)
     good = res.frames[2]
-    v = translation_velocity(general, good["rho_a"], good["rho_d"])
-    alpha = math.radians(good["pose"][2])
+    v = translation_velocity(general, good.rho_a, good.rho_d)
+    alpha = good.pose.alpha
     held = (res.times > 1.2 + 1e-9) & (res.times <= 1.6 + 1e-9)
     assert held.sum() >= 2
     np.testing.assert_allclose(res.controls[held, :2],
@@ -150,7 +154,7 @@ def test_failed_estimate_holds_the_last_command(general):
     # frame 4 is measured again and drives the robot with its own estimate
     nxt = res.frames[4]
     after = (res.times > 1.6 + 1e-9) & (res.times <= 2.0 + 1e-9)
-    v4 = translation_velocity(general, nxt["rho_a"], nxt["rho_d"])
+    v4 = translation_velocity(general, nxt.rho_a, nxt.rho_d)
     np.testing.assert_allclose(np.hypot(*res.controls[after, :2].T), abs(v4), rtol=1e-9)
 
 
@@ -173,5 +177,6 @@ def test_consecutive_failed_estimates_stop_the_run(general):
     assert not res.success and not res.converged
     assert res.stop_time_s == pytest.approx(1.6)
     assert "3 consecutive failed frames" in res.reason and "estimator failed" in res.reason
+    assert res.stop_kind is StopKind.FAILED_FRAMES  # not a visibility failure
     assert sum(e["kind"] == "frame_failed" for e in res.events) == 3
     assert np.all(np.isfinite(res.poses))

@@ -48,6 +48,8 @@ def _summary(result) -> str:
                             else f"t = {d['phase_switch_s']:.4g} s"),
         f"frames        {d['frames']} ({d['failed_frames']} failed)"
         if d["loop"] == "sampled" else f"samples       {d['samples']}",
+        f"ended         {d['stop_kind']}"
+        + ("" if result.stop_kind.ended_normally else " (stopped by a rule)"),
         f"reason        {d['reason']}",
     ]
     return "\n".join(lines)
@@ -61,7 +63,8 @@ def run(args) -> int:
         return 0
     if not args.scenario:
         raise ScenarioError("give --scenario FILE (or a shipped name; see --list)")
-    from ..simulation import animate_result, plot_trajectory, simulate
+    from ..plotting.servo import animate_result, plot_trajectory
+    from ..simulation import simulate
 
     scenario = load_scenario(args.scenario)
     overrides = {}

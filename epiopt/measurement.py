@@ -1,0 +1,327 @@
+r"""Measurement models of the sampled loop: the epipoles at a camera frame.
+
+A measurement model turns the robot's true pose at a camera frame into the inverse
+epipole displacements ``(rho_a, rho_d)`` (1/pixel) the controller sees, with the desired
+view fixed when the model is made (:class:`MeasurementModel`). Three models ship:
+
+:class:`IdealSampledMeasurement`
+    The exact geometry (:func:`epiopt.geometry.inverse_displacement`, Eq. (8)), with
+    optional noise on the epipole directions and a principal-point error.
+:class:`ContourMeasurement`
+    The vision pipeline on exact contours: the scene's conics sampled, closed B-splines
+    fitted (:func:`epiopt.contours.fit_closed_bspline`), the epipole NLP solved
+    (:class:`epiopt.estimation.EpipoleEstimator`, built once, warm-started).
+:class:`ImageMeasurement`
+    The vision pipeline on rendered images: :func:`epiopt.imaging.render`,
+    :func:`~epiopt.imaging.extract_contours`, :func:`~epiopt.imaging.match_contours`,
+    then as :class:`ContourMeasurement`.
+
+A model never raises for a bad view: it returns :meth:`Measurement.failure` with the
+reason, and with ``not_visible = True`` when the scene's objects are not all in view
+(outside the image, behind the camera, overlapping), which the loop reports as
+:attr:`epiopt.simulation.StopKind.NOT_VISIBLE` when such failures stop a run.
+:func:`make_measurement` builds the model a scenario names.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from . import geometry as geo
+from .contours import fit_closed_bspline
+from .errors import DegenerateGeometryError, EpioptError, ScenarioError, SceneError
+from .estimation import EpipoleEstimator
+from .geometry import Camera, PlanarPose
+from .imaging import extract_contours, match_contours, render
+from .jsonio import json_float
+from .scenario import Scenario
+
+__all__ = [
+    "ContourMeasurement",
+    "IdealSampledMeasurement",
+    "ImageMeasurement",
+    "Measurement",
+    "MeasurementModel",
+    "make_measurement",
+]
+
+
+@dataclass
+class Measurement:
+    """One measurement of the inverse epipole displacements.
+
+    Attributes
+    ----------
+    rho_a, rho_d : float
+        ``1/de_a``, ``1/de_d`` in 1/pixel (0: epipole at infinity; infinite: epipole at
+        the principal point). NaN when ``success`` is False.
+    success : bool
+    reason : str
+        Why the measurement failed (empty on success).
+    time_s : float
+        Computation time, seconds.
+    details : dict
+        Model-specific information (JSON-ready).
+    not_visible : bool
+        The measurement failed because the scene's objects are not all in view from the
+        pose (an object outside the image or behind the camera, objects overlapping).
+    """
+
+    rho_a: float
+    rho_d: float
+    success: bool = True
+    reason: str = ""
+    time_s: float = 0.0
+    details: dict = field(default_factory=dict)
+    not_visible: bool = False
+
+    @property
+    def m_a(self) -> float:
+        return self.rho_a + self.rho_d
+
+    @property
+    def m_s(self) -> float:
+        return self.rho_a - self.rho_d
+
+    @classmethod
+    def failure(cls, reason: str, *, not_visible: bool = False, **details) -> Measurement:
+        return cls(math.nan, math.nan, False, reason, details=details,
+                   not_visible=not_visible)
+
+    def to_dict(self) -> dict:
+        return {"rho_a": json_float(self.rho_a), "rho_d": json_float(self.rho_d),
+                "success": self.success, "reason": self.reason, "time_s": self.time_s,
+                "details": self.details, "not_visible": self.not_visible}
+
+
+@runtime_checkable
+class MeasurementModel(Protocol):
+    """What the sampled loop needs from a measurement: ``measure(pose) -> Measurement``.
+
+    The desired view is fixed when the model is made; ``measure`` is called once per
+    camera frame with the robot's true pose (``PlanarPose``, numeric) and must not
+    raise for a bad view: it returns ``Measurement.failure(reason)``.
+    """
+
+    def measure(self, pose: PlanarPose) -> Measurement: ...
+
+
+class _NotVisible(SceneError):
+    """Internal: the scene's objects are not all in view from a pose."""
+
+
+class IdealSampledMeasurement:
+    """Exact epipoles at the frames, with optional noise and principal-point error.
+
+    Parameters
+    ----------
+    camera : Camera
+    desired : PlanarPose
+    pixel_noise_px : float
+        Standard deviation of the error of each epipole's *direction*, expressed in
+        pixels at the principal point: the direction of the other centre seen from
+        the camera is turned by ``N(0, (sigma / fu)^2)`` radians. (Additive noise on
+        ``de`` itself would vanish at the goal, where ``de`` is infinite; a direction
+        error of this size is what a contour-based estimate near the image centre has.)
+    principal_point_error_px : float
+        The controller assumes ``u0 + error``: ``de_measured = de - error``, so
+        ``rho_measured = rho / (1 - error rho)``. (It does not move the goal, where
+        both ``rho`` are 0.)
+    seed : int or None
+        Seed of the noise generator.
+    scene : epiopt.scene.Scene, optional
+        With ``check_visibility``, a frame fails when an object is not fully in the
+        image (or is behind the camera, or objects overlap).
+    """
+
+    name = "ideal-sampled"
+
+    def __init__(self, camera: Camera, desired: PlanarPose, *, pixel_noise_px: float = 0.0,
+                 principal_point_error_px: float = 0.0, seed: int | None = 0, scene=None,
+                 check_visibility: bool = True, margin_px: float = 1.0) -> None:
+        self.camera = camera
+        self.desired = desired
+        self.sigma = float(pixel_noise_px) / camera.fu
+        self.du0 = float(principal_point_error_px)
+        self.rng = np.random.default_rng(seed)
+        self.scene = scene
+        self.check_visibility = bool(check_visibility) and scene is not None
+        self.margin_px = margin_px
+
+    def _rho(self, x: float, z: float) -> float:
+        if self.sigma > 0:
+            eps = self.rng.normal(0.0, self.sigma)
+            x, z = x * math.cos(eps) + z * math.sin(eps), z * math.cos(eps) - x * math.sin(eps)
+        # de_measured = fu x / z - du0
+        return geo.inverse_displacement(x, z, self.camera.fu, u0_error=self.du0)
+
+    def measure(self, pose: PlanarPose) -> Measurement:
+        t0 = time.perf_counter()
+        if self.check_visibility:
+            try:
+                vis = self.scene.visibility(pose, margin=self.margin_px)
+            except SceneError as exc:
+                return Measurement.failure(f"object not visible: {exc}", not_visible=True)
+            if not vis.ok:
+                return Measurement.failure("object not visible: " + "; ".join(vis.problems),
+                                           not_visible=True)
+        try:
+            (xa, za), (xd, zd) = geo.baseline_in_camera(pose, self.desired)
+        except DegenerateGeometryError:
+            # at the goal's position: no baseline, no epipoles; report both at infinity
+            # (rho = 0, the limit of the goal), so that the commands vanish
+            return Measurement(0.0, 0.0, True, "", time.perf_counter() - t0,
+                               {"coincident_centres": True})
+        ra, rd = self._rho(xa, za), self._rho(xd, zd)
+        return Measurement(ra, rd, True, "", time.perf_counter() - t0)
+
+
+class ContourMeasurement:
+    """Vision pipeline on exact contours: conics -> points -> B-splines -> estimator.
+
+    The desired view's splines are fitted once; each frame samples the exact apparent
+    contours (:meth:`epiopt.scene.Scene.apparent_contours`), fits closed B-splines
+    (:func:`epiopt.contours.fit_closed_bspline`) and solves the epipole NLP
+    (:class:`epiopt.estimation.EpipoleEstimator`, built once), warm-started from the
+    previous frame.
+
+    The stages are attributes (``fit``; :class:`ImageMeasurement` adds ``render``,
+    ``extract``, ``match``; ``estimator.solve``) so that a caller can wrap them, for
+    example to time them (``experiments/bench_servo.py``); ``principal_point`` is the
+    one the pipeline assumes, ``(u0 + principal_point_error_px, v0)``.
+
+    Raises
+    ------
+    ScenarioError
+        without a scene, or when the desired view cannot be used.
+    """
+
+    name = "contours"
+
+    def __init__(self, scene, desired: PlanarPose, *, n_ctrl: int | None = None,
+                 n_points: int = 256, check_visibility: bool = True,
+                 estimator_kwargs: dict | None = None,
+                 principal_point_error_px: float = 0.0) -> None:
+        if scene is None:
+            raise ScenarioError("the contours measurement needs a scene with objects")
+        self.scene = scene
+        self.fit = fit_closed_bspline
+        self.n_ctrl = n_ctrl
+        self.n_points = n_points
+        self.check_visibility = check_visibility
+        # the principal point the robot assumes: off by principal_point_error_px in u0
+        u0, v0 = scene.camera.principal_point
+        self.principal_point = (u0 + float(principal_point_error_px), v0)
+        try:
+            self.splines_d = self._splines(desired)
+        except EpioptError as exc:
+            raise ScenarioError(f"the desired view cannot be used: {exc}") from None
+        kwargs = dict(estimator_kwargs or {})
+        if n_ctrl is not None:
+            kwargs.setdefault("n_ctrl", n_ctrl)
+        self.estimator = EpipoleEstimator(len(scene.objects), **kwargs)
+        self.previous = None
+
+    def _conics(self, pose: PlanarPose):
+        """The exact conics at ``pose``; :class:`_NotVisible` when an object is not in view."""
+        try:
+            if self.check_visibility:
+                return self.scene.check_visible(pose)
+            return self.scene.apparent_contours(pose)  # raises for an object behind
+        except SceneError as exc:
+            raise _NotVisible(str(exc)) from None
+
+    def _splines(self, pose: PlanarPose):
+        conics = self._conics(pose)
+        return [self.fit(c.sample(self.n_points), n_ctrl=self.n_ctrl) for c in conics]
+
+    def _estimate(self, splines_a) -> Measurement:
+        t0 = time.perf_counter()
+        res = self.estimator.solve(splines_a, self.splines_d, self.principal_point,
+                                   warm_start=self.previous)
+        dt = time.perf_counter() - t0
+        if not res.success:
+            return Measurement(math.nan, math.nan, False,
+                               f"estimator failed: {res.reason}", dt)
+        self.previous = res
+        details = {"objective": json_float(getattr(res, "objective", math.nan)),
+                   "ambiguous": bool(getattr(res, "ambiguous", False))}
+        return Measurement(float(res.rho_a), float(res.rho_d), True, "", dt, details)
+
+    def measure(self, pose: PlanarPose) -> Measurement:
+        try:
+            splines_a = self._splines(pose)
+        except _NotVisible as exc:
+            return Measurement.failure(f"contours: {exc}", not_visible=True)
+        except EpioptError as exc:
+            return Measurement.failure(f"contours: {exc}")
+        try:
+            return self._estimate(splines_a)
+        except EpioptError as exc:
+            return Measurement.failure(f"estimator: {exc}")
+
+
+class ImageMeasurement(ContourMeasurement):
+    """Vision pipeline on rendered images: render -> extract -> match -> fit -> estimate.
+
+    Uses :func:`epiopt.imaging.render`, :func:`epiopt.imaging.extract_contours` and
+    :func:`epiopt.imaging.match_contours` for both views (the desired image once).
+    """
+
+    name = "image"
+
+    def __init__(self, scene, desired: PlanarPose, *, supersample: int = 4,
+                 noise_sigma: float = 0.0, seed: int | None = 0, **kwargs) -> None:
+        self.render, self.extract, self.match = render, extract_contours, match_contours
+        self.supersample, self.noise_sigma = supersample, noise_sigma
+        self.rng = np.random.default_rng(seed)
+        self.contours_d = None
+        super().__init__(scene, desired, **kwargs)
+
+    def _contours(self, pose: PlanarPose):
+        if self.check_visibility:
+            self._conics(pose)
+        seed = int(self.rng.integers(2**31))
+        image = self.render(self.scene, pose, supersample=self.supersample,
+                            noise_sigma=self.noise_sigma, seed=seed)
+        return self.extract(image)
+
+    def _splines(self, pose: PlanarPose):
+        contours = self._contours(pose)
+        if self.contours_d is None:  # the desired view (first call)
+            self.contours_d = contours
+            return [self.fit(c, n_ctrl=self.n_ctrl) for c in contours]
+        pairs = self.match(contours, self.contours_d)
+        if len(pairs) != len(self.contours_d):
+            raise EpioptError(f"matched {len(pairs)} of {len(self.contours_d)} contours")
+        by_d = {j: i for i, j in pairs}
+        return [self.fit(contours[by_d[j]], n_ctrl=self.n_ctrl)
+                for j in range(len(self.contours_d))]
+
+
+def make_measurement(name: str, scenario: Scenario) -> MeasurementModel:
+    """The measurement model a scenario names (``"ideal-sampled"``, ``"contours"``, ``"image"``)."""
+    p = scenario.params
+    if name in ("ideal", "ideal-sampled"):
+        return IdealSampledMeasurement(
+            scenario.camera, p.desired, pixel_noise_px=p.pixel_noise_px,
+            principal_point_error_px=p.principal_point_error_px, seed=p.seed,
+            scene=scenario.scene, check_visibility=p.check_visibility)
+    if name == "contours":
+        return ContourMeasurement(scenario.scene, p.desired, n_ctrl=p.n_ctrl,
+                                  check_visibility=p.check_visibility,
+                                  estimator_kwargs=p.estimator,
+                                  principal_point_error_px=p.principal_point_error_px)
+    if name == "image":
+        return ImageMeasurement(scenario.scene, p.desired, n_ctrl=p.n_ctrl,
+                                check_visibility=p.check_visibility,
+                                supersample=p.render_supersample,
+                                noise_sigma=p.render_noise_sigma, seed=p.seed,
+                                estimator_kwargs=p.estimator,
+                                principal_point_error_px=p.principal_point_error_px)
+    raise ScenarioError(f"unknown measurement {name!r}")

@@ -1,0 +1,258 @@
+r"""Typed records of a closed-loop run: why it ended, its camera frames, its result.
+
+:class:`StopKind`
+    How a run ended: normally (the duration reached, converged, the goal itself) or by
+    one of the stop rules of :mod:`epiopt.simulation`. Callers branch on it, never on
+    the human-readable :attr:`ServoResult.reason`.
+:class:`Frame`
+    One camera frame of the sampled loop: the true pose (radians), the measurement,
+    the exact epipoles at that pose, and what the loop did with it.
+:class:`ServoResult`
+    Everything a run recorded, with :meth:`ServoResult.to_dict` for JSON (strict: NaN
+    and infinities become ``null``; angles in degrees where the keys say ``_deg``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from .geometry import PlanarPose
+from .jsonio import json_float, to_jsonable
+
+__all__ = ["Frame", "ServoResult", "StopKind"]
+
+
+class StopKind(str, Enum):
+    """How a closed-loop run ended (:attr:`ServoResult.stop_kind`).
+
+    Normal ends (:attr:`ended_normally`; ``ServoResult.success`` is True):
+
+    * ``COMPLETED``: the duration was reached (converged or not, see
+      ``ServoResult.converged``);
+    * ``STALLED``: the duration was reached, not converged, with the robot at rest away
+      from the goal (zero command, finite measurement; the reason says which case);
+    * ``CONVERGED``: within the tolerances with ``stop_on_converged``;
+    * ``GOAL_AT_START``: continuous loop, the initial pose is the goal;
+    * ``GOAL_REACHED``: continuous loop, the path reached the goal pose exactly (no
+      epipoles there).
+
+    Stop rules (``success`` False):
+
+    * ``ALIGNED``: both epipoles at the principal point (Section 5, m_a infinite);
+    * ``EPIPOLE_AT_PRINCIPAL_POINT``: one epipole at the principal point (the other
+      centre on the optical axis; m_a, m_s infinite), measured or found where the
+      integrator failed;
+    * ``NAN_MEASUREMENT``: a measurement that claims success but is NaN;
+    * ``NOT_VISIBLE``: the objects left the view (continuous loop at once; sampled loop
+      after ``max_failed_frames`` consecutive frames, the last failing for it);
+    * ``FAILED_FRAMES``: ``max_failed_frames`` consecutive failed frames (other causes);
+    * ``DIVERGED``: farther than ``max_distance_m`` from the goal;
+    * ``NON_FINITE``: the state became NaN or infinite;
+    * ``INTEGRATOR_FAILED``: CVODES failed (no epipole at the principal point found).
+    """
+
+    COMPLETED = "completed"
+    STALLED = "stalled"
+    CONVERGED = "converged"
+    GOAL_AT_START = "goal_at_start"
+    GOAL_REACHED = "goal_reached"
+    ALIGNED = "aligned"
+    EPIPOLE_AT_PRINCIPAL_POINT = "epipole_at_principal_point"
+    NAN_MEASUREMENT = "nan_measurement"
+    NOT_VISIBLE = "not_visible"
+    FAILED_FRAMES = "failed_frames"
+    DIVERGED = "diverged"
+    NON_FINITE = "non_finite"
+    INTEGRATOR_FAILED = "integrator_failed"
+
+    @property
+    def ended_normally(self) -> bool:
+        """True for the normal ends, False for the stop rules."""
+        return self in _NORMAL_ENDS
+
+    @property
+    def at_goal(self) -> bool:
+        """The run ended at the goal pose itself (continuous loop)."""
+        return self in (StopKind.GOAL_AT_START, StopKind.GOAL_REACHED)
+
+
+_NORMAL_ENDS = frozenset({StopKind.COMPLETED, StopKind.STALLED, StopKind.CONVERGED,
+                          StopKind.GOAL_AT_START, StopKind.GOAL_REACHED})
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One camera frame of the sampled loop.
+
+    Attributes
+    ----------
+    index : int
+        Frame number, from 0 at ``t = 0``.
+    t : float
+        Time of the frame, seconds.
+    pose : PlanarPose
+        The robot's true pose at the frame (metres, radians; world frame).
+    rho_a, rho_d : float
+        The measurement, 1/pixel (NaN when it failed).
+    success : bool
+        The measurement model's verdict.
+    reason : str
+        Why the measurement failed (empty on success).
+    phase : str
+        The phase of the command decided at this frame (``"idle"``, ``"translation"``,
+        ``"circular"``, ``"circular_unknown"``).
+    used : bool
+        The measurement drove the command (False for a failed frame, whose command is
+        the held or the zero one, and for a frame that stopped the run).
+    rho_exact : (float, float)
+        The exact ``(rho_a, rho_d)`` at ``pose`` (:func:`epiopt.geometry.inverse_displacements`;
+        infinite for an epipole at the principal point, NaN at the goal's position,
+        where there is no baseline).
+    measure_time_s : float
+        Computation time of the measurement, seconds.
+    """
+
+    index: int
+    t: float
+    pose: PlanarPose
+    rho_a: float
+    rho_d: float
+    success: bool
+    reason: str
+    phase: str
+    used: bool
+    rho_exact: tuple[float, float]
+    measure_time_s: float = 0.0
+
+    @property
+    def rho(self) -> tuple[float, float]:
+        """The measured ``(rho_a, rho_d)``, 1/pixel."""
+        return (self.rho_a, self.rho_d)
+
+    def to_dict(self) -> dict:
+        """JSON-ready (strict): the pose as ``pose_deg = [x m, y m, alpha deg]``."""
+        p = self.pose
+        return to_jsonable({
+            "index": self.index, "t": self.t,
+            "pose_deg": [float(p.x), float(p.y), math.degrees(float(p.alpha))],
+            "rho_a": self.rho_a, "rho_d": self.rho_d, "success": self.success,
+            "reason": self.reason, "phase": self.phase, "used": self.used,
+            "rho_exact": list(self.rho_exact), "measure_time_s": self.measure_time_s})
+
+
+@dataclass
+class ServoResult:
+    """The outcome of one closed-loop run.
+
+    Attributes
+    ----------
+    times : (N,) seconds of the recorded samples.
+    poses : (N, 3) ``[x m, y m, alpha rad]`` at the samples (world frame).
+    phases : list of str, the phase at each sample.
+    controls : (N, 3) commanded robot velocity ``[u_x m/s, u_y m/s, omega rad/s]``.
+    states : (N, 3) controller states ``[r_hat m, psi rad, integral]``.
+    measurement_times : (M,) seconds; measurements : (M, 2) ``[rho_a, rho_d]`` in 1/pixel
+        as the controller saw them (continuous loop: at the samples; sampled loop: at
+        the frames, NaN for a failed frame).
+    frames : list of :class:`Frame`, one per camera frame of the sampled loop (empty for
+        the continuous loop).
+    events : list of dict ``{"t": s, "kind": str, "message": str}``.
+    loop : ``"continuous"`` or ``"sampled"``.
+    success : bool, the run ended normally (``stop_kind.ended_normally``).
+    converged : bool, the final pose is within the tolerances.
+    reason : str, how the run ended (human text; branch on ``stop_kind``).
+    stop_kind : StopKind, how the run ended.
+    stop_time_s : float or None, when a stop rule fired.
+    time_to_converge_s : float or None, first time after which the error stays within
+        the tolerances.
+    phase_switch_s : float or None, when the circular phase started.
+    position_error_m, orientation_error_deg : final errors.
+    desired : ``[x, y, alpha rad]``; name : scenario name; wall_time_s : float.
+    """
+
+    times: np.ndarray
+    poses: np.ndarray
+    phases: list
+    controls: np.ndarray
+    states: np.ndarray
+    measurement_times: np.ndarray
+    measurements: np.ndarray
+    frames: list[Frame]
+    events: list
+    loop: str
+    success: bool
+    converged: bool
+    reason: str
+    stop_kind: StopKind
+    stop_time_s: float | None
+    time_to_converge_s: float | None
+    phase_switch_s: float | None
+    position_error_m: float
+    orientation_error_deg: float
+    desired: np.ndarray
+    tolerances: dict
+    name: str = ""
+    measurement: str = ""
+    wall_time_s: float = 0.0
+
+    @property
+    def final_pose(self) -> np.ndarray:
+        """``[x m, y m, alpha rad]`` at the end of the run."""
+        return self.poses[-1]
+
+    @property
+    def position_errors(self) -> np.ndarray:
+        return np.hypot(self.poses[:, 0] - self.desired[0], self.poses[:, 1] - self.desired[1])
+
+    @property
+    def orientation_errors_deg(self) -> np.ndarray:
+        return np.degrees(np.abs(np.angle(np.exp(1j * (self.poses[:, 2] - self.desired[2])))))
+
+    def to_dict(self, trajectory: bool = False) -> dict:
+        """A JSON-ready summary (``trajectory=True`` adds the sampled arrays and the frames)."""
+        fp = self.final_pose
+        d = {
+            "name": self.name,
+            "measurement": self.measurement,
+            "loop": self.loop,
+            "final_pose": [float(fp[0]), float(fp[1]), math.degrees(float(fp[2]))],
+            "desired_pose": [float(self.desired[0]), float(self.desired[1]),
+                             math.degrees(float(self.desired[2]))],
+            "position_error_m": json_float(self.position_error_m),
+            "orientation_error_deg": json_float(self.orientation_error_deg),
+            "converged": bool(self.converged),
+            "success": bool(self.success),
+            "time_to_converge_s": json_float(self.time_to_converge_s),
+            "phase_switch_s": json_float(self.phase_switch_s),
+            "stop_time_s": json_float(self.stop_time_s),
+            "frames": len(self.frames) if self.loop == "sampled" else 0,
+            "samples": int(len(self.times)),
+            "failed_frames": sum(1 for f in self.frames if not f.success),
+            "reason": self.reason,
+            "stop_kind": self.stop_kind.value,
+            "events": self.events,
+            "tolerances": self.tolerances,
+            "duration_s": float(self.times[-1]) if len(self.times) else 0.0,
+            "wall_time_s": self.wall_time_s,
+        }
+        if trajectory:
+            d["trajectory"] = {
+                "t": self.times.tolist(),
+                "x": self.poses[:, 0].tolist(), "y": self.poses[:, 1].tolist(),
+                "alpha_deg": np.degrees(self.poses[:, 2]).tolist(),
+                "phase": list(self.phases),
+                "u_x": self.controls[:, 0].tolist(), "u_y": self.controls[:, 1].tolist(),
+                "omega": self.controls[:, 2].tolist(),
+                "r_hat": self.states[:, 0].tolist(), "psi": self.states[:, 1].tolist(),
+            }
+            d["measurements"] = {
+                "t": self.measurement_times.tolist(),
+                "rho_a": [json_float(v) for v in self.measurements[:, 0]],
+                "rho_d": [json_float(v) for v in self.measurements[:, 1]],
+            }
+            d["frame_log"] = [f.to_dict() for f in self.frames]
+        return d
