@@ -33,12 +33,11 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from . import geometry as geo
-from .contours import fit_closed_bspline
 from .errors import DegenerateGeometryError, EpioptError, ScenarioError, SceneError
 from .estimation import EpipoleEstimator
 from .geometry import Camera, PlanarPose
-from .imaging import extract_contours, match_contours, render
 from .jsonio import json_float
+from .pipeline import ReferenceContours
 from .scenario import Scenario
 
 __all__ = [
@@ -111,10 +110,6 @@ class MeasurementModel(Protocol):
     def measure(self, pose: PlanarPose) -> Measurement: ...
 
 
-class _NotVisible(SceneError):
-    """Internal: the scene's objects are not all in view from a pose."""
-
-
 class IdealSampledMeasurement:
     """Exact epipoles at the frames, with optional noise and principal-point error.
 
@@ -184,16 +179,17 @@ class IdealSampledMeasurement:
 class ContourMeasurement:
     """Vision pipeline on exact contours: conics -> points -> B-splines -> estimator.
 
-    The desired view's splines are fitted once; each frame samples the exact apparent
-    contours (:meth:`epiopt.scene.Scene.apparent_contours`), fits closed B-splines
+    The two-view pipeline is :class:`epiopt.pipeline.ReferenceContours`: the desired
+    view's splines are fitted once; each frame samples the exact apparent contours
+    (:meth:`epiopt.scene.Scene.apparent_contours`), fits closed B-splines
     (:func:`epiopt.contours.fit_closed_bspline`) and solves the epipole NLP
     (:class:`epiopt.estimation.EpipoleEstimator`, built once), warm-started from the
     previous frame.
 
-    The stages are attributes (``fit``; :class:`ImageMeasurement` adds ``render``,
-    ``extract``, ``match``; ``estimator.solve``) so that a caller can wrap them, for
-    example to time them (``experiments/bench_servo.py``); ``principal_point`` is the
-    one the pipeline assumes, ``(u0 + principal_point_error_px, v0)``.
+    The stages are attributes of ``views`` (``render``, ``extract``, ``match``, ``fit``)
+    and ``estimator.solve``, so that a caller can wrap them, for example to time them
+    (``experiments/bench_servo.py``); ``principal_point`` is the one the pipeline
+    assumes, ``(u0 + principal_point_error_px, v0)``.
 
     Raises
     ------
@@ -202,43 +198,33 @@ class ContourMeasurement:
     """
 
     name = "contours"
+    source = "exact"
 
     def __init__(self, scene, desired: PlanarPose, *, n_ctrl: int | None = None,
                  n_points: int = 256, check_visibility: bool = True,
                  estimator_kwargs: dict | None = None,
-                 principal_point_error_px: float = 0.0) -> None:
+                 principal_point_error_px: float = 0.0, **view_options) -> None:
         if scene is None:
-            raise ScenarioError("the contours measurement needs a scene with objects")
+            raise ScenarioError(f"the {self.name} measurement needs a scene with objects")
         self.scene = scene
-        self.fit = fit_closed_bspline
         self.n_ctrl = n_ctrl
-        self.n_points = n_points
         self.check_visibility = check_visibility
         # the principal point the robot assumes: off by principal_point_error_px in u0
         u0, v0 = scene.camera.principal_point
         self.principal_point = (u0 + float(principal_point_error_px), v0)
         try:
-            self.splines_d = self._splines(desired)
+            self.views = ReferenceContours(scene, desired, source=self.source, n_ctrl=n_ctrl,
+                                           n_points=n_points,
+                                           check_visibility=check_visibility,
+                                           **view_options)
         except EpioptError as exc:
             raise ScenarioError(f"the desired view cannot be used: {exc}") from None
+        self.splines_d = self.views.splines_d
         kwargs = dict(estimator_kwargs or {})
         if n_ctrl is not None:
             kwargs.setdefault("n_ctrl", n_ctrl)
         self.estimator = EpipoleEstimator(len(scene.objects), **kwargs)
         self.previous = None
-
-    def _conics(self, pose: PlanarPose):
-        """The exact conics at ``pose``; :class:`_NotVisible` when an object is not in view."""
-        try:
-            if self.check_visibility:
-                return self.scene.check_visible(pose)
-            return self.scene.apparent_contours(pose)  # raises for an object behind
-        except SceneError as exc:
-            raise _NotVisible(str(exc)) from None
-
-    def _splines(self, pose: PlanarPose):
-        conics = self._conics(pose)
-        return [self.fit(c.sample(self.n_points), n_ctrl=self.n_ctrl) for c in conics]
 
     def _estimate(self, splines_a) -> Measurement:
         t0 = time.perf_counter()
@@ -255,8 +241,8 @@ class ContourMeasurement:
 
     def measure(self, pose: PlanarPose) -> Measurement:
         try:
-            splines_a = self._splines(pose)
-        except _NotVisible as exc:
+            splines_a = self.views.splines(pose)
+        except SceneError as exc:  # an object out of view, behind the camera, or hidden
             return Measurement.failure(f"contours: {exc}", not_visible=True)
         except EpioptError as exc:
             return Measurement.failure(f"contours: {exc}")
@@ -269,39 +255,18 @@ class ContourMeasurement:
 class ImageMeasurement(ContourMeasurement):
     """Vision pipeline on rendered images: render -> extract -> match -> fit -> estimate.
 
-    Uses :func:`epiopt.imaging.render`, :func:`epiopt.imaging.extract_contours` and
+    :class:`epiopt.pipeline.ReferenceContours` with ``source = "image"``: uses
+    :func:`epiopt.imaging.render`, :func:`epiopt.imaging.extract_contours` and
     :func:`epiopt.imaging.match_contours` for both views (the desired image once).
     """
 
     name = "image"
+    source = "image"
 
     def __init__(self, scene, desired: PlanarPose, *, supersample: int = 4,
                  noise_sigma: float = 0.0, seed: int | None = 0, **kwargs) -> None:
-        self.render, self.extract, self.match = render, extract_contours, match_contours
-        self.supersample, self.noise_sigma = supersample, noise_sigma
-        self.rng = np.random.default_rng(seed)
-        self.contours_d = None
-        super().__init__(scene, desired, **kwargs)
-
-    def _contours(self, pose: PlanarPose):
-        if self.check_visibility:
-            self._conics(pose)
-        seed = int(self.rng.integers(2**31))
-        image = self.render(self.scene, pose, supersample=self.supersample,
-                            noise_sigma=self.noise_sigma, seed=seed)
-        return self.extract(image)
-
-    def _splines(self, pose: PlanarPose):
-        contours = self._contours(pose)
-        if self.contours_d is None:  # the desired view (first call)
-            self.contours_d = contours
-            return [self.fit(c, n_ctrl=self.n_ctrl) for c in contours]
-        pairs = self.match(contours, self.contours_d)
-        if len(pairs) != len(self.contours_d):
-            raise EpioptError(f"matched {len(pairs)} of {len(self.contours_d)} contours")
-        by_d = {j: i for i, j in pairs}
-        return [self.fit(contours[by_d[j]], n_ctrl=self.n_ctrl)
-                for j in range(len(self.contours_d))]
+        super().__init__(scene, desired, supersample=supersample, noise_sigma=noise_sigma,
+                         seed=seed, **kwargs)
 
 
 def make_measurement(name: str, scenario: Scenario) -> MeasurementModel:

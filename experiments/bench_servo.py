@@ -101,9 +101,9 @@ class TimedImageMeasurement:
         self.setup_s = time.perf_counter() - t0
         for key, attr in (("render", "render"), ("extract", "extract"), ("match", "match"),
                           ("fit", "fit")):
-            if not callable(getattr(model, attr, None)):
+            if not callable(getattr(model.views, attr, None)):
                 raise TypeError(f"ImageMeasurement has no stage function {attr!r} to time")
-            setattr(model, attr, _Timed(getattr(model, attr), self, key))
+            setattr(model.views, attr, _Timed(getattr(model.views, attr), self, key))
         model.estimator.solve = _Timed(model.estimator.solve, self, "estimate")
         self.model = model
         self.frames: list[dict] = []

@@ -7,9 +7,7 @@ epipole by a known principal-point error.
 
 from __future__ import annotations
 
-import importlib
 import math
-import sys
 
 import numpy as np
 import pytest
@@ -114,17 +112,3 @@ def test_frames_failing_for_visibility_stop_as_not_visible():
     assert res.stop_kind is StopKind.NOT_VISIBLE and not res.success
     assert "2 consecutive failed frames" in res.reason
     assert [f.success for f in res.frames] == [False, False]
-
-
-def test_missing_pipeline_stage_is_named(monkeypatch):
-    """The pipeline's stages are imported with the module (no fallback): a missing one
-    fails the import of epiopt.measurement, naming it."""
-    monkeypatch.delitem(sys.modules, "epiopt.measurement")
-    monkeypatch.setitem(sys.modules, "epiopt.imaging", None)  # import fails
-    with pytest.raises(ImportError, match="epiopt.imaging"):
-        importlib.import_module("epiopt.measurement")
-    monkeypatch.undo()
-    monkeypatch.delitem(sys.modules, "epiopt.measurement")
-    monkeypatch.setitem(sys.modules, "epiopt.estimation", None)
-    with pytest.raises(ImportError, match="epiopt.estimation"):
-        importlib.import_module("epiopt.measurement")

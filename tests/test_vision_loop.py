@@ -96,7 +96,7 @@ def corrupt_contours(model: ImageMeasurement, frames, factor=2.0):
     The last contour (left to right) is magnified ``factor`` times about its centroid (a
     reflection or a merged shadow): no epipolar geometry fits it, so the estimate fails.
     """
-    inner = model.extract
+    inner = model.views.extract
     calls = itertools.count()
     bad = set(frames)
 
@@ -109,7 +109,7 @@ def corrupt_contours(model: ImageMeasurement, frames, factor=2.0):
             contours[-1] = centre + factor * (c - centre)
         return contours
 
-    model.extract = extract
+    model.views.extract = extract
     return model
 
 
