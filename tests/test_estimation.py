@@ -191,8 +191,9 @@ def test_calibrated_recovers_exact_epipoles(phi, r):
     assert res.success and res.variant == "calibrated"
     assert error(res, truth) < 0.01
     # one ellipsoid with the focal length: square, several exact roots; the truth is listed
+    # (an ambiguous estimate is not a usable one: success is False, every candidate kept)
     one = EpipoleEstimator(1, calibrated=True).solve(sa[:1], sd[:1], PP, focal=CAM.fu)
-    assert one.success
+    assert one.ambiguous and not one.success and len(one.candidates) >= 2
     assert min_error(one, truth) < 0.01
 
 
@@ -296,7 +297,8 @@ def test_under_determined_requests_are_refused():
     with pytest.raises(EstimationError, match="symmetric about the horizon"):
         EpipoleEstimator(1, calibrated=True).solve(sa[:1], sd[:1], PP, focal=CAM.fu)
     res = EpipoleEstimator(1, symmetric=True).solve(sa[:1], sd[:1], PP)  # one equation left
-    assert res.success  # (square: here a second exact root exists, reported as ambiguity)
+    # square: here a second exact root exists, reported as ambiguity (not a usable estimate)
+    assert res.ambiguous and not res.success
     assert min_error(res, inverse_displacements(CAM, a, d)) < 0.01
 
 
@@ -464,8 +466,8 @@ def test_two_spheres_have_two_exact_solutions_reported_as_ambiguity(general):
     truth = inverse_displacements(CAM, a, d)
     sa, sd = splines(scene, a), splines(scene, d)
     res = general.solve(sa, sd, PP)
-    assert res.success and res.ambiguous and "ambiguous" in res.reason
-    assert len(res.minima) >= 2
+    assert not res.success and res.ambiguous and "ambiguous" in res.reason
+    assert len(res.minima) >= 2 and len(res.candidates) >= 2
     assert min_error(res, truth) < 0.01
     wrong = [m for m in res.minima if max(baseline_error_deg(m.rho_a, truth[0]),
                                           baseline_error_deg(m.rho_d, truth[1])) > 5]
@@ -476,7 +478,7 @@ def test_two_spheres_have_two_exact_solutions_reported_as_ambiguity(general):
     assert chosen.chosen_by == "prior: previous" and error(chosen, truth) < 0.01
     # calibration adds nothing for spheres: the same second solution
     cal = EpipoleEstimator(2, calibrated=True).solve(sa, sd, PP, focal=CAM.fu)
-    assert cal.ambiguous and min_error(cal, truth) < 0.01
+    assert cal.ambiguous and not cal.success and min_error(cal, truth) < 0.01
 
 
 def test_one_sphere_with_known_focal_length_is_a_continuum():

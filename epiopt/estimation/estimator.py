@@ -45,22 +45,37 @@ import numpy as np
 
 from ..contours import ClosedBSpline
 from ..errors import EstimationError
+from ..geometry import epipole_direction_deg
 from . import inputs
 from .charts import canonical_t, pixel_scale, rho_from_t, scaled_points, t_from_rho
 from .grid import grid_search
 from .labels import label_objective, p_from_kappa, tangent_table
 from .nlp import KAPPA_MAX, KAPPA_MIN, build_default
 from .options import EstimatorOptions
+from .orientation import orient
 from .paper import build_paper
 from .problem import Problem, RunOutcome, get_problem, ipopt_options, sqp_options
 from .result import EstimationResult, Prior, StartOutcome
 from .selection import Candidate, choose, cluster
 from .starts import GridStart, grid_starts
 from .tangency import ContourSet
+from .uncertainty import contour_noise, statistics
 
 __all__ = ["METHODS", "EpipoleEstimator"]
 
 METHODS = ("nlp", "paper", "grid")
+
+
+def _polyline_distance(points: np.ndarray, closed: np.ndarray) -> np.ndarray:
+    """Distance (pixels) of each point to the closed polygon through ``closed``."""
+    q0 = closed
+    q1 = np.roll(closed, -1, axis=0)
+    seg = q1 - q0                                              # (M, 2)
+    rel = points[:, None, :] - q0[None, :, :]                  # (N, M, 2)
+    len2 = np.maximum((seg * seg).sum(-1), 1e-300)
+    t = np.clip((rel * seg[None]).sum(-1) / len2, 0.0, 1.0)
+    foot = rel - t[..., None] * seg[None]
+    return np.sqrt((foot * foot).sum(-1)).min(axis=1)
 
 
 @dataclass
@@ -78,6 +93,8 @@ class _Data:
     polys_a: list[np.ndarray]
     polys_d: list[np.ndarray]
     cs: ContourSet
+    noise_a: list[float]
+    noise_d: list[float]
 
 
 class EpipoleEstimator:
@@ -366,7 +383,27 @@ class EpipoleEstimator:
         polys_a = [scaled_points(p, pp, L) for p in samples_a]
         polys_d = [scaled_points(p, pp, L) for p in samples_d]
         cs = ContourSet(sa, sd, samples_a, samples_d, pp, L)
-        return _Data(sa, sd, pp, focal, L, phi, samples_a, samples_d, polys_a, polys_d, cs)
+        o = self.options
+        noise_a = [contour_noise(s, floor_px=o.noise_floor_px, factor=o.noise_factor)
+                   for s in sa]
+        noise_d = [contour_noise(s, floor_px=o.noise_floor_px, factor=o.noise_factor)
+                   for s in sd]
+        return _Data(sa, sd, pp, focal, L, phi, samples_a, samples_d, polys_a, polys_d, cs,
+                     noise_a, noise_d)
+
+    def _identical_views(self, d: _Data) -> str:
+        """Why the two views are the same within the contour noise, or ""."""
+        worst = 0.0
+        for k, (pa, pd) in enumerate(zip(d.samples_a, d.samples_d, strict=True)):
+            dist = max(_polyline_distance(pa, pd).max(), _polyline_distance(pd, pa).max())
+            lim = self.options.identical_views_sigma * math.hypot(d.noise_a[k], d.noise_d[k])
+            if dist > lim:
+                return ""
+            worst = max(worst, dist)
+        return (f"the two views are identical within the contour noise (every contour of "
+                f"view a lies within {worst:.3g} px of its counterpart in view d, "
+                f"{self.options.identical_views_sigma:g} noise standard deviations allow "
+                "that much): no measurable baseline, no epipoles")
 
     def solve(self, splines_a, splines_d, principal_point, *, focal: float | None = None,
               warm_start: EstimationResult | None = None, prior: Prior | None = None,
@@ -419,6 +456,13 @@ class EpipoleEstimator:
                                n_samples=self.options.grid_samples, prior=prior,
                                options=self.options, image_shapes=image_shapes)
         d = self._prepare(splines_a, splines_d, principal_point, focal, image_shapes)
+        same = self._identical_views(d)
+        if same:
+            res = EstimationResult.failed(same, [], method=self.method, variant=self.variant,
+                                          principal_point=d.pp, scale=d.L,
+                                          noise_px=(d.noise_a, d.noise_d))
+            res.time_s = time.perf_counter() - t0
+            return res
         prob = self._problem(tuple(s.n_ctrl for s in d.splines_a),
                              tuple(s.n_ctrl for s in d.splines_d))
         p = self._params(d)
@@ -460,6 +504,11 @@ class EpipoleEstimator:
             return None
         cand.start = 0
         minima = cluster([cand], d.L, self.options.distinct_deg)
+        self._assess(d, minima, None)
+        why = minima[0].rejected or self._misfit(minima[0])
+        if why:
+            notes.append(f"warm start rejected ({why}): cold solve")
+            return None
         res = self._result(d, minima[0], minima, outcomes, ambiguous=prev.ambiguous,
                            chosen_by="warm start", notes=notes)
         res.warm = True
@@ -507,14 +556,102 @@ class EpipoleEstimator:
                 cands.append(cand)
         fmax, floor = self._threshold(prob)
         minima = cluster(cands, d.L, o.distinct_deg)
-        choice = choose(minima, prior, d.L, ambiguity_factor=o.ambiguity_factor, floor=floor,
-                        max_objective=fmax)
+        for m in minima:
+            if not m.objective <= fmax:
+                m.rejected = f"objective {m.objective:.3g} above {fmax:g}"
+        if not any(m.objective <= fmax for m in minima):
+            return self._failure(d, minima, outcomes, notes, "", fmax)
+        self._assess(d, [m for m in minima if not m.rejected], prior)
+        kept = [m for m in minima if not m.rejected]
+        if not kept:
+            reasons = "; ".join(sorted({m.rejected for m in minima}))
+            return self._failure(d, minima, outcomes, notes,
+                                 f"every minimum was rejected: {reasons}", fmax)
+        choice = choose(kept, prior, d.L, ambiguity_factor=o.ambiguity_factor, floor=floor,
+                        max_objective=fmax, level=o.ambiguity_level,
+                        margin=o.ambiguity_margin)
+        for m in kept:
+            m.rejected = choice.rejected.get(id(m), "")
         if choice.minimum is None:
             return self._failure(d, minima, outcomes, notes, choice.note, fmax)
+        misfit = self._misfit(choice.minimum)
+        if misfit:
+            return self._failure(d, minima, outcomes, notes, misfit, fmax)
         if choice.note:
             notes.append(choice.note)
         return self._result(d, choice.minimum, minima, outcomes, ambiguous=choice.ambiguous,
                             chosen_by=choice.chosen_by, notes=notes)
+
+    # ------------------------------------------------------------------ assessment
+    def _focal_guess(self, d: _Data, m, prior: Prior | None) -> float:
+        """The focal length (pixels) to reconstruct a minimum with: the known one, the one
+        the minimum implies, the prior's range's geometric mean, or the pixel scale."""
+        if d.focal is not None:
+            return d.focal
+        f = m.focal_implied
+        if math.isfinite(f) and f > 0:
+            return f
+        if prior is not None and prior.focal_range is not None:
+            return math.sqrt(prior.focal_range[0] * prior.focal_range[1])
+        return d.L
+
+    def _tangency_points(self, d: _Data, s_a, s_d) -> tuple[np.ndarray, np.ndarray]:
+        """Tangency points of both views, pixels centred on the principal point."""
+        K = d.cs.K
+        c = np.repeat(np.arange(2 * K), 2)
+        x = d.cs.jet(c, np.concatenate([np.ravel(s_a), np.ravel(s_d)]))[0] * d.L
+        return x[: 2 * K], x[2 * K:]
+
+    def _assess(self, d: _Data, minima, prior: Prior | None) -> None:
+        """Maximum-likelihood refinement, statistics and orientation of every minimum.
+
+        Sets ``chi2``, ``dof``, ``std_deg`` and ``orientation`` of each minimum (and its
+        ``rho``, ``kappa``, ``psi_deg`` to the refined values when the refinement keeps
+        the outer tangents); marks the minima no orientation makes real as rejected.
+        """
+        for m in minima:
+            st = m.state
+            if not st or "s_a" not in st:
+                continue
+            fu = self._focal_guess(d, m, prior)
+            stats = statistics(d.cs, self.variant, st["t_a"], st["t_d"], st["kappa_prime"],
+                               st["s_a"], st["s_d"], sigma_a=d.noise_a, sigma_d=d.noise_d,
+                               phi=d.phi, fu=fu)
+            if stats is not None:
+                if not self._solution_problems(d, stats.t_a, stats.t_d, stats.s_a, stats.s_d):
+                    st["nlp"] = {"rho_a": m.rho_a, "rho_d": m.rho_d, "kappa": m.kappa}
+                    m.rho_a, m.rho_d = stats.rho(d.L)
+                    m.kappa = p_from_kappa(stats.kappa_prime, stats.t_a, stats.t_d)
+                    m.psi_deg = (float(epipole_direction_deg(m.rho_a, d.L)),
+                                float(epipole_direction_deg(m.rho_d, d.L)))
+                    st.update(t_a=stats.t_a, t_d=stats.t_d, kappa_prime=stats.kappa_prime,
+                              s_a=stats.s_a, s_d=stats.s_d)
+                    fu = self._focal_guess(d, m, prior)
+                    stats.std_deg = statistics(
+                        d.cs, self.variant, stats.t_a, stats.t_d, stats.kappa_prime,
+                        stats.s_a, stats.s_d, sigma_a=d.noise_a, sigma_d=d.noise_d,
+                        phi=d.phi, fu=fu, iterations=0).std_deg
+                m.chi2, m.dof, m.std_deg = stats.chi2, stats.dof, stats.std_deg
+            pa, pd = self._tangency_points(d, st["s_a"], st["s_d"])
+            orientation, why = orient(m.rho_a, m.rho_d, pa, pd, fu)
+            m.orientation = orientation
+            if orientation is None:
+                m.rejected = why
+
+    def _misfit(self, m) -> str:
+        """Why the chosen minimum does not fit the contours within their noise, or ""."""
+        if not (math.isfinite(m.chi2) and m.dof >= 1):
+            return ""
+        from scipy.stats import chi2
+
+        limit = float(chi2.ppf(self.options.fit_level, m.dof))
+        if m.chi2 <= limit:
+            return ""
+        return (f"the best minimum's weighted residual chi2 = {m.chi2:.3g} ({m.dof} degrees "
+                f"of freedom) exceeds {limit:.3g}, the {self.options.fit_level:g} quantile: "
+                "the contours do not fit a planar motion within their noise (contours that "
+                "do not correspond, the wrong variant, or contour errors above the noise "
+                "model)")
 
     # ------------------------------------------------------------------ results
     def _result(self, d: _Data, m, minima, outcomes, *, ambiguous, chosen_by, notes):
@@ -525,11 +662,24 @@ class EpipoleEstimator:
             tangents = {"a": s_a, "d": s_d,
                         "labels_a": self._labels(d, state["t_a"], d.splines_a, s_a),
                         "labels_d": self._labels(d, state["t_d"], d.splines_d, s_d)}
+        success = not ambiguous or self.options.accept_ambiguous
+        if ambiguous and not success:
+            notes = [*notes, "not used: the images do not decide between the candidates "
+                     "(EstimatorOptions.accept_ambiguous returns the best one)"]
+        if math.isfinite(m.chi2):  # assessed: its uncertainty is known
+            worst = max(m.std_deg)
+            if not worst <= self.options.max_std_deg:  # NaN: undetermined
+                success = False
+                notes = [*notes, ("not used: the images determine the baseline direction only "
+                                  f"to {worst:.3g} deg (one standard deviation; "
+                                  f"EstimatorOptions.max_std_deg = "
+                                  f"{self.options.max_std_deg:g})")]
         return EstimationResult(
-            rho_a=m.rho_a, rho_d=m.rho_d, kappa=m.kappa, objective=m.objective, success=True,
-            reason="; ".join(notes), ambiguous=ambiguous, minima=minima, starts=outcomes,
-            tangents=tangents, method=self.method, variant=self.variant,
+            rho_a=m.rho_a, rho_d=m.rho_d, kappa=m.kappa, objective=m.objective,
+            success=success, reason="; ".join(notes), ambiguous=ambiguous, minima=minima,
+            starts=outcomes, tangents=tangents, method=self.method, variant=self.variant,
             principal_point=d.pp, scale=d.L, chosen_by=chosen_by, solver_state=m.state,
+            std_deg=m.std_deg, chi2=m.chi2, dof=m.dof, noise_px=(d.noise_a, d.noise_d),
         )
 
     def _failure(self, d, minima, outcomes, notes, note, fmax):
@@ -552,4 +702,5 @@ class EpipoleEstimator:
         if notes:
             reason = reason + " (" + "; ".join(notes) + ")"
         return EstimationResult.failed(reason, minima, starts=outcomes, method=self.method,
-                                       variant=self.variant, principal_point=d.pp, scale=d.L)
+                                       variant=self.variant, principal_point=d.pp, scale=d.L,
+                                       noise_px=(d.noise_a, d.noise_d))

@@ -69,17 +69,31 @@ class EstimatorOptions:
     ``ambiguity_level`` quantile of a chi-square law with one degree of freedom is not
     significantly worse, and makes the estimate ambiguous
     (:mod:`epiopt.estimation.uncertainty`)."""
-    fit_level: float = 0.9999
+    ambiguity_margin: float = 4.0
+    """Factor on the chi-square quantile of the ambiguity test: the contour noise model is
+    known to within a factor of about 2 (its systematic part varies with the view), so two
+    minima whose ``chi2`` differ by less than ``margin`` times the quantile are not told
+    apart (a mirror-symmetric scene's two solutions differ by up to about 12 on rendered
+    images)."""
+    fit_level: float = 1.0 - 1e-9
     """Goodness of fit: the best minimum's ``chi2`` above this quantile of its
     chi-square law (``2 K - p`` degrees of freedom) means the contours do not fit a
-    planar motion within their noise, and the estimate fails."""
-    noise_floor_px: float = 0.005
-    """Smallest contour noise (pixels) of the weights and the uncertainty: errors that
-    no fit residual shows (the sub-pixel edge bias of rendered and extracted contours,
-    about 0.004 px in ``experiments/bench_contours.py``)."""
-    noise_inflation: float = 2.0
-    """Factor on the contour noise estimated from a fit's residual, for neighbouring
-    contour points whose errors are correlated (edges found on a smoothed image)."""
+    planar motion within their noise, and the estimate fails. Below it, a ``chi2``
+    larger than its degrees of freedom scales the covariance up by ``chi2 / dof`` (the
+    contour errors are larger than the noise model says; their tails are heavier than
+    a normal law's, hence the extreme level)."""
+    noise_floor_px: float = 1e-4
+    """Smallest contour noise (pixels) of the weights and the uncertainty (a spline that
+    fits its points to rounding still has this much)."""
+    noise_factor: float = 0.7
+    """Contour noise as a multiple of a fit's RMS residual
+    (:func:`epiopt.estimation.uncertainty.contour_noise`): the errors of contour points
+    found on a smoothed image are correlated and partly systematic, so the fitted curve
+    is about as far from the true contour as the points are from the curve."""
+    max_std_deg: float = 2.0
+    """Largest first-order standard deviation (degrees) of a baseline direction in either
+    view of a usable estimate: a minimum the contours determine more loosely is reported
+    with ``success = False`` (the images do not decide where the epipole is)."""
     accept_ambiguous: bool = False
     """Return the best candidate of an ambiguous estimate with ``success = True`` (still
     flagged ``ambiguous``, every candidate in the result) instead of failing."""
@@ -132,7 +146,8 @@ class EstimatorOptions:
             raise EstimationError("EstimatorOptions.accept_ambiguous must be a bool")
         for name in ("tol", "max_objective", "paper_max_rms_px", "distinct_deg",
                      "ambiguity_factor", "objective_floor", "start_separation_deg",
-                     "noise_floor_px", "noise_inflation", "identical_views_sigma",
+                     "noise_floor_px", "noise_factor", "identical_views_sigma", "max_std_deg",
+                     "ambiguity_margin",
                      "paper_objective_floor_px2", "grid_max_objective",
                      "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",
                      "grid_resolution"):

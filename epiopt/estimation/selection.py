@@ -5,9 +5,14 @@ Solutions are told apart by their epipole directions ``psi = atan2(1, L rho)``
 axis in each camera, the error measure of the benchmarks). Two solutions are the same
 minimum when both directions agree within ``distinct_deg``.
 
-A result is *ambiguous* when another distinct minimum has an objective within
-``ambiguity_factor`` of the best one (objectives below ``floor`` count as equal to
-``floor``: at the level of rounding every exact solution is as good as another). The
+A result is *ambiguous* when another distinct minimum is not significantly worse than
+the best: its weighted residual ``chi2`` (:mod:`epiopt.estimation.uncertainty`) exceeds
+the best one's by less than a chi-square quantile with one degree of freedom at a stated
+level (the estimator's ``ambiguity_level``). For the grid search, whose objective is not
+weighted by the contour noise, within ``ambiguity_factor`` of the best objective
+(objectives below ``floor`` count as equal to ``floor``: at the level of rounding every
+exact solution is as good as another). The caller is told why each minimum was left
+out (:attr:`Choice.rejected`). The
 prior (:class:`~epiopt.estimation.result.Prior`) then chooses among the candidates:
 ``theta_sign`` discards minima whose ``m_s = rho_a - rho_d`` has the wrong sign,
 ``previous`` takes the candidate nearest to the previous estimate, ``near_symmetric``
@@ -23,7 +28,7 @@ the focal length undetermined.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..geometry import epipole_direction_deg
 from .charts import angle_distance_deg
@@ -73,23 +78,52 @@ class Choice:
     ambiguous: bool
     chosen_by: str
     note: str
+    rejected: dict = field(default_factory=dict)
+    """Why each minimum left out was left out: ``{id(minimum): reason}`` (the first
+    reason; the candidates are not in it)."""
+
+
+def _reject(rejected: dict, minima: list[Minimum], keep: list[Minimum], why: str) -> None:
+    """Record the minima of ``minima`` not in ``keep`` as rejected (first reason wins)."""
+    kept = {id(m) for m in keep}
+    for m in minima:
+        if id(m) not in kept:
+            rejected.setdefault(id(m), why)
+
+
+def _chi2_limit(level: float) -> float:
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(level, 1))
 
 
 def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
-           ambiguity_factor: float, floor: float, max_objective: float) -> Choice:
+           ambiguity_factor: float, floor: float, max_objective: float,
+           level: float | None = None, margin: float = 1.0) -> Choice:
     """Choose among distinct minima (module docstring).
 
-    Only minima with an objective at most ``max_objective`` are eligible; the caller
-    reports failure when ``minimum`` is None.
+    Only minima with an objective at most ``max_objective`` are eligible (the caller
+    leaves out the minima it rejected itself, by the orientation check); the caller
+    reports failure when ``minimum`` is None. With ``level`` and every eligible
+    minimum assessed (a finite ``chi2``), the candidates are the minima whose ``chi2``
+    exceeds the best one's by less than ``margin`` times the ``level`` quantile of a
+    chi-square law with one degree of freedom; otherwise those within
+    ``ambiguity_factor`` of the best objective. :attr:`Choice.rejected` says why each
+    minimum left out was left out (the minima themselves are not changed).
     """
-    eligible = [m for m in minima if m.objective <= max_objective]
+    rejected: dict = {}
+    for m in minima:
+        if not m.objective <= max_objective:
+            rejected[id(m)] = f"objective {m.objective:.3g} above {max_objective:g}"
+    eligible = [m for m in minima if id(m) not in rejected]
     if not eligible:
-        return Choice(None, False, "objective", "")
+        return Choice(None, False, "objective", "", rejected)
     notes = []
     real = [m for m in eligible if not m.focal_implied < 0]
     if real and len(real) < len(eligible):
         notes.append(f"discarded {len(eligible) - len(real)} minima implying an imaginary "
                      "focal length")
+        _reject(rejected, eligible, real, "implies an imaginary focal length")
         eligible = real
     if prior is not None and prior.focal_range is not None:
         lo, hi = prior.focal_range
@@ -101,16 +135,32 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
         kept = [m for m in eligible if in_range(m)]
         if not kept:
             found = ", ".join(f"{m.focal_implied:.4g}" for m in eligible)
+            _reject(rejected, eligible, kept, "prior: implied focal length outside focal_range")
             return Choice(None, False, "prior: focal_range",
                           f"no minimum implies a focal length in the prior's range "
-                          f"[{lo:g}, {hi:g}] px (implied: {found}; negative = imaginary)")
+                          f"[{lo:g}, {hi:g}] px (implied: {found}; negative = imaginary)",
+                          rejected)
         if len(kept) < len(eligible):
             notes.append(f"prior: focal_range discarded {len(eligible) - len(kept)} minima")
+        _reject(rejected, eligible, kept, "prior: implied focal length outside focal_range")
         eligible = kept
-    best = eligible[0].objective
-    limit = ambiguity_factor * max(best, floor)
-    cands = [m for m in eligible if m.objective <= limit]
-    chosen_by = "objective"
+    by_chi2 = level is not None and all(math.isfinite(m.chi2) for m in eligible)
+    if by_chi2:
+        eligible = sorted(eligible, key=lambda m: m.chi2)
+        limit = eligible[0].chi2 + margin * _chi2_limit(level)
+        cands = [m for m in eligible if m.chi2 <= limit]
+        test = f"chi2 within {limit - eligible[0].chi2:.3g} of the best (level {level:g})"
+        _reject(rejected, eligible, cands,
+                f"chi2 significantly worse than the best ({eligible[0].chi2:.3g} + "
+                f"{limit - eligible[0].chi2:.3g}, level {level:g})")
+    else:
+        best = eligible[0].objective
+        limit = ambiguity_factor * max(best, floor)
+        cands = [m for m in eligible if m.objective <= limit]
+        test = f"objectives within a factor {ambiguity_factor:g} of the best"
+        _reject(rejected, eligible, cands,
+                f"objective more than {ambiguity_factor:g} times the best")
+    chosen_by = "chi2" if by_chi2 else "objective"
     note = ""
     if prior is not None and prior.theta_sign is not None:
         want = prior.theta_sign
@@ -122,14 +172,18 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
         if not kept:
             kept = [m for m in eligible if sign_ok(m)]
             if not kept:
+                _reject(rejected, cands, [], "prior: theta_sign")
                 return Choice(None, False, "prior: theta_sign",
                               f"no minimum has m_s = rho_a - rho_d of the prior's sign "
-                              f"({want:+d}); found {len(eligible)} minima of the other sign")
+                              f"({want:+d}); found {len(eligible)} minima of the other sign",
+                              rejected)
             kept = kept[:1]
+            rejected.pop(id(kept[0]), None)
             note = ("the best minima have the wrong rotation sign; chose the best one of "
                     "the prior's sign")
         if len(kept) < len(cands) or note:
             chosen_by = "prior: theta_sign"
+        _reject(rejected, cands, kept, "prior: theta_sign")
         cands = kept
     ambiguous = len(cands) > 1
     chosen = cands[0]
@@ -149,9 +203,10 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
     elif notes:
         note = "; ".join([*notes, note])
     if ambiguous:
-        others = ", ".join(f"(psi_a, psi_d) = ({m.psi_deg[0]:.2f}, {m.psi_deg[1]:.2f}) deg "
-                           f"objective {m.objective:.3g}" for m in cands if m is not chosen)
-        note = "; ".join([*notes, (f"ambiguous: {len(cands)} distinct minima with objectives "
-                                   f"within a factor {ambiguity_factor:g} of the best; chosen "
-                                   f"by {chosen_by}; others: {others}")])
-    return Choice(chosen, ambiguous, chosen_by, note)
+        def describe(m: Minimum) -> str:
+            stat = f"chi2 {m.chi2:.3g}" if by_chi2 else f"objective {m.objective:.3g}"
+            return (f"(psi_a, psi_d) = ({m.psi_deg[0]:.2f}, {m.psi_deg[1]:.2f}) deg {stat}")
+        others = ", ".join(describe(m) for m in cands if m is not chosen)
+        note = "; ".join([*notes, (f"ambiguous: {len(cands)} distinct minima with {test}; "
+                                   f"best by {chosen_by}; others: {others}")])
+    return Choice(chosen, ambiguous, chosen_by, note, rejected)

@@ -11,13 +11,12 @@ form), so tangent pair ``j`` has the residual
     r_j = v_dj / D_dj - kappa' v_aj / D_aj .
 
 Noise model
-    Each contour is a closed B-spline fitted to noisy points. The curve's error along its
-    normal has a standard deviation ``sigma`` (:func:`contour_noise`): the fit's own
-    residual, reduced by the fit's averaging over ``m / n_ctrl`` points per control
-    point, inflated by a factor for correlated points and bounded below by a floor for
-    errors no residual shows (the sub-pixel edge bias). Moving a contour by ``dn`` along
-    its normal moves a tangent's label by ``grad(eta) . n dn`` (to first order the
-    tangency point slides along the contour, where the label is stationary), so
+    Each contour is a closed B-spline fitted to noisy points. The curve's error along
+    its normal has a standard deviation ``sigma`` (:func:`contour_noise`), a calibrated
+    multiple of the fit's own RMS residual (bounded below by a floor). Moving a contour
+    by ``dn`` along its normal moves a tangent's label by ``grad(eta) . n dn`` (to first
+    order the tangency point slides along the contour, where the label is stationary),
+    so
 
     var(r_j) = sigma_d^2 (G_dj / D_dj^2)^2 + kappa'^2 sigma_a^2 (G_aj / D_aj^2)^2,
     G = v sin(t) n_u + D n_v .
@@ -33,7 +32,8 @@ Estimate and covariance
     tangency points. :func:`statistics` takes Gauss-Newton steps on ``chi2`` from the
     NLP's minimum (the maximum-likelihood estimate under this noise; the tangency points
     re-found at each step), and returns the covariance ``(J^T J)^{-1}`` of the unknowns
-    and the standard deviation of each view's baseline direction in degrees.
+    (scaled by ``chi2 / dof`` when that exceeds 1: contour errors larger than the noise
+    model) and the standard deviation of each view's baseline direction in degrees.
 """
 
 from __future__ import annotations
@@ -52,21 +52,21 @@ __all__ = ["Statistics", "contour_noise", "statistics"]
 _MIN_D = 1e-9
 
 
-def contour_noise(spline, *, floor_px: float, inflation: float) -> float:
+def contour_noise(spline, *, floor_px: float, factor: float) -> float:
     """Standard deviation (pixels) of a fitted contour's error along its normal.
 
-    ``sigma = max(floor, inflation * rms * sqrt(n_ctrl / (m - n_ctrl)))`` with ``rms`` the
-    fit's RMS residual over its ``m`` points (:attr:`ClosedBSpline.rms_residual`): the
-    point noise ``rms sqrt(m / (m - n_ctrl))`` averaged over ``m / n_ctrl`` points. A
+    ``sigma = max(floor, factor * rms)`` with ``rms`` the fit's RMS residual
+    (:attr:`ClosedBSpline.rms_residual`). The errors of contour points found on a smoothed
+    image are correlated along the contour and partly systematic (the sub-pixel edge
+    bias), so the fit does not average them away: the curve's error is of the order of
+    the residual itself, not of ``rms sqrt(n_ctrl / m)`` as for independent noise;
+    ``factor`` is calibrated on rendered images (``EstimatorOptions.noise_factor``). A
     spline made without a fit (no residual) has the floor.
     """
     rms = getattr(spline, "rms_residual", None)
-    params = getattr(spline, "data_parameters", None)
-    n = spline.n_ctrl
-    m = len(params) if params is not None else 0
-    if rms is None or not math.isfinite(rms) or m <= n:
+    if rms is None or not math.isfinite(rms):
         return float(floor_px)
-    return float(max(floor_px, inflation * rms * math.sqrt(n / (m - n))))
+    return float(max(floor_px, factor * rms))
 
 
 @dataclass
@@ -191,7 +191,7 @@ def _direction_std_deg(t: float, var_t: float, scale: float, fu: float) -> float
 
 
 def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a, s_d, *,
-               sigma_a, sigma_d, phi: float, fu: float, iterations: int = 3
+               sigma_a, sigma_d, phi: float, fu: float, iterations: int = 10
                ) -> Statistics | None:
     """Maximum-likelihood refinement and first-order statistics of one minimum.
 
@@ -225,27 +225,47 @@ def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a
     out = _residuals(cs, variant, th, phi, kappa_sign, sig_a, sig_d, s_a, s_d)
     if out is None:
         return None
+    lam = 1e-6  # Levenberg-Marquardt damping, relative to the diagonal of J^T J
     for _ in range(iterations):
         w, J, _ = out
-        step, *_ = np.linalg.lstsq(J, -w, rcond=None)
-        if not np.all(np.isfinite(step)):
-            break
-        th_new = th + step
-        ta, td, _, _ = _expand(variant, th_new, phi, kappa_sign)
-        sa_new, sd_new = _refind(cs, K, ta, td, s_a, s_d)
-        new = _residuals(cs, variant, th_new, phi, kappa_sign, sig_a, sig_d, sa_new, sd_new)
-        if new is None or float(new[0] @ new[0]) > float(w @ w):
-            break
-        th, s_a, s_d, out = th_new, sa_new, sd_new, new
-        if np.max(np.abs(step)) < 1e-12:
+        JtJ, g = J.T @ J, J.T @ w
+        f0 = float(w @ w)
+        accepted = False
+        for _try in range(8):
+            A = JtJ + lam * np.diag(np.maximum(np.diag(JtJ), 1e-300))
+            try:
+                step = np.linalg.solve(A, -g)
+            except np.linalg.LinAlgError:
+                step = np.full(len(th), np.nan)
+            if not np.all(np.isfinite(step)):
+                lam *= 10.0
+                continue
+            th_new = th + step
+            ta, td, _, _ = _expand(variant, th_new, phi, kappa_sign)
+            sa_new, sd_new = _refind(cs, K, ta, td, s_a, s_d)
+            new = _residuals(cs, variant, th_new, phi, kappa_sign, sig_a, sig_d, sa_new,
+                             sd_new)
+            if new is not None and float(new[0] @ new[0]) <= f0:
+                th, s_a, s_d, out = th_new, sa_new, sd_new, new
+                lam = max(lam / 10.0, 1e-12)
+                accepted = True
+                break
+            lam *= 10.0
+        if not accepted or np.max(np.abs(step)) < 1e-12:
             break
     w, J, (ta, td, k) = out
     p = J.shape[1]
+    dof = 2 * K - p
     JtJ = J.T @ J
     try:
         cov = np.linalg.inv(JtJ) if np.linalg.cond(JtJ) < 1e14 else np.full((p, p), np.nan)
     except np.linalg.LinAlgError:
         cov = np.full((p, p), np.nan)
+    chi2 = float(w @ w)
+    if dof >= 1 and chi2 > dof:
+        # residuals larger than the noise model says: scale the covariance by the
+        # a-posteriori variance factor (the unknowns' errors grow with the contours')
+        cov = cov * (chi2 / dof)
     var_a = cov[0, 0]
     var_d = cov[0, 0] if variant == "symmetric" else cov[1, 1]
     std = (_direction_std_deg(ta, var_a, cs.L, fu), _direction_std_deg(td, var_d, cs.L, fu))
@@ -254,4 +274,4 @@ def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a
     flips = round((ta - ca_) / math.pi) + round((td - cd_) / math.pi)
     if flips % 2:
         k = -k
-    return Statistics(ca_, cd_, float(k), s_a, s_d, float(w @ w), 2 * K - p, std, cov, w)
+    return Statistics(ca_, cd_, float(k), s_a, s_d, chi2, dof, std, cov, w)
