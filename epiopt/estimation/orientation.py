@@ -114,7 +114,11 @@ def orient(rho_a: float, rho_d: float, points_a: np.ndarray, points_d: np.ndarra
                 continue
             margin = float(min(lam[ok].min(), mu[ok].min())) if ok.any() else 0.0
             th = math.degrees(math.atan2(math.sin(theta), math.cos(theta)))
-            o = Orientation(sa, sd, th, np.column_stack([lam, mu]), int(ok.sum()), focal)
+            # in front (+1) or behind (-1): the sign of the baseline's optical-axis component
+            front_a = int(np.sign(sa * rho_a))
+            front_d = int(np.sign(sd * rho_d))
+            o = Orientation(front_a, front_d, th, np.column_stack([lam, mu]), int(ok.sum()),
+                            focal)
             if best is None or margin > best[0]:
                 best = (margin, o)
     if best is None:
