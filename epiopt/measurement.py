@@ -25,6 +25,7 @@ reason, and with ``not_visible = True`` when the scene's objects are not all in 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -34,7 +35,7 @@ import numpy as np
 
 from . import geometry as geo
 from .errors import DegenerateGeometryError, EpioptError, ScenarioError, SceneError
-from .estimation import EpipoleEstimator
+from .estimation import EpipoleEstimator, EstimatorOptions
 from .geometry import Camera, PlanarPose
 from .jsonio import json_float
 from .pipeline import ReferenceContours
@@ -176,6 +177,24 @@ class IdealSampledMeasurement:
         return Measurement(ra, rd, True, "", time.perf_counter() - t0)
 
 
+def _loop_options(options) -> EstimatorOptions:
+    """The estimator's options in the servo loop: the verdict on ambiguity relaxed.
+
+    The loop acts on the best candidate of an ambiguous estimate, and on a loosely
+    determined one, as it did before the estimator judged its own trust; the frame's
+    ``details`` say so (``ambiguous``, ``std_deg``). A loop that chooses among the
+    candidates by the motion it commanded is future work (the tracking of the roadmap).
+    """
+    if options is None:
+        options = EstimatorOptions()
+    elif isinstance(options, dict):
+        options = EstimatorOptions(**options)
+    if not isinstance(options, EstimatorOptions):
+        raise ScenarioError("estimator options must be an EstimatorOptions or a table of "
+                            "its fields")
+    return dataclasses.replace(options, accept_ambiguous=True, max_std_deg=180.0)
+
+
 class ContourMeasurement:
     """Vision pipeline on exact contours: conics -> points -> B-splines -> estimator.
 
@@ -223,6 +242,7 @@ class ContourMeasurement:
         kwargs = dict(estimator_kwargs or {})
         if n_ctrl is not None:
             kwargs.setdefault("n_ctrl", n_ctrl)
+        kwargs["options"] = _loop_options(kwargs.get("options"))
         self.estimator = EpipoleEstimator(len(scene.objects), **kwargs)
         self.previous = None
 
@@ -236,7 +256,8 @@ class ContourMeasurement:
                                f"estimator failed: {res.reason}", dt)
         self.previous = res
         details = {"objective": json_float(getattr(res, "objective", math.nan)),
-                   "ambiguous": bool(getattr(res, "ambiguous", False))}
+                   "ambiguous": bool(getattr(res, "ambiguous", False)),
+                   "std_deg": [json_float(v) for v in res.std_deg]}
         return Measurement(float(res.rho_a), float(res.rho_d), True, "", dt, details)
 
     def measure(self, pose: PlanarPose) -> Measurement:

@@ -96,6 +96,14 @@ def _positive(text: str) -> float:
     return v
 
 
+def _theta_sign(text: str) -> int:
+    if text.strip() in ("+1", "1", "+"):
+        return 1
+    if text.strip() in ("-1", "-"):
+        return -1
+    raise argparse.ArgumentTypeError(f"must be +1 or -1: {text!r}")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     src = parser.add_argument_group("input (a scene and two poses, or two images)")
@@ -140,6 +148,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      "grid (paper-eq9 implies it)")
     est.add_argument("--grid-resolution", type=_positive, default=0.25, metavar="DEG",
                      help="grid step of --method grid, degrees (default: %(default)s)")
+    pri = parser.add_argument_group("priors and verdict (the same as epiopt.estimation.Prior)")
+    pri.add_argument("--focal-range", nargs=2, type=_positive, metavar=("LO", "HI"),
+                     help="the focal length lies in [LO, HI] pixels: minima implying another "
+                     "are discarded")
+    pri.add_argument("--theta-sign", type=_theta_sign, metavar="+1|-1",
+                     help="the sign of the rotation alpha_d - alpha_a (for example from "
+                     "odometry): minima of the other sign are discarded")
+    pri.add_argument("--previous", nargs=2, type=_finite, metavar=("RHO_A", "RHO_D"),
+                     help="a previous estimate (1/pixel): among candidates that the images do "
+                     "not tell apart, the nearest one is chosen")
+    pri.add_argument("--accept-ambiguous", action="store_true",
+                     help="return the best candidate of an ambiguous estimate (still flagged "
+                     "ambiguous, exit status 0) instead of failing (exit status 1)")
     out = parser.add_argument_group("output")
     out.add_argument("--json", action="store_true", help="print one JSON object")
     out.add_argument("--plot", metavar="OUT.png",
@@ -324,9 +345,24 @@ def _estimator(args: argparse.Namespace, n_objects: int):
     if args.calibrated and symmetric:
         raise EstimationError("--calibrated and the symmetric form (--symmetric or paper-eq9) "
                               "exclude each other: the symmetric form has no focal length")
-    options = EstimatorOptions(grid_resolution=args.grid_resolution)
+    options = EstimatorOptions(grid_resolution=args.grid_resolution,
+                               accept_ambiguous=bool(args.accept_ambiguous))
     return EpipoleEstimator(n_objects, method=method, calibrated=args.calibrated,
                             symmetric=symmetric, options=options)
+
+
+def _prior(args: argparse.Namespace):
+    """The :class:`~epiopt.estimation.Prior` of the options, or None."""
+    from ..estimation import Prior
+
+    if args.focal_range is None and args.theta_sign is None and args.previous is None:
+        return None
+    lo_hi = tuple(args.focal_range) if args.focal_range is not None else None
+    if lo_hi is not None and lo_hi[0] > lo_hi[1]:
+        raise EstimationError(f"--focal-range LO HI needs LO <= HI, got {lo_hi[0]:g} "
+                              f"{lo_hi[1]:g}")
+    prev = tuple(args.previous) if args.previous is not None else None
+    return Prior(theta_sign=args.theta_sign, focal_range=lo_hi, previous=prev)
 
 
 def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
@@ -342,7 +378,8 @@ def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
     inputs = prepare_inputs(args)
     est = _estimator(args, len(inputs.splines_a))
     result = est.solve(inputs.splines_a, inputs.splines_d, inputs.principal_point,
-                       focal=inputs.focal, image_shapes=inputs.image_shapes)
+                       focal=inputs.focal, image_shapes=inputs.image_shapes,
+                       prior=_prior(args))
     payload = result.to_dict()
     payload["input"] = {**inputs.info, "method": args.method,
                         "calibrated": bool(args.calibrated), "focal": inputs.focal,
@@ -392,6 +429,21 @@ def format_summary(payload: dict) -> str:
         lines.append("  implied focal length: "
                      + ("undetermined" if f is None else "imaginary (no real camera fits)"
                         if f < 0 else f"{f:.4g} px"))
+    std = payload.get("std_deg") or [None, None]
+    if std[0] is not None:
+        lines.append(f"  uncertainty: baseline direction +- {num(std[0], '.3g')} deg (a), "
+                     f"+- {num(std[1], '.3g')} deg (d), one standard deviation; chi2 = "
+                     f"{num(payload.get('chi2'), '.3g')} ({payload.get('dof')} dof)")
+    theta = payload.get("theta_deg")
+    if theta is not None:
+        lines.append(f"  relative rotation alpha_d - alpha_a: {theta:.4g} deg")
+    cands = payload.get("candidates", [])
+    if len(cands) > 1:
+        minima = payload.get("minima", [])
+        for i in cands:
+            m = minima[i]
+            lines.append(f"  candidate: rho = ({num(m.get('rho_a'), '.6g')}, "
+                         f"{num(m.get('rho_d'), '.6g')}) 1/px, chi2 {num(m.get('chi2'), '.3g')}")
     n_run = sum(1 for s in payload.get("starts", []) if s.get("status") != "screened")
     status = "success" if payload.get("success") else "FAILED"
     lines.append(f"  {status}: {n_run} start(s) run, {len(payload.get('minima', []))} distinct "

@@ -47,7 +47,14 @@ from ..contours import ClosedBSpline
 from ..errors import EstimationError
 from ..geometry import epipole_direction_deg
 from . import inputs
-from .charts import canonical_t, pixel_scale, rho_from_t, scaled_points, t_from_rho
+from .charts import (
+    angle_distance_deg,
+    canonical_t,
+    pixel_scale,
+    rho_from_t,
+    scaled_points,
+    t_from_rho,
+)
 from .grid import grid_search
 from .labels import label_objective, p_from_kappa, tangent_table
 from .nlp import KAPPA_MAX, KAPPA_MIN, build_default
@@ -562,6 +569,7 @@ class EpipoleEstimator:
         if not any(m.objective <= fmax for m in minima):
             return self._failure(d, minima, outcomes, notes, "", fmax)
         self._assess(d, [m for m in minima if not m.rejected], prior)
+        minima = self._merge(minima)
         kept = [m for m in minima if not m.rejected]
         if not kept:
             reasons = "; ".join(sorted({m.rejected for m in minima}))
@@ -594,6 +602,21 @@ class EpipoleEstimator:
         if prior is not None and prior.focal_range is not None:
             return math.sqrt(prior.focal_range[0] * prior.focal_range[1])
         return d.L
+
+    def _focal_candidates(self, d: _Data, fu: float, prior: Prior | None) -> list[float]:
+        """Focal lengths (pixels) under which a minimum may be a real camera's motion.
+
+        The known focal length alone; otherwise the best guess first, then a spread of
+        plausible values (the focal length is the poorly determined unknown of the
+        uncalibrated variant: a minimum is rejected only if none of them fits).
+        """
+        if d.focal is not None:
+            return [d.focal]
+        out = [fu] + [fu * k for k in (0.8, 1.25, 0.6, 1.6, 0.4, 2.5)]
+        if prior is not None and prior.focal_range is not None:
+            lo, hi = prior.focal_range
+            out = [f for f in out if lo <= f <= hi] + [lo, hi]
+        return out
 
     def _tangency_points(self, d: _Data, s_a, s_d) -> tuple[np.ndarray, np.ndarray]:
         """Tangency points of both views, pixels centred on the principal point."""
@@ -633,10 +656,35 @@ class EpipoleEstimator:
                         phi=d.phi, fu=fu, iterations=0).std_deg
                 m.chi2, m.dof, m.std_deg = stats.chi2, stats.dof, stats.std_deg
             pa, pd = self._tangency_points(d, st["s_a"], st["s_d"])
-            orientation, why = orient(m.rho_a, m.rho_d, pa, pd, fu)
+            orientation, why = None, ""
+            for f in self._focal_candidates(d, fu, prior):
+                orientation, why = orient(m.rho_a, m.rho_d, pa, pd, f)
+                if orientation is not None:
+                    break
             m.orientation = orientation
             if orientation is None:
                 m.rejected = why
+
+    def _merge(self, minima):
+        """Minima that the refinement brought together (within ``distinct_deg``) as one.
+
+        Kept in their order (the NLP's objective); a merged minimum keeps the record with
+        the smaller ``chi2`` and the starts of both.
+        """
+        out = []
+        tol = self.options.distinct_deg
+        for m in minima:
+            for k, n in enumerate(out):
+                if (not m.rejected and not n.rejected
+                        and angle_distance_deg(m.psi_deg[0], n.psi_deg[0]) < tol
+                        and angle_distance_deg(m.psi_deg[1], n.psi_deg[1]) < tol):
+                    keep, other = (m, n) if m.chi2 < n.chi2 else (n, m)
+                    keep.starts = sorted(set(keep.starts) | set(other.starts))
+                    out[k] = keep
+                    break
+            else:
+                out.append(m)
+        return out
 
     def _misfit(self, m) -> str:
         """Why the chosen minimum does not fit the contours within their noise, or ""."""
