@@ -12,7 +12,7 @@ view fixed when the model is made (:class:`MeasurementModel`). Three models ship
     fitted (:func:`epiopt.contours.fit_closed_bspline`), the epipole NLP solved
     (:class:`epiopt.estimation.EpipoleEstimator`, built once, warm-started).
 :class:`ImageMeasurement`
-    The vision pipeline on rendered images: :func:`epiopt.imaging.render`,
+    The vision pipeline on rendered images: :func:`epiopt.rendering.render`,
     :func:`~epiopt.imaging.extract_contours`, :func:`~epiopt.imaging.match_contours`,
     then as :class:`ContourMeasurement`.
 
@@ -256,7 +256,7 @@ class ImageMeasurement(ContourMeasurement):
     """Vision pipeline on rendered images: render -> extract -> match -> fit -> estimate.
 
     :class:`epiopt.pipeline.ReferenceContours` with ``source = "image"``: uses
-    :func:`epiopt.imaging.render`, :func:`epiopt.imaging.extract_contours` and
+    :func:`epiopt.rendering.render`, :func:`epiopt.imaging.extract_contours` and
     :func:`epiopt.imaging.match_contours` for both views (the desired image once).
     """
 

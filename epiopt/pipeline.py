@@ -5,7 +5,7 @@ Stages (each a function, usable on its own)
         Samples of the exact apparent contours of a scene at a pose, in the scene's
         object order (pixels).
     :func:`image_contours`
-        The rendered image of a pose (:func:`epiopt.imaging.render`) and its sub-pixel
+        The rendered image of a pose (:func:`epiopt.rendering.render`) and its sub-pixel
         contours (:func:`epiopt.imaging.extract_contours`), options passed through.
     :func:`match_images`
         Extract the contours of two images and pair them
@@ -42,7 +42,8 @@ import numpy as np
 from .contours import ClosedBSpline, fit_closed_bspline
 from .errors import ContourError, EpioptError
 from .geometry import PlanarPose
-from .imaging import Contours, extract_contours, match_contours, render
+from .imaging import Contours, extract_contours, match_contours
+from .rendering import render
 from .scene import Scene
 
 __all__ = [
@@ -129,7 +130,7 @@ def image_contours(scene: Scene, pose: PlanarPose, *, seed=None,
     seed : int or numpy Generator, optional
         Seed of the image noise (``render_options["noise_sigma"]``).
     render_options : mapping, optional
-        Keyword arguments of :func:`epiopt.imaging.render` (``supersample``,
+        Keyword arguments of :func:`epiopt.rendering.render` (``supersample``,
         ``noise_sigma``, ...), except ``seed``.
     extract_options : mapping, optional
         Keyword arguments of :func:`epiopt.imaging.extract_contours` (``threshold``,
@@ -380,7 +381,7 @@ def two_view_contours(scene: Scene, pose_a: PlanarPose, pose_d: PlanarPose,
     seeds : (seed, seed)
         Seeds of the image noise of the two renders.
     render_options, extract_options : mapping, optional
-        Passed to :func:`epiopt.imaging.render` and
+        Passed to :func:`epiopt.rendering.render` and
         :func:`epiopt.imaging.extract_contours`.
 
     Raises
@@ -476,7 +477,7 @@ class ReferenceContours:
     splines_d : list of ClosedBSpline
         Their B-splines.
     render, extract, match, fit : callable
-        The stage functions (:func:`epiopt.imaging.render`,
+        The stage functions (:func:`epiopt.rendering.render`,
         :func:`epiopt.imaging.extract_contours`, :func:`epiopt.imaging.match_contours`,
         :func:`fit_splines`); an instance may replace them, to time them for instance.
 

@@ -38,7 +38,8 @@ from _common import check, plt, run, save_figure
 
 from epiopt.contours import fit_closed_bspline
 from epiopt.geometry import PlanarPose, circular_pose
-from epiopt.imaging import extract_contours, render
+from epiopt.imaging import extract_contours
+from epiopt.rendering import render
 from epiopt.scene import default_scene, paper_poses
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).

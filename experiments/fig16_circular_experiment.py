@@ -104,7 +104,8 @@ def frame_errors(scenario, frames) -> dict:
 
 def view_contours(scenario, pose) -> dict:
     """Contours (render + extract, as the loop does) and exact conic samples at a pose."""
-    from epiopt.imaging import extract_contours, render
+    from epiopt.imaging import extract_contours
+    from epiopt.rendering import render
 
     image = render(scenario.scene, pose, supersample=scenario.params.render_supersample)
     contours = extract_contours(image, expected=len(scenario.scene.objects))

@@ -123,7 +123,7 @@ def test_rendered_images_calibrated():
 def test_image_files_with_principal_point_and_focal(tmp_path):
     import cv2
 
-    from epiopt.imaging import render
+    from epiopt.rendering import render
 
     scene = default_scene()
     cam, (ra, rd) = truth(ACTUAL, DESIRED)
@@ -145,7 +145,7 @@ def test_image_files_with_principal_point_and_focal(tmp_path):
 def test_contours_that_do_not_correspond_give_success_false(tmp_path):
     import cv2
 
-    from epiopt.imaging import render
+    from epiopt.rendering import render
     from epiopt.scene import Ellipsoid, Scene, Sphere
 
     scene = default_scene()

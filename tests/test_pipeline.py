@@ -100,7 +100,7 @@ POSE_A = circular_pose(math.radians(-20.0))
 
 
 def test_match_images_returns_the_pairs_in_object_order():
-    from epiopt.imaging import render
+    from epiopt.rendering import render
 
     scene = _left_right_scene()
     pd = desired_pose()
@@ -130,7 +130,7 @@ def test_scene_order_follows_the_objects_not_the_image():
 
 
 def test_extraction_errors_name_the_image():
-    from epiopt.imaging import render
+    from epiopt.rendering import render
 
     scene = _left_right_scene()
     good = render(scene, desired_pose())
@@ -142,7 +142,7 @@ def test_extraction_errors_name_the_image():
 
 
 def test_no_contour_error_names_the_view(monkeypatch):
-    from epiopt.imaging import render
+    from epiopt.rendering import render
 
     good = render(_left_right_scene(), desired_pose())
     calls = []

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import EpioptError, SceneError
 from ..geometry import PlanarPose
-from ..imaging import render
+from ..rendering import render
 from ..scene import default_scene, load_scene
 
 
