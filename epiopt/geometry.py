@@ -58,11 +58,12 @@ import casadi as ca
 import numpy as np
 
 from .backend import CASADI_TYPES, array_lib, is_symbolic
-from .errors import DegenerateGeometryError, EpioptError
+from .errors import DegenerateGeometryError, EpioptError, finite_real
 
 __all__ = [
     "Camera",
     "PlanarPose",
+    "SymmetryMeasures",
     "baseline_angle",
     "baseline_angle_error",
     "baseline_in_camera",
@@ -87,15 +88,10 @@ __all__ = [
 ZERO_TOL = 1e-12
 
 def _check_finite(name: str, value: Any) -> float:
+    """A finite float (:func:`epiopt.errors.finite_real`); CasADi symbols pass through."""
     if isinstance(value, CASADI_TYPES):
         return value
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise EpioptError(f"{name} must be a real number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise EpioptError(f"{name} must be finite, got {v}")
-    return v
+    return finite_real(value, name)
 
 
 def wrap_angle(angle):
@@ -380,6 +376,27 @@ def symmetry_measures(rho_a, rho_d):
     if m_a.ndim == 0:
         return float(m_a), float(m_s)
     return m_a, m_s
+
+
+class SymmetryMeasures:
+    """Mixin of a record with ``rho_a`` and ``rho_d`` (1/pixel): its ``m_a`` and ``m_s``.
+
+    The measures of :func:`symmetry_measures` as properties, for measurements and
+    estimates; unlike that function they do not refuse undefined values: a failed
+    record (``rho`` NaN) has NaN measures.
+    """
+
+    __slots__ = ()
+
+    @property
+    def m_a(self) -> float:
+        """Asymmetry measure ``m_a = rho_a + rho_d`` (Section 5), 1/pixel."""
+        return self.rho_a + self.rho_d
+
+    @property
+    def m_s(self) -> float:
+        """Symmetry measure ``m_s = rho_a - rho_d`` (Section 5.2), 1/pixel."""
+        return self.rho_a - self.rho_d
 
 
 def _skew(t):

@@ -51,7 +51,7 @@ __all__ = [
 
 
 @dataclass
-class Measurement:
+class Measurement(geo.SymmetryMeasures):
     """One measurement of the inverse epipole displacements.
 
     Attributes
@@ -69,6 +69,9 @@ class Measurement:
     not_visible : bool
         The measurement failed because the scene's objects are not all in view from the
         pose (an object outside the image or behind the camera, objects overlapping).
+
+    The symmetry measures ``m_a``, ``m_s`` (1/pixel) are properties
+    (:class:`epiopt.geometry.SymmetryMeasures`).
     """
 
     rho_a: float
@@ -78,14 +81,6 @@ class Measurement:
     time_s: float = 0.0
     details: dict = field(default_factory=dict)
     not_visible: bool = False
-
-    @property
-    def m_a(self) -> float:
-        return self.rho_a + self.rho_d
-
-    @property
-    def m_s(self) -> float:
-        return self.rho_a - self.rho_d
 
     @classmethod
     def failure(cls, reason: str, *, not_visible: bool = False, **details) -> Measurement:

@@ -12,8 +12,9 @@ Sampled-data loop (every other measurement)
     ``(rho_a, rho_d)`` from the current pose; the controller's commands are held until
     the next frame (zero-order hold) while the kinematics (Eq. (1), (15), (18)) run
     continuously. The held measurement enters the one integrator as a parameter.
-    Optional: pixel noise, principal-point error (:class:`IdealSampledMeasurement`)
-    and latency (a frame's command is applied ``latency_s`` after the frame).
+    Optional: pixel noise, principal-point error
+    (:class:`~epiopt.measurement.IdealSampledMeasurement`) and latency (a frame's
+    command is applied ``latency_s`` after the frame).
 
 The continuous loop's measurement is ``rho = z x / (fu (x^2 + eps^2))`` with the
 baseline components ``(x, z)`` of :func:`epiopt.geometry.baseline_in_camera` and
@@ -86,31 +87,18 @@ from .control import (
 from .errors import DegenerateGeometryError, EpioptError, ScenarioError, SceneError
 from .geometry import PlanarPose
 
-# the measurement models and the run's records live in their own modules; their names
-# stay importable from here
-from .measurement import (
-    ContourMeasurement,
-    IdealSampledMeasurement,
-    ImageMeasurement,
-    Measurement,
-    MeasurementModel,
-    make_measurement,
-)
+# the measurement models (epiopt.measurement) and the run's records (epiopt.records) live
+# in their own modules; the records stay importable from here
+from .measurement import Measurement, MeasurementModel, make_measurement
 from .records import Frame, ServoResult, StopKind
 from .scenario import NORMALISED_CAMERA, Scenario, ServoParams, load_scenario
 
 __all__ = [
     "STATE_NAMES",
-    "ContourMeasurement",
     "Frame",
-    "IdealSampledMeasurement",
-    "ImageMeasurement",
     "IntegratorOptions",
-    "Measurement",
-    "MeasurementModel",
     "ServoResult",
     "StopKind",
-    "make_measurement",
     "simulate",
 ]
 

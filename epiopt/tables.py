@@ -270,6 +270,17 @@ def word_or(word: str, means: Any, reader: Reader, what: str) -> Reader:
     return read
 
 
+def _components(read: Reader, values: Iterable[Any]) -> list:
+    """``read`` applied to each of ``values``; a refusal names the component (``"[i]"``)."""
+    out = []
+    for i, v in enumerate(values):
+        try:
+            out.append(read(v))
+        except Invalid as exc:
+            raise Invalid(exc.reason, f"[{i}]") from None
+    return out
+
+
 def vector3() -> Reader:
     """A list of 3 finite numbers, as a float array of shape ``(3,)``."""
     component = real()
@@ -279,13 +290,7 @@ def vector3() -> Reader:
             raise Invalid(f"must be a list of 3 numbers, got {value!r}")
         if len(value) != 3:
             raise Invalid(f"must have 3 components, got {len(value)}: {list(value)!r}")
-        out = []
-        for i, v in enumerate(value):
-            try:
-                out.append(component(v))
-            except Invalid as exc:
-                raise Invalid(exc.reason, f"[{i}]") from None
-        return np.array(out)
+        return np.array(_components(component, value))
 
     return read
 
@@ -312,13 +317,7 @@ def pose() -> Reader:
             return value
         if not isinstance(value, (list, tuple)) or len(value) != 3:
             raise Invalid(f"must be [x m, y m, alpha deg], got {value!r}")
-        xya = []
-        for i, v in enumerate(value):
-            try:
-                xya.append(number(v))
-            except Invalid as exc:
-                raise Invalid(exc.reason, f"[{i}]") from None
-        return PlanarPose.from_degrees(*xya)
+        return PlanarPose.from_degrees(*_components(number, value))
 
     return read
 

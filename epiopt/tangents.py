@@ -50,7 +50,7 @@ import numpy as np
 from scipy import optimize
 
 from .contours import ClosedBSpline
-from .errors import ContourError
+from .errors import ContourError, finite_real
 
 __all__ = [
     "ConicTangents",
@@ -72,13 +72,7 @@ MAX_SAMPLES: int = 1 << 20
 
 
 def _check_rho(rho) -> float:
-    try:
-        r = float(rho)
-    except (TypeError, ValueError) as exc:
-        raise ContourError(f"rho must be a real number (1/pixel), got {rho!r}") from exc
-    if not math.isfinite(r):
-        raise ContourError(f"rho must be finite (1/pixel; 0 at infinity), got {r}")
-    return r
+    return finite_real(rho, "rho", error=ContourError, unit=" (1/pixel; 0 at infinity)")
 
 
 def _check_pp(principal_point) -> np.ndarray:

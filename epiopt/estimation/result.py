@@ -9,7 +9,8 @@ a silent ``nan`` with ``success = True``).
 Units: inverse displacements ``rho`` in 1/pixel, displacements ``de = 1 / rho`` in
 pixels (``+-inf`` for an epipole at infinity), epipoles in pixel coordinates ``(u, v)``
 (OpenCV convention, origin top-left), symmetry measures ``m_a, m_s`` in 1/pixel
-(:func:`epiopt.geometry.symmetry_measures`).
+(:func:`epiopt.geometry.symmetry_measures`; the properties ``m_a``, ``m_s`` of a result are
+:class:`epiopt.geometry.SymmetryMeasures`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import EstimationError
+from ..geometry import SymmetryMeasures
 from ..jsonio import to_jsonable
 
 __all__ = ["EstimationResult", "Minimum", "Prior", "StartOutcome", "implied_focal"]
@@ -226,7 +228,7 @@ class Prior:
 
 
 @dataclass
-class EstimationResult:
+class EstimationResult(SymmetryMeasures):
     """The estimated epipoles of an actual (a) and a desired (d) view.
 
     Attributes
@@ -331,16 +333,6 @@ class EstimationResult:
     def e_d(self) -> tuple[float, float] | None:
         """Desired epipole, pixels ``(u, v)``, or None at infinity (or unknown)."""
         return self._epipole(self.de_d)
-
-    @property
-    def m_a(self) -> float:
-        """Asymmetry measure ``m_a = rho_a + rho_d`` (Section 5), 1/pixel."""
-        return self.rho_a + self.rho_d
-
-    @property
-    def m_s(self) -> float:
-        """Symmetry measure ``m_s = rho_a - rho_d`` (Section 5.2), 1/pixel."""
-        return self.rho_a - self.rho_d
 
     @property
     def focal_implied(self) -> float:
