@@ -16,6 +16,7 @@ from epiopt.geometry import Camera, PlanarPose, circular_pose
 from epiopt.scene import Ellipsoid, Scene, Sphere, default_scene, load_scene, paper_poses
 
 __all__ = [
+    "camera_toml",
     "circle_poses",
     "circular_scene",
     "desired_pose",
@@ -35,6 +36,17 @@ __all__ = [
 def paper_camera() -> Camera:
     """The 320x240 camera with principal point (160, 120) px and fu = fv = 400 px."""
     return Camera(400.0, 400.0, 160.0, 120.0, 320, 240)
+
+
+def camera_toml(camera: Camera | None = None) -> str:
+    """The ``[camera]`` table of a scene file for ``camera`` (:func:`paper_camera` if None).
+
+    One ``key = value`` line per field, floats written as Python writes them
+    (``fu = 400.0``), so that tests can edit a line by its text.
+    """
+    camera = camera or paper_camera()
+    keys = ("fu", "fv", "u0", "v0", "width", "height")
+    return "[camera]\n" + "".join(f"{k} = {getattr(camera, k)!r}\n" for k in keys)
 
 
 def paper_scene() -> Scene:

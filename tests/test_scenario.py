@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from factories import camera_toml
 
 import epiopt.scenario as scenario_module
 from epiopt import tables
@@ -263,15 +264,7 @@ def test_records_built_in_python_are_checked_by_the_same_rules():
 
 # ---------------------------------------------------------------- (e) one validator
 
-SCENE = """
-[camera]
-fu = 400.0
-fv = 400.0
-u0 = 160.0
-v0 = 120.0
-width = 320
-height = 240
-
+SCENE = "\n" + camera_toml() + """
 [[objects]]
 kind = "sphere"
 center = [-0.7, 0.3, -0.3]
@@ -279,37 +272,40 @@ radius = 0.1
 """
 
 
+def load_errors(tmp_path, scene_text: str, scenario_text: str):
+    """The errors of loading a scene file and a scenario file, both of which must fail."""
+    scene = write(tmp_path, "scene.toml", scene_text)
+    scenario = write(tmp_path, "scenario.toml", scenario_text)
+    with pytest.raises(SceneError) as scene_err:
+        load_scene(scene)
+    with pytest.raises(ScenarioError) as scenario_err:
+        load_scenario(scenario)
+    return scene_err.value, scenario_err.value
+
+
 def test_scene_and_scenario_errors_have_the_same_shape(tmp_path):
     value = re.compile(r"^(?P<file>[\w.]+\.toml) \[(?P<table>\w+)\] (?P<key>\w+) "
                        r"must be a number, got '\w+'$")
     unknown = re.compile(r"^(?P<file>[\w.]+\.toml) \[(?P<table>\w+)\]: unknown key "
                          r"'\w+' \(did you mean '(?P<key>\w+)'\?\)$")
-    scene_value = write(tmp_path, "scene.toml", SCENE.replace("fu = 400.0", 'fu = "big"'))
-    scenario_value = write(tmp_path, "scenario.toml", "[servo]\ninitial = [0.5, -0.866, 120]\n"
-                           'desired = [1, 0, 180]\nduration_s = "long"\n')
-    with pytest.raises(SceneError) as scene_err:
-        load_scene(scene_value)
-    with pytest.raises(ScenarioError) as scenario_err:
-        load_scenario(scenario_value)
-    a, b = value.match(str(scene_err.value)), value.match(str(scenario_err.value))
-    assert a and b, (str(scene_err.value), str(scenario_err.value))
+    scene_err, scenario_err = load_errors(
+        tmp_path, SCENE.replace("fu = 400.0", 'fu = "big"'),
+        '[servo]\ninitial = [0.5, -0.866, 120]\ndesired = [1, 0, 180]\nduration_s = "long"\n')
+    a, b = value.match(str(scene_err)), value.match(str(scenario_err))
+    assert a and b, (str(scene_err), str(scenario_err))
     assert (a["file"], a["table"], a["key"]) == ("scene.toml", "camera", "fu")
     assert (b["file"], b["table"], b["key"]) == ("scenario.toml", "servo", "duration_s")
 
-    scene_key = write(tmp_path, "scene.toml", SCENE.replace("width", "widht"))
-    scenario_key = write(tmp_path, "scenario.toml", "[servo]\ninitial = [0.5, -0.866, 120]\n"
-                         "desired = [1, 0, 180]\nduraton_s = 5\n")
-    with pytest.raises(SceneError) as scene_err:
-        load_scene(scene_key)
-    with pytest.raises(ScenarioError) as scenario_err:
-        load_scenario(scenario_key)
-    a, b = unknown.match(str(scene_err.value)), unknown.match(str(scenario_err.value))
-    assert a and b, (str(scene_err.value), str(scenario_err.value))
+    scene_err, scenario_err = load_errors(
+        tmp_path, SCENE.replace("width", "widht"),
+        "[servo]\ninitial = [0.5, -0.866, 120]\ndesired = [1, 0, 180]\nduraton_s = 5\n")
+    a, b = unknown.match(str(scene_err)), unknown.match(str(scenario_err))
+    assert a and b, (str(scene_err), str(scenario_err))
     assert (a["table"], a["key"], b["table"], b["key"]) == ("camera", "width", "servo",
                                                             "duration_s")
     # the caller's error class, both input errors of epiopt
     assert issubclass(SceneError, EpioptError) and issubclass(ScenarioError, EpioptError)
-    assert not isinstance(scene_err.value, ScenarioError)
+    assert not isinstance(scene_err, ScenarioError)
 
 
 def test_missing_files_are_reported_by_kind(tmp_path):

@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 from factories import (
+    camera_toml,
     circle_poses,
     circular_initial_pose,
     desired_pose,
@@ -36,15 +37,7 @@ from epiopt.scene import (
     shipped_scenes,
 )
 
-ISSUE_EXAMPLE = """
-[camera]
-fu = 400.0
-fv = 400.0
-u0 = 160.0
-v0 = 120.0
-width = 320
-height = 240
-
+ISSUE_EXAMPLE = "\n" + camera_toml() + """
 [[objects]]
 kind = "sphere"
 center = [0.0, 0.25, -0.35]

@@ -54,6 +54,21 @@ def e_outside(c, rho, margin):
     return e @ cc @ e > margin * rho**2
 
 
+@st.composite
+def ellipse_and_epipole(draw, cu, cv, a, ratio, e_u):
+    """An ellipse ``(cx, cy, a, b, phi)`` (pixels, centre ``cu, cv`` from the principal
+    point) and the inverse displacement of a horizon point at ``+-e_u`` px or at infinity.
+
+    Each argument is the ``(low, high)`` range of its quantity; ``b = a * ratio``.
+    """
+    a_ = draw(st.floats(*a))
+    ell = (PP[0] + draw(st.floats(*cu)), PP[1] + draw(st.floats(*cv)), a_,
+           a_ * draw(st.floats(*ratio)), draw(st.floats(-math.pi, math.pi)))
+    e = draw(st.floats(*e_u))
+    sign = draw(st.sampled_from([-1.0, 1.0]))
+    return ell, 0.0 if draw(st.booleans()) else sign / e
+
+
 def line_through(rho, point_pix):
     """Homogeneous centred line through e = (1, 0, rho) and a pixel point."""
     x = np.r_[np.asarray(point_pix, float) - PP, 1.0]
@@ -111,14 +126,10 @@ def test_conic_tangents_to_a_circle_match_closed_form(rho):
 
 
 @settings(max_examples=60, deadline=None)
-@given(
-    cu=st.floats(-120, 120), cv=st.floats(-80, 80), a=st.floats(8, 40),
-    ratio=st.floats(0.3, 1.0), phi=st.floats(-math.pi, math.pi),
-    e_u=st.floats(20, 3000), e_sign=st.sampled_from([-1.0, 1.0]), at_inf=st.booleans(),
-)
-def test_conic_tangents_are_supporting_lines(cu, cv, a, ratio, phi, e_u, e_sign, at_inf):
-    inv_e = 0.0 if at_inf else e_sign / e_u
-    ell = (PP[0] + cu, PP[1] + cv, a, a * ratio, phi)
+@given(geometry=ellipse_and_epipole(cu=(-120, 120), cv=(-80, 80), a=(8, 40), ratio=(0.3, 1.0),
+                                    e_u=(20, 3000)))
+def test_conic_tangents_are_supporting_lines(geometry):
+    ell, inv_e = geometry
     c = ellipse_conic(*ell)
     assume(e_outside(c, inv_e, 0.05))
     ct = conic_tangents(c, inv_e, PP)
@@ -204,16 +215,11 @@ def _check_spline_against_conic(ell, inv_e):
             assert abs(ts.outer_labels[k] - ct.labels[k]) < 3 * delta * lever + 1e-9
 
 
-
 @settings(max_examples=40, deadline=None)
-@given(
-    cu=st.floats(-100, 100), cv=st.floats(-70, 70), a=st.floats(10, 40),
-    ratio=st.floats(0.4, 1.0), phi=st.floats(-math.pi, math.pi),
-    e_u=st.floats(30, 3000), e_sign=st.sampled_from([-1.0, 1.0]), at_inf=st.booleans(),
-)
-def test_spline_tangents_agree_with_conic(cu, cv, a, ratio, phi, e_u, e_sign, at_inf):
-    ell = (PP[0] + cu, PP[1] + cv, a, a * ratio, phi)
-    inv_e = 0.0 if at_inf else e_sign / e_u
+@given(geometry=ellipse_and_epipole(cu=(-100, 100), cv=(-70, 70), a=(10, 40), ratio=(0.4, 1.0),
+                                    e_u=(30, 3000)))
+def test_spline_tangents_agree_with_conic(geometry):
+    ell, inv_e = geometry
     assume(e_outside(ellipse_conic(*ell), inv_e, 0.3))  # e well outside the ellipse
     _check_spline_against_conic(ell, inv_e)
 
