@@ -1,16 +1,38 @@
-"""Shared pytest configuration.
+"""Shared pytest configuration and fixtures.
 
 A non-interactive matplotlib backend for every test, and a Hypothesis profile: under CI
 (``CI`` set in the environment, as ``.ci/run`` has it) the examples are derandomised, so
-a CI run is reproducible; locally they are random, which finds new cases.
+a CI run is reproducible; locally they are random, which finds new cases. The fixtures
+shared by the estimation test modules (one instance per module) are here; the factories
+they call are in ``factories.py``.
 """
 
+import math
 import os
 
+import pytest
+from factories import desired_pose, estimation_scene, exact_splines
 from hypothesis import settings
+
+from epiopt.estimation import EpipoleEstimator
+from epiopt.geometry import circular_pose
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+
+@pytest.fixture(scope="module")
+def general_estimator():
+    """The uncalibrated two-object estimator (built once per structure and shared)."""
+    return EpipoleEstimator(2)
+
+
+@pytest.fixture(scope="module")
+def ellipsoid_views():
+    """Exact splines of :func:`factories.estimation_scene` from (-30 deg, 1.3 m) and the goal."""
+    a, d = circular_pose(math.radians(-30), 1.3), desired_pose()
+    scene = estimation_scene()
+    return exact_splines(scene, a), exact_splines(scene, d)

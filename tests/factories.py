@@ -1,35 +1,56 @@
-"""Shared scene and pose factories for the tests (import with ``from factories import ...``).
+"""Shared factories of the tests (import with ``from factories import ...``).
 
 Small functions returning :class:`epiopt.scene.Scene` objects and pose pairs, so that every
 test module uses the same geometry. The paper's poses and shipped scenes come from the
 package (:func:`epiopt.scene.paper_poses`, :func:`epiopt.scene.default_scene`), which the
-experiments use too.
+experiments use too. Also here, each shared by several test modules: the estimation tests'
+scenes, exact splines and error measures; two measurement models of the sampled loop (test
+doubles); the Fig. 11 servo parameters; a scene file's ``[camera]`` table; a figure script
+that declares its registry entry.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
-from epiopt.geometry import Camera, PlanarPose, circular_pose
+from epiopt.contours import fit_closed_bspline
+from epiopt.control import ControlParams
+from epiopt.geometry import Camera, PlanarPose, circular_pose, inverse_displacements
+from epiopt.measurement import IdealSampledMeasurement, Measurement
+from epiopt.scenario import ServoParams
 from epiopt.scene import Ellipsoid, Scene, Sphere, default_scene, load_scene, paper_poses
 
 __all__ = [
+    "DECLARED",
+    "ESTIMATION_N_CTRL",
+    "ConstantMeasurement",
+    "FlakyMeasurement",
+    "baseline_error_deg",
     "camera_toml",
     "circle_poses",
     "circular_scene",
     "desired_pose",
     "ellipsoid_scene",
+    "estimate_error",
+    "estimation_scene",
+    "exact_splines",
     "general_initial_pose",
     "circular_initial_pose",
+    "min_estimate_error",
     "one_sphere_scene",
     "paper_camera",
     "paper_pose_pairs",
     "paper_scene",
+    "pose_pair_truth",
     "random_pose_pairs",
+    "sphere_pair_scene",
     "translation_poses",
     "two_object_scene",
+    "unknown_radius",
+    "write_declared",
 ]
 
 
@@ -139,3 +160,128 @@ def random_pose_pairs(n: int, seed: int = 0, scene: Scene | None = None,
     if len(out) < n:  # pragma: no cover - the default scene always gives enough
         raise RuntimeError(f"could only draw {len(out)} visible pose pairs")
     return out
+
+
+# --------------------------------------------------------------------------- estimation
+#: Control points of the splines fitted to exact contours by :func:`exact_splines`.
+ESTIMATION_N_CTRL = 48
+
+
+def estimation_scene() -> Scene:
+    """Two yawed ellipsoids at different heights below the camera: two conditions each."""
+    return Scene(paper_camera(), (
+        Ellipsoid([-0.65, 0.55, -0.35], [0.15, 0.07, 0.08], yaw=math.radians(-40)),
+        Ellipsoid([-0.8, 0.2, -0.25], [0.06, 0.12, 0.07], yaw=math.radians(25)),
+    ))
+
+
+def sphere_pair_scene() -> Scene:
+    """Two spheres below the camera (about where the paper's football and ball lie)."""
+    return Scene(paper_camera(), (Sphere([-0.61, 0.51, -0.335], 0.09),
+                                  Sphere([-0.75, 0.27, -0.33], 0.09)))
+
+
+def exact_splines(scene: Scene, pose: PlanarPose, n_ctrl: int = ESTIMATION_N_CTRL):
+    """Splines fitted to 400 exact samples of every apparent contour."""
+    vis = scene.visibility(pose)
+    assert vis.ok, vis.problems  # a precondition of the test, not a check of the code
+    return [fit_closed_bspline(c.sample(400), n_ctrl=n_ctrl)
+            for c in scene.apparent_contours(pose)]
+
+
+def baseline_error_deg(rho_est: float, rho_true: float, fu: float = 400.0) -> float:
+    """Angle between estimated and true baseline directions (lines), degrees."""
+    a = math.degrees(math.atan2(1.0, fu * rho_est))
+    b = math.degrees(math.atan2(1.0, fu * rho_true))
+    d = abs(a - b) % 180.0
+    return min(d, 180.0 - d)
+
+
+def estimate_error(res, truth) -> float:
+    """Larger baseline error (degrees) of an estimate's two epipoles against ``truth``."""
+    return max(baseline_error_deg(res.rho_a, truth[0]), baseline_error_deg(res.rho_d, truth[1]))
+
+
+def min_estimate_error(res, truth) -> float:
+    """Error of the best of the minima listed (is the truth among them?)."""
+    return min(max(baseline_error_deg(m.rho_a, truth[0]), baseline_error_deg(m.rho_d, truth[1]))
+               for m in res.minima)
+
+
+def pose_pair_truth(actual, desired):
+    """The default scene's camera and the exact ``(rho_a, rho_d)`` of two poses.
+
+    The poses as given on the command line: ``(x m, y m, alpha deg)``, strings or numbers.
+    """
+    cam = default_scene().camera
+    a = PlanarPose.from_degrees(*(float(x) for x in actual))
+    d = PlanarPose.from_degrees(*(float(x) for x in desired))
+    return cam, inverse_displacements(cam, a, d)
+
+
+# --------------------------------------------------------------------------- closed loops
+def unknown_radius(delta_deg, r_hat0, **kw):
+    """Servo parameters of Fig. 11: on the unit circle, ``delta_deg`` before the goal."""
+    kw.setdefault("duration_s", 150.0)
+    kw.setdefault("output_rate_hz", 2.0)
+    return ServoParams(initial=circular_pose(-math.radians(delta_deg)),
+                       desired=circular_pose(0.0),
+                       control=ControlParams(lambda_r=1.0, lambda_a=0.1, r_hat0=r_hat0),
+                       tol_position_m=1e-4, tol_heading_deg=0.01, **kw)
+
+
+class FlakyMeasurement:
+    """Exact epipoles, except at the listed frames (a failed estimate)."""
+
+    name = "flaky"
+
+    def __init__(self, camera, desired, fail_frames):
+        self.inner = IdealSampledMeasurement(camera, desired)
+        self.fail = set(fail_frames)
+        self.k = 0
+
+    def measure(self, pose):
+        k, self.k = self.k, self.k + 1
+        if k in self.fail:
+            return Measurement.failure(f"simulated estimator failure at frame {k}")
+        return self.inner.measure(pose)
+
+
+class ConstantMeasurement:
+    """The same successful measurement ``(rho_a, rho_d)`` at every frame."""
+
+    name = "constant"
+
+    def __init__(self, rho_a, rho_d):
+        self.rho = (rho_a, rho_d)
+
+    def measure(self, pose):
+        return Measurement(*self.rho)
+
+
+# --------------------------------------------------------------------------- figure scripts
+#: A figure script that declares its registry entry (``%``-formatted with key, paper,
+#: order), with a broken import: the registry must list it without importing it.
+DECLARED = '''\
+"""A figure script that declares itself."""
+import sys
+
+import no_such_module_anywhere  # a broken import: the script is listed all the same
+
+#: Registry entry.
+FIGURE = {
+    "key": "%(key)s",
+    "paper": %(paper)s,
+    "order": %(order)d,
+    "figures": [["%(key)s", "a figure " "in two literals"], ["%(key)s_b", "its twin"]],
+    "data": [["FAKE_DATA", "some/folder"], [None, "other/folder"]],
+}
+'''
+
+
+def write_declared(folder: Path, script: str, key: str, *, paper=False, order=10) -> Path:
+    """Write :data:`DECLARED` as ``folder/script``, declaring ``key``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / script
+    path.write_text(DECLARED % {"key": key, "paper": paper, "order": order}, encoding="utf-8")
+    return path

@@ -13,9 +13,8 @@ import math
 
 import numpy as np
 import pytest
-from factories import desired_pose
+from factories import desired_pose, estimation_scene, paper_camera
 from scipy import optimize
-from test_estimation import CAM, PP, SCENE
 
 from epiopt.estimation.charts import scaled_points, t_from_rho
 from epiopt.estimation.labels import (
@@ -27,6 +26,10 @@ from epiopt.estimation.labels import (
 )
 from epiopt.geometry import circular_pose, inverse_displacements, relative_configuration
 from epiopt.tangents import conic_tangents
+
+CAM = paper_camera()
+PP = CAM.principal_point
+SCENE = estimation_scene()
 
 
 def test_polygon_tangent_tables_match_exact_conic_tangents():

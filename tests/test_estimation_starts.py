@@ -11,13 +11,15 @@ import math
 
 import numpy as np
 import pytest
-from factories import desired_pose
-from test_estimation import CAM, PP, SCENE
+from factories import desired_pose, estimation_scene, paper_camera
 
 from epiopt.estimation.charts import angle_distance_deg, scaled_points, stretch_t, t_from_rho
 from epiopt.estimation.starts import _crossings, _local_minima, grid_starts
 from epiopt.geometry import circular_pose, inverse_displacements
 
+CAM = paper_camera()
+PP = CAM.principal_point
+SCENE = estimation_scene()
 L = CAM.fu
 
 

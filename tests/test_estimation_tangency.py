@@ -13,16 +13,19 @@ import math
 
 import numpy as np
 import pytest
-from factories import desired_pose
+from factories import desired_pose, estimation_scene, exact_splines, paper_camera
 from scipy import optimize
-from test_estimation import CAM, PP, SCENE, splines
 
 from epiopt.contours import fit_closed_bspline
 from epiopt.estimation.charts import scaled_points, t_from_rho
 from epiopt.estimation.labels import tangent_table
 from epiopt.estimation.tangency import ContourSet
 from epiopt.geometry import PlanarPose, circular_pose, inverse_displacements, relative_configuration
+from epiopt.tangents import conic_tangents
 
+CAM = paper_camera()
+PP = CAM.principal_point
+SCENE = estimation_scene()
 L = CAM.fu
 M = 96  # samples per contour, as the estimator's default
 
@@ -135,7 +138,7 @@ def test_pairing_sign_is_the_sign_of_p(pose):
     d = desired_pose()
     ra, rd = inverse_displacements(CAM, pose, d)
     p = relative_configuration(pose, d)["p"]
-    sa, sd = splines(SCENE, pose, 24), splines(SCENE, d, 24)
+    sa, sd = exact_splines(SCENE, pose, 24), exact_splines(SCENE, d, 24)
     cs = ContourSet(sa, sd, [s.sample(M) for s in sa], [s.sample(M) for s in sd], PP, L)
     ta, td = float(t_from_rho(ra, L)), float(t_from_rho(rd, L))
     s_a = np.array([_roots(s, ta) for s in sa])
@@ -150,3 +153,32 @@ def test_pairing_sign_is_the_sign_of_p(pose):
     mixed_pairs = s_d.copy()
     mixed_pairs[0] = mixed_pairs[0, ::-1]
     assert cs.pairing_sign(s_a, mixed_pairs, ta, td) == 0
+
+
+def test_tangency_points_are_exact_outer_tangents(general_estimator, ellipsoid_views):
+    """The tangency points found are the exact conic tangency points at the estimate."""
+    a, d = circular_pose(math.radians(-30), 1.3), desired_pose()
+    sa, sd = ellipsoid_views
+    res = general_estimator.solve(sa, sd, PP)
+    for view, conics, spl, rho in (("a", SCENE.apparent_contours(a), sa, res.rho_a),
+                                   ("d", SCENE.apparent_contours(d), sd, res.rho_d)):
+        for k, (conic, sp) in enumerate(zip(conics, spl, strict=True)):
+            exact = conic_tangents(conic.matrix, rho, PP).points
+            found = sp.evaluate(res.tangents[view][k])
+            dist = np.min(np.hypot(*(found[:, None, :] - exact[None, :, :]).transpose(2, 0, 1)),
+                          axis=1)
+            assert np.all(dist < 0.05), (view, k, dist)
+
+
+def test_contour_set_evaluates_the_same_curves(ellipsoid_views):
+    sa, sd = ellipsoid_views
+    cs = ContourSet(sa, sd, [s.sample(32) for s in sa], [s.sample(32) for s in sd], PP, 320.0)
+    rng = np.random.default_rng(0)
+    c = np.repeat(np.arange(4), 3)
+    s = rng.uniform(-1.0, 2.0, c.size)
+    jet = cs.jet(c, s)
+    for i, (ci, si) in enumerate(zip(c, s, strict=True)):
+        sp = (sa + sd)[ci]
+        np.testing.assert_allclose(jet[0][i] * 320.0 + PP, sp.evaluate(si), atol=1e-9)
+        np.testing.assert_allclose(jet[1][i] * 320.0, sp.evaluate(si, 1), rtol=1e-9, atol=1e-7)
+        np.testing.assert_allclose(jet[2][i] * 320.0, sp.evaluate(si, 2), rtol=1e-9, atol=1e-5)

@@ -12,18 +12,28 @@ import math
 
 import numpy as np
 import pytest
-from factories import circular_scene, desired_pose
-from test_estimation import CAM, PP, SCENE, error, splines
+from factories import (
+    circular_scene,
+    desired_pose,
+    estimate_error,
+    estimation_scene,
+    exact_splines,
+    paper_camera,
+)
 
 from epiopt.errors import EstimationError
 from epiopt.estimation import EpipoleEstimator, EstimatorOptions, grid_search
 from epiopt.geometry import PlanarPose, circular_pose, inverse_displacements
 
+CAM = paper_camera()
+PP = CAM.principal_point
+SCENE = estimation_scene()
+
 
 @pytest.fixture(scope="module")
 def views():
     a, d = circular_pose(math.radians(-30), 1.3), desired_pose()
-    return a, d, splines(SCENE, a), splines(SCENE, d)
+    return a, d, exact_splines(SCENE, a), exact_splines(SCENE, d)
 
 
 @pytest.mark.parametrize("res_deg", [2.0, 1.0, 0.5])
@@ -33,7 +43,7 @@ def test_grid_error_is_within_its_resolution(views, res_deg):
     res = grid_search(sa, sd, PP, resolution=res_deg, focal=CAM.fu)
     assert res.success and res.method == "grid" and res.starts[0].status == "grid"
     assert res.starts[0].x0["n_cells"] == round(180 / res_deg) ** 2
-    assert error(res, truth) <= 0.5 * res_deg + 0.02
+    assert estimate_error(res, truth) <= 0.5 * res_deg + 0.02
 
 
 def test_grid_agrees_with_the_nlp(views):
@@ -43,7 +53,7 @@ def test_grid_agrees_with_the_nlp(views):
                             options=EstimatorOptions(grid_resolution=0.5)).solve(
         sa, sd, PP, focal=CAM.fu)
     assert grid.success and nlp.success
-    assert error(grid, (nlp.rho_a, nlp.rho_d)) <= 0.5
+    assert estimate_error(grid, (nlp.rho_a, nlp.rho_d)) <= 0.5
     assert grid.kappa == pytest.approx(nlp.kappa, rel=0.02)
     assert grid.tangents["a"].shape == (2, 2)
 
@@ -56,7 +66,7 @@ def test_grid_on_polygons_calibrated_and_symmetric():
     polys_d = [c.sample(512) for c in SCENE.apparent_contours(d)]
     res = grid_search(polys_a, polys_d, PP, resolution=0.5, focal=CAM.fu, calibrated=True)
     assert res.success and res.variant == "calibrated"
-    assert error(res, truth) <= 0.5
+    assert estimate_error(res, truth) <= 0.5
     assert "a_vertex" in res.tangents and "a" not in res.tangents  # polygons: vertices
     a = circular_pose(math.radians(-20))
     truth = inverse_displacements(CAM, a, d)
@@ -65,17 +75,17 @@ def test_grid_on_polygons_calibrated_and_symmetric():
                       [c.sample(512) for c in sc.apparent_contours(d)], PP,
                       resolution=0.05, focal=CAM.fu, symmetric=True)
     assert sym.success and sym.rho_d == -sym.rho_a
-    assert error(sym, truth) <= 0.05
+    assert estimate_error(sym, truth) <= 0.05
 
 
 def test_grid_covers_the_principal_point_and_negative_p():
     """The angle grid is periodic through the principal point (aligned cameras)."""
     a, d = PlanarPose(1.8, 0.05, math.pi + math.radians(4.0)), desired_pose()
     truth = inverse_displacements(CAM, a, d)
-    res = grid_search(splines(SCENE, a), splines(SCENE, d), PP, resolution=0.5,
+    res = grid_search(exact_splines(SCENE, a), exact_splines(SCENE, d), PP, resolution=0.5,
                       focal=CAM.fu, options=EstimatorOptions(kappa_sign=0))
     assert res.success and res.kappa < 0
-    assert error(res, truth) <= 0.5
+    assert estimate_error(res, truth) <= 0.5
 
 
 def test_grid_bad_input():

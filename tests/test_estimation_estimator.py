@@ -1,0 +1,103 @@
+"""The estimator (epiopt.estimation.estimator): starts, warm starts, failed results.
+
+References: exact epipoles of :func:`epiopt.geometry.inverse_displacements` for exact
+contours fitted by closed B-splines; the cold solve for the warm one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from factories import (
+    desired_pose,
+    estimate_error,
+    estimation_scene,
+    exact_splines,
+    paper_camera,
+)
+
+from epiopt.estimation import (
+    EpipoleEstimator,
+    EstimationResult,
+    EstimatorOptions,
+)
+from epiopt.geometry import (
+    circular_pose,
+    inverse_displacements,
+)
+from epiopt.scene import Ellipsoid, Scene
+
+CAM = paper_camera()
+PP = CAM.principal_point
+SCENE = estimation_scene()
+
+
+def test_a_start_at_infinity_converges(general_estimator):
+    """rho = 0 (the epipole at infinity, the goal) is an ordinary start of the default form."""
+    a, d = circular_pose(math.radians(-0.5)), desired_pose()
+    truth = inverse_displacements(CAM, a, d)
+    sa, sd = exact_splines(SCENE, a), exact_splines(SCENE, d)
+    res = general_estimator.solve(sa, sd, PP, starts=[(0.0, 0.0)])
+    assert len(res.starts) == 1 and res.starts[0].x0["rho_a"] == 0.0
+    assert res.success and estimate_error(res, truth) < 0.01
+    sym = EpipoleEstimator(2, symmetric=True).solve(sa, sd, PP, starts=[(0.0, 0.0)])
+    assert sym.success and estimate_error(sym, truth) < 0.01
+
+
+def test_warm_start_reproduces_the_cold_result(general_estimator):
+    a, d = circular_pose(math.radians(-35), 1.3), desired_pose()
+    sa, sd = exact_splines(SCENE, a), exact_splines(SCENE, d)
+    cold = general_estimator.solve(sa, sd, PP)
+    warm = general_estimator.solve(sa, sd, PP, warm_start=cold)
+    assert warm.warm and warm.success and len(warm.starts) == 1
+    assert warm.starts[0].x0["origin"] == "warm"
+    assert warm.rho_a == pytest.approx(cold.rho_a, rel=1e-8)
+    assert warm.rho_d == pytest.approx(cold.rho_d, rel=1e-8)
+    assert warm.starts[0].iterations <= 3
+
+
+def test_warm_start_tracks_a_moving_camera(general_estimator):
+    d = desired_pose()
+    sd = exact_splines(SCENE, d)
+    prev = None
+    for k, phi in enumerate(np.linspace(-30.0, -27.0, 5)):
+        a = circular_pose(math.radians(phi), 1.3 - 0.02 * k)
+        res = general_estimator.solve(exact_splines(SCENE, a), sd, PP, warm_start=prev)
+        assert res.success
+        assert res.warm == (prev is not None)
+        assert estimate_error(res, inverse_displacements(CAM, a, d)) < 0.01
+        prev = res
+
+
+def test_warm_start_from_a_failed_result_falls_back_to_a_cold_solve(general_estimator):
+    a, d = circular_pose(math.radians(-35), 1.3), desired_pose()
+    sa, sd = exact_splines(SCENE, a), exact_splines(SCENE, d)
+    failed = EstimationResult(rho_a=math.nan, rho_d=math.nan, kappa=math.nan,
+                              objective=math.nan, success=False, reason="test")
+    res = general_estimator.solve(sa, sd, PP, warm_start=failed)
+    assert res.success and not res.warm
+    assert "warm start not usable" in res.reason
+    assert estimate_error(res, inverse_displacements(CAM, a, d)) < 0.01
+
+
+def test_bad_situations_give_a_failed_result_with_a_reason(general_estimator, ellipsoid_views):
+    sa, sd = ellipsoid_views
+    # contours that do not correspond (objects matched in the wrong order)
+    res = general_estimator.solve(sa[::-1], sd, PP)
+    assert not res.success and "do not satisfy" in res.reason
+    # IPOPT failing on every start
+    res = EpipoleEstimator(2, options=EstimatorOptions(max_iter=1)).solve(sa, sd, PP)
+    assert not res.success and "IPOPT failed on every start" in res.reason
+    assert all(s.status == "Maximum_Iterations_Exceeded" for s in res.starts)
+    # an epipole guess inside a contour: an object straddling the horizon
+    tall = Scene(CAM, (Ellipsoid([-0.7, 0.45, 0.02], [0.06, 0.1, 0.12], yaw=0.4),
+                       Ellipsoid([-0.8, 0.1, -0.3], [0.1, 0.06, 0.07], yaw=-0.3)))
+    a, d = circular_pose(math.radians(-20), 1.2), desired_pose()
+    ta, td = exact_splines(tall, a), exact_splines(tall, d)
+    u_in = ta[0].centroid()[0] - PP[0]
+    res = general_estimator.solve(ta, td, PP, starts=[(1.0 / u_in, 0.0)])
+    assert not res.success and res.starts[0].status == "screened"
+    assert "inside contour 0 of view a" in res.reason
+    assert math.isnan(res.rho_a) and math.isnan(res.objective)
