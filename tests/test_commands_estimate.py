@@ -1,4 +1,4 @@
-"""`epiopt estimate` as a user runs it (subprocesses of ``python -m epiopt estimate``).
+"""`epiopt estimate` (epiopt.commands.estimate) as a user runs it (``python -m epiopt``).
 
 References are independent of the estimator: the true inverse epipole displacements of
 :func:`epiopt.geometry.inverse_displacements` for the poses given on the command line,
@@ -15,8 +15,9 @@ import sys
 
 import numpy as np
 import pytest
+from factories import pose_pair_truth
 
-from epiopt.geometry import PlanarPose, inverse_displacements
+from epiopt.geometry import PlanarPose
 from epiopt.scene import default_scene
 
 ACTUAL = ("1", "-1.7320508", "120")  # the paper's general-motion start (Section 6.1.2)
@@ -29,13 +30,6 @@ def run_cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "epiopt", "estimate", *args],
                           capture_output=True, text=True, timeout=120, cwd=cwd,
                           env={**os.environ, "MPLBACKEND": "Agg"})
-
-
-def truth(actual, desired):
-    cam = default_scene().camera
-    a = PlanarPose.from_degrees(*(float(x) for x in actual))
-    d = PlanarPose.from_degrees(*(float(x) for x in desired))
-    return cam, inverse_displacements(cam, a, d)
 
 
 def angle_error_deg(rho, rho_true, fu):
@@ -57,7 +51,7 @@ def test_json_keys_types_and_values_against_the_true_epipoles(exact_json):
     for key in ("rho_a", "rho_d", "m_a", "m_s", "time_s"):
         assert isinstance(d[key], float) and math.isfinite(d[key]), key
     assert d["success"] is True and isinstance(d["reason"], str)
-    cam, (ra, rd) = truth(ACTUAL_2, DESIRED)
+    cam, (ra, rd) = pose_pair_truth(ACTUAL_2, DESIRED)
     # exact contours: the epipoles to a small fraction of a degree of baseline direction
     assert angle_error_deg(d["rho_a"], ra, cam.fu) < 0.05
     assert angle_error_deg(d["rho_d"], rd, cam.fu) < 0.05
@@ -79,7 +73,7 @@ def test_grid_method(exact_json):
     d = json.loads(out.stdout)
     assert d["method"] == "grid" and d["success"] is True
     assert d["starts"][0]["x0"]["resolution_deg"] == 0.5
-    cam, (ra, rd) = truth(ACTUAL_2, DESIRED)
+    cam, (ra, rd) = pose_pair_truth(ACTUAL_2, DESIRED)
     # a 0.5 deg grid of epipole directions on 256-point polygons: within a few cells,
     # and less accurate than the NLP on the same contours
     err = max(angle_error_deg(d["rho_a"], ra, cam.fu), angle_error_deg(d["rho_d"], rd, cam.fu))
@@ -90,7 +84,7 @@ def test_grid_method(exact_json):
 
 def test_summary_and_plot_with_an_epipole_at_infinity(tmp_path):
     # the actual centre lies in the desired camera's image plane: e_d is at infinity
-    cam, (ra, rd) = truth(ACTUAL, DESIRED)
+    cam, (ra, rd) = pose_pair_truth(ACTUAL, DESIRED)
     assert rd == 0.0
     png = tmp_path / "views.png"
     out = run_cli("--scene", "default", "--actual", *ACTUAL, "--desired", *DESIRED,
@@ -112,7 +106,7 @@ def test_rendered_images_calibrated():
                   "--calibrated", "--json")
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
-    cam, (ra, rd) = truth(ACTUAL, DESIRED)
+    cam, (ra, rd) = pose_pair_truth(ACTUAL, DESIRED)
     assert d["variant"] == "calibrated" and d["input"]["focal"] == cam.fu
     assert d["input"]["source"] == "image" and d["input"]["contours_found"] == [2, 2]
     assert d["success"] is True
@@ -126,7 +120,7 @@ def test_image_files_with_principal_point_and_focal(tmp_path):
     from epiopt.rendering import render
 
     scene = default_scene()
-    cam, (ra, rd) = truth(ACTUAL, DESIRED)
+    cam, (ra, rd) = pose_pair_truth(ACTUAL, DESIRED)
     for name, pose in (("a.png", ACTUAL), ("d.png", DESIRED)):
         img = render(scene, PlanarPose.from_degrees(*(float(x) for x in pose)), dtype=np.uint8)
         cv2.imwrite(str(tmp_path / name), img)
@@ -191,33 +185,3 @@ def test_missing_pose_is_an_error():
     assert out.returncode == 2 and "--desired" in out.stderr
 
 
-def test_overlay_lines_are_tangent_to_the_exact_conics_and_pass_through_the_epipoles():
-    """The drawing's computation (no matplotlib): checked against the exact conics."""
-    from epiopt.contours import fit_closed_bspline
-    from epiopt.estimation import EstimationResult
-    from epiopt.plotting.estimate import estimate_overlay
-    from epiopt.plotting.lines import clip_line
-
-    scene = default_scene()
-    cam, (ra, rd) = truth(ACTUAL_2, DESIRED)
-    poses = [PlanarPose.from_degrees(*(float(x) for x in p)) for p in (ACTUAL_2, DESIRED)]
-    conics = [scene.apparent_contours(p) for p in poses]
-    splines = [[fit_closed_bspline(c.sample(512), n_ctrl=32) for c in cs] for cs in conics]
-    res = EstimationResult(rho_a=ra, rho_d=rd, kappa=1.0, objective=0.0, success=True,
-                           principal_point=cam.principal_point)
-    ov = estimate_overlay(res, *splines, image_size=(cam.width, cam.height), truth=(ra, rd))
-    for view, cs, rho in zip(ov.views, conics, (ra, rd)):
-        e = np.array([cam.u0 + 1.0 / rho, cam.v0, 1.0])
-        assert view.epipole == pytest.approx(e[:2])
-        for k, c in enumerate(cs):
-            C = c.matrix
-            for j in range(2):
-                line, x = view.lines[k, j], np.append(view.tangent_points[k, j], 1.0)
-                assert abs(line @ e) < 1e-9 * np.linalg.norm(e)       # through e
-                assert abs(line @ x) < 1e-9 * np.linalg.norm(x)       # through the point
-                assert c.distance(x[:2]) < 1e-3                        # on the contour
-                grad = (C @ x)[:2]
-                sin = abs(line[0] * grad[1] - line[1] * grad[0]) / np.linalg.norm(grad)
-                assert sin < 1e-4                                      # tangent there
-                seg = clip_line(line, (-0.5, cam.width - 0.5, -0.5, cam.height - 0.5))
-                assert seg is not None and np.allclose(seg @ line[:2] + line[2], 0, atol=1e-9)

@@ -5,7 +5,10 @@ quadrics or conics: (1) the contour generator of the ellipsoid (the points where
 from the camera centre graze the surface, found in the object's unit-sphere frame) and
 (2) a brute-force bisection, along image rays, of the boundary between pixels whose
 back-projected ray hits the surface and pixels whose ray misses it. The camera matrix of
-the reference is built here from the stated convention, not with epiopt.geometry.
+the reference is built here from the stated convention, not with epiopt.geometry. An
+object's outline seen from above (its footprint) is checked against its shadow: a circle
+of a sphere's radius, an ellipse written from an ellipsoid's semi-axes and yaw (not from
+its shape matrix).
 """
 
 from __future__ import annotations
@@ -342,3 +345,31 @@ def test_missing_file_and_bad_values():
         Ellipsoid((0, 0, float("nan")), (1, 1, 1))
     with pytest.raises(SceneError, match="Sphere or an Ellipsoid"):
         Scene(paper_camera(), ("ball",))
+
+
+# ------------------------------------------------------------------ footprints
+def test_a_spheres_footprint_is_a_circle_of_its_radius():
+    s = Sphere(center=[1.0, -2.0, 0.3], radius=0.25)
+    fp = s.footprint(64)
+    assert fp.shape == (64, 2)
+    np.testing.assert_allclose(np.hypot(fp[:, 0] - 1.0, fp[:, 1] + 2.0), 0.25, rtol=1e-12)
+    np.testing.assert_array_equal(fp[0], fp[-1])  # closed polygon
+    with pytest.raises(SceneError, match="n >= 3"):
+        s.footprint(2)
+
+
+def test_an_ellipsoids_footprint_is_its_shadow():
+    a, b, yaw = 0.15, 0.11, math.radians(35.0)
+    e = Ellipsoid(center=[0.4, 0.2, 0.11], semi_axes=[a, b, 0.07], yaw=yaw)
+    fp = e.footprint(400)
+    # in the object's own axes the points satisfy (x / a)^2 + (y / b)^2 = 1
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = fp - [0.4, 0.2]
+    x, y = d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c
+    np.testing.assert_allclose((x / a) ** 2 + (y / b) ** 2, 1.0, rtol=1e-12)
+    # and they go all round it: the support in any direction is the ellipse's
+    for phi in np.linspace(0.0, math.pi, 7):
+        n = np.array([math.cos(phi), math.sin(phi)])
+        m = np.array([n[0] * c + n[1] * s, -n[0] * s + n[1] * c])  # in object axes
+        support = math.hypot(a * m[0], b * m[1])
+        assert np.max(d @ n) == pytest.approx(support, rel=1e-4)

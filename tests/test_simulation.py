@@ -1,7 +1,8 @@
 """Closed-loop simulation (epiopt.simulation) against closed forms and second methods.
 
-The measurement models are tested in test_measurement.py, the drawings of a run in
-test_plotting.py.
+The measurement models are tested in test_measurement.py, the records of a run in
+test_records.py, its drawings in test_plotting_servo.py and the ``epiopt simulate``
+command in test_commands_simulate.py.
 
 Independent references:
 
@@ -22,11 +23,10 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from factories import ConstantMeasurement, FlakyMeasurement, unknown_radius
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
@@ -34,20 +34,11 @@ from epiopt import Camera, PlanarPose, ScenarioError
 from epiopt import geometry as g
 from epiopt import simulation as sim
 from epiopt.control import ControlParams
-from epiopt.measurement import IdealSampledMeasurement, Measurement
 from epiopt.scenario import Scenario, ServoParams, load_scenario, scenario_from_dict
 from epiopt.simulation import Frame, StopKind, simulate
 
 DESIRED = g.circular_pose(0.0)  # (1, 0) looking at the origin
 PIXEL_CAMERA = Camera(300.0, 300.0, 160.0, 120.0)
-
-
-def unknown_radius(delta_deg, r_hat0, **kw):
-    kw.setdefault("duration_s", 150.0)
-    kw.setdefault("output_rate_hz", 2.0)
-    return ServoParams(initial=g.circular_pose(-math.radians(delta_deg)), desired=DESIRED,
-                       control=ControlParams(lambda_r=1.0, lambda_a=0.1, r_hat0=r_hat0),
-                       tol_position_m=1e-4, tol_heading_deg=0.01, **kw)
 
 
 def assert_finite(result):
@@ -236,22 +227,6 @@ def test_saturation_limits_the_commanded_velocity():
 
 # ---------------------------------------------------------------- bad situations
 
-class FlakyMeasurement:
-    """Exact epipoles, except at the listed frames (a failed estimate)."""
-
-    name = "flaky"
-
-    def __init__(self, camera, desired, fail_frames):
-        self.inner = IdealSampledMeasurement(camera, desired)
-        self.fail = set(fail_frames)
-        self.k = 0
-
-    def measure(self, pose):
-        k, self.k = self.k, self.k + 1
-        if k in self.fail:
-            return Measurement.failure(f"simulated estimator failure at frame {k}")
-        return self.inner.measure(pose)
-
 
 def test_one_failed_frame_holds_the_command_and_is_reported():
     params = unknown_radius(60.0, 2.0, measurement="ideal-sampled")
@@ -345,17 +320,6 @@ def test_divergence_bound():
 
 # ---------------------------------------------------------------- stop kinds
 
-class ConstantMeasurement:
-    """The same successful measurement ``(rho_a, rho_d)`` at every frame."""
-
-    name = "constant"
-
-    def __init__(self, rho_a, rho_d):
-        self.rho = (rho_a, rho_d)
-
-    def measure(self, pose):
-        return Measurement(*self.rho)
-
 
 def test_start_at_the_goal_ends_normally():
     at_goal = ServoParams(initial=DESIRED, desired=DESIRED, duration_s=2.0)
@@ -447,30 +411,6 @@ def test_frame_records_carry_the_exact_epipoles_of_their_poses():
     np.testing.assert_array_equal(res.measurements, [f.rho for f in res.frames])
 
 
-def test_run_json_is_strict_and_keeps_the_frames():
-    params = unknown_radius(60.0, 2.0, measurement="ideal-sampled", duration_s=2.0)
-    unit = Camera(1.0, 1.0, 0.0, 0.0)
-    res = simulate(params, measurement=FlakyMeasurement(unit, DESIRED, [3]))
-    text = json.dumps(res.to_dict(trajectory=True), allow_nan=False)
-    d = json.loads(text)
-    assert d["stop_kind"] == "completed" and d["failed_frames"] == 1
-    log = d["frame_log"]
-    assert len(log) == len(res.frames) == 6
-    bad = log[3]
-    assert bad["rho_a"] is None and bad["rho_d"] is None  # NaN -> null
-    assert not bad["success"] and not bad["used"] and "frame 3" in bad["reason"]
-    for entry, f in zip(log, res.frames, strict=True):
-        x, y, a = entry["pose_deg"]
-        assert (x, y) == (f.pose.x, f.pose.y) and a == pytest.approx(math.degrees(f.pose.alpha))
-        assert entry["rho_exact"] == pytest.approx(list(f.rho_exact))
-        assert entry["t"] == f.t and entry["index"] == f.index and entry["phase"] == f.phase
-    # a run stopped on an infinite measurement is strict JSON too
-    inf = simulate(params, measurement=ConstantMeasurement(math.inf, 0.1))
-    d = json.loads(json.dumps(inf.to_dict(trajectory=True), allow_nan=False))
-    assert d["stop_kind"] == "epipole_at_principal_point"
-    assert d["frame_log"][0]["rho_a"] is None and d["frame_log"][0]["rho_d"] == 0.1
-
-
 # ---------------------------------------------------------------- inputs and results
 
 def test_malformed_scenarios_raise_scenario_errors(tmp_path):
@@ -527,51 +467,6 @@ def test_shipped_scenarios_load_and_their_simulations_converge():
     for name in ("fig12_rhat0_0", "fig12_rhat0_3"):
         res = simulate(name)
         assert res.converged and res.position_error_m <= 1e-4, (name, res.reason)
-
-
-# ---------------------------------------------------------------- command line
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "epiopt", "simulate", *args],
-                          capture_output=True, text=True, timeout=300)
-
-
-def test_cli_json():
-    out = run_cli("--scenario", "fig11_rhat0_2", "--json")
-    assert out.returncode == 0, out.stderr
-    d = json.loads(out.stdout)
-    assert d["converged"] and d["position_error_m"] < 1e-4
-    assert len(d["final_pose"]) == 3 and d["final_pose"][2] == pytest.approx(120.0, abs=0.01)
-
-
-def test_cli_summary_and_plot(tmp_path, capsys):
-    from epiopt.cli import main
-
-    png = tmp_path / "t.png"
-    assert main(["simulate", "--scenario", "exp_circular_known", "--duration", "4",
-                 "--plot", str(png)]) == 0
-    out = capsys.readouterr().out
-    assert "phase switch  t = 0 s" in out and "frames        11 (0 failed)" in out
-    assert png.read_bytes()[:4] == b"\x89PNG"
-
-
-@pytest.mark.slow
-def test_cli_animation(tmp_path):
-    gif = tmp_path / "t.gif"
-    out = run_cli("--scenario", "exp_circular_known", "--duration", "4", "--animate", str(gif))
-    assert out.returncode == 0, out.stderr
-    assert gif.read_bytes()[:3] == b"GIF"
-
-
-def test_cli_bad_scenario_is_one_line_error(tmp_path, capsys):
-    from epiopt.cli import main
-
-    bad = tmp_path / "bad.toml"
-    bad.write_text('[servo]\ninitial = [0, 0, 0]\ndesired = [1, 0, 0]\nlambda_r = -1.0\n')
-    assert main(["simulate", "--scenario", str(bad)]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("epiopt: error:") and "lambda_r" in err
-    assert main(["simulate"]) == 2
 
 
 # ---------------------------------------------------------------- vision in the loop
