@@ -25,6 +25,9 @@ from epiopt.scene import Ellipsoid, Scene, Sphere, default_scene, load_scene, pa
 
 __all__ = [
     "DECLARED",
+    "FAKE",
+    "NEW_NAMES",
+    "PAPER_NAMES",
     "ESTIMATION_N_CTRL",
     "ConstantMeasurement",
     "FlakyMeasurement",
@@ -50,6 +53,7 @@ __all__ = [
     "translation_poses",
     "two_object_scene",
     "unknown_radius",
+    "write_fake",
     "write_declared",
 ]
 
@@ -260,6 +264,15 @@ class ConstantMeasurement:
 
 
 # --------------------------------------------------------------------------- figure scripts
+#: The paper figures the issue asks `--list` to name, in this order.
+PAPER_NAMES = ["fig06", "fig07", "fig11", "fig12", "fig13", "fig16", "fig17",
+               "fig19", "fig20", "fig21", "fig22"]
+
+
+#: The new figures the lead's design asks for (at least these).
+NEW_NAMES = {"bench_estimation", "stability", "robustness", "realphotos",
+             "bench_contours", "bench_bspline", "bench_servo", "relations"}
+
 #: A figure script that declares its registry entry (``%``-formatted with key, paper,
 #: order), with a broken import: the registry must list it without importing it.
 DECLARED = '''\
@@ -284,4 +297,44 @@ def write_declared(folder: Path, script: str, key: str, *, paper=False, order=10
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / script
     path.write_text(DECLARED % {"key": key, "paper": paper, "order": order}, encoding="utf-8")
+    return path
+
+
+#: A stand-in figure script (no declaration) that writes ``data.json`` and a figure,
+#: appends its name to ``$FAKE_COUNTER`` and then behaves as told: ``"ok"``, ``"fail"``
+#: (a failed self-check), ``"crash"`` or ``"sleep"`` (60 s).
+FAKE = '''\
+import argparse, os, pathlib, sys, time
+p = argparse.ArgumentParser()
+p.add_argument("--out", required=True)
+p.add_argument("--quick", action="store_true")
+p.add_argument("--jobs", type=int, default=1)
+p.add_argument("--scheduler")
+p.add_argument("--quiet", action="store_true")
+a = p.parse_args()
+out = pathlib.Path(a.out)
+counter = os.environ.get("FAKE_COUNTER")
+if counter:
+    with open(counter, "a") as f:
+        f.write(pathlib.Path(__file__).name + "\\n")
+(out / "data.json").write_text('{"quick": %s, "jobs": %d}' % (str(a.quick).lower(), a.jobs))
+BEHAVIOUR = "{behaviour}"
+if BEHAVIOUR == "fail":
+    print("fake: self-check failed: the claim does not hold", file=sys.stderr)
+    sys.exit(1)
+if BEHAVIOUR == "crash":
+    raise RuntimeError("boom")
+if BEHAVIOUR == "sleep":
+    (out / "started").write_text("yes")
+    time.sleep(60)
+(out / "figure.png").write_bytes(b"not really a png")
+print("fake: done")
+'''
+
+
+def write_fake(folder: Path, script: str, behaviour: str = "ok") -> Path:
+    """Write :data:`FAKE` as ``folder/script``, behaving as ``behaviour``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / script
+    path.write_text(FAKE.replace("{behaviour}", behaviour), encoding="utf-8")
     return path

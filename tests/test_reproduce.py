@@ -1,10 +1,12 @@
-"""Tests of `epiopt reproduce` (epiopt.registry, epiopt.reproduce) and experiments/_common.
+"""Tests of `epiopt reproduce` (epiopt.reproduce) and experiments/_common.
 
-Most tests run the real command on a tiny fake experiments folder (``--experiments``)
-whose scripts carry registry file names but only write a file, count their runs, fail
-or sleep, so that cache hits, failures, time-outs and interruptions are observable
-in well under a second each. The last test runs every real figure script in quick
-mode, so that a broken figure fails the suite.
+Most tests run the real command on a tiny fake experiments folder (``--experiments``,
+the ``fake`` fixture of conftest.py) whose scripts carry registry file names but only
+write a file, count their runs, fail or sleep, so that cache hits, failures, time-outs
+and interruptions are observable in well under a second each. Near the end every real
+figure script runs in quick mode, so that a broken figure fails the suite. The registry
+itself is tested in test_registry.py, the command's listing and errors in
+test_commands_reproduce.py.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import time
 from pathlib import Path
 
 import pytest
+from factories import DECLARED, NEW_NAMES, PAPER_NAMES, write_declared, write_fake
 
 from epiopt import reproduce as rp
 from epiopt.cli import main
@@ -28,98 +31,8 @@ from epiopt.errors import EpioptError
 REPO = Path(__file__).resolve().parents[1]
 EXPERIMENTS = REPO / "experiments"
 
-#: The paper figures the issue asks `--list` to name, in this order.
-PAPER_NAMES = ["fig06", "fig07", "fig11", "fig12", "fig13", "fig16", "fig17",
-               "fig19", "fig20", "fig21", "fig22"]
-#: The new figures the lead's design asks for (at least these).
-NEW_NAMES = {"bench_estimation", "stability", "robustness", "realphotos",
-             "bench_contours", "bench_bspline", "bench_servo", "relations"}
 
-FAKE = '''\
-import argparse, os, pathlib, sys, time
-p = argparse.ArgumentParser()
-p.add_argument("--out", required=True)
-p.add_argument("--quick", action="store_true")
-p.add_argument("--jobs", type=int, default=1)
-p.add_argument("--scheduler")
-p.add_argument("--quiet", action="store_true")
-a = p.parse_args()
-out = pathlib.Path(a.out)
-counter = os.environ.get("FAKE_COUNTER")
-if counter:
-    with open(counter, "a") as f:
-        f.write(pathlib.Path(__file__).name + "\\n")
-(out / "data.json").write_text('{"quick": %s, "jobs": %d}' % (str(a.quick).lower(), a.jobs))
-BEHAVIOUR = "{behaviour}"
-if BEHAVIOUR == "fail":
-    print("fake: self-check failed: the claim does not hold", file=sys.stderr)
-    sys.exit(1)
-if BEHAVIOUR == "crash":
-    raise RuntimeError("boom")
-if BEHAVIOUR == "sleep":
-    (out / "started").write_text("yes")
-    time.sleep(60)
-(out / "figure.png").write_bytes(b"not really a png")
-print("fake: done")
-'''
-
-
-def write_fake(folder: Path, script: str, behaviour: str = "ok") -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / script
-    path.write_text(FAKE.replace("{behaviour}", behaviour), encoding="utf-8")
-    return path
-
-
-@pytest.fixture
-def fake(tmp_path, monkeypatch):
-    """A fake experiments folder with fig11 (ok) and fig12 (ok); a run counter."""
-    exp = tmp_path / "exp"
-    write_fake(exp, "fig11_unknown_radius.py")
-    write_fake(exp, "fig12_general_motion.py")
-    counter = tmp_path / "counter.txt"
-    monkeypatch.setenv("FAKE_COUNTER", str(counter))
-
-    class Fake:
-        dir = exp
-        out = tmp_path / "out"
-
-        @staticmethod
-        def runs() -> list[str]:
-            return counter.read_text().split() if counter.exists() else []
-
-        @staticmethod
-        def cli(*args: str) -> int:
-            return main(["reproduce", "--experiments", str(exp), "--out",
-                         str(tmp_path / "out"), "--quiet", *args])
-
-    return Fake
-
-
-# ----------------------------------------------------------------------------- registry
-
-
-def test_registry_names_are_the_papers_figures_then_the_new_ones():
-    names = rp.figure_names()
-    assert names[: len(PAPER_NAMES)] == PAPER_NAMES
-    assert NEW_NAMES <= set(names[len(PAPER_NAMES):])
-    assert len(names) == len(set(names)), "a figure name is listed twice"
-    keys = [fs.key for fs in rp.REGISTRY]
-    scripts = [fs.script for fs in rp.REGISTRY]
-    assert len(keys) == len(set(keys)) and len(scripts) == len(set(scripts))
-    # Shared scripts named by the design.
-    assert rp.select(["fig16"]) == rp.select(["fig17"])
-    assert rp.select(["fig16"])[0].script == "fig16_circular_experiment.py"
-    fig18 = rp.select(["fig19", "fig20", "fig21", "fig22"])
-    assert len(fig18) == 1 and fig18[0].script == "fig18_general_experiment.py"
-    assert rp.select(["fig18"]) == fig18  # the key is an alias
-    assert rp.select(["fig11"])[0].script == "fig11_unknown_radius.py"
-
-
-def test_select_keeps_registry_order_and_runs_a_shared_script_once():
-    chosen = rp.select(["fig22", "fig11", "fig19", "fig11"])
-    assert [fs.key for fs in chosen] == ["fig11", "fig18"]
-    assert rp.select(None) == list(rp.REGISTRY) == rp.select([])
+# ----------------------------------------------------------------------------- names
 
 
 def test_unknown_name_is_an_error_listing_the_valid_names(fake, capsys):
@@ -133,129 +46,7 @@ def test_unknown_name_is_an_error_listing_the_valid_names(fake, capsys):
     assert fake.runs() == [], "nothing may run when a name is wrong"
 
 
-def test_list_prints_one_line_per_figure_and_marks_missing_scripts(fake, capsys):
-    assert main(["reproduce", "--list", "--experiments", str(fake.dir)]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    header = lines.index("new figures:")
-    paper = [ln.split()[0] for ln in lines[:header]]
-    new = [ln.split()[0] for ln in lines[header + 1:]]
-    assert paper == PAPER_NAMES
-    assert NEW_NAMES <= set(new)
-    by_name = {ln.split()[0]: ln for ln in lines if ln != "new figures:"}
-    assert "(not yet available)" not in by_name["fig11"]
-    assert "fig11_unknown_radius.py" in by_name["fig11"]
-    assert by_name["fig06"].endswith("(not yet available)")
-    assert "fig16_circular_experiment.py" in by_name["fig17"]
-    assert all(len(ln.split("  ")) >= 2 for ln in by_name.values()), "no description"
-    assert fake.runs() == []
-
-
-def test_list_works_without_an_experiments_folder(tmp_path, capsys):
-    assert main(["reproduce", "--list", "--experiments", str(tmp_path / "none")]) == 0
-    cap = capsys.readouterr()
-    assert "experiments folder not found" in cap.err
-    assert len(cap.out.splitlines()) == len(rp.figure_names()) + 1
-
-
-def test_missing_experiments_folder_is_a_clean_error(tmp_path, capsys):
-    code = main(["reproduce", "--experiments", str(tmp_path / "none"), "--out",
-                 str(tmp_path / "out"), "--quiet"])
-    assert code == 2
-    assert "experiments folder not found" in capsys.readouterr().err
-
-
-# -------------------------------------------------------------------- declarations
-
-DECLARED = '''\
-"""A figure script that declares itself."""
-import sys
-
-import no_such_module_anywhere  # a broken import: the script is listed all the same
-
-#: Registry entry.
-FIGURE = {
-    "key": "%(key)s",
-    "paper": %(paper)s,
-    "order": %(order)d,
-    "figures": [["%(key)s", "a figure " "in two literals"], ["%(key)s_b", "its twin"]],
-    "data": [["FAKE_DATA", "some/folder"], [None, "other/folder"]],
-}
-'''
-
-
-def write_declared(folder: Path, script: str, key: str, *, paper=False, order=10) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / script
-    path.write_text(DECLARED % {"key": key, "paper": paper, "order": order}, encoding="utf-8")
-    return path
-
-
-def test_discovery_reads_declarations_without_importing_and_skips_other_scripts(tmp_path):
-    exp = tmp_path / "exp"
-    write_declared(exp, "newfig_b.py", "b", order=20)
-    write_declared(exp, "newfig_a.py", "a", order=30)
-    write_declared(exp, "paperfig.py", "fig99", paper=True, order=99)
-    write_declared(exp, "_helper.py", "helper")  # a helper module, never a figure
-    (exp / "plain.py").write_text("FIGURES = {'key': 'not-a-declaration'}\nx = 1\n")
-    (exp / "notes.txt").write_text("FIGURE = {}\n")
-    found = rp.discover(exp)
-    # paper figures first, then by "order": b (20) before a (30), not by file name
-    assert [fs.script for fs in found] == ["paperfig.py", "newfig_b.py", "newfig_a.py"]
-    b = found[1]
-    assert b == rp.FigureScript(
-        "b", "newfig_b.py", (("b", "a figure in two literals"), ("b_b", "its twin")),
-        paper=False, data=(("FAKE_DATA", "some/folder"), (None, "other/folder")), order=20)
-    assert found[0].paper is True and found[0].names == ("fig99", "fig99_b")
-    assert rp.read_declaration(exp / "plain.py") is None
-    assert rp.discover(tmp_path / "none") == ()
-
-
-@pytest.mark.parametrize("value,why", [
-    ("[1, 2]", "must be a dict"),
-    ('{"key": "k", "paper": False, "figures": [["k", "d"]]}', "missing field(s) ['order']"),
-    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "d"]], "title": "t"}',
-     "unknown field(s) ['title']"),
-    ('{"key": "a/b", "paper": False, "order": 1, "figures": [["k", "d"]]}', "folder name"),
-    ('{"key": "k", "paper": 1, "order": 1, "figures": [["k", "d"]]}', "True or False"),
-    ('{"key": "k", "paper": False, "order": 1.5, "figures": [["k", "d"]]}', "whole number"),
-    ('{"key": "k", "paper": False, "order": 1, "figures": []}', "'figures' is empty"),
-    ('{"key": "k", "paper": False, "order": 1, "figures": [["k"]]}', "pairs"),
-    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "  "]]}', "description"),
-    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "d"]], "data": [[1, "x"]]}',
-     "pairs"),
-    ('dict(key="k")', "malformed node"),
-    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "d"]]}\nFIGURE = {}',
-     "assigned 2 times"),
-    ('{"key": "k", "paper": False, "order": 1, "figures": [["k", "d" ]]', "never closed"),
-])
-def test_a_malformed_declaration_is_an_error_naming_the_file(tmp_path, value, why, capsys):
-    exp = tmp_path / "exp"
-    write_declared(exp, "good.py", "good")
-    (exp / "broken_fig.py").write_text(f'"""Doc."""\nFIGURE = {value}\n', encoding="utf-8")
-    with pytest.raises(EpioptError) as info:
-        rp.discover(exp)
-    message = str(info.value)
-    assert str(exp / "broken_fig.py") in message and why in message
-    assert main(["reproduce", "--list", "--experiments", str(exp)]) == 2
-    assert "broken_fig.py" in capsys.readouterr().err
-
-
-def test_a_name_declared_by_two_scripts_is_an_error(tmp_path):
-    exp = tmp_path / "exp"
-    write_declared(exp, "one.py", "same")
-    write_declared(exp, "two.py", "same")
-    with pytest.raises(EpioptError, match=r"'same' is declared by both one.py and two.py"):
-        rp.discover(exp)
-
-
-def test_registry_is_every_script_of_experiments_that_declares_one():
-    # Independent of the parser: a declaration is a line that starts with "FIGURE = {".
-    declaring = {p.name for p in EXPERIMENTS.glob("*.py")
-                 if not p.name.startswith("_")
-                 and any(ln.startswith("FIGURE = {") for ln in p.read_text().splitlines())}
-    assert {fs.script for fs in rp.REGISTRY} == declaring
-    assert len(declaring) >= len(PAPER_NAMES) // 2
-    assert rp.registry_for() == rp.REGISTRY == rp.registry_for(EXPERIMENTS)
+# ------------------------------------------------------------ another experiments folder
 
 
 def test_another_folder_adds_figures_and_its_declarations_win(tmp_path, capsys):
@@ -408,32 +199,6 @@ def test_missing_scripts_are_reported_and_fail_the_run_while_others_run(fake, ca
     assert len(report.runs) == len(rp.REGISTRY)
 
 
-def test_output_folder_that_cannot_be_written_is_a_clean_error(fake, tmp_path, capsys):
-    blocker = tmp_path / "a-file"
-    blocker.write_text("not a folder")
-    for out in (blocker, blocker / "sub"):
-        code = main(["reproduce", "--experiments", str(fake.dir), "--out", str(out),
-                     "--quiet", "fig11"])
-        assert code == 2
-        assert "cannot write to the output folder" in capsys.readouterr().err
-    assert fake.runs() == []
-    assert blocker.read_text() == "not a folder"
-
-
-@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0,
-                    reason="permission bits do not stop root")
-def test_read_only_output_folder_is_a_clean_error(fake, tmp_path, capsys):
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o500)
-    try:
-        assert main(["reproduce", "--experiments", str(fake.dir), "--out", str(ro),
-                     "--quiet", "fig11"]) == 2
-    finally:
-        ro.chmod(0o700)
-    assert "cannot write to the output folder" in capsys.readouterr().err
-
-
 def test_foreign_partial_folder_is_never_deleted(fake):
     foreign = fake.out / "fig11.partial"
     foreign.mkdir(parents=True)
@@ -490,23 +255,6 @@ def test_parallel_run_of_several_scripts(fake):
     table = report.table()
     for key in ("fig11", "fig12", "fig13", "total"):
         assert key in table
-
-
-def test_progress_table_is_printed_with_times(fake, capsys):
-    assert main(["reproduce", "--experiments", str(fake.dir), "--out", str(fake.out),
-                 "fig11"]) == 0
-    out = capsys.readouterr().out
-    row = next(ln for ln in out.splitlines() if ln.startswith("fig11"))
-    assert row.split()[1] == "ok" and float(row.split()[2]) >= 0
-
-
-def test_bad_jobs_and_scheduler_options(fake, capsys, monkeypatch):
-    assert fake.cli("fig11", "--jobs", "-3") == 2
-    assert "jobs must be at least 1" in capsys.readouterr().err
-    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if not installed
-    assert fake.cli("fig11", "--scheduler", "tcp://127.0.0.1:8786") == 2
-    assert "pip install 'epiopt[dask]'" in capsys.readouterr().err
-    assert fake.runs() == []
 
 
 # ------------------------------------------------------------------------------ _common
@@ -652,20 +400,6 @@ def test_figure_script_runs_in_quick_mode_and_passes_its_self_checks(fs, tmp_pat
     data = json.loads((out / "data.json").read_text())
     assert isinstance(data, dict) and data.get("quick") is True
     assert list(out.glob("*.png")), "no figure was drawn"
-
-
-def test_every_script_in_experiments_is_registered():
-    registered = {fs.script for fs in rp.REGISTRY}
-    scripts = {p.name for p in EXPERIMENTS.glob("*.py") if not p.name.startswith("_")}
-    assert scripts <= registered, (
-        f"scripts in experiments/ that `epiopt reproduce` does not know: "
-        f"{sorted(scripts - registered)}; declare FIGURE in them (see epiopt.registry)")
-
-
-def test_experiments_dir_is_found_next_to_the_package():
-    assert rp.find_experiments_dir() == EXPERIMENTS.resolve()
-    with pytest.raises(EpioptError, match="experiments folder not found"):
-        rp.find_experiments_dir(REPO / "no-such-folder")
 
 
 def test_scripts_do_not_get_imported_by_the_package():
