@@ -54,6 +54,7 @@ __all__ = [
     "two_object_scene",
     "unknown_radius",
     "write_fake",
+    "write_file",
     "write_declared",
 ]
 
@@ -61,6 +62,13 @@ __all__ = [
 def paper_camera() -> Camera:
     """The 320x240 camera with principal point (160, 120) px and fu = fv = 400 px."""
     return Camera(400.0, 400.0, 160.0, 120.0, 320, 240)
+
+
+def write_file(folder: Path, name: str, text: str) -> Path:
+    """Write ``text`` to ``folder/name`` and return the path."""
+    path = folder / name
+    path.write_text(text)
+    return path
 
 
 def camera_toml(camera: Camera | None = None) -> str:

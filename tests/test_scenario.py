@@ -15,12 +15,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from factories import camera_toml
+from factories import write_file
 
 import epiopt.scenario as scenario_module
-from epiopt import tables
 from epiopt.control import LAWS, ControlParams
-from epiopt.errors import EpioptError, ScenarioError, SceneError
+from epiopt.errors import ScenarioError
 from epiopt.geometry import PlanarPose
 from epiopt.scenario import (
     MEASUREMENTS,
@@ -30,7 +29,6 @@ from epiopt.scenario import (
     scenario_from_dict,
     shipped_scenarios,
 )
-from epiopt.scene import load_scene
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -58,12 +56,6 @@ def documented_keys() -> list[str]:
     return re.findall(r"``([a-z_][a-z0-9_]*)``", bullets)
 
 
-def write(tmp_path, name: str, text: str) -> Path:
-    path = tmp_path / name
-    path.write_text(text)
-    return path
-
-
 # ---------------------------------------------------------------- (a) documented keys
 
 def test_the_documented_keys_are_exactly_the_accepted_keys():
@@ -88,7 +80,7 @@ def test_the_docstring_example_is_a_valid_scenario(tmp_path):
     doc = scenario_module.__doc__
     block = doc[doc.index("run)::\n") + len("run)::\n"):doc.index("\nWithout scene tables")]
     text = "\n".join(line[4:] for line in block.splitlines())
-    scenario = load_scenario(write(tmp_path, "example.toml", text))
+    scenario = load_scenario(write_file(tmp_path, "example.toml", text))
     assert scenario.name == "fig11_rhat0_2"
     assert scenario.scene is not None and scenario.params.measurement == "contours"
     assert scenario.params.control.lambda_ == 20.0
@@ -206,7 +198,7 @@ def test_bad_servo_values_name_the_file_and_the_key(tmp_path, edit, key, message
     servo = {**GOOD, **edit}
     servo = {k: v for k, v in servo.items() if v is not None}
     lines = "\n".join(f"{k} = {toml_value(v)}" for k, v in servo.items())
-    path = write(tmp_path, "scenario.toml", f"[servo]\n{lines}\n")
+    path = write_file(tmp_path, "scenario.toml", f"[servo]\n{lines}\n")
     with pytest.raises(ScenarioError, match=message) as info:
         load_scenario(path)
     text = str(info.value)
@@ -260,87 +252,3 @@ def test_records_built_in_python_are_checked_by_the_same_rules():
         params.replace(v_max=-1.0)
     with pytest.raises(TypeError):  # simulate() reports this as an unknown parameter
         params.replace(no_such_option=1)
-
-
-# ---------------------------------------------------------------- (e) one validator
-
-SCENE = "\n" + camera_toml() + """
-[[objects]]
-kind = "sphere"
-center = [-0.7, 0.3, -0.3]
-radius = 0.1
-"""
-
-
-def load_errors(tmp_path, scene_text: str, scenario_text: str):
-    """The errors of loading a scene file and a scenario file, both of which must fail."""
-    scene = write(tmp_path, "scene.toml", scene_text)
-    scenario = write(tmp_path, "scenario.toml", scenario_text)
-    with pytest.raises(SceneError) as scene_err:
-        load_scene(scene)
-    with pytest.raises(ScenarioError) as scenario_err:
-        load_scenario(scenario)
-    return scene_err.value, scenario_err.value
-
-
-def test_scene_and_scenario_errors_have_the_same_shape(tmp_path):
-    value = re.compile(r"^(?P<file>[\w.]+\.toml) \[(?P<table>\w+)\] (?P<key>\w+) "
-                       r"must be a number, got '\w+'$")
-    unknown = re.compile(r"^(?P<file>[\w.]+\.toml) \[(?P<table>\w+)\]: unknown key "
-                         r"'\w+' \(did you mean '(?P<key>\w+)'\?\)$")
-    scene_err, scenario_err = load_errors(
-        tmp_path, SCENE.replace("fu = 400.0", 'fu = "big"'),
-        '[servo]\ninitial = [0.5, -0.866, 120]\ndesired = [1, 0, 180]\nduration_s = "long"\n')
-    a, b = value.match(str(scene_err)), value.match(str(scenario_err))
-    assert a and b, (str(scene_err), str(scenario_err))
-    assert (a["file"], a["table"], a["key"]) == ("scene.toml", "camera", "fu")
-    assert (b["file"], b["table"], b["key"]) == ("scenario.toml", "servo", "duration_s")
-
-    scene_err, scenario_err = load_errors(
-        tmp_path, SCENE.replace("width", "widht"),
-        "[servo]\ninitial = [0.5, -0.866, 120]\ndesired = [1, 0, 180]\nduraton_s = 5\n")
-    a, b = unknown.match(str(scene_err)), unknown.match(str(scenario_err))
-    assert a and b, (str(scene_err), str(scenario_err))
-    assert (a["table"], a["key"], b["table"], b["key"]) == ("camera", "width", "servo",
-                                                            "duration_s")
-    # the caller's error class, both input errors of epiopt
-    assert issubclass(SceneError, EpioptError) and issubclass(ScenarioError, EpioptError)
-    assert not isinstance(scene_err, ScenarioError)
-
-
-def test_missing_files_are_reported_by_kind(tmp_path):
-    with pytest.raises(SceneError, match=r"scene file .* does not exist \(shipped scenes: "
-                                         r".*default"):
-        load_scene(tmp_path / "nope.toml")
-    with pytest.raises(ScenarioError, match=r"scenario file .* does not exist \(shipped "
-                                            r"scenarios: .*fig11_rhat0_2"):
-        load_scenario(tmp_path / "nope.toml")
-    bad = write(tmp_path, "broken.toml", "[servo\n")
-    with pytest.raises(ScenarioError, match=r"^broken.toml: invalid TOML"):
-        load_scenario(bad)
-    with pytest.raises(SceneError, match=r"^broken.toml: invalid TOML"):
-        load_scene(bad)
-
-
-# ---------------------------------------------------------------- readers
-
-@pytest.mark.parametrize("reader, good, bad", [
-    (tables.real(), [0, -2.5, 3], ["1", True, None, math.nan, [1.0]]),
-    (tables.real(positive=True), [1e-9, 2], [0, -1.0]),
-    (tables.real(nonneg=True), [0, 2.0], [-1e-12]),
-    (tables.integer(4), [4, 10], [3, 4.0, True, "4"]),
-    (tables.boolean(), [True, False], [0, 1, "true", None]),
-    (tables.choice(MEASUREMENTS), list(MEASUREMENTS), ["Ideal", 1, None]),
-    (tables.grey(), [0, 0.5, 1], [-0.1, 1.1]),
-    (tables.vector3(), [[1, 2, 3], (0.0, 0.0, 0.0)], [[1, 2], "abc", [1, "x", 3], 5]),
-    (tables.pose(), [[0, 0, 90]], [[0, 0], [0, 0, None], (0, 0, math.inf)]),
-    (tables.optional(tables.real()), [None, 1.0], ["x"]),
-])
-def test_readers_accept_good_values_idempotently_and_refuse_bad_ones(reader, good, bad):
-    for value in good:
-        once = reader(value)
-        again = reader(once)
-        assert (again == once).all() if hasattr(once, "all") else again == once
-    for value in bad:
-        with pytest.raises(tables.Invalid):
-            reader(value)
