@@ -29,14 +29,8 @@ from factories import (
     sphere_pair_scene,
 )
 
-from epiopt.estimation import (
-    EpipoleEstimator,
-    Prior,
-)
-from epiopt.geometry import (
-    circular_pose,
-    inverse_displacements,
-)
+from epiopt.estimation import EpipoleEstimator, Prior
+from epiopt.geometry import circular_pose, inverse_displacements
 from epiopt.scene import Scene, Sphere
 from epiopt.tangents import conic_tangents
 

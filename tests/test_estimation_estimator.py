@@ -10,23 +10,10 @@ import math
 
 import numpy as np
 import pytest
-from factories import (
-    desired_pose,
-    estimate_error,
-    estimation_scene,
-    exact_splines,
-    paper_camera,
-)
+from factories import desired_pose, estimate_error, estimation_scene, exact_splines, paper_camera
 
-from epiopt.estimation import (
-    EpipoleEstimator,
-    EstimationResult,
-    EstimatorOptions,
-)
-from epiopt.geometry import (
-    circular_pose,
-    inverse_displacements,
-)
+from epiopt.estimation import EpipoleEstimator, EstimationResult, EstimatorOptions
+from epiopt.geometry import circular_pose, inverse_displacements
 from epiopt.scene import Ellipsoid, Scene
 
 CAM = paper_camera()

@@ -22,13 +22,8 @@ from factories import (
 )
 
 from epiopt.errors import EpioptError, EstimationError
-from epiopt.estimation import (
-    EpipoleEstimator,
-)
-from epiopt.geometry import (
-    circular_pose,
-    inverse_displacements,
-)
+from epiopt.estimation import EpipoleEstimator, inputs
+from epiopt.geometry import circular_pose, inverse_displacements
 from epiopt.scene import Scene, Sphere
 
 CAM = paper_camera()
@@ -95,3 +90,56 @@ def test_point_contours_are_fitted(general_estimator, ellipsoid_views):
     ref = general_estimator.solve(sa, sd, PP)
     assert res.success
     assert estimate_error(res, (ref.rho_a, ref.rho_d)) < 1.0
+
+
+# ---------------------------------------------------------------- hand-made contours
+def ellipse(cu, cv, a, b, n=720):
+    t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    return np.c_[cu + a * np.cos(t), cv + b * np.sin(t)]
+
+
+def test_horizon_asymmetry_is_zero_for_a_mirror_symmetric_contour_only():
+    v0 = 120.0
+    assert inputs.horizon_asymmetry(ellipse(60.0, v0, 20.0, 12.0), v0) < 1e-4
+    # shifted by 3 px: the mirror image of the top misses the bottom by 6 px; size is
+    # the box diagonal hypot(40, 24)
+    shifted = inputs.horizon_asymmetry(ellipse(60.0, v0 + 3.0, 20.0, 12.0), v0)
+    assert shifted == pytest.approx(6.0 / math.hypot(40.0, 24.0), rel=1e-3)
+    # an egg symmetric about its own axis only when that axis is the horizon
+    t = np.linspace(0.0, 2 * np.pi, 720, endpoint=False)
+    egg = np.c_[60 + 20 * np.cos(t) * (1 + 0.3 * np.cos(t)), v0 + 12 * np.sin(t)]
+    assert inputs.horizon_asymmetry(egg, v0) < 1e-3
+    upright = np.c_[60 + 12 * np.sin(t), v0 + 20 * np.cos(t) * (1 + 0.3 * np.cos(t))]
+    # its axis vertical: it reaches 26 px from the horizon on one side, 14 px on the other
+    assert inputs.horizon_asymmetry(upright, v0) == pytest.approx(
+        12.0 / math.hypot(24.0, 40.0), rel=1e-3)
+
+
+def test_count_equations_counts_one_per_horizon_symmetric_object():
+    v0 = 120.0
+    level, low = ellipse(60.0, v0, 20.0, 12.0), ellipse(200.0, v0 + 40.0, 15.0, 10.0)
+    assert inputs.count_equations([level, low], [level, low], v0, 0.01) == (3, [0])
+    # symmetric in one view only: two equations
+    assert inputs.count_equations([level], [low], v0, 0.01) == (2, [])
+    with pytest.raises(EstimationError, match=r"under-determined: 1 object\(s\) give 1 "):
+        inputs.check_identifiable([level], [level], v0, "calibrated", 0.01)
+    assert inputs.check_identifiable([level], [level], v0, "symmetric", 0.01) == (1, [0])
+
+
+def test_the_scalar_checks():
+    assert inputs.variant_name(True, True) == "symmetric"
+    assert inputs.variant_name(True, False) == "calibrated"
+    assert inputs.variant_name(False, False) == "general"
+    assert inputs.check_principal_point(np.array([160, 120])) == (160.0, 120.0)
+    assert inputs.check_focal(None, required=False) is None
+    assert inputs.check_focal("400", required=True) == 400.0
+    for bad in (0.0, -1.0, math.inf, "wide"):
+        with pytest.raises(EstimationError, match="focal"):
+            inputs.check_focal(bad, required=True)
+    for bad in (True, 2.5, 0, "2"):
+        with pytest.raises(EstimationError, match="n_objects"):
+            inputs.check_n_objects(bad, "general")
+    assert inputs.check_n_objects(np.int64(2), "general") == 2
+    inputs.check_image_shapes(((240, 320), (240, 320, 3)))  # colour and grey: same size
+    with pytest.raises(EstimationError, match="pair of image shapes"):
+        inputs.check_image_shapes((240, 320))

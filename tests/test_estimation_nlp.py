@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 from factories import (
@@ -26,16 +27,9 @@ from factories import (
     paper_camera,
 )
 
-from epiopt.estimation import (
-    EpipoleEstimator,
-    EstimatorOptions,
-)
-from epiopt.geometry import (
-    PlanarPose,
-    circular_pose,
-    inverse_displacements,
-    relative_configuration,
-)
+from epiopt.estimation import EpipoleEstimator, EstimatorOptions
+from epiopt.estimation.nlp import build_default
+from epiopt.geometry import PlanarPose, circular_pose, inverse_displacements, relative_configuration
 from epiopt.tangents import conic_tangents
 
 CAM = paper_camera()
@@ -131,3 +125,56 @@ def test_symmetric_recovers_exact_epipoles(scene, phi):
     assert res.success, res.reason
     assert estimate_error(res, truth) < 0.01
     assert res.rho_d == -res.rho_a and res.kappa == 1.0 and res.m_a == 0.0
+
+
+# ---------------------------------------------------------------- the NLP at the truth
+def nlp_at(variant, sa, sd, rho_a, rho_d, kappa_p, L):
+    """Objective and constraints of the built default form at given epipoles.
+
+    The tangency parameters are those of :func:`epiopt.tangents.tangent_parameters` (roots
+    bracketed on the splines, not the NLP), ordered (upper, lower) in both views.
+    """
+    from epiopt.tangents import tangent_parameters
+
+    nlp, lbx, ubx, lbg, ubg, layout = build_default(
+        variant, tuple(s.n_ctrl for s in sa), tuple(s.n_ctrl for s in sd))
+    fg = ca.Function("fg", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
+    s_a = np.concatenate([tangent_parameters(s, rho_a, PP).outer for s in sa])
+    s_d = np.concatenate([tangent_parameters(s, rho_d, PP).outer for s in sd])
+    t_a, t_d = math.atan(L * rho_a), math.atan(L * rho_d)
+    head = [t_a] if variant == "symmetric" else [t_a, t_d, kappa_p]
+    x = np.concatenate([head, s_a, s_d])
+    p = np.concatenate([*(s.coefficients for s in sa), *(s.coefficients for s in sd),
+                        [PP[0], PP[1], L, CAM.fu / L]])
+    assert x.size == nlp["x"].numel() and np.all(np.isinf(lbx)) and np.all(np.isinf(ubx))
+    assert layout["n_terms"] == 2 * len(sa) and np.all(lbg == 0) and np.all(ubg == 0)
+    f, g = fg(x, p)
+    return float(f), np.array(g, dtype=float).ravel()
+
+
+@pytest.mark.parametrize("variant", ["general", "calibrated"])
+def test_the_default_form_vanishes_at_the_true_epipoles_only(variant):
+    a, d = circular_pose(math.radians(-35), 1.3), desired_pose()
+    sa, sd = exact_splines(SCENE, a), exact_splines(SCENE, d)
+    ra, rd = inverse_displacements(CAM, a, d)
+    L = CAM.fu
+    kappa_p = relative_configuration(a, d)["p"] * math.cos(math.atan(L * ra)) / math.cos(
+        math.atan(L * rd))  # kappa' = p cos t_a / cos t_d (the module's docstring)
+    f, g = nlp_at(variant, sa, sd, ra, rd, kappa_p, L)
+    assert f < 1e-9
+    assert np.abs(g).max() < 1e-8  # tangency, and for "calibrated" the label-scale equation
+    assert g.size == 8 + (variant == "calibrated")
+    # a wrong epipole (tangency still exact there): the label equations do not hold
+    f_wrong, g_wrong = nlp_at(variant, sa, sd, ra * 1.3, rd, kappa_p, L)
+    assert np.abs(g_wrong[:8]).max() < 1e-8 and f_wrong > 1e-4
+
+
+def test_the_symmetric_form_vanishes_at_the_symmetric_epipoles():
+    a, d = circular_pose(math.radians(-30)), desired_pose()  # on the circle: Eq. (4)
+    sa, sd = exact_splines(SCENE, a), exact_splines(SCENE, d)
+    ra, rd = inverse_displacements(CAM, a, d)
+    assert rd == pytest.approx(-ra, rel=1e-9)
+    f, g = nlp_at("symmetric", sa, sd, ra, rd, 1.0, CAM.fu)
+    assert f < 1e-9 and np.abs(g).max() < 1e-8
+    f_wrong, _ = nlp_at("symmetric", sa, sd, 1.2 * ra, -1.2 * ra, 1.0, CAM.fu)
+    assert f_wrong > 1e-4

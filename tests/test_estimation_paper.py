@@ -9,21 +9,10 @@ from __future__ import annotations
 import math
 
 import pytest
-from factories import (
-    desired_pose,
-    estimate_error,
-    estimation_scene,
-    exact_splines,
-    paper_camera,
-)
+from factories import desired_pose, estimate_error, estimation_scene, exact_splines, paper_camera
 
-from epiopt.estimation import (
-    EpipoleEstimator,
-)
-from epiopt.geometry import (
-    circular_pose,
-    inverse_displacements,
-)
+from epiopt.estimation import EpipoleEstimator
+from epiopt.geometry import circular_pose, inverse_displacements
 
 CAM = paper_camera()
 PP = CAM.principal_point

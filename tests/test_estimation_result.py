@@ -12,20 +12,11 @@ import math
 
 import numpy as np
 import pytest
-from factories import (
-    desired_pose,
-    estimation_scene,
-    paper_camera,
-)
+from factories import desired_pose, estimation_scene, paper_camera
 
-from epiopt.estimation import (
-    EstimationResult,
-)
+from epiopt.estimation import EstimationResult
 from epiopt.estimation.result import Minimum, implied_focal
-from epiopt.geometry import (
-    circular_pose,
-    inverse_displacements,
-)
+from epiopt.geometry import circular_pose, inverse_displacements
 from epiopt.tangents import conic_tangents
 
 CAM = paper_camera()

@@ -9,15 +9,10 @@ from __future__ import annotations
 import math
 
 import pytest
-from factories import (
-    estimation_scene,
-    paper_camera,
-)
+from factories import estimation_scene, paper_camera
 
 from epiopt.errors import EstimationError
-from epiopt.estimation import (
-    Prior,
-)
+from epiopt.estimation import Prior
 from epiopt.estimation.result import Minimum
 from epiopt.estimation.selection import choose
 

@@ -278,3 +278,31 @@ def test_signed_area_of_a_square():
 
     sq = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
     assert signed_area(sq) == pytest.approx(4.0) and signed_area(sq[::-1]) == pytest.approx(-4.0)
+
+
+@pytest.mark.parametrize("rho_a, rho_d", [(2e-3, -5e-4), (0.0, 1e-2), (-3e-3, -3e-3)])
+def test_symmetry_measures_of_a_record_are_those_of_the_function(rho_a, rho_d):
+    """The mixin of measurements and estimates (m_a, m_s properties) and the function."""
+
+    class Record(g.SymmetryMeasures):
+        def __init__(self, rho_a, rho_d):
+            self.rho_a, self.rho_d = rho_a, rho_d
+
+    rec = Record(rho_a, rho_d)
+    assert (rec.m_a, rec.m_s) == g.symmetry_measures(rho_a, rho_d)
+    assert (rec.m_a, rec.m_s) == (rho_a + rho_d, rho_a - rho_d)  # Sections 5 and 5.2
+    # unlike the function, a failed record (NaN) has NaN measures instead of an error
+    failed = Record(math.nan, rho_d)
+    assert math.isnan(failed.m_a) and math.isnan(failed.m_s)
+
+
+def test_measurements_and_estimates_have_the_symmetry_measures():
+    from epiopt.estimation import EstimationResult
+    from epiopt.measurement import Measurement
+
+    for record in (Measurement(2e-3, -1e-3),
+                   EstimationResult(rho_a=2e-3, rho_d=-1e-3, kappa=1.0, objective=0.0,
+                                    success=True)):
+        assert isinstance(record, g.SymmetryMeasures)
+        assert record.m_a == pytest.approx(1e-3) and record.m_s == pytest.approx(3e-3)
+    assert math.isnan(Measurement.failure("no contour").m_s)
