@@ -1,6 +1,6 @@
 """Tests of the grid-search baseline (epiopt.estimation.grid).
 
-Its polygon tangents and objective are tested in ``tests/test_labels.py``.
+Its polygon tangents and objective are tested in ``tests/test_estimation_labels.py``.
 
 References: exact epipoles (:func:`epiopt.geometry.inverse_displacements`) and the NLP
 estimator (agreement between methods, to the grid's resolution).
