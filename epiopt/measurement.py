@@ -12,7 +12,7 @@ view fixed when the model is made (:class:`MeasurementModel`). Three models ship
     fitted (:func:`epiopt.contours.fit_closed_bspline`), the epipole NLP solved
     (:class:`epiopt.estimation.EpipoleEstimator`, built once, warm-started).
 :class:`ImageMeasurement`
-    The vision pipeline on rendered images: :func:`epiopt.imaging.render`,
+    The vision pipeline on rendered images: :func:`epiopt.rendering.render`,
     :func:`~epiopt.imaging.extract_contours`, :func:`~epiopt.imaging.match_contours`,
     then as :class:`ContourMeasurement`.
 
@@ -52,7 +52,7 @@ __all__ = [
 
 
 @dataclass
-class Measurement:
+class Measurement(geo.SymmetryMeasures):
     """One measurement of the inverse epipole displacements.
 
     Attributes
@@ -70,6 +70,9 @@ class Measurement:
     not_visible : bool
         The measurement failed because the scene's objects are not all in view from the
         pose (an object outside the image or behind the camera, objects overlapping).
+
+    The symmetry measures ``m_a``, ``m_s`` (1/pixel) are properties
+    (:class:`epiopt.geometry.SymmetryMeasures`).
     """
 
     rho_a: float
@@ -79,14 +82,6 @@ class Measurement:
     time_s: float = 0.0
     details: dict = field(default_factory=dict)
     not_visible: bool = False
-
-    @property
-    def m_a(self) -> float:
-        return self.rho_a + self.rho_d
-
-    @property
-    def m_s(self) -> float:
-        return self.rho_a - self.rho_d
 
     @classmethod
     def failure(cls, reason: str, *, not_visible: bool = False, **details) -> Measurement:
@@ -277,7 +272,7 @@ class ImageMeasurement(ContourMeasurement):
     """Vision pipeline on rendered images: render -> extract -> match -> fit -> estimate.
 
     :class:`epiopt.pipeline.ReferenceContours` with ``source = "image"``: uses
-    :func:`epiopt.imaging.render`, :func:`epiopt.imaging.extract_contours` and
+    :func:`epiopt.rendering.render`, :func:`epiopt.imaging.extract_contours` and
     :func:`epiopt.imaging.match_contours` for both views (the desired image once).
     """
 
