@@ -23,7 +23,9 @@ INTEGERS = ["n_starts", "start_grid", "n_samples", "max_iter", "warm_max_iter",
 POSITIVE = ["tol", "max_objective", "paper_max_rms_px", "distinct_deg", "ambiguity_factor",
             "objective_floor", "start_separation_deg", "paper_objective_floor_px2",
             "grid_max_objective", "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",
-            "grid_resolution"]
+            "grid_resolution", "noise_floor_px", "noise_factor", "identical_views_sigma",
+            "max_std_deg", "ambiguity_margin"]
+PROBABILITIES = ["ambiguity_level", "fit_level"]
 
 
 def test_the_defaults_are_valid_and_the_record_is_frozen():
@@ -37,8 +39,21 @@ def test_the_defaults_are_valid_and_the_record_is_frozen():
 
 def test_every_field_is_checked_or_free():
     names = {f.name for f in dataclasses.fields(EstimatorOptions)}
-    assert set(INTEGERS) | set(POSITIVE) | {"kappa_sign", "scale", "ipopt", "newton_steps",
-                                           "warm_sqp"} == names
+    assert set(INTEGERS) | set(POSITIVE) | set(PROBABILITIES) | {
+        "kappa_sign", "scale", "ipopt", "newton_steps", "warm_sqp", "accept_ambiguous"} == names
+
+
+@pytest.mark.parametrize("name", PROBABILITIES)
+@pytest.mark.parametrize("bad", [0.0, 1.0, -0.5, 2.0, math.nan, "0.9"])
+def test_levels_are_probabilities(name, bad):
+    with pytest.raises(EstimationError, match=rf"EstimatorOptions.{name} must be a probability"):
+        EstimatorOptions(**{name: bad})
+
+
+def test_accept_ambiguous_is_a_bool():
+    assert EstimatorOptions(accept_ambiguous=True).accept_ambiguous is True
+    with pytest.raises(EstimationError, match="accept_ambiguous must be a bool"):
+        EstimatorOptions(accept_ambiguous=1)
 
 
 @pytest.mark.parametrize("name", INTEGERS)
