@@ -564,10 +564,15 @@ class Visibility:
 
 
 def _min_gap(c1: Conic, c2: Conic, n: int = 256) -> float:
-    """Smallest distance between two ellipses (pixels), negative if they overlap."""
+    """Smallest distance between two ellipses (pixels), negative if they overlap.
+
+    An overlap's value is minus the depth of the deepest point of either contour inside
+    the other: a contour wholly inside the other (a hidden object) is as negative as the
+    inner contour lies deep, not the (positive) distance of the outer one from it.
+    """
     p1, p2 = c1.sample(n), c2.sample(n)
     if np.any(c2.contains(p1[:, 0], p1[:, 1])) or np.any(c1.contains(p2[:, 0], p2[:, 1])):
-        d = min(np.max(-c2.distance(p1, signed=True)), np.max(-c1.distance(p2, signed=True)))
+        d = max(np.max(-c2.distance(p1, signed=True)), np.max(-c1.distance(p2, signed=True)))
         return -float(d)
     if c1.contains(*c2.center) or c2.contains(*c1.center):
         return -1.0

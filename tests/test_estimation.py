@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from factories import (
     baseline_error_deg,
     desired_pose,
@@ -85,3 +86,48 @@ def test_one_sphere_with_known_focal_length_is_a_continuum():
         assert _exact_objective(scene, a, d, m.rho_a, m.rho_d) < 1e-10
 
 
+
+
+def _mirror_pose(pose, p0, p1):
+    """The pose reflected in the vertical plane through the points p0, p1 (x, y)."""
+    from epiopt.geometry import PlanarPose
+
+    u = (np.asarray(p1) - np.asarray(p0)) / np.linalg.norm(np.asarray(p1) - np.asarray(p0))
+    r = np.array([pose.x, pose.y]) - p0
+    m = p0 + 2 * (r @ u) * u - r
+    line = math.atan2(u[1], u[0])
+    return PlanarPose(float(m[0]), float(m[1]), 2 * line - pose.alpha)
+
+
+@pytest.mark.parametrize("phi", [-20.0, -40.0])
+def test_a_mirror_symmetric_scene_has_a_second_solution_reported_as_ambiguity(phi):
+    """The shipped 'mirror' scene: the second solution is the mirror image's epipoles.
+
+    Reference (not computed by the estimator): the desired pose reflected in the scene's
+    mirror plane, ``D'``. The desired image is the mirror image of what ``D'`` sees, so
+    ``(rho_a, -rho_d)`` of the pair (actual, ``D'``) satisfies every tangency of the data
+    as well as the truth does (the shipped file is symmetric to 0.02 deg: with contours as
+    good as rendered images', 0.005 px, the two cannot be told apart). The default scene
+    has no mirror plane: it decides.
+    """
+    from epiopt.estimation import EstimatorOptions
+    from epiopt.scene import load_scene
+
+    image_noise = EstimatorOptions(noise_floor_px=0.005)
+    mirror, default = load_scene("mirror"), load_scene("default")
+    a, d = circular_pose(math.radians(phi), 1.0), desired_pose()
+    truth = inverse_displacements(mirror.camera, a, d)
+    c0, c1 = (o.center[:2] for o in mirror.objects)
+    ra, rd = inverse_displacements(mirror.camera, a, _mirror_pose(d, c0, c1))
+    alternative = (ra, -rd)
+    res = EpipoleEstimator(2, options=image_noise).solve(exact_splines(mirror, a),
+                                                         exact_splines(mirror, d), PP)
+    assert res.ambiguous and not res.success
+    found = [(m.rho_a, m.rho_d) for m in res.candidates]
+    for target in (truth, alternative):
+        assert min(max(baseline_error_deg(r[0], target[0]), baseline_error_deg(r[1], target[1]))
+                   for r in found) < 0.5
+    ok = EpipoleEstimator(2, options=image_noise).solve(exact_splines(default, a),
+                                                        exact_splines(default, d), PP)
+    truth = inverse_displacements(default.camera, a, d)
+    assert ok.success and estimate_error(ok, truth) < 0.05

@@ -373,3 +373,22 @@ def test_an_ellipsoids_footprint_is_its_shadow():
         m = np.array([n[0] * c + n[1] * s, -n[0] * s + n[1] * c])  # in object axes
         support = math.hypot(a * m[0], b * m[1])
         assert np.max(d @ n) == pytest.approx(support, rel=1e-4)
+
+
+def test_an_object_hidden_inside_another_silhouette_is_not_visible():
+    """A small sphere straight behind a large one: its contour lies wholly inside."""
+    cam = default_scene().camera
+    pose = PlanarPose(0.0, 0.0, 0.0)
+    front = Sphere([1.0, 0.0, -0.2], 0.15)
+    back = Sphere([2.0, 0.0, -0.4], 0.05)  # on the ray through the front sphere's centre
+    scene = Scene(cam, (front, back))
+    c_front, c_back = scene.apparent_contours(pose)
+    inside = c_front.contains(*c_back.sample(64).T)
+    assert np.all(inside)  # a precondition: the back contour is inside the front one
+    vis = scene.visibility(pose)
+    assert not vis.ok and min(vis.gaps.values()) < 0
+    assert any("overlap" in p for p in vis.problems)
+    # the gap's depth is that of the inner contour's deepest point (independent: the
+    # distances of the inner samples to the outer ellipse)
+    depth = np.max(-c_front.distance(c_back.sample(256), signed=True))
+    assert min(vis.gaps.values()) == pytest.approx(-depth, rel=1e-9)
