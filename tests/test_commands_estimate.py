@@ -185,3 +185,75 @@ def test_missing_pose_is_an_error():
     assert out.returncode == 2 and "--desired" in out.stderr
 
 
+
+
+# ---------------------------------------------------------------- verdict and priors
+
+MIRROR_ACTUAL = ("0.93969", "-0.34202", "160")
+
+
+def test_an_ambiguous_estimate_exits_1_with_every_candidate_and_can_be_accepted():
+    """The mirror-symmetric scene: two candidates; exit 1 unless --accept-ambiguous."""
+    out = run_cli("--scene", "mirror", "--actual", *MIRROR_ACTUAL, "--desired", *DESIRED,
+                  "--json")
+    assert out.returncode == 1, out.stderr
+    d = json.loads(out.stdout)
+    assert d["success"] is False and d["ambiguous"] is True and len(d["candidates"]) >= 2
+    cam, (ra, rd) = pose_pair_truth(MIRROR_ACTUAL, DESIRED)
+    # the truth is among the candidates (independent reference: the true epipoles)
+    errs = [max(angle_error_deg(d["minima"][i]["rho_a"], ra, cam.fu),
+                angle_error_deg(d["minima"][i]["rho_d"], rd, cam.fu)) for i in d["candidates"]]
+    assert min(errs) < 2.0
+    assert all(len(d["minima"][i]["std_deg"]) == 2 for i in d["candidates"])
+    acc = run_cli("--scene", "mirror", "--actual", *MIRROR_ACTUAL, "--desired", *DESIRED,
+                  "--json", "--accept-ambiguous")
+    assert acc.returncode == 0, acc.stderr
+    a = json.loads(acc.stdout)
+    assert a["success"] is True and a["ambiguous"] is True and len(a["candidates"]) >= 2
+
+
+def test_priors_from_the_command_line():
+    base = ("--scene", "default", "--actual", *ACTUAL_2, "--desired", *DESIRED, "--json")
+    cam, (ra, rd) = pose_pair_truth(ACTUAL_2, DESIRED)
+    # a focal range around the truth keeps the estimate; one that excludes it fails
+    ok = run_cli(*base, "--focal-range", "320", "480")
+    assert ok.returncode == 0, ok.stdout[-500:]
+    d = json.loads(ok.stdout)
+    assert d["success"] and max(angle_error_deg(d["rho_a"], ra, cam.fu),
+                                angle_error_deg(d["rho_d"], rd, cam.fu)) < 2.0
+    assert all(len(v) == 2 and all(x > 0 for x in v) for v in [d["std_deg"]])
+    bad = run_cli(*base, "--focal-range", "1000", "2000")
+    assert bad.returncode == 1
+    assert "focal length in the prior's range" in json.loads(bad.stdout)["reason"]
+    # the rotation's sign: theta = alpha_d - alpha_a = +35 deg, so m_s > 0; -1 finds nothing
+    wrong = run_cli(*base, "--theta-sign", "-1")
+    assert wrong.returncode == 1 and "prior's sign" in json.loads(wrong.stdout)["reason"]
+    right = run_cli(*base, "--theta-sign", "+1", "--previous", str(ra), str(rd))
+    assert right.returncode == 0 and json.loads(right.stdout)["m_s"] > 0
+
+
+def test_prior_options_are_checked():
+    base = ("--scene", "default", "--actual", *ACTUAL_2, "--desired", *DESIRED)
+    for args, what in ((("--theta-sign", "2"), "--theta-sign"),
+                       (("--focal-range", "500", "300"), "LO <= HI"),
+                       (("--focal-range", "-1", "300"), "--focal-range"),
+                       (("--previous", "nan", "0"), "--previous")):
+        out = run_cli(*base, *args)
+        assert out.returncode == 2, (args, out.stdout[-300:])
+        assert what in out.stderr, (args, out.stderr)
+
+
+def test_identical_views_are_refused(tmp_path):
+    import cv2
+
+    from epiopt.rendering import render
+
+    scene = default_scene()
+    img = render(scene, PlanarPose.from_degrees(*map(float, ACTUAL_2)))
+    path = tmp_path / "view.png"
+    cv2.imwrite(str(path), np.round(255 * img).astype(np.uint8))
+    out = run_cli("--images", str(path), str(path), "--principal-point", "160", "120",
+                  "--json")
+    assert out.returncode == 1, out.stderr
+    d = json.loads(out.stdout)
+    assert d["success"] is False and "identical" in d["reason"]

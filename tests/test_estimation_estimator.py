@@ -88,3 +88,17 @@ def test_bad_situations_give_a_failed_result_with_a_reason(general_estimator, el
     assert not res.success and res.starts[0].status == "screened"
     assert "inside contour 0 of view a" in res.reason
     assert math.isnan(res.rho_a) and math.isnan(res.objective)
+
+
+def test_identical_and_nearly_identical_views_are_refused(ellipsoid_views):
+    """The same contours in both views (or moved by far less than their noise)."""
+    from epiopt.contours import fit_closed_bspline
+    from epiopt.estimation import EpipoleEstimator
+
+    sa, _ = ellipsoid_views
+    res = EpipoleEstimator(2).solve(sa, sa, PP)
+    assert not res.success and "identical" in res.reason and res.minima == []
+    # moved by 1e-6 px: still no measurable baseline
+    shifted = [fit_closed_bspline(s.sample(400) + 1e-6, n_ctrl=s.n_ctrl) for s in sa]
+    res = EpipoleEstimator(2).solve(sa, shifted, PP)
+    assert not res.success and "identical" in res.reason
