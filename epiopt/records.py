@@ -114,6 +114,12 @@ class Frame:
         where there is no baseline).
     measure_time_s : float
         Computation time of the measurement, seconds.
+    std_deg : (float, float)
+        The estimate's first-order standard deviation of the baseline direction in each
+        view, degrees (NaN for the ideal measurements, which have none, and for a failed
+        frame).
+    ambiguous : bool
+        The estimate had several candidates (the loop acted on the best one).
     """
 
     index: int
@@ -127,6 +133,8 @@ class Frame:
     used: bool
     rho_exact: tuple[float, float]
     measure_time_s: float = 0.0
+    std_deg: tuple[float, float] = (math.nan, math.nan)
+    ambiguous: bool = False
 
     @property
     def rho(self) -> tuple[float, float]:
@@ -141,7 +149,8 @@ class Frame:
             "pose_deg": [float(p.x), float(p.y), math.degrees(float(p.alpha))],
             "rho_a": self.rho_a, "rho_d": self.rho_d, "success": self.success,
             "reason": self.reason, "phase": self.phase, "used": self.used,
-            "rho_exact": list(self.rho_exact), "measure_time_s": self.measure_time_s})
+            "rho_exact": list(self.rho_exact), "measure_time_s": self.measure_time_s,
+            "std_deg": list(self.std_deg), "ambiguous": self.ambiguous})
 
 
 @dataclass

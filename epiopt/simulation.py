@@ -532,7 +532,16 @@ def _frame(k: int, t: float, s: np.ndarray, meas: Measurement,
                  reason=meas.reason, phase=phase, used=used,
                  rho_exact=(math.nan, math.nan) if exact is None
                  else (float(exact[0]), float(exact[1])),
-                 measure_time_s=float(meas.time_s))
+                 measure_time_s=float(meas.time_s),
+                 std_deg=_std(meas.details.get("std_deg")),
+                 ambiguous=bool(meas.details.get("ambiguous", False)))
+
+
+def _std(values) -> tuple[float, float]:
+    """A measurement's ``std_deg`` detail as two floats (NaN where absent)."""
+    if not values:
+        return (math.nan, math.nan)
+    return tuple(math.nan if v is None else float(v) for v in values)
 
 
 def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:

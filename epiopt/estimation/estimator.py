@@ -45,7 +45,6 @@ import numpy as np
 
 from ..contours import ClosedBSpline
 from ..errors import EstimationError
-from ..geometry import epipole_direction_deg
 from . import inputs
 from .charts import (
     angle_distance_deg,
@@ -626,11 +625,14 @@ class EpipoleEstimator:
         return x[: 2 * K], x[2 * K:]
 
     def _assess(self, d: _Data, minima, prior: Prior | None) -> None:
-        """Maximum-likelihood refinement, statistics and orientation of every minimum.
+        """Statistics and orientation of every minimum.
 
-        Sets ``chi2``, ``dof``, ``std_deg`` and ``orientation`` of each minimum (and its
-        ``rho``, ``kappa``, ``psi_deg`` to the refined values when the refinement keeps
-        the outer tangents); marks the minima no orientation makes real as rejected.
+        Sets ``chi2``, ``dof``, ``std_deg`` (:func:`.uncertainty.statistics`: the
+        noise-weighted residuals minimised from the NLP's minimum, the maximum-likelihood
+        values kept in ``state["ml"]``) and ``orientation`` of each minimum; marks the
+        minima no orientation makes real as rejected. The estimate itself stays the NLP's
+        minimum: on rendered images the maximum-likelihood point is no more accurate (the
+        contour errors are partly systematic, beyond the noise model).
         """
         for m in minima:
             st = m.state
@@ -641,19 +643,11 @@ class EpipoleEstimator:
                                st["s_a"], st["s_d"], sigma_a=d.noise_a, sigma_d=d.noise_d,
                                phi=d.phi, fu=fu)
             if stats is not None:
-                if not self._solution_problems(d, stats.t_a, stats.t_d, stats.s_a, stats.s_d):
-                    st["nlp"] = {"rho_a": m.rho_a, "rho_d": m.rho_d, "kappa": m.kappa}
-                    m.rho_a, m.rho_d = stats.rho(d.L)
-                    m.kappa = p_from_kappa(stats.kappa_prime, stats.t_a, stats.t_d)
-                    m.psi_deg = (float(epipole_direction_deg(m.rho_a, d.L)),
-                                float(epipole_direction_deg(m.rho_d, d.L)))
-                    st.update(t_a=stats.t_a, t_d=stats.t_d, kappa_prime=stats.kappa_prime,
-                              s_a=stats.s_a, s_d=stats.s_d)
-                    fu = self._focal_guess(d, m, prior)
-                    stats.std_deg = statistics(
-                        d.cs, self.variant, stats.t_a, stats.t_d, stats.kappa_prime,
-                        stats.s_a, stats.s_d, sigma_a=d.noise_a, sigma_d=d.noise_d,
-                        phi=d.phi, fu=fu, iterations=0).std_deg
+                # the estimate stays the NLP's minimum; chi2 and the covariance are those of
+                # the noise-weighted residuals minimised from it (module uncertainty)
+                ra, rd = stats.rho(d.L)
+                st["ml"] = {"rho_a": ra, "rho_d": rd,
+                            "kappa": p_from_kappa(stats.kappa_prime, stats.t_a, stats.t_d)}
                 m.chi2, m.dof, m.std_deg = stats.chi2, stats.dof, stats.std_deg
             pa, pd = self._tangency_points(d, st["s_a"], st["s_d"])
             orientation, why = None, ""
