@@ -18,6 +18,13 @@ left to the experiment scripts):
     runs (ideal continuous loop, or the sampled loop at a frame rate), with a tqdm
     progress bar and an optional executor (:mod:`epiopt.parallel`).
 
+And the analysis of their results: :func:`equilibrium_study` checks the equilibria of
+one ``Delta`` against their closed form (:func:`spurious_closed_form`), their
+linearisation against simulated growth rates (:func:`growth_rates`) and the full
+simulator started on them (:func:`rest_at`); :func:`classify` and
+:func:`summarise_basin` turn a basin map's runs into outcome classes
+(:data:`CELL_CLASSES`) and the converged neighbourhood of the goal.
+
 Configurations
 --------------
 The desired camera is on the circle of radius ``r`` about the origin at polar angle
@@ -58,15 +65,26 @@ from .control import LAWS, ControlParams, unknown_radius_pose, unknown_radius_ra
 from .errors import EpioptError
 from .geometry import Camera, PlanarPose
 from .jsonio import to_jsonable
+from .records import StopKind
 
 __all__ = [
+    "CELL_CLASSES",
+    "LAW_VARIANTS",
+    "STOPPED_CLASSES",
     "BasinMap",
     "Equilibrium",
     "RelationMaps",
     "basin_map",
+    "class_differences",
+    "classify",
     "closed_loop_field",
     "equilibria",
+    "equilibrium_study",
+    "growth_rates",
     "relation_maps",
+    "rest_at",
+    "spurious_closed_form",
+    "summarise_basin",
 ]
 
 _UNIT = Camera(1.0, 1.0, 0.0, 0.0)
@@ -500,3 +518,296 @@ def basin_map(angles_deg, r_hat0, *, r: float = 1.0, lambda_r: float = 1.0,
                     grid("orientation_error_deg"), grid("time_to_converge_s"),
                     grid("outcome", object), grid("reason", object),
                     grid("stop_kind", object), shared)
+
+
+# ---------------------------------------------------------------- cells of a basin map
+
+#: Classes of a basin map's cells, key -> legend label, in legend order (:func:`classify`).
+CELL_CLASSES = {
+    "converged": "converged",
+    "translation_left": "not converged: goal heading, position off",
+    "facing_away": "not converged: facing away",
+    "stalled": "not converged: stopped elsewhere",
+    "slow": "not converged: still moving",
+    "principal_point": "stopped: goal centre on the optical axis",
+    "aligned": "stopped: aligned case",
+    "diverged": "stopped: diverged",
+    "not_visible": "stopped: objects left the image",
+    "measurement": "stopped: failed measurements",
+    "integrator": "stopped: integrator failed",
+    "other": "stopped: other",
+}
+
+
+#: The class of a run stopped by a rule, by its stop kind (any other rule: "other").
+STOPPED_CLASSES = {
+    StopKind.DIVERGED: "diverged",
+    StopKind.ALIGNED: "aligned",
+    StopKind.EPIPOLE_AT_PRINCIPAL_POINT: "principal_point",
+    StopKind.NOT_VISIBLE: "not_visible",
+    StopKind.FAILED_FRAMES: "measurement",
+    StopKind.INTEGRATOR_FAILED: "integrator",
+}
+
+
+def classify(outcome: str, stop_kind, orientation_error_deg: float | None,
+             tol_heading_deg: float) -> str:
+    """The class (a key of :data:`CELL_CLASSES`) of one run, from its outcome and stop kind.
+
+    Parameters
+    ----------
+    outcome : str
+        ``"converged"``, ``"not converged"`` or ``"stopped"`` (:attr:`BasinMap.outcome`).
+    stop_kind : StopKind or str
+        :class:`epiopt.records.StopKind`, or its value.
+    orientation_error_deg : float or None
+        Final heading error, degrees (None: not available).
+    tol_heading_deg : float
+        Heading tolerance of the run, degrees.
+
+    Returns
+    -------
+    str
+        Not converged: ``"translation_left"`` when the heading is the goal's (within the
+        tolerance) but not the position (the limit of Eq. (19) on ``theta = 0`` stated in
+        :mod:`epiopt.control`), ``"facing_away"`` for a heading error above 90 deg,
+        ``"stalled"`` when the simulator reports the robot at rest elsewhere
+        (``StopKind.STALLED``), else ``"slow"``. Stopped: by the rule that fired
+        (``"diverged"``, ``"aligned"``, ``"principal_point"``, ``"not_visible"``,
+        ``"measurement"``, ``"integrator"``; any other rule ``"other"``).
+    """
+    kind = StopKind(stop_kind)
+    if outcome == "converged":
+        return "converged"
+    if outcome == "not converged":
+        err = math.inf if orientation_error_deg is None else orientation_error_deg
+        if err <= tol_heading_deg:
+            return "translation_left"
+        if err > 90.0:
+            return "facing_away"
+        return "stalled" if kind is StopKind.STALLED else "slow"
+    return STOPPED_CLASSES.get(kind, "other")
+
+
+def _floats(values) -> np.ndarray:
+    return np.array([math.nan if v is None else v for v in np.ravel(values)], dtype=float)
+
+
+def summarise_basin(basin, *, r: float = 1.0, claim_angle_deg: float = 60.0,
+                    claim_r_hat0=(0.1, 3.0)) -> dict:
+    """Cell classes, their counts and the converged neighbourhood of the goal of one map.
+
+    Parameters
+    ----------
+    basin : BasinMap or dict
+        A map, or its :meth:`BasinMap.to_dict` (as read back from JSON).
+    r : float
+        Radius of the circle, metres (``r_hat0`` is summarised in units of ``r``).
+    claim_angle_deg : float
+        The angle ``a`` of the claimed neighbourhood ``|Delta| <= a``, degrees.
+    claim_r_hat0 : (float, float)
+        The claimed range of ``r_hat0``, units of ``r``.
+
+    Returns
+    -------
+    dict
+        ``classes``: (m, n) class keys (:func:`classify`); ``counts``: cells per class
+        present; ``fraction_converged``; ``max_abs_angle_all_converged_deg``: the largest
+        grid angle ``a`` such that every cell with ``|Delta| <= a`` and ``r_hat0`` in the
+        claimed range converged (0 when none); ``r_hat0_range_all_converged_within_<a>deg``:
+        the contiguous block of ``r_hat0`` (units of ``r``) around ``r`` whose cells with
+        ``|Delta| <= claim_angle_deg`` all converged, or None.
+    """
+    if isinstance(basin, BasinMap):
+        basin = basin.to_dict()
+    angles = _floats(basin["angles_deg"])
+    r0 = _floats(basin["r_hat0"]) / r
+    tol = basin["settings"]["tol_heading_deg"]
+    classes = [[classify(o, k, None if e is None else float(e), tol)
+                for o, k, e in zip(orow, krow, erow, strict=True)]
+               for orow, krow, erow in zip(basin["outcome"], basin["stop_kinds"],
+                                           basin["orientation_error_deg"], strict=True)]
+    conv = np.array(basin["converged"], dtype=bool)
+    in_r = (r0 >= claim_r_hat0[0] - 1e-12) & (r0 <= claim_r_hat0[1] + 1e-12)
+    a_max = 0.0
+    for a in sorted(set(np.abs(angles))):
+        if conv[np.ix_(in_r, np.abs(angles) <= a)].all():
+            a_max = float(a)
+        else:
+            break
+    cols = np.abs(angles) <= claim_angle_deg
+    ok_rows = conv[:, cols].all(axis=1) if cols.any() else np.zeros(r0.size, bool)
+    i0 = int(np.argmin(np.abs(r0 - 1.0)))
+    lo = hi = None
+    if ok_rows[i0]:
+        lo = hi = i0
+        while lo > 0 and ok_rows[lo - 1]:
+            lo -= 1
+        while hi < r0.size - 1 and ok_rows[hi + 1]:
+            hi += 1
+    flat = [c for row in classes for c in row]
+    return {
+        "classes": classes,
+        "counts": {k: flat.count(k) for k in CELL_CLASSES if flat.count(k)},
+        "fraction_converged": float(conv.mean()),
+        "max_abs_angle_all_converged_deg": a_max,
+        f"r_hat0_range_all_converged_within_{claim_angle_deg:g}deg": (
+            None if lo is None else [float(r0[lo]), float(r0[hi])]),
+    }
+
+
+def class_differences(basin: dict, other: dict) -> list[dict]:
+    """The cells whose class differs between two summarised maps on the same grid.
+
+    ``basin`` and ``other`` are :meth:`BasinMap.to_dict` results with a ``"summary"``
+    from :func:`summarise_basin`; each difference is ``{"delta_deg", "r_hat0", <class in
+    basin> as "vision", <class in other> as "exact", "reason"}`` (the reason of ``basin``'s
+    run), named for the comparison of a vision map with its exact-epipole twin.
+    """
+    cls_a = np.array(basin["summary"]["classes"])
+    cls_b = np.array(other["summary"]["classes"])
+    return [{"delta_deg": basin["angles_deg"][j], "r_hat0": basin["r_hat0"][i],
+             "vision": cls_a[i, j], "exact": cls_b[i, j], "reason": basin["reasons"][i][j]}
+            for i, j in np.argwhere(cls_a != cls_b)]
+
+
+# ---------------------------------------------------------------- equilibria, checked
+
+#: The law variants whose linearisations are reported: key -> (law, side).
+LAW_VARIANTS = {"side+1": ("side", 1.0), "side-1": ("side", -1.0), "paper": ("paper", 1.0)}
+
+
+def growth_rates(delta: float, z_eq, *, law: str, side: float, r: float = 1.0,
+                 lambda_r: float = 1.0, lambda_a: float = 0.1, fu: float = 1.0,
+                 eps: float = 1e-5) -> list[dict]:
+    """The linearisation at an equilibrium, checked by simulating the reduced loop.
+
+    For each real eigenpair ``(lam, v)`` of the Jacobian of :func:`closed_loop_field` at
+    ``z_eq = (r_hat, psi)``: start at ``z_eq + eps v`` and integrate (CVODES) for
+    ``T = min(3 / |lam|, 60)`` s, forward in time for the larger eigenvalue and backward
+    for the smaller one, so that the mode studied dominates the other (rounding errors
+    along a faster unstable direction would otherwise swamp a decaying mode).
+
+    Parameters
+    ----------
+    delta : float
+        ``phi_d - phi_i``, radians.
+    z_eq : (2,) array
+        The equilibrium ``(r_hat m, psi rad)``.
+    law, side, r, lambda_r, lambda_a, fu :
+        As :func:`closed_loop_field`.
+    eps : float
+        Size of the perturbation along the unit eigenvector.
+
+    Returns
+    -------
+    list of dict
+        Per real eigenvalue: ``eigenvalue`` (1/s), ``duration_s`` (signed ``T``),
+        ``measured_rate`` ``+-ln(|z(+-T) - z_eq| / eps) / T`` (1/s) and
+        ``stays_on_eigenvector``, the cosine between the final deviation and ``v``.
+    """
+    F = closed_loop_field(delta, r=r, law=law, side=side, lambda_r=lambda_r,
+                          lambda_a=lambda_a, fu=fu)
+    z, h = ca.SX.sym("z", 2), ca.SX.sym("h")
+    # time scaled to [0, 1]: one integrator serves every duration and direction
+    integ = ca.integrator("reduced_loop", "cvodes", {"x": z, "p": h, "ode": h * F(z)[0]},
+                          0.0, 1.0, {"abstol": 1e-14, "reltol": 1e-12,
+                                     "max_num_steps": 100000,
+                                     "disable_internal_warnings": True})
+    z_eq = np.asarray(z_eq, dtype=float)
+    lam, vecs = np.linalg.eig(np.array(F(z_eq)[1]))
+    out = []
+    for k in range(lam.size):
+        if abs(lam[k].imag) > 1e-12:
+            continue
+        v = np.real(vecs[:, k])
+        v = v / np.linalg.norm(v)
+        T = min(3.0 / abs(lam[k].real), 60.0)
+        direction = 1.0 if lam[k].real >= np.max(lam.real) else -1.0
+        dev = np.array(integ(x0=z_eq + eps * v, p=direction * T)["xf"]).ravel() - z_eq
+        out.append({"eigenvalue": float(lam[k].real), "duration_s": direction * T,
+                    "measured_rate": direction * math.log(np.linalg.norm(dev) / eps) / T,
+                    "stays_on_eigenvector": float(abs(dev @ v) / np.linalg.norm(dev))})
+    return out
+
+
+def rest_at(pose_deg, r_hat0: float, *, r: float = 1.0, lambda_r: float = 1.0,
+            lambda_a: float = 0.1, fu: float = 1.0, duration_s: float = 150.0) -> dict:
+    """How far :func:`epiopt.simulation.simulate` moves from a pose (law "sign").
+
+    The unknown-radius phase (translation skipped) towards the goal on the circle of
+    radius ``r`` at polar angle 0, camera ``K = diag(fu, fu, 1)``, ideal continuous
+    loop, started at ``pose_deg`` ``[x m, y m, alpha deg]`` with ``r_hat0`` (m).
+
+    Returns
+    -------
+    dict
+        ``max_displacement_m``, ``max_rotation_deg`` (from the start, over the run),
+        ``converged``, ``reason`` and ``duration_s``.
+    """
+    from .scenario import Scenario, ServoParams
+    from .simulation import simulate
+
+    start = PlanarPose.from_degrees(*pose_deg)
+    ctrl = ControlParams(lambda_r=lambda_r, lambda_a=lambda_a, r_hat0=r_hat0,
+                         skip_translation=True)
+    params = ServoParams(initial=start, desired=geo.circular_pose(0.0, r), control=ctrl,
+                         duration_s=duration_s, output_rate_hz=1.0)
+    res = simulate(Scenario(params, Camera(fu, fu, 0.0, 0.0)))
+    moved = np.hypot(res.poses[:, 0] - start.x, res.poses[:, 1] - start.y)
+    turned = np.abs(np.degrees(geo.wrap_angle(res.poses[:, 2] - start.alpha)))
+    return {"max_displacement_m": float(moved.max()), "max_rotation_deg": float(turned.max()),
+            "converged": bool(res.converged), "reason": res.reason,
+            "duration_s": float(res.times[-1])}
+
+
+def spurious_closed_form(delta: float, r: float = 1.0) -> dict:
+    """The spurious equilibrium of (18)-(19) in closed form (module docstring).
+
+    For a start ``Delta = delta`` radians before the goal on the circle of radius ``r``:
+    ``r_hat = -r tan^2(Delta/2)`` (m), ``psi = Delta - pi`` (rad, wrapped) and the pose
+    ``[r, -2 r tan(Delta/2), 0]`` (m, m, deg), facing away from the goal.
+    """
+    t = math.tan(delta / 2)
+    return {"r_hat": -r * t ** 2, "psi": float(geo.wrap_angle(delta - math.pi)),
+            "pose": [r, -2.0 * r * t, 0.0]}
+
+
+def equilibrium_study(delta_deg: float, *, r: float = 1.0, lambda_r: float = 1.0,
+                      lambda_a: float = 0.1, fu: float = 1.0, duration_s: float = 150.0,
+                      eps: float = 1e-5) -> dict:
+    """The equilibria for one ``Delta``, with the checks of their linearisation.
+
+    Parameters
+    ----------
+    delta_deg : float
+        ``phi_d - phi_i``, degrees.
+    r, lambda_r, lambda_a, fu : radius (m), gains, focal (pixels), as :func:`equilibria`.
+    duration_s : float
+        Length of the :func:`rest_at` run from the spurious pose, seconds.
+    eps : float
+        Perturbation of :func:`growth_rates`.
+
+    Returns
+    -------
+    dict
+        ``delta_deg``; ``goal`` and ``spurious`` (:meth:`Equilibrium.to_dict`);
+        ``closed_form`` (:func:`spurious_closed_form`); with a spurious equilibrium also
+        ``growth`` (per key of :data:`LAW_VARIANTS`, :func:`growth_rates` at the first
+        one) and ``simulate_from_spurious_pose`` (:func:`rest_at` there).
+    """
+    delta = math.radians(delta_deg)
+    gains = {"r": r, "lambda_r": lambda_r, "lambda_a": lambda_a, "fu": fu}
+    eqs = equilibria(delta, **gains)
+    goal, spurious = eqs[0], eqs[1:]
+    row = {"delta_deg": delta_deg, "goal": goal.to_dict(),
+           "spurious": [e.to_dict() for e in spurious],
+           "closed_form": spurious_closed_form(delta, r)}
+    if spurious:
+        e = spurious[0]
+        z_eq = np.array([e.r_hat, e.psi])
+        row["growth"] = {key: growth_rates(delta, z_eq, law=law, side=side, eps=eps, **gains)
+                         for key, (law, side) in LAW_VARIANTS.items()}
+        row["simulate_from_spurious_pose"] = rest_at(e.pose, e.r_hat, duration_s=duration_s,
+                                                     **gains)
+    return row

@@ -1,73 +1,29 @@
 r"""New figure: equilibria and basins of attraction of the unknown-radius loop (18)-(19).
 
-The paper states that its laws converge "in some neighbourhood of the desired
-position"; this script measures it. (Where the sign relations (12) and (17) hold over
-the configuration plane is mapped by ``newfig_relations.py``, ``epiopt reproduce
-relations``; only its neighbourhood summary is repeated here, from
-:func:`epiopt.stability.relation_maps`.)
+Setting: the paper's Section 6 simulations (``K = I``, circle of radius ``r = 1``, goal at
+polar angle 0 looking at the centre, start ``c_i`` on the circle ``Delta`` before it,
+translation skipped, ``lambda_r = 1``, ``lambda_a = 0.1``, law ``"sign"``). The numbers
+come from :mod:`epiopt.stability`: :func:`~epiopt.stability.equilibrium_study` per
+``Delta`` (equilibria, their closed form and linearisation, checked by simulation) and
+:func:`~epiopt.stability.basin_map` over ``Delta`` x ``r_hat0`` for (a) the ideal loop,
+(b) the printed signs, (c) the sampled loop at 2.5 frames/s with exact epipoles, and
+(d) the vision loop (``"contours"``) on the scenario ``exp_general_motion`` beside (e)
+the same with exact epipoles. Each cell is classified by
+:func:`~epiopt.stability.classify`.
 
-Setting: the paper's Section 6 simulations, ``K = I`` (``fu = 1``), the circle of
-radius ``r = 1`` about the origin, the goal at polar angle 0 looking at the centre,
-the start ``c_i`` on the circle at ``Delta = phi_d - phi_i`` before the goal
-(translation skipped), the package's gains ``lambda_r = 1``, ``lambda_a = 0.1`` (those
-of Fig. 11) and law ``"sign"`` (epiopt's sign convention, :mod:`epiopt.control`).
+Draws ``stability.png`` (the maps), ``stability_times.png`` (time to converge) and
+``equilibria.png``; the numbers go to ``data.json``.
 
-Equilibria (:func:`epiopt.stability.equilibria`, a CasADi Newton root finder from
-108 starts per ``Delta``). Both gains are nonzero, so an equilibrium has
-``m_a = m_s = 0``: both epipoles at infinity, i.e. parallel optical axes and a
-baseline perpendicular to them. Derivation of the closed form checked here: with
-``phi_i = -Delta`` the centre estimate is ``o_hat = (r - r_hat) c(-Delta)`` and the
-camera is at ``o_hat + r_hat c(psi - Delta)`` with heading ``psi - Delta + pi``.
-Parallel axes need the heading ``pi`` (the goal's: then ``X = r`` forces ``r_hat = r``,
-``psi = Delta``, the goal) or ``0`` (facing away: ``psi = Delta - pi``, the camera at
-``((r - r_hat) cos Delta - r_hat, -(r - r_hat) sin Delta)``, and ``X = r`` gives
-``r_hat = -r (1 - cos Delta) / (1 + cos Delta) = -r tan^2(Delta/2)``, at
-``Y = -2 r tan(Delta/2)``). So there is exactly one spurious equilibrium per ``Delta``
-(modulo ``2 pi`` in ``psi``). At the goal the field has no Jacobian (``m_a`` tends to a
-direction-dependent limit); at the spurious one the eigenvalues of the linearisation
-are given for the two smooth laws that ``"sign"`` equals on either side of
-``m_s = 0`` (``side = +1``, ``-1``) and for the printed signs, and are checked by
-simulation: the reduced closed loop in ``(r_hat, psi)`` (a CasADi integrator on
-:func:`epiopt.stability.closed_loop_field`), started ``1e-5`` along each
-eigenvector, grows or decays at the eigenvalue's rate. The full simulator
-(:func:`epiopt.simulation.simulate`) started at the spurious pose stays there.
+Self-checks: one spurious equilibrium per ``Delta``, at its closed form, facing away,
+``m_a = m_s = 0``, a saddle for the law with the start's sign, with eigenvalues equal to
+the simulated growth rates, and ``simulate`` started on it does not move; the ideal loop
+converges for ``|Delta| <= 60 deg``, ``r_hat0`` in ``[0.1, 3] r``; the sampled loop
+there for ``|Delta| >= 30 deg``, failing nearer only by a translation left at the goal
+heading; both maps symmetric in ``Delta``; the printed signs never converge; the vision
+loop and its twin converge in the paper's setting, and the twin fails only where an
+object leaves the image.
 
-Basins (:func:`epiopt.stability.basin_map`, through :mod:`epiopt.parallel`): initial
-angle ``Delta`` (both signs) times ``r_hat0`` for
-
-(a) the ideal continuous loop, law ``"sign"``;
-(b) the same with the printed signs (``law = "paper"``);
-(c) the sampled loop at the paper's 2.5 frames/s with exact epipoles at the frames
-    (``"ideal-sampled"``, smoothed sign, see :class:`epiopt.control.ControlParams`);
-(d) the vision-in-the-loop at 2.5 frames/s, ``"contours"`` (exact conic contours,
-    B-spline fits, the epipole NLP) on the scene, camera and gains of the shipped
-    scenario ``exp_general_motion`` (Section 6.1.2: football and ball, ``fu = 300``
-    px, 320 x 240), on a coarser grid, next to (e) the same scenario with exact
-    epipoles at the frames, which isolates the effect of the estimation from that of
-    the objects leaving the image. (``"image"``, rendering and extraction, takes about
-    20 s per run: too slow for a map.)
-
-Each cell records its outcome (converged / not converged within the duration /
-stopped), its stop kind (:class:`epiopt.simulation.StopKind`) and the class derived
-from both (:func:`classify`), the final errors, the time to converge and the reason
-text; the vision map also lists the cells whose class differs from its exact-epipole
-twin.
-
-Self-checks: one spurious equilibrium per ``Delta``, at the closed form above (``r_hat``,
-``psi`` and pose), facing away, with ``m_a = m_s = 0``; its eigenvalues agree with the
-growth rates of the simulated reduced loop; it is a saddle for the law with the sign
-measured at the start (``side = sign(Delta)``), so runs from the circle do not end
-there; the simulator started on it does not move. The goal attracts every ideal-loop
-cell with ``|Delta| <= 60 deg`` and ``r_hat0`` in ``[0.1, 3] r``; the sampled loop
-every such cell with ``|Delta| >= 30 deg``, and its failures with ``|Delta| <= 60 deg``
-are all the limit stated in :mod:`epiopt.control` (goal heading reached while the
-position is not: with the smoothed sign the radius law fades with ``m_s`` and is
-frozen once ``theta = 0``); both maps are symmetric under ``Delta -> -Delta``. With the
-printed signs no cell converges (the printed ``psi`` law of Eq. (19) turns the camera
-away from the goal on both sides, as the design notes and :mod:`epiopt.control` state;
-its ``psi`` eigenvalue at the spurious equilibrium is ``+lambda_a``). The vision loop
-and its twin converge in the paper's setting (``Delta = 60 deg``, ``r_hat0 = 2 r``),
-and the twin fails only where an object leaves the image.
+    python experiments/newfig_stability.py [--out DIR] [--quick] [--jobs N]
 """
 
 from __future__ import annotations
@@ -75,18 +31,23 @@ from __future__ import annotations
 import math
 import time
 
-import casadi as ca
 import numpy as np
 from _common import check, executor_from, finite, plt, run, save_figure
 from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
 
 from epiopt import geometry as geo
-from epiopt.control import ControlParams
-from epiopt.geometry import Camera, PlanarPose
-from epiopt.scenario import Scenario, ServoParams, load_scenario
-from epiopt.simulation import StopKind, simulate
-from epiopt.stability import basin_map, closed_loop_field, equilibria, relation_maps
+from epiopt.records import StopKind  # noqa: F401  (the tests read it here)
+from epiopt.scenario import load_scenario
+from epiopt.stability import (
+    CELL_CLASSES,
+    basin_map,
+    class_differences,
+    classify,  # noqa: F401  (the tests read it here)
+    equilibrium_study,
+    relation_maps,
+    summarise_basin,
+)
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "stability", "paper": False, "order": 20, "figures": [
@@ -112,21 +73,13 @@ PAPER_CELL = (60.0, 2.0)
 #: Perturbation (r_hat in units of r, psi in rad) of the linearisation-by-simulation check.
 EPS = 1e-5
 
+#: Colours of the cell classes of epiopt.stability.CELL_CLASSES, in legend order.
+COLOURS = {"converged": "#009E73", "translation_left": "#F0E442", "facing_away": "#CC79A7",
+           "stalled": "#882255", "slow": "#AA9900", "principal_point": "#D55E00",
+           "aligned": "#E69F00", "diverged": "#000000", "not_visible": "#56B4E9",
+           "measurement": "#0072B2", "integrator": "#999999", "other": "#666666"}
 #: Classes of the cells' outcomes: key -> (legend label, colour), in legend order.
-CLASSES = {
-    "converged": ("converged", "#009E73"),
-    "translation_left": ("not converged: goal heading, position off", "#F0E442"),
-    "facing_away": ("not converged: facing away", "#CC79A7"),
-    "stalled": ("not converged: stopped elsewhere", "#882255"),
-    "slow": ("not converged: still moving", "#AA9900"),
-    "principal_point": ("stopped: goal centre on the optical axis", "#D55E00"),
-    "aligned": ("stopped: aligned case", "#E69F00"),
-    "diverged": ("stopped: diverged", "#000000"),
-    "not_visible": ("stopped: objects left the image", "#56B4E9"),
-    "measurement": ("stopped: failed measurements", "#0072B2"),
-    "integrator": ("stopped: integrator failed", "#999999"),
-    "other": ("stopped: other", "#666666"),
-}
+CLASSES = {k: (label, COLOURS[k]) for k, label in CELL_CLASSES.items()}
 
 
 def grids(quick: bool) -> dict:
@@ -145,162 +98,6 @@ def grids(quick: bool) -> dict:
             "vision_r_hat0": vision[1], "equilibrium_deltas_deg": deltas}
 
 
-# ---------------------------------------------------------------- classification
-
-#: The class of a run stopped by a rule, by its stop kind (anything else: "other").
-STOPPED_CLASSES = {
-    StopKind.DIVERGED: "diverged",
-    StopKind.ALIGNED: "aligned",
-    StopKind.EPIPOLE_AT_PRINCIPAL_POINT: "principal_point",
-    StopKind.NOT_VISIBLE: "not_visible",
-    StopKind.FAILED_FRAMES: "measurement",
-    StopKind.INTEGRATOR_FAILED: "integrator",
-}
-
-
-def classify(outcome: str, stop_kind: StopKind | str, orientation_error_deg: float | None,
-             tol_heading_deg: float) -> str:
-    """The class (a key of :data:`CLASSES`) of one cell, from its outcome and stop kind.
-
-    Not converged: ``"translation_left"`` when the heading is the goal's (within the
-    tolerance) but not the position (the limit of Eq. (19) on ``theta = 0`` stated in
-    :mod:`epiopt.control`), ``"facing_away"`` for a heading error above 90 deg,
-    ``"stalled"`` when the simulator reports the robot at rest elsewhere
-    (``StopKind.STALLED``), else ``"slow"``. Stopped: by the rule that fired
-    (:data:`STOPPED_CLASSES`; :class:`epiopt.simulation.StopKind`, a value or its string).
-    """
-    kind = StopKind(stop_kind)
-    if outcome == "converged":
-        return "converged"
-    if outcome == "not converged":
-        err = math.inf if orientation_error_deg is None else orientation_error_deg
-        if err <= tol_heading_deg:
-            return "translation_left"
-        if err > 90.0:
-            return "facing_away"
-        return "stalled" if kind is StopKind.STALLED else "slow"
-    return STOPPED_CLASSES.get(kind, "other")
-
-
-def summarise(basin: dict, r: float = R) -> dict:
-    """Cell classes, counts and the converged neighbourhood of the goal of one map."""
-    angles = finite(basin["angles_deg"])
-    r0 = finite(basin["r_hat0"]) / r
-    err = np.array(basin["orientation_error_deg"], dtype=object)
-    tol = basin["settings"]["tol_heading_deg"]
-    classes = [[classify(o, k, None if e is None else float(e), tol)
-                for o, k, e in zip(orow, krow, erow, strict=True)]
-               for orow, krow, erow in zip(basin["outcome"], basin["stop_kinds"], err,
-                                           strict=True)]
-    conv = np.array(basin["converged"], dtype=bool)
-    in_r = (r0 >= CLAIM_R_HAT0[0] - 1e-12) & (r0 <= CLAIM_R_HAT0[1] + 1e-12)
-    # largest a (on the grid) with every cell |Delta| <= a, r_hat0 in the claim range
-    # converged
-    a_max = 0.0
-    for a in sorted(set(np.abs(angles))):
-        cols = np.abs(angles) <= a
-        if conv[np.ix_(in_r, cols)].all():
-            a_max = float(a)
-        else:
-            break
-    # contiguous r_hat0 block around r where every |Delta| <= 60 deg cell converged
-    cols = np.abs(angles) <= CLAIM_ANGLE_DEG
-    ok_rows = conv[:, cols].all(axis=1) if cols.any() else np.zeros(r0.size, bool)
-    i0 = int(np.argmin(np.abs(r0 - 1.0)))
-    lo = hi = None
-    if ok_rows[i0]:
-        lo = hi = i0
-        while lo > 0 and ok_rows[lo - 1]:
-            lo -= 1
-        while hi < r0.size - 1 and ok_rows[hi + 1]:
-            hi += 1
-    flat = [c for row in classes for c in row]
-    return {
-        "classes": classes,
-        "counts": {k: flat.count(k) for k in CLASSES if flat.count(k)},
-        "fraction_converged": float(conv.mean()),
-        "max_abs_angle_all_converged_deg": a_max,
-        "r_hat0_range_all_converged_within_60deg": (
-            None if lo is None else [float(r0[lo]), float(r0[hi])]),
-    }
-
-
-# ---------------------------------------------------------------- equilibria
-
-def _growth_rates(delta: float, z_eq: np.ndarray, law: str, side: float) -> list[dict]:
-    """Linearisation checked by simulating the reduced loop from near the equilibrium.
-
-    For each real eigenpair ``(lam, v)`` of the Jacobian at ``z_eq``: start at
-    ``z_eq + EPS v`` and integrate (CVODES) for ``T = min(3 / |lam|, 60)`` s, forward
-    in time for the larger eigenvalue and backward for the smaller one, so that the
-    mode studied dominates the other (rounding errors along a faster unstable
-    direction would otherwise swamp a decaying mode); returns ``lam`` with the
-    measured rate ``+-ln(|z(+-T) - z_eq| / EPS) / T``.
-    """
-    F = closed_loop_field(delta, r=R, law=law, side=side, lambda_r=LAMBDA_R,
-                          lambda_a=LAMBDA_A, fu=FU)
-    z, h = ca.SX.sym("z", 2), ca.SX.sym("h")
-    # time scaled to [0, 1]: one integrator serves every duration and direction
-    integ = ca.integrator("reduced_loop", "cvodes", {"x": z, "p": h, "ode": h * F(z)[0]},
-                          0.0, 1.0, {"abstol": 1e-14, "reltol": 1e-12,
-                                     "max_num_steps": 100000,
-                                     "disable_internal_warnings": True})
-    J = np.array(F(z_eq)[1])
-    lam, vecs = np.linalg.eig(J)
-    out = []
-    for k in range(lam.size):
-        if abs(lam[k].imag) > 1e-12:
-            continue
-        v = np.real(vecs[:, k])
-        v = v / np.linalg.norm(v)
-        T = min(3.0 / abs(lam[k].real), 60.0)
-        direction = 1.0 if lam[k].real >= np.max(lam.real) else -1.0
-        zT = np.array(integ(x0=z_eq + EPS * v, p=direction * T)["xf"]).ravel()
-        dev = zT - z_eq
-        out.append({"eigenvalue": float(lam[k].real), "duration_s": direction * T,
-                    "measured_rate": direction * math.log(np.linalg.norm(dev) / EPS) / T,
-                    "stays_on_eigenvector": float(abs(dev @ v) / np.linalg.norm(dev))})
-    return out
-
-
-def _rest_at(pose: list, r_hat0: float) -> dict:
-    """``epiopt.simulation.simulate`` started at a pose (law "sign"): how far it moves."""
-    start = PlanarPose.from_degrees(*pose)
-    ctrl = ControlParams(lambda_r=LAMBDA_R, lambda_a=LAMBDA_A, r_hat0=r_hat0,
-                         skip_translation=True)
-    params = ServoParams(initial=start, desired=geo.circular_pose(0.0, R), control=ctrl,
-                         duration_s=DURATION_S, output_rate_hz=1.0)
-    res = simulate(Scenario(params, Camera(FU, FU, 0.0, 0.0)))
-    moved = np.hypot(res.poses[:, 0] - start.x, res.poses[:, 1] - start.y)
-    turned = np.abs(np.degrees(geo.wrap_angle(res.poses[:, 2] - start.alpha)))
-    return {"max_displacement_m": float(moved.max()), "max_rotation_deg": float(turned.max()),
-            "converged": bool(res.converged), "reason": res.reason,
-            "duration_s": float(res.times[-1])}
-
-
-def equilibria_table(deltas_deg) -> list[dict]:
-    rows = []
-    for d in deltas_deg:
-        delta = math.radians(d)
-        eqs = equilibria(delta, r=R, lambda_r=LAMBDA_R, lambda_a=LAMBDA_A, fu=FU)
-        goal, spurious = eqs[0], eqs[1:]
-        row = {"delta_deg": d, "goal": goal.to_dict(),
-               "spurious": [e.to_dict() for e in spurious],
-               "closed_form": {"r_hat": -R * math.tan(delta / 2) ** 2,
-                               "psi": float(geo.wrap_angle(delta - math.pi)),
-                               "pose": [R, -2.0 * R * math.tan(delta / 2), 0.0]}}
-        if spurious:
-            e = spurious[0]
-            z_eq = np.array([e.r_hat, e.psi])
-            row["growth"] = {key: _growth_rates(delta, z_eq, law, side)
-                             for key, (law, side) in (("side+1", ("side", 1.0)),
-                                                      ("side-1", ("side", -1.0)),
-                                                      ("paper", ("paper", 1.0)))}
-            row["simulate_from_spurious_pose"] = _rest_at(e.pose, e.r_hat)
-        rows.append(row)
-    return rows
-
-
 # ---------------------------------------------------------------- compute
 
 def compute(args) -> dict:
@@ -312,7 +109,9 @@ def compute(args) -> dict:
     g = grids(args.quick)
     timings = {}
     t0 = time.perf_counter()
-    table = equilibria_table(g["equilibrium_deltas_deg"])
+    table = [equilibrium_study(d, r=R, lambda_r=LAMBDA_R, lambda_a=LAMBDA_A, fu=FU,
+                               duration_s=DURATION_S, eps=EPS)
+             for d in g["equilibrium_deltas_deg"]]
     timings["equilibria"] = time.perf_counter() - t0
     nb = relation_maps().neighbourhood
     common = {"r": R, "lambda_r": LAMBDA_R, "lambda_a": LAMBDA_A, "fu": FU,
@@ -340,15 +139,11 @@ def compute(args) -> dict:
                                       **vis).to_dict()
                 timings[key] = time.perf_counter() - t
     for m in maps.values():
-        m["summary"] = summarise(m)
+        m["summary"] = summarise_basin(m, r=R, claim_angle_deg=CLAIM_ANGLE_DEG,
+                                       claim_r_hat0=CLAIM_R_HAT0)
     if "vision" in maps:
-        cls_v = np.array(maps["vision"]["summary"]["classes"])
-        cls_e = np.array(maps["vision_exact"]["summary"]["classes"])
-        va, vr = maps["vision"]["angles_deg"], maps["vision"]["r_hat0"]
-        maps["vision"]["summary"]["differs_from_exact"] = [
-            {"delta_deg": va[j], "r_hat0": vr[i], "vision": cls_v[i, j],
-             "exact": cls_e[i, j], "reason": maps["vision"]["reasons"][i][j]}
-            for i, j in np.argwhere(cls_v != cls_e)]
+        maps["vision"]["summary"]["differs_from_exact"] = class_differences(
+            maps["vision"], maps["vision_exact"])
     return {
         "setting": {"r": R, "fu": FU, "lambda_r": LAMBDA_R, "lambda_a": LAMBDA_A,
                     "frame_rate_hz": FRAME_RATE_HZ, "duration_s": DURATION_S,
