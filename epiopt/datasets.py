@@ -69,6 +69,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
+from itertools import permutations
 from pathlib import Path
 
 import cv2
@@ -82,8 +83,11 @@ from .geometry import (
     baseline_angle,
     baseline_angle_error,
     camera_rotation,
+    inverse_displacements,
     signed_area,
+    wrap_angle,
 )
+from .tangents import tangent_parameters
 
 __all__ = [
     "DATA_ENV",
@@ -98,12 +102,16 @@ __all__ = [
     "default_data_path",
     "find_middlebury_ring",
     "fit_ring",
+    "label_consistency",
     "load_middlebury_ring",
     "rectified_silhouette_contour",
     "rectified_view",
+    "rotation_sign",
     "silhouette_contour",
     "true_epipoles",
+    "usable_views",
     "view_image",
+    "virtual_geometry_error",
 ]
 
 #: Environment variable naming the folder of the dinoSparseRing data.
@@ -787,3 +795,104 @@ def _line_angle(deg: float) -> float:
     w = (deg + 90.0) % 180.0 - 90.0
     return 90.0 if w == -90.0 else w
 
+
+
+# ---------------------------------------------------------------- the set, checked
+
+
+def usable_views(dataset: RingDataset, threshold: float = 0.19
+                 ) -> tuple[list[dict], dict[int, SilhouetteContour]]:
+    """The views whose silhouettes give trustworthy contours, and those contours.
+
+    A view is usable when its silhouette is in the authors' list of good ones
+    (:attr:`RingView.good_silhouette`) and does not touch the image border
+    (:attr:`SilhouetteContour.touches_border`).
+
+    Returns
+    -------
+    (list of dict, dict)
+        Per view: ``index``, ``name``, ``touches_border``, ``good_silhouette``,
+        ``usable``, ``excluded_because`` (empty when usable), ``n_points``, ``area_px2``;
+        and the rectified contours of the usable views by index.
+    """
+    views, contours = [], {}
+    for v in dataset.views:
+        c = rectified_silhouette_contour(dataset, v.index, threshold, allow_cut=True)
+        usable = v.good_silhouette and not c.touches_border
+        why = ("" if usable else "silhouette touches the image border" if c.touches_border
+               else "not in the authors' list of good silhouettes")
+        views.append({"index": v.index, "name": v.name, "touches_border": c.touches_border,
+                      "good_silhouette": v.good_silhouette, "usable": usable,
+                      "excluded_because": why, "n_points": len(c.points),
+                      "area_px2": c.area})
+        if usable:
+            contours[v.index] = c
+    return views, contours
+
+
+def virtual_geometry_error(dataset: RingDataset) -> dict:
+    """How far the upright virtual poses are from the projection matrices' epipoles.
+
+    Over every ordered view pair: ``max_rel_rho_deviation``, the largest relative
+    difference between :func:`true_epipoles` and
+    :func:`epiopt.geometry.inverse_displacements` of :attr:`RingDataset.poses`, and
+    ``max_horizon_offset_px``, the largest distance of a true epipole from the horizon
+    ``v = v0`` (pixels). Both are rounding errors when the rectification is right.
+    """
+    worst_rel, worst_v = 0.0, 0.0
+    for i, j in permutations(range(len(dataset)), 2):
+        te = true_epipoles(dataset, i, j)
+        ref = np.array(inverse_displacements(dataset.camera, dataset.poses[i],
+                                             dataset.poses[j]))
+        got = np.array([te.rho_a, te.rho_d])
+        worst_rel = max(worst_rel, float(np.max(np.abs(got - ref) / np.abs(ref))))
+        for e in (te.e_a, te.e_d):
+            worst_v = max(worst_v, abs(e[1] / e[2] - dataset.camera.v0))
+    return {"max_rel_rho_deviation": worst_rel, "max_horizon_offset_px": worst_v}
+
+
+def rotation_sign(dataset: RingDataset, pairs) -> int:
+    """The sense of rotation ``sign(alpha_j - alpha_i)`` shared by the view pairs ``(i, j)``.
+
+    The one prior a robot knows from its odometry (``Prior(theta_sign=...)`` of
+    :mod:`epiopt.estimation`). Raises :class:`~epiopt.errors.EpioptError` when the pairs
+    do not all turn the same way.
+    """
+    signs = {int(np.sign(wrap_angle(dataset.poses[j].alpha - dataset.poses[i].alpha)))
+             for i, j in pairs}
+    if len(signs) != 1:
+        raise EpioptError(f"the pairs do not all turn the same way: {signs}")
+    return signs.pop()
+
+
+def label_consistency(dataset: RingDataset, i: int, j: int, spline_i, spline_j) -> dict:
+    """Outer-tangent labels of a view pair at its true epipoles, against planar motion.
+
+    For planar motion and a known focal length the outer-tangent labels satisfy
+    ``eta_d = kappa eta_a`` with ``kappa = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))``.
+    ``kappa - 1`` is the signal that places a calibrated estimate along the nearly
+    symmetric family of solutions; the measured ratios' deviation from ``kappa`` is the
+    data's inconsistency (calibration, segmentation, spline fit).
+
+    Parameters
+    ----------
+    dataset : RingDataset
+    i, j : int
+        The actual and the desired view.
+    spline_i, spline_j : ClosedBSpline
+        Their rectified contours, pixels.
+
+    Returns
+    -------
+    dict
+        ``kappa_true``, ``label_ratios`` (``eta_d / eta_a`` per outer tangent) and
+        ``ratio_error_pct`` (``100 (ratio / kappa - 1)``).
+    """
+    cam = dataset.camera
+    te = true_epipoles(dataset, i, j)
+    kappa = math.sqrt((1 + (cam.fu * te.rho_a) ** 2) / (1 + (cam.fu * te.rho_d) ** 2))
+    la = tangent_parameters(spline_i, te.rho_a, cam.principal_point).outer_labels
+    ld = tangent_parameters(spline_j, te.rho_d, cam.principal_point).outer_labels
+    ratio = ld / la
+    return {"kappa_true": kappa, "label_ratios": ratio.tolist(),
+            "ratio_error_pct": ((ratio / kappa - 1.0) * 100.0).tolist()}

@@ -1,63 +1,29 @@
 """New figure: epipoles estimated on real photographs against the calibration's.
 
-Data: the Middlebury multi-view stereo "dinoSparseRing" set (Seitz, Curless, Diebel,
-Scharstein, Szeliski, CVPR 2006): 16 calibrated 640 x 480 photographs of a white,
-untextured dinosaur on black, from camera centres on one circle. The images are not
-shipped: the script reads them from ``--data DIR``, else ``$EPIOPT_MIDDLEBURY``, else
-``../shared/data/middlebury-dinoSparseRing`` next to the source checkout. Nothing of
-the photographs is copied into the output folder: the figure re-reads the two views it
-shows from the data folder recorded in ``data.json``.
+Data: the Middlebury "dinoSparseRing" set (Seitz et al., CVPR 2006), read from ``--data
+DIR``, else ``$EPIOPT_MIDDLEBURY``, else ``../shared/data/middlebury-dinoSparseRing``;
+nothing of it is copied into the output (the figure re-reads its two views from the
+folder recorded in ``data.json``). :mod:`epiopt.datasets` rectifies every view to an
+upright virtual camera (fu = 900 px) and extracts its silhouette contour; the usable
+views (:func:`~epiopt.datasets.usable_views`: views 2, 3 and 6 are left out) give the
+pairs ``(i, i + k)``, k = 2..5 (``--quick``: 3, 4). Each pair is estimated from its one
+contour pair (B-splines on the package ladder extended by 96 and 128 control points) by
+every configuration of :data:`CONFIGS` (symmetric Eq. (9) and calibrated estimators, NLP
+and grid, with and without the priors "sense of rotation" and "near symmetric") and
+scored by :func:`epiopt.estimation.accuracy.scored_row`: the larger of the two cameras'
+baseline-line errors, a failed estimate counting as 90 deg.
 
-Pipeline (``epiopt.datasets``): every view is re-imaged by a virtual upright camera
-with the same centre (optical axis in the ring plane, fu = fv = 900 px) through the
-rotation homography ``H = K_v R_v R^-1 K^-1``; the object's outer silhouette contour
-(grey threshold 0.19, closing 10 px, sub-pixel tracing) is extracted in the real
-photograph and its points are mapped with ``H``; a closed cubic B-spline is fitted
-(``epiopt.contours``, the number of control points chosen by the package's rule
-``choose_n_ctrl`` on its ladder extended by 96 and 128: the spines have detail at every
-scale and the rule picks 128 for every view); the epipoles of a view pair are
-estimated from the one contour pair (``epiopt.estimation.EpipoleEstimator``) and
-compared with the epipoles of the virtual projection matrices.
+Draws ``realphotos_pair.png`` (the pair ``FIG_PAIR`` with its outer epipolar tangents)
+and ``realphotos_errors.png`` (the error of every pair); the numbers, a grid-resolution
+sweep and the label consistency at the true epipoles go to ``data.json``.
 
-Estimators: ``symmetric`` (the paper's Eq. (9): ``p = 1``, ``rho_d = -rho_a``, no focal
-length) and ``calibrated`` (known fu: the label scale ``kappa(rho_a, rho_d)``), both in
-the package's default NLP form.
-
-Error: in each camera, the angle between the estimated and the true baseline
-direction in the horizontal plane, as lines (mod 180 deg); the error of a pair is the
-larger of its two cameras' errors.
-
-Priors (stated, the same for every pair, never tuned per pair): the sense of rotation
-(``theta = alpha_j - alpha_i < 0`` from view i to view i + k: the views go clockwise
-round the ring seen from above, as a robot knows from its odometry; the script reads
-this one sign from the calibration for the whole set) and "near
-symmetric" (the cameras move on a circle round the object, looking at it; among
-equally good minima the most symmetric is preferred).
-
-Configurations (``configs`` in ``data.json``): ``symmetric`` and ``calibrated`` (NLP,
-both priors; the figure and the key claim), the same ``*_no_prior``,
-``calibrated_16_starts`` (more IPOPT starts), ``calibrated_ladder64`` (splines on the
-package's default ladder, at most 64 control points), ``symmetric_grid`` and
-``calibrated_grid`` (the exhaustive grid search, 0.25 deg), and a sweep of the grid
-resolution (``grid_resolution_sweep``). ``label_check`` gives, per pair, the label
-scale ``kappa - 1`` at the true epipoles (the signal that places a calibrated
-estimate along the nearly symmetric family of solutions) and the measured label
-ratios' deviation from it (the data's inconsistency).
-
-Views: views 2 and 3 (file numbers) are left out because their silhouettes touch
-the image border (a cut contour gives wrong tangents), view 6 because it is not in the
-authors' list of good silhouettes. Pairs: (i, i + k) for k = 2..5 (47 to 117 deg of
-rotation) with both views usable; ``--quick`` keeps k = 3, 4.
-
-Self-checks: the data side (virtual poses reproduce the epipoles of the projection
-matrices; both true epipoles on the horizon), at least ten pairs, and the key claim
-of the issue: the median pair error of the calibrated estimator is at most 2 deg.
+Self-checks: the virtual poses reproduce the projection matrices' epipoles, on the
+horizon; views 2, 3 and 6 left out; at least ten pairs; the median pair error of the
+calibrated estimator at most 2 deg.
 """
 
 from __future__ import annotations
 
-import itertools
-import math
 import time
 from dataclasses import asdict
 
@@ -66,15 +32,17 @@ from _common import check, finite, plt, run, save_figure
 
 from epiopt.contours import N_CTRL_LADDER, choose_n_ctrl, fit_closed_bspline
 from epiopt.datasets import (
-    baseline_angle_error,
+    label_consistency,
     load_middlebury_ring,
-    rectified_silhouette_contour,
     rectified_view,
+    rotation_sign,
     true_epipoles,
+    usable_views,
+    virtual_geometry_error,
 )
-from epiopt.errors import ContourError, EpioptError
+from epiopt.errors import ContourError
 from epiopt.estimation import EpipoleEstimator, EstimatorOptions, Prior
-from epiopt.geometry import inverse_displacements, wrap_angle
+from epiopt.estimation.accuracy import row_summary, scored_row
 from epiopt.tangents import tangent_parameters
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
@@ -112,102 +80,13 @@ GRID_RESOLUTIONS, QUICK_GRID_RESOLUTIONS = (0.1, 0.25, 0.5, 1.0), (0.25, 0.5, 1.
 PLOTTED = ("symmetric", "calibrated", "calibrated_grid")
 
 
-def _views(ds):
-    """Per-view records and the contours of the usable views."""
-    views, contours = [], {}
-    for v in ds.views:
-        c = rectified_silhouette_contour(ds, v.index, allow_cut=True)
-        usable = v.good_silhouette and not c.touches_border
-        why = ("" if usable else "silhouette touches the image border" if c.touches_border
-               else "not in the authors' list of good silhouettes")
-        views.append({"index": v.index, "name": v.name, "touches_border": c.touches_border,
-                      "good_silhouette": v.good_silhouette, "usable": usable,
-                      "excluded_because": why, "n_points": len(c.points),
-                      "area_px2": c.area})
-        if usable:
-            contours[v.index] = c
-    return views, contours
-
-
-def _data_side(ds) -> dict:
-    """Largest deviations of the virtual geometry from the projection matrices."""
-    worst_rel, worst_v = 0.0, 0.0
-    for i, j in itertools.permutations(range(len(ds)), 2):
-        te = true_epipoles(ds, i, j)
-        ref = np.array(inverse_displacements(ds.camera, ds.poses[i], ds.poses[j]))
-        got = np.array([te.rho_a, te.rho_d])
-        worst_rel = max(worst_rel, float(np.max(np.abs(got - ref) / np.abs(ref))))
-        for e in (te.e_a, te.e_d):
-            worst_v = max(worst_v, abs(e[1] / e[2] - ds.camera.v0))
-    return {"max_rel_rho_deviation": worst_rel, "max_horizon_offset_px": worst_v}
-
-
-def _theta_sign(ds, pairs) -> int:
-    """The sense of rotation of the pairs (one value for the set; the user's prior)."""
-    signs = {int(np.sign(wrap_angle(ds.poses[j].alpha - ds.poses[i].alpha)))
-             for i, j in pairs}
-    if len(signs) != 1:
-        raise EpioptError(f"the pairs do not all turn the same way: {signs}")
-    return signs.pop()
-
-
-def _solve(est, spl_a, spl_d, cam, prior) -> tuple[object, float]:
+def _solve(est, spl_a, spl_d, ds, i, j, prior) -> dict:
+    """One estimate of the pair (i, j), scored against the calibration's epipoles."""
+    cam, te = ds.camera, true_epipoles(ds, i, j)
     t0 = time.perf_counter()
     res = est.solve([spl_a], [spl_d], cam.principal_point, focal=cam.fu, prior=prior)
-    return res, time.perf_counter() - t0
-
-
-def _label_check(ds, i, j, spl_a, spl_d) -> dict:
-    """Label consistency at the true epipoles (what the calibrated model can see).
-
-    For planar motion and a known focal length the outer-tangent labels satisfy
-    ``eta_d = kappa eta_a`` with ``kappa = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))``
-    (design notes, section 5). ``kappa - 1`` is the signal that places the epipoles
-    along the nearly symmetric family of solutions; the measured ratios' deviation
-    from ``kappa`` is the data's inconsistency (calibration, segmentation, spline fit).
-    """
-    cam = ds.camera
-    te = true_epipoles(ds, i, j)
-    kappa = math.sqrt((1 + (cam.fu * te.rho_a) ** 2) / (1 + (cam.fu * te.rho_d) ** 2))
-    la = tangent_parameters(spl_a, te.rho_a, cam.principal_point).outer_labels
-    ld = tangent_parameters(spl_d, te.rho_d, cam.principal_point).outer_labels
-    ratio = ld / la
-    return {"kappa_true": kappa, "label_ratios": ratio.tolist(),
-            "ratio_error_pct": ((ratio / kappa - 1.0) * 100.0).tolist()}
-
-
-def _row(ds, i, j, res, dt) -> dict:
-    cam = ds.camera
-    te = true_epipoles(ds, i, j)
-    row = {"i": i, "j": j, "names": [ds.views[i].name, ds.views[j].name],
-           "success": bool(res.success), "ambiguous": bool(res.ambiguous),
-           "reason": res.reason, "time_s": dt, "n_minima": len(res.minima),
-           "rho_a": res.rho_a, "rho_d": res.rho_d,
-           "true_rho_a": te.rho_a, "true_rho_d": te.rho_d,
-           "minima": [{"rho_a": m.rho_a, "rho_d": m.rho_d, "objective": m.objective}
-                      for m in res.minima]}
-    if res.success:
-        ea = baseline_angle_error(res.rho_a, te.rho_a, cam.fu)
-        ed = baseline_angle_error(res.rho_d, te.rho_d, cam.fu)
-        row.update(err_a_deg=ea, err_d_deg=ed, err_deg=max(ea, ed))
-    else:
-        row.update(err_a_deg=None, err_d_deg=None, err_deg=None)
-    return row
-
-
-def _summary(rows) -> dict:
-    err = np.array([r["err_deg"] for r in rows if r["err_deg"] is not None])
-    failed = sum(not r["success"] for r in rows)
-    # a failed pair counts as 90 deg (the largest line error) in the median
-    err_all = np.concatenate([err, np.full(failed, 90.0)])
-    return {"n_pairs": len(rows), "n_failed": failed,
-            "n_ambiguous": sum(r["ambiguous"] for r in rows),
-            "median_deg": float(np.median(err_all)) if len(err_all) else None,
-            "median_successful_deg": float(np.median(err)) if len(err) else None,
-            "p75_deg": float(np.percentile(err_all, 75)) if len(err_all) else None,
-            "max_deg": float(np.max(err_all)) if len(err_all) else None,
-            "n_within_2deg": int(np.sum(err <= 2.0)),
-            "median_time_s": float(np.median([r["time_s"] for r in rows]))}
+    row = scored_row(res, (te.rho_a, te.rho_d), cam.fu, time.perf_counter() - t0)
+    return {"i": i, "j": j, "names": [ds.views[i].name, ds.views[j].name], **row}, res
 
 
 def _figure_data(ds, i, j, splines, results) -> dict:
@@ -241,11 +120,11 @@ def _figure_data(ds, i, j, splines, results) -> dict:
 def compute(args) -> dict:
     ds = load_middlebury_ring(args.data)
     cam = ds.camera
-    views, contours = _views(ds)
+    views, contours = usable_views(ds)
     usable = sorted(contours)
     steps = QUICK_STEPS if args.quick else STEPS
     pairs = [(i, i + k) for k in steps for i in usable if i + k in contours]
-    theta_sign = _theta_sign(ds, pairs)
+    theta_sign = rotation_sign(ds, pairs)
     prior = Prior(theta_sign=theta_sign, near_symmetric=True)
 
     splines, fits = {}, {}
@@ -265,26 +144,26 @@ def compute(args) -> dict:
                                                options=EstimatorOptions(**opts), **kw)
         rows = []
         for i, j in pairs:
-            res, dt = _solve(estimators[sig], splines[(ladder, i)], splines[(ladder, j)],
-                             cam, prior if use_prior else None)
-            rows.append(_row(ds, i, j, res, dt))
+            row, res = _solve(estimators[sig], splines[(ladder, i)], splines[(ladder, j)],
+                              ds, i, j, prior if use_prior else None)
+            rows.append(row)
             if (i, j) == FIG_PAIR and key in PLOTTED:
                 fig_results[key] = res
         configs[key] = {"method": method, "variant": kw, "options": opts,
                         "prior": prior.to_dict() if use_prior else None,
-                        "ladder": list(ladder), "pairs": rows, "summary": _summary(rows)}
+                        "ladder": list(ladder), "pairs": rows, "summary": row_summary(rows)}
 
     # Sensitivity of the exhaustive search to its grid (same data, same prior).
     sweep = []
     for res_deg in QUICK_GRID_RESOLUTIONS if args.quick else GRID_RESOLUTIONS:
         est = EpipoleEstimator(1, method="grid", calibrated=True,
                                options=EstimatorOptions(grid_resolution=res_deg))
-        rows = [_row(ds, i, j, *_solve(est, splines[(LADDER, i)], splines[(LADDER, j)],
-                                       cam, prior)) for i, j in pairs]
-        sweep.append({"resolution_deg": res_deg, **_summary(rows)})
+        rows = [_solve(est, splines[(LADDER, i)], splines[(LADDER, j)], ds, i, j, prior)[0]
+                for i, j in pairs]
+        sweep.append({"resolution_deg": res_deg, **row_summary(rows)})
 
-    labels = [{"i": i, "j": j, **_label_check(ds, i, j, splines[(LADDER, i)],
-                                               splines[(LADDER, j)])} for i, j in pairs]
+    labels = [{"i": i, "j": j, **label_consistency(ds, i, j, splines[(LADDER, i)],
+                                                    splines[(LADDER, j)])} for i, j in pairs]
     figure = None
     if FIG_PAIR[0] in contours and FIG_PAIR[1] in contours:
         figure = _figure_data(ds, *FIG_PAIR, {k: splines[(LADDER, k)] for k in usable},
@@ -294,7 +173,7 @@ def compute(args) -> dict:
         "ring": {"radius_m": ds.ring.radius, "plane_residual_m": ds.ring.plane_residual,
                  "circle_residual_m": ds.ring.circle_residual},
         "poses": [p.as_array() for p in ds.poses],
-        "data_side": _data_side(ds), "views": views, "fits": fits,
+        "data_side": virtual_geometry_error(ds), "views": views, "fits": fits,
         "steps": list(steps), "pairs": pairs, "theta_sign": theta_sign,
         "error_measure": "angle between estimated and true baseline lines in the "
                          "horizontal plane, per camera, mod 180 deg; pair error = max of "

@@ -35,7 +35,9 @@ __all__ = [
     "Score",
     "error_summary",
     "failed_score",
+    "row_summary",
     "score",
+    "scored_row",
     "timed_score",
 ]
 
@@ -168,3 +170,64 @@ def error_summary(errors, times=None, ambiguous=None, truth_in_minima=None,
         out["gross_truth_in_minima"] = int(np.sum((e > GROSS_DEG)
                                                   & np.asarray(truth_in_minima, bool)))
     return out
+
+
+def scored_row(result, truth, fu: float, time_s: float = math.nan) -> dict:
+    """An estimate and its errors against the truth, as a JSON-ready row.
+
+    Parameters
+    ----------
+    result : EstimationResult
+    truth : (float, float)
+        True ``(rho_a, rho_d)``, 1/pixel.
+    fu : float
+        Focal length, pixels.
+    time_s : float
+        Wall time of the solve, seconds.
+
+    Returns
+    -------
+    dict
+        The result's ``success``, ``ambiguous``, ``reason``, ``n_minima``, ``rho_a``,
+        ``rho_d`` and ``minima`` (``rho_a``, ``rho_d``, ``objective`` each), the truth
+        (``true_rho_a``, ``true_rho_d``), ``time_s``, and the errors of :func:`score`
+        (degrees): ``err_a_deg``, ``err_d_deg`` and their maximum ``err_deg``, all None
+        for a failed estimate.
+    """
+    s = score(result, truth, fu, time_s)
+    row = {"success": bool(result.success), "ambiguous": bool(result.ambiguous),
+           "reason": result.reason, "time_s": time_s, "n_minima": len(result.minima),
+           "rho_a": result.rho_a, "rho_d": result.rho_d,
+           "true_rho_a": truth[0], "true_rho_d": truth[1],
+           "minima": [{"rho_a": m.rho_a, "rho_d": m.rho_d, "objective": m.objective}
+                      for m in result.minima]}
+    if result.success:
+        row.update(err_a_deg=s.err_a, err_d_deg=s.err_d, err_deg=max(s.err_a, s.err_d))
+    else:
+        row.update(err_a_deg=None, err_d_deg=None, err_deg=None)
+    return row
+
+
+def row_summary(rows, within_deg: float = 2.0) -> dict:
+    """Statistics of :func:`scored_row` rows (view pairs), failures counted as 90 deg.
+
+    Returns
+    -------
+    dict
+        ``n_pairs``, ``n_failed``, ``n_ambiguous``; ``median_deg``, ``p75_deg`` and
+        ``max_deg`` over every row, a failed one counting as :data:`FAILURE_DEG`;
+        ``median_successful_deg`` over the successful ones; ``n_within_<within_deg>deg``
+        (``n_within_2deg`` by default), the successful rows within ``within_deg``;
+        ``median_time_s``. The statistics are None without rows.
+    """
+    err = np.array([r["err_deg"] for r in rows if r["err_deg"] is not None])
+    failed = sum(not r["success"] for r in rows)
+    err_all = np.concatenate([err, np.full(failed, FAILURE_DEG)])
+    return {"n_pairs": len(rows), "n_failed": failed,
+            "n_ambiguous": sum(r["ambiguous"] for r in rows),
+            "median_deg": float(np.median(err_all)) if len(err_all) else None,
+            "median_successful_deg": float(np.median(err)) if len(err) else None,
+            "p75_deg": float(np.percentile(err_all, 75)) if len(err_all) else None,
+            "max_deg": float(np.max(err_all)) if len(err_all) else None,
+            f"n_within_{within_deg:g}deg": int(np.sum(err <= within_deg)),
+            "median_time_s": float(np.median([r["time_s"] for r in rows]))}
