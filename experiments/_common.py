@@ -59,6 +59,7 @@ __all__ = [
     "finite",
     "make_parser",
     "plt",
+    "print_table",
     "read_json",
     "run",
     "run_scenarios",
@@ -174,6 +175,28 @@ def save_figure(fig, out: Path, stem: str, *, pdf: bool = True) -> list[Path]:
 def finite(values) -> np.ndarray:
     """``values`` as a float array (``None`` from JSON becomes NaN)."""
     return np.array([np.nan if v is None else v for v in np.ravel(values)], dtype=float)
+
+
+def print_table(columns: dict[str, str], rows, title: str | None = None) -> None:
+    """Print ``rows`` (sequences of values) as an aligned text table.
+
+    ``columns`` maps each header to the format of its values (``"{:.3e}"``, ``"{}"``);
+    ``None`` prints as ``-``. The first column is aligned left, the others right.
+    """
+    fmts = list(columns.values())
+    cells = [["-" if v is None else f.format(v) for v, f in zip(row, fmts, strict=True)]
+             for row in rows]
+    widths = [max([len(h)] + [len(c[k]) for c in cells]) for k, h in enumerate(columns)]
+
+    def line(values) -> str:
+        return "  ".join(v.ljust(w) if k == 0 else v.rjust(w)
+                         for k, (v, w) in enumerate(zip(values, widths, strict=True)))
+
+    if title:
+        print(title)
+    print(line(list(columns)))
+    for c in cells:
+        print(line(c))
 
 
 def run(
