@@ -16,6 +16,8 @@ Stages (each a function, usable on its own)
         conic centre): the correspondence without the matching rule.
     :func:`contour_errors`
         How far contour points are from the exact conics.
+    :func:`view_margins`
+        How far the objects are from leaving the image, and from each other, at poses.
     :func:`perturb_points`, :func:`fit_splines`
         Gaussian noise on contour points; closed B-splines of one view
         (:func:`epiopt.contours.fit_closed_bspline`), errors naming the view and contour.
@@ -33,6 +35,7 @@ Pixels throughout; poses in the world frame of :mod:`epiopt.geometry`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -60,6 +63,7 @@ __all__ = [
     "scene_order",
     "two_view_contours",
     "two_view_splines",
+    "view_margins",
 ]
 
 #: Samples of each exact conic that the exact-source B-splines are fitted to.
@@ -246,6 +250,26 @@ def contour_errors(scene: Scene, pose: PlanarPose, points: Sequence[np.ndarray],
         d = conics[k].distance(p, signed=True)
         out.append([float(np.mean(d)), float(np.sqrt(np.mean(d * d)))])
     return out
+
+
+def view_margins(scene: Scene, poses: Sequence[PlanarPose]) -> dict:
+    """How far the objects are from leaving the image, and from each other, at each pose.
+
+    From :meth:`epiopt.scene.Scene.visibility` with no required margin: per pose,
+    ``margin_px``, the smallest distance of an object's contour (its bounding box) to
+    the image border, pixels (negative: outside); ``gap_px``, the smallest distance
+    between two objects' contours (``inf`` for one object; negative: overlapping); and
+    ``ok``, the scene's verdict that every object is in view and apart.
+    """
+    cam = scene.camera
+    margins, gaps, ok = [], [], []
+    for pose in poses:
+        vis = scene.visibility(pose, margin=0.0)
+        margins.append(min(min(v.bbox[0] + 0.5, cam.width - 0.5 - v.bbox[1], v.bbox[2] + 0.5,
+                               cam.height - 0.5 - v.bbox[3]) for v in vis.objects))
+        gaps.append(min(vis.gaps.values()) if vis.gaps else math.inf)
+        ok.append(vis.ok)
+    return {"margin_px": margins, "gap_px": gaps, "ok": ok}
 
 
 def perturb_points(points: Sequence[np.ndarray], sigma: float, rng: np.random.Generator,

@@ -10,6 +10,9 @@ r"""Typed records of a closed-loop run: why it ended, its camera frames, its res
 :class:`ServoResult`
     Everything a run recorded, with :meth:`ServoResult.to_dict` for JSON (strict: NaN
     and infinities become ``null``; angles in degrees where the keys say ``_deg``).
+:class:`FrameErrors`
+    The errors of a run's per-frame estimates against the exact epipoles its frames
+    carry: epipole directions and the measures ``m_s``, ``m_a``.
 """
 
 from __future__ import annotations
@@ -20,10 +23,10 @@ from enum import Enum
 
 import numpy as np
 
-from .geometry import PlanarPose
+from .geometry import PlanarPose, epipole_direction_deg
 from .jsonio import json_float, to_jsonable
 
-__all__ = ["Frame", "ServoResult", "StopKind"]
+__all__ = ["Frame", "FrameErrors", "ServoResult", "StopKind"]
 
 
 class StopKind(str, Enum):
@@ -256,3 +259,54 @@ class ServoResult:
             }
             d["frame_log"] = [f.to_dict() for f in self.frames]
         return d
+
+
+@dataclass(frozen=True)
+class FrameErrors:
+    """The errors of a run's per-frame estimates against the exact epipoles.
+
+    Made from the run's :class:`Frame` records (:meth:`from_frames`), which carry the
+    exact pair of :func:`epiopt.geometry.inverse_displacements` at each frame pose.
+
+    Attributes
+    ----------
+    t : (n,) float
+        Frame times, seconds.
+    rho_exact, rho_estimated : (n, 2) float
+        Exact and measured ``(rho_a, rho_d)``, 1/pixel (NaN for a failed frame).
+    direction_error_deg : (n, 2) float
+        Estimated minus exact epipole direction per view
+        (:func:`epiopt.geometry.epipole_direction_deg`), degrees.
+    m_s_error_deg, m_a_error_deg : (n,) float
+        ``fu`` times the errors of ``m_s = rho_a - rho_d`` and ``m_a = rho_a + rho_d``, in
+        degrees (near the goal ``fu m_s`` is the heading error in radians: this is the
+        heading equivalent of the error the angular laws see).
+    """
+
+    t: np.ndarray
+    rho_exact: np.ndarray
+    rho_estimated: np.ndarray
+    direction_error_deg: np.ndarray
+    m_s_error_deg: np.ndarray
+    m_a_error_deg: np.ndarray
+
+    @classmethod
+    def from_frames(cls, frames, fu: float) -> FrameErrors:
+        """The errors of ``frames`` (a run's :class:`Frame` list) for focal ``fu`` (pixels)."""
+        exact = np.array([f.rho_exact for f in frames], dtype=float).reshape(-1, 2)
+        est = np.array([f.rho for f in frames], dtype=float).reshape(-1, 2)
+        err = epipole_direction_deg(est, fu) - epipole_direction_deg(exact, fu)
+        ms = np.degrees(fu * ((est[:, 0] - est[:, 1]) - (exact[:, 0] - exact[:, 1])))
+        ma = np.degrees(fu * ((est[:, 0] + est[:, 1]) - (exact[:, 0] + exact[:, 1])))
+        return cls(np.array([f.t for f in frames], dtype=float), exact, est, err, ms, ma)
+
+    def to_dict(self, measures: bool = True) -> dict:
+        """Lists of the attributes (non-finite floats kept); ``measures=False`` leaves out
+        ``m_s_error_deg`` and ``m_a_error_deg``."""
+        out = {"t": self.t.tolist(), "rho_exact": self.rho_exact.tolist(),
+               "rho_estimated": self.rho_estimated.tolist(),
+               "direction_error_deg": self.direction_error_deg.tolist()}
+        if measures:
+            out.update(m_s_error_deg=self.m_s_error_deg.tolist(),
+                       m_a_error_deg=self.m_a_error_deg.tolist())
+        return out

@@ -52,9 +52,7 @@ __all__ = [
     "assert_close",
     "check",
     "check_converged",
-    "draw_circle",
     "draw_distances",
-    "draw_pose",
     "executor_from",
     "finite",
     "make_parser",
@@ -293,23 +291,6 @@ def run_scenarios(args, names, overrides: dict, desc: str) -> list[dict]:
     """:func:`simulate_scenario` of each shipped scenario in ``names`` with ``overrides``."""
     return sweep(args, simulate_scenario,
                  [{"scenario": name, "overrides": overrides} for name in names], desc)
-
-
-def draw_pose(ax, pose_deg, color, label=None, length: float = 0.15, **kw) -> None:
-    """A camera pose ``[x m, y m, alpha deg]`` as a dot and an arrow along its axis."""
-    x, y, a = pose_deg
-    ax.plot(x, y, "o", color=color, ms=6, zorder=5, label=label, **kw)
-    ax.annotate("", xy=(x + length * math.cos(math.radians(a)),
-                        y + length * math.sin(math.radians(a))),
-                xytext=(x, y), arrowprops={"arrowstyle": "->", "color": color, "lw": 1.4},
-                zorder=5)
-
-
-def draw_circle(ax, radius: float, centre=(0.0, 0.0), label: str | None = None) -> None:
-    """The circle of ``radius`` (m) about ``centre`` that the circular motions follow."""
-    phi = np.linspace(0, 2 * math.pi, 361)
-    ax.plot(centre[0] + radius * np.cos(phi), centre[1] + radius * np.sin(phi), color="0.75",
-            lw=0.8, ls="--", label=label)
 
 
 def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float,

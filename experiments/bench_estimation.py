@@ -108,12 +108,7 @@ import numpy as np
 from _common import check, finite, plt, run, save_figure
 
 from epiopt.configurations import DEFAULT_RANGES as RANGES
-from epiopt.configurations import (
-    Configuration,
-    accepts,
-    general_motion_poses,
-    make_configurations,
-)
+from epiopt.configurations import Configuration, accepts, general_motion_poses, make_configurations
 from epiopt.errors import EpioptError
 from epiopt.estimation import BUILD_COUNTS, EpipoleEstimator, grid_search
 from epiopt.estimation.accuracy import (

@@ -27,15 +27,15 @@ import numpy as np
 from _common import (
     check,
     check_converged,
-    draw_circle,
     draw_distances,
-    draw_pose,
     finite,
     plt,
     run,
     run_scenarios,
     save_figure,
 )
+
+from epiopt.plotting.servo import draw_circle, draw_pose
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig11", "paper": True, "order": 11, "figures": [

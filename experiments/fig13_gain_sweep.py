@@ -33,20 +33,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import (
-    check,
-    check_converged,
-    draw_circle,
-    draw_pose,
-    finite,
-    plt,
-    run,
-    save_figure,
-    simulate_scenario,
-    sweep,
-)
+from _common import check, check_converged, finite, plt, run, save_figure, simulate_scenario, sweep
 
 from epiopt.geometry import Camera, PlanarPose, inverse_displacements
+from epiopt.plotting.servo import draw_circle, draw_pose
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig13", "paper": True, "order": 13, "figures": [

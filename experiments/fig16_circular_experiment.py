@@ -1,46 +1,22 @@
 """Figs. 16-17: the circular-motion experiment (Section 6.1.1) re-enacted with camera images.
 
-Paper, Section 6.1.1: "The initial position of the camera-robot is rotated 60 deg about the
-center of a circular trajectory whose radius, equal to 1 m, is assumed to be known. The
-object is 0.8 m from the center of rotation." Only the football, with its upper epipolar
-tangent; images at "about 2.5 frames/s", robot moved by Eq. (15)-(16) with
-``lambda = 20`` (pixel rad)/s. "After about 20 s, the visual servoing algorithm leads the
-control variable in (16), practically to 0. The experiment stops with an error of a few
-degrees. Figure 17 shows the superimposed final and desired apparent contours." The
-paper blames the steady-state error on the proportional law and suggests a
-proportional-integral action.
+The run is the shipped scenario ``exp_circular_known`` (football only, fu = 400 px
+assumed, 2.5 frames/s, Eq. (15)-(16) with ``lambda = 20`` pixel rad/s, 300 s): every frame
+renders the image, extracts and fits the contour and estimates the epipole with the
+one-object symmetric estimator (Eq. (9)), :func:`epiopt.simulation.simulate` with
+``measurement = "image"``. Beside the paper's P law the PI variant runs (the integral
+gain of :func:`pi_gain`). The per-frame estimates are scored against the exact epipoles
+(:class:`epiopt.records.FrameErrors`); near the goal the heading error follows the
+closed form ``sin(theta/2) = sin(theta_0/2) exp(-lambda t / (2 fu))``.
 
-The run is the shipped scenario ``exp_circular_known`` (the football-only scene
-``circular``, fu = 400 px assumed, principal point (160, 120) px; start
-``(0.5, -0.866, 120 deg)``, goal ``(1, 0, 180 deg)``, 300 s). Each camera frame renders the
-image (:func:`epiopt.imaging.render`), extracts the contour, fits a closed B-spline and
-estimates the epipole with the one-object symmetric estimator (the paper's Eq. (9):
-on the circle ``rho_d = -rho_a``), then Eq. (16) is applied with a zero-order hold
-(:func:`epiopt.simulation.simulate`, ``measurement = "image"``). Beside the paper's P law
-the script runs the PI variant: ``lambda_i`` the largest integral gain whose
-linearised overshoot from the start is the heading tolerance (:func:`pi_gain`). In this
-model the robot follows its commands exactly, so the P law has no steady-state error
-(the plant integrates) and an integral action can only overshoot and slow the approach:
-the paper's steady-state error came from its robot, not from the law.
+Draws ``fig16.png`` (setup and trajectories from above, the control variable of Eq. (16),
+the heading error against the closed form) and ``fig17.png`` (final and desired contours
+superimposed, P and PI); the numbers go to ``data.json``.
 
-Time scale: the gain acts on pixel-valued measures; on the circle
-``rho_a = tan(theta/2) / fu`` and Eq. (16) gives exactly
-``sin(theta/2) = sin(theta_0/2) exp(-lambda t / (2 fu))`` (continuous time), a time
-constant ``2 fu / lambda = 40 s`` here: 60 deg -> 0.5 deg takes about 190 s, where the
-paper reports "about 20 s" on its robot (its gain units or focal length differ).
-
-Outputs: ``fig16.png`` (setup from above with the trajectory, the control variable of
-Eq. (16) and the heading error against the closed form), ``fig17.png`` (final and
-desired contours superimposed, extracted from images rendered at the final and
-desired poses, for the P and PI runs).
-
-Self-checks: every frame measured; the football fully in the image at every frame pose;
-the camera stays on the 1 m circle (Eq. (15), 1e-5 m); per-frame epipole directions
-from the images within 0.5 deg of the exact ones (:func:`epiopt.geometry.inverse_displacements`)
-from t = 1 s on (before, the start view is the mirror image of the desired one in the
-shipped scene, and Eq. (9) with one object is undetermined: see ``CHECK_FROM_S``);
-the heading error decays at the closed-form rate ``lambda / (2 fu)`` within 2 %; full
-mode: the P run converged, final error <= 1 cm and <= 0.5 deg.
+Self-checks (P law): every frame measured; the football in the image at every frame; the
+camera on the 1 m circle (1e-5 m); epipole directions from the images within 0.5 deg of
+the exact ones from t = 1 s on (``CHECK_FROM_S``); the heading error decays at
+``lambda / (2 fu)`` within 2 %; full mode: converged within 1 cm and 0.5 deg.
 """
 
 from __future__ import annotations
@@ -48,19 +24,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import (
-    check,
-    draw_pose,
-    executor_from,
-    finite,
-    plt,
-    run,
-    save_figure,
-    simulate_law,
-)
+from _common import check, executor_from, finite, plt, run, save_figure, simulate_law
 
 from epiopt.parallel import parallel_map
+from epiopt.pipeline import view_margins
 from epiopt.plotting.lines import draw_footprint
+from epiopt.plotting.servo import draw_circle, draw_headings, draw_pose
+from epiopt.records import FrameErrors
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig16", "paper": True, "order": 16, "figures": [
@@ -86,22 +56,6 @@ QUICK_DURATION_S = 60.0
 RATE_FIT_DEG = (1.0, 55.0)
 
 
-def frame_errors(scenario, frames) -> dict:
-    """Exact ``(rho_a, rho_d)`` at each frame pose and the estimates' direction errors.
-
-    ``frames``: the run's :class:`epiopt.simulation.Frame` records (the loop stores the
-    exact pair of :func:`epiopt.geometry.inverse_displacements` at each frame pose).
-    """
-    from epiopt.geometry import epipole_direction_deg
-
-    fu = scenario.camera.fu
-    exact = np.array([f.rho_exact for f in frames], dtype=float).reshape(-1, 2)
-    est = np.array([f.rho for f in frames], dtype=float).reshape(-1, 2)
-    err = epipole_direction_deg(est, fu) - epipole_direction_deg(exact, fu)
-    return {"t": [f.t for f in frames], "rho_exact": exact.tolist(),
-            "rho_estimated": est.tolist(), "direction_error_deg": err.tolist()}
-
-
 def view_contours(scenario, pose) -> dict:
     """Contours (render + extract, as the loop does) and exact conic samples at a pose."""
     from epiopt.imaging import extract_contours, render
@@ -114,24 +68,17 @@ def view_contours(scenario, pose) -> dict:
             "conics": [c.sample(180).tolist() for c in conics]}
 
 
-def visibility_margins(scenario, poses) -> list[float]:
-    """Smallest distance (px) of the objects' contours to the image border per pose."""
-    cam = scenario.camera
-    out = []
-    for pose in poses:
-        vis = scenario.scene.visibility(pose, margin=0.0)
-        m = min(min(v.bbox[0] + 0.5, cam.width - 0.5 - v.bbox[1], v.bbox[2] + 0.5,
-                    cam.height - 0.5 - v.bbox[3]) for v in vis.objects)
-        out.append(m if vis.ok else -abs(m) - 1.0)
-    return out
-
-
 def run_law(item: dict) -> dict:
     """One run of the experiment in the image loop (picklable work item)."""
     from epiopt.geometry import PlanarPose
+
     scenario, res, out = simulate_law(SCENARIO, item)
-    out["frame_errors"] = frame_errors(scenario, res.frames)
-    out["visibility_margin_px"] = visibility_margins(scenario, [f.pose for f in res.frames])
+    out["frame_errors"] = FrameErrors.from_frames(res.frames, scenario.camera.fu).to_dict(
+        measures=False)
+    vis = view_margins(scenario.scene, [f.pose for f in res.frames])
+    # a pose where the scene is not in view counts as a negative margin
+    out["visibility_margin_px"] = [m if ok else -abs(m) - 1.0
+                                   for m, ok in zip(vis["margin_px"], vis["ok"], strict=True)]
     out["final_view"] = view_contours(scenario, PlanarPose(*res.final_pose))
     return out
 
@@ -210,10 +157,7 @@ def plot(data: dict, out) -> None:
     fig = plt.figure(figsize=(11, 4.4), constrained_layout=True)
     gs = fig.add_gridspec(2, 2, width_ratios=[1.0, 1.25])
     ax = fig.add_subplot(gs[:, 0])
-    phi = np.linspace(0, 2 * math.pi, 361)
-    R = sc["radius_m"]
-    ax.plot(R * np.cos(phi), R * np.sin(phi), color="0.75", lw=0.8, ls="--",
-            label="circle, r = 1 m")
+    draw_circle(ax, sc["radius_m"], label="circle, r = 1 m")
     draw_footprint(ax, data["object"]["footprint"], data["object"]["name"])
     ax.plot(0, 0, "+", color="0.3")
     for law, r in runs.items():
@@ -222,11 +166,8 @@ def plot(data: dict, out) -> None:
                 label=f"{law} law")
         if law == "P":
             frames = r["frame_log"]
-            for f in frames[:: max(1, len(frames) // 12)]:
-                x, y, a = f["pose_deg"]
-                ax.annotate("", xy=(x + 0.12 * math.cos(math.radians(a)),
-                                    y + 0.12 * math.sin(math.radians(a))), xytext=(x, y),
-                            arrowprops={"arrowstyle": "->", "color": "0.45", "lw": 0.7})
+            draw_headings(ax, [f["pose_deg"] for f in frames[:: max(1, len(frames) // 12)]],
+                          "0.45")
     draw_pose(ax, sc["initial"], "k", "start")
     draw_pose(ax, sc["desired"], "#CC79A7", "goal")
     ax.set_aspect("equal")

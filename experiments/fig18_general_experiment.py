@@ -1,56 +1,28 @@
 """Figs. 19-22: the general-motion experiment (Section 6.1.2) re-enacted with camera images.
 
-Paper, Section 6.1.2: "The initial position of the camera-robot is rotated 60 deg about the
-center of the circular trajectory whose radius is equal to 1 m and translated 1 m along
-the optical axis." Both objects, the football and the sphere; the correspondence by "a
-simple procedure"; the epipoles from all four pairs of tangents (Eq. (11), two unknowns).
-First a translation along the optical axis by Eq. (13) with ``lambda = 30`` (pixel m)/s,
-then the unknown-radius law of Section 5.2 with ``lambda_r = 50`` (pixel m)/s,
-``lambda_a = 10`` (pixel rad)/s, ``r_hat0 = 2`` m, ``psi_0 = 0``. Fig. 19: "the active
-contours of the two objects and the tangents obtained for displacements w and w' which
-minimize the cost function in (11) at a certain sampling time", in the actual and the
-desired view; Fig. 20: positions during the translation; Fig. 21: positions while tracking
-the circle; Fig. 22: "the optical axis orientation measured at seven sampling times"
-(first four in 22a, last three in 22b).
+The run is the shipped scenario ``exp_general_motion`` (football and sphere, fu = 400 px
+assumed, 2.5 frames/s, 300 s, ``measurement = "image"``): a translation along the optical
+axis by Eq. (13) (``lambda = 30`` pixel m/s), then the unknown-radius law (``lambda_r =
+50``, ``lambda_a = 10``, ``r_hat0 = 2`` m), both epipoles estimated from the four
+tangents of the two objects at every frame. Beside the P laws the PI variant of the
+``psi`` law runs (the integral gain of :func:`pi_gain`; ``--quick``: P only). The
+per-frame estimates are scored against the exact epipoles
+(:class:`epiopt.records.FrameErrors`), the objects' distance to the image border and to
+each other recorded (:func:`epiopt.pipeline.view_margins`). Fig. 19 re-runs the pipeline
+on the images of the frame 5 s after the switch to the circular phase (the loop does not
+keep contours or tangents).
 
-The run is the shipped scenario ``exp_general_motion`` (the package's default scene:
-football and sphere, fu = 400 px assumed, principal point (160, 120) px; start
-``(1, -1.732, 120 deg)``, goal ``(1, 0, 180 deg)``, 300 s, ``measurement = "image"``:
-render, extract, match by left-to-right order, fit closed B-splines, estimate both
-epipoles with :class:`epiopt.estimation.EpipoleEstimator`, apply the laws with a
-zero-order hold at 2.5 frames/s, :func:`epiopt.simulation.simulate`). Beside the P laws
-the script runs the PI variant of the ``psi`` law: ``lambda_i`` the largest integral
-gain whose linearised overshoot from the start is the heading tolerance (:func:`pi_gain`;
-with a larger one, critical damping for instance, the overshoot of 8 deg past the goal
-takes the football out of the image).
+Draws ``fig19.png`` (views, contours and the four epipolar tangents), ``fig20.png``
+(positions during the translation), ``fig21.png`` (on the circle, radius estimate and
+heading error) and ``fig22.png`` (optical axes at seven sampling times); the numbers go
+to ``data.json``.
 
-Fig. 19 re-runs the pipeline (render both views, extract, match, fit, cold-started
-estimator) on the images of the frame 5 s after the switch to the circular phase: the
-loop records each frame's pose and estimate but not its contours or tangents.
-
-Time scale: the gains act on pixel-valued measures; near the goal the ``psi`` law of
-Eq. (19) decays with the rate ``lambda_a / fu``, a time constant of 40 s with
-fu = 400 px; the paper's robot and camera are not modelled (it reports a few degrees of
-final error).
-
-Accuracy of the estimates along the run (against
-:func:`epiopt.geometry.inverse_displacements` at each frame pose): the law of the
-circular phase uses ``m_s = rho_a - rho_d``, which the images give to a heading
-equivalent ``fu |dm_s|`` of a fraction of a degree at every frame; ``m_a = rho_a + rho_d``
-and the epipole directions themselves become poorly determined near the goal, where the
-two views nearly coincide and any common epipole ``e_a = e_d`` fits them (the
-uncalibrated two-object estimate; errors of the directions grow to about 10 deg while
-``m_s`` stays accurate). ``m_a`` only feeds the translation and the radius law, whose
-smoothed ``sign(m_s)`` factor vanishes near the goal.
-
-Self-checks: every frame measured; both objects fully in the image and apart at every
-frame pose; the translation stays on the initial optical axis and ends within 1 cm of
-the circle (``|m_a| <= 1e-3 |m_s|``); during the translation the epipole directions
-from the images within 1 deg of the exact ones in both views; at every frame the
-heading equivalent of the ``m_s`` error within 1 deg; the Fig. 19 estimate within
-0.5 deg of the exact epipoles; the heading errors at the seven Fig. 22 frames decrease;
-full mode: the P run converged, final error <= 1 cm and <= 0.5 deg, radius estimate
-within 2 cm of the final distance to the centre.
+Self-checks (P law): every frame measured; both objects in the image and apart at every
+frame; the translation on the initial optical axis, ending within 1 cm of the circle;
+during it the epipole directions within 1 deg; at every frame the heading equivalent of
+the ``m_s`` error within 1 deg; the Fig. 19 estimate within 0.5 deg; the heading errors
+at the Fig. 22 frames decreasing; full mode: converged within 1 cm and 0.5 deg, the
+radius estimate within 2 cm of the final distance to the centre.
 """
 
 from __future__ import annotations
@@ -58,20 +30,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import (
-    check,
-    draw_pose,
-    executor_from,
-    finite,
-    plt,
-    run,
-    save_figure,
-    simulate_law,
-)
+from _common import check, executor_from, finite, plt, run, save_figure, simulate_law
 
 from epiopt.geometry import epipole_direction_deg
 from epiopt.parallel import parallel_map
-from epiopt.plotting.lines import draw_footprint, image_box, tangent_segment
+from epiopt.pipeline import view_margins
+from epiopt.plotting.lines import draw_footprint, image_box, tangent_segments
+from epiopt.plotting.servo import draw_circle, draw_headings, draw_pose
+from epiopt.records import FrameErrors
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig18", "paper": True, "order": 19, "figures": [
@@ -94,59 +60,6 @@ FIG19_AFTER_SWITCH_S = 5.0
 FIG22_FRACTIONS = (0.0, 1 / 32, 1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0)
 
 
-def frame_errors(scenario, frames) -> dict:
-    """Exact ``(rho_a, rho_d)`` at each frame pose and the estimates' errors.
-
-    ``frames``: the run's :class:`epiopt.simulation.Frame` records (the loop stores the
-    exact pair of :func:`epiopt.geometry.inverse_displacements` at each frame pose).
-    ``direction_error_deg``: estimated minus exact epipole directions (from the optical
-    axis), per view; ``m_s_error_deg``, ``m_a_error_deg``: ``fu`` times the errors of
-    ``m_s`` and ``m_a`` in degrees (near the goal ``fu m_s`` is the heading error, rad).
-    """
-    cam = scenario.camera
-    exact = np.array([f.rho_exact for f in frames], dtype=float).reshape(-1, 2)
-    est = np.array([f.rho for f in frames], dtype=float).reshape(-1, 2)
-    err = epipole_direction_deg(est, cam.fu) - epipole_direction_deg(exact, cam.fu)
-    ms = np.degrees(cam.fu * ((est[:, 0] - est[:, 1]) - (exact[:, 0] - exact[:, 1])))
-    ma = np.degrees(cam.fu * ((est[:, 0] + est[:, 1]) - (exact[:, 0] + exact[:, 1])))
-    return {"t": [f.t for f in frames], "rho_exact": exact.tolist(),
-            "rho_estimated": est.tolist(), "direction_error_deg": err.tolist(),
-            "m_s_error_deg": ms.tolist(), "m_a_error_deg": ma.tolist()}
-
-
-def visibility(scenario, poses) -> dict:
-    """Per pose: smallest contour distance to the image border and between objects (px)."""
-    cam = scenario.camera
-    margins, gaps, ok = [], [], []
-    for pose in poses:
-        vis = scenario.scene.visibility(pose, margin=0.0)
-        margins.append(min(min(v.bbox[0] + 0.5, cam.width - 0.5 - v.bbox[1], v.bbox[2] + 0.5,
-                               cam.height - 0.5 - v.bbox[3]) for v in vis.objects))
-        gaps.append(min(vis.gaps.values()) if vis.gaps else math.inf)
-        ok.append(vis.ok)
-    return {"margin_px": margins, "gap_px": gaps, "ok": ok}
-
-
-def tangent_segments(spline, s_pair, rho: float, pp, width: int,
-                     height: int | None = None) -> list[list[float]]:
-    """The two epipolar tangent lines of one contour, clipped to the image.
-
-    Each line passes through its tangency point ``x(s)`` and the horizon epipole
-    ``e = (1, 0, rho)`` (:func:`epiopt.plotting.lines.tangent_segment`); per line
-    ``[u0, v0, u1, v1, x_u, x_v]``: the end points in the ``width x height`` image
-    (``height`` defaults to ``2 v0``; NaN end points when the line misses it) and the
-    tangency point, pixels.
-    """
-    box = image_box(width, 2.0 * pp[1] if height is None else height)
-    out = []
-    for s in np.asarray(s_pair, dtype=float):
-        x = spline.evaluate(float(s))
-        seg = tangent_segment(rho, x, pp, box)
-        ends = [math.nan] * 4 if seg is None else seg.ravel().tolist()
-        out.append([*ends, float(x[0]), float(x[1])])
-    return out
-
-
 def fig19_views(scenario, pose_deg) -> dict:
     """Re-run the vision pipeline on one frame: images, splines, estimate, tangents."""
     from epiopt.estimation import EpipoleEstimator
@@ -161,13 +74,14 @@ def fig19_views(scenario, pose_deg) -> dict:
     (img_a, img_d), sa, sd = views.images, views.splines_a, views.splines_d
     est = EpipoleEstimator(len(scene.objects), **p.estimator).solve(sa, sd, cam.principal_point)
     exact = inverse_displacements(cam, pose, p.desired)
+    box = image_box(cam.width, 2.0 * cam.principal_point[1])
     views = {}
     for key, img, splines, rho, s in (("a", img_a, sa, est.rho_a, est.tangents["a"]),
                                       ("d", img_d, sd, est.rho_d, est.tangents["d"])):
         views[key] = {
             "image": np.round(255 * img).astype(np.uint8).tolist(),
             "splines": [sp.sample(200).tolist() for sp in splines],
-            "tangents": [tangent_segments(sp, s[k], rho, cam.principal_point, cam.width)
+            "tangents": [tangent_segments(sp, s[k], rho, cam.principal_point, box)
                          for k, sp in enumerate(splines)],
         }
     err = (epipole_direction_deg([est.rho_a, est.rho_d], cam.fu)
@@ -179,8 +93,8 @@ def fig19_views(scenario, pose_deg) -> dict:
 def run_law(item: dict) -> dict:
     """One run of the experiment in the image loop (picklable work item)."""
     scenario, res, out = simulate_law(SCENARIO, item)
-    out["frame_errors"] = frame_errors(scenario, res.frames)
-    out["visibility"] = visibility(scenario, [f.pose for f in res.frames])
+    out["frame_errors"] = FrameErrors.from_frames(res.frames, scenario.camera.fu).to_dict()
+    out["visibility"] = view_margins(scenario.scene, [f.pose for f in res.frames])
     if item["law"] == "P":
         frames = res.frames
         t19 = (res.phase_switch_s or 0.0) + FIG19_AFTER_SWITCH_S
@@ -264,27 +178,15 @@ def compute(args) -> dict:
 
 
 # ------------------------------------------------------------------------------ plots
-def _scene_from_above(ax, data, *, circle=True):
+def _scene_from_above(ax, data):
     sc = data["scenario"]
-    if circle:
-        phi = np.linspace(0, 2 * math.pi, 361)
-        R = sc["radius_m"]
-        ax.plot(R * np.cos(phi), R * np.sin(phi), color="0.75", lw=0.8, ls="--")
+    draw_circle(ax, sc["radius_m"])
     for obj in data["objects"]:
         draw_footprint(ax, obj["footprint"])
     ax.plot(*sc["centre"], "+", color="0.3")
     ax.set_aspect("equal")
     ax.set_xlabel("X (m)")
     ax.set_ylabel("Y (m)")
-
-
-def _poses(ax, frames, color, every=1, length=0.12):
-    for f in frames[::every]:
-        x, y, a = f["pose_deg"]
-        ax.plot(x, y, "o", color=color, ms=2.5)
-        ax.annotate("", xy=(x + length * math.cos(math.radians(a)),
-                            y + length * math.sin(math.radians(a))), xytext=(x, y),
-                    arrowprops={"arrowstyle": "->", "color": color, "lw": 0.7})
 
 
 def plot(data: dict, out) -> None:
@@ -335,7 +237,8 @@ def plot(data: dict, out) -> None:
     # Fig. 20: positions during the translation
     fig, ax = plt.subplots(figsize=(5.6, 5.2), constrained_layout=True)
     _scene_from_above(ax, data)
-    _poses(ax, trans, "#0072B2", every=max(1, len(trans) // 25))
+    draw_headings(ax, [f["pose_deg"] for f in trans[::max(1, len(trans) // 25)]], "#0072B2",
+                  dots=True)
     draw_pose(ax, sc["initial"], "k", "start $c_a$")
     if circ:
         draw_pose(ax, circ[0]["pose_deg"], "#009E73", "end of translation $c_i$")
@@ -351,7 +254,8 @@ def plot(data: dict, out) -> None:
     fig, (ax, ax_r) = plt.subplots(1, 2, figsize=(10.5, 4.6), constrained_layout=True,
                                    gridspec_kw={"width_ratios": [1, 1.1]})
     _scene_from_above(ax, data)
-    _poses(ax, circ, "#009E73", every=max(1, len(circ) // 30))
+    draw_headings(ax, [f["pose_deg"] for f in circ[::max(1, len(circ) // 30)]], "#009E73",
+                  dots=True)
     if circ:
         draw_pose(ax, circ[0]["pose_deg"], "k", "$c_i$")
     draw_pose(ax, sc["desired"], "#CC79A7", "goal $c_d$")

@@ -12,8 +12,9 @@ homogeneous triple ``(a, b, c)`` with ``a u + b v + c = 0``.
     contour it is that contour's epipolar tangent.
 :func:`clip_line`
     The segment of a line inside a box (the image), or None.
-:func:`tangent_segment`
-    Both at once: the drawn segment of the epipolar tangent through a contour point.
+:func:`tangent_segment`, :func:`tangent_segments`
+    Both at once: the drawn segment of the epipolar tangent through a contour point;
+    the tangents of a B-spline contour at given parameters.
 :func:`image_box`
     The box of a ``width x height`` image.
 :func:`draw_footprint`
@@ -29,7 +30,8 @@ import math
 
 import numpy as np
 
-__all__ = ["clip_line", "draw_footprint", "epipolar_line", "image_box", "tangent_segment"]
+__all__ = ["clip_line", "draw_footprint", "epipolar_line", "image_box", "tangent_segment",
+           "tangent_segments"]
 
 
 def epipolar_line(rho: float, point, principal_point, *, centred: bool = False,
@@ -124,6 +126,27 @@ def tangent_segment(rho: float, point, principal_point, box) -> np.ndarray | Non
         End points ``(u, v)``, or None when the line misses the box.
     """
     return clip_line(epipolar_line(rho, point, principal_point), box)
+
+
+def tangent_segments(spline, params, rho: float, principal_point, box) -> list[list[float]]:
+    """The epipolar tangents of one contour at parameters ``params``, clipped to ``box``.
+
+    Each line passes through the tangency point ``x(s)`` of the B-spline ``spline`` and
+    the horizon epipole ``e = (1, 0, rho)`` (:func:`tangent_segment`).
+
+    Returns
+    -------
+    list of [u0, v0, u1, v1, x_u, x_v]
+        Per parameter ``s``: the end points inside the box (NaN when the line misses it)
+        and the tangency point, pixels.
+    """
+    out = []
+    for s in np.asarray(params, dtype=float):
+        x = spline.evaluate(float(s))
+        seg = tangent_segment(rho, x, principal_point, box)
+        ends = [math.nan] * 4 if seg is None else seg.ravel().tolist()
+        out.append([*ends, float(x[0]), float(x[1])])
+    return out
 
 
 def draw_footprint(ax, outline, name: str | None = None, *, color="0.8", ec="0.4",

@@ -7,6 +7,9 @@ r"""Drawings of a closed-loop run (:class:`epiopt.records.ServoResult`).
 :func:`animate_result`
     An animated GIF: the robot from above beside both camera views (the exact apparent
     contours, the horizon and the epipole, an arrow when it is outside the image).
+:func:`draw_pose`, :func:`draw_headings`, :func:`draw_circle`
+    The pieces of such drawings for a given Axes: a camera pose as a dot and an arrow,
+    the headings at a run's frames, the circle of a circular motion.
 
 matplotlib is imported inside the functions: importing this module does not need it.
 """
@@ -24,7 +27,7 @@ from ..records import ServoResult
 from ..scenario import NORMALISED_CAMERA, Scenario
 from .lines import draw_footprint
 
-__all__ = ["animate_result", "plot_trajectory"]
+__all__ = ["animate_result", "draw_circle", "draw_headings", "draw_pose", "plot_trajectory"]
 
 _PHASE_COLOURS = {"idle": "0.6", "translation": "#0072B2", "circular": "#D55E00",
                   "circular_unknown": "#009E73"}
@@ -33,6 +36,36 @@ _PHASE_COLOURS = {"idle": "0.6", "translation": "#0072B2", "circular": "#D55E00"
 def _arrow(ax, x, y, a, length, **kw):
     ax.annotate("", xy=(x + length * math.cos(a), y + length * math.sin(a)), xytext=(x, y),
                 arrowprops={"arrowstyle": "->", **kw})
+
+
+def draw_pose(ax, pose_deg, color, label=None, length: float = 0.15, **kw) -> None:
+    """A camera pose ``[x m, y m, alpha deg]`` as a dot and an arrow along its axis."""
+    x, y, a = pose_deg
+    ax.plot(x, y, "o", color=color, ms=6, zorder=5, label=label, **kw)
+    ax.annotate("", xy=(x + length * math.cos(math.radians(a)),
+                        y + length * math.sin(math.radians(a))),
+                xytext=(x, y), arrowprops={"arrowstyle": "->", "color": color, "lw": 1.4},
+                zorder=5)
+
+
+def draw_headings(ax, poses_deg, color, *, length: float = 0.12, dots: bool = False) -> None:
+    """Thin arrows of ``length`` (m) along the headings of poses ``[x m, y m, alpha deg]``.
+
+    With ``dots``, each pose also gets a small dot (drawn before its arrow).
+    """
+    for x, y, a in poses_deg:
+        if dots:
+            ax.plot(x, y, "o", color=color, ms=2.5)
+        ax.annotate("", xy=(x + length * math.cos(math.radians(a)),
+                            y + length * math.sin(math.radians(a))), xytext=(x, y),
+                    arrowprops={"arrowstyle": "->", "color": color, "lw": 0.7})
+
+
+def draw_circle(ax, radius: float, centre=(0.0, 0.0), label: str | None = None) -> None:
+    """The circle of ``radius`` (m) about ``centre`` that the circular motions follow."""
+    phi = np.linspace(0, 2 * math.pi, 361)
+    ax.plot(centre[0] + radius * np.cos(phi), centre[1] + radius * np.sin(phi), color="0.75",
+            lw=0.8, ls="--", label=label)
 
 
 def plot_trajectory(result: ServoResult, ax=None, *, scene=None, arrows: int = 30,
