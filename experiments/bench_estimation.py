@@ -1,100 +1,28 @@
 """Epipole estimation benchmark: accuracy and speed of the NLP, grid search and paper forms.
 
-Configurations (seeded; every range is in ``data.json["settings"]``)
-    Drawn by :func:`epiopt.configurations.make_configurations` (its docstring says how)
-    with its default ranges and the default scene's camera (320x240, fu = 400 px,
-    principal point (160, 120)). Set 'general': two rugby-ball-like prolate spheroids
-    along the desired camera's view (placement "view", 0.8 to 3 m from it). Set 'near',
-    on which the accuracy targets are checked: the same with both objects in the disc of
-    radius 0.5 m about ``o``, the point where both optical axes meet (placement "centre";
-    1.2-1.8 m from the cameras, larger in the image; acceptance about 2 %: most draws put
-    an object below the image). Why the targets are checked there, and what 'general'
-    shows: "Which set is checked", below. The symmetric set (for Eq. (9)): 'general' with
-    ``p = 1``. The set "paper-objects": 'general' with the paper's objects, a
-    football-like prolate spheroid and a sphere; it is reported, not checked.
-Why two non-spherical objects
-    The issue's targets are for "random general-case configurations with two objects";
-    a sphere gives only one condition on the epipoles, so the paper's football + sphere
-    is, uncalibrated, just determined: :data:`OBJECT_SETS_WHY` (also in data.json) has
-    the argument and the numbers. The object sizes are those of balls a user would put
-    down; nothing is chosen per configuration.
-Which set is checked (changed in session 2, after the analysis below)
-    With two objects and the focal length unknown, the four label equations determine
-    the three unknowns ``(rho_a, rho_d, kappa)`` with one equation to spare, and the
-    weakly determined direction is the focal length (an uncalibrated estimate implies
-    one, :func:`epiopt.estimation.result.implied_focal`; the gross failures of the
-    'general' set are mostly minima with the focal length 5-20 % off). The accuracy is
-    then set by the geometry, not by the estimator: the study "what the contours allow"
-    propagates the label errors of the rendered contours, measured at the true
-    epipoles, through the linearised equations, and the NLP's errors match it (median
-    predicted vs obtained in summary.md). On 'general' (objects up to 3 m away, small in
-    the image) that prediction is itself above the 0.3 deg target, so no estimator
-    could meet the targets on those contours; on 'near' it is well below. The targets
-    are therefore checked on 'near' and 'general' is reported beside it, with the
-    calibrated variant (which meets the targets on both).
-What limits the uncalibrated image accuracy
-    The label error of the outer tangents of the rendered contours against the exact
-    conics is about 0.007 px (median |error|; RMS 0.011 px), whatever the number of
-    control points from 16 to 48 (it is the sub-pixel edge accuracy, not the spline),
-    and the uncalibrated label equations amplify it by the median sensitivity of the
-    configurations (about 120 deg/px for two rugby balls, far more in the tail): the
-    expected median error is about 0.007 x 120 = 0.9 deg. The calibrated variant
-    (about 10 deg/px) meets the image targets.
-Error measure
-    :mod:`epiopt.estimation.accuracy`: the larger of the two cameras' baseline-angle
-    errors, degrees; a failed estimate counts as 90 deg, a gross failure is an error
-    above 5 deg (failures included).
-Contours (:mod:`epiopt.pipeline`)
-    "exact": the B-spline with 48 control points least-squares fitted to 512 samples of
-    the exact conic (residual about 1e-5 px; 32 control points, used until session 2,
-    leave about 1e-4 px, enough for a median of 0.003 deg on the 'near' set, where
-    the objects are larger in the image; with the package's automatic number of
-    control points, 12 here at its 0.02 px target, the error floor of the
-    uncalibrated NLP is degrees, see below). "image": the scene rendered at 320x240
-    (supersample 4, no noise), contours extracted with sub-pixel edges, paired with the
-    objects through the scene (``order="scene"``; whether the left-to-right rule agrees
-    is recorded) and fitted with the automatic number of control points.
-Methods
-    ``nlp``: the package's default, the uncalibrated general case
-    (``EpipoleEstimator(2)``, cold multi-start); ``nlp-cal``: the same with the focal
-    length known (``calibrated=True``); ``grid``: :func:`epiopt.estimation.grid_search`
-    at its default resolution 0.25 deg; ``paper-eq11``: the paper's Eq. (11) form; on
-    the symmetric set ``nlp-sym`` (the default form with ``p = 1``) and ``paper-eq9``.
-    The targets are checked for ``nlp`` (:data:`TARGET_METHOD`).
-Conditioning
-    For each configuration the linearised sensitivity of the epipole directions to the
-    tangent labels, degrees per pixel of label error, and the first-order error the
-    rendered contours cause (:mod:`epiopt.estimation.sensitivity`): properties of the
-    geometry and of the contours, not of an estimator.
-Studies
-    1. accuracy and failures of every method on the general set, exact and image;
-    2. the symmetric set: Eq. (9) against the default form;
-    3. grid search against the NLP on the same exact inputs: the grid's median error
-       and wall time as its resolution grows geometrically (16 to 1/32 deg), the NLP on
-       the same configurations; the grid's error at the NLP's wall time and the time
-       it needs to reach the NLP's median error, read off the curve (log-log
-       interpolation; a bound when the curve does not reach it);
-    4. error against contour-point noise (Gaussian, pixels) added to the extracted
-       image contours (and to the dense exact samples) before the fit;
-    5. warm start: the default scene from a camera on the paper's general-motion path
-       (1 m along the optical axis, then the 60 deg arc of the 1 m circle, approaching
-       the goal exponentially) at 2.5 frames/s, exact contours with 48 control points;
-       every frame warm-started from the previous estimate, and solved cold too;
-    6. approach to the goal: on the symmetric set the actual camera moves along the
-       circle to the desired one (theta from 30 to 0.01 deg: the epipoles go to
-       infinity); exact contours; every form.
-Self-checks (the targets)
-    on the set 'near': exact: median <= 0.01 deg, gross failures <= 1 %; image: median
-    <= 0.3 deg, 95th percentile <= 2 deg, gross failures <= 2 %; grid vs NLP (set
-    'general'): at the NLP's wall time the grid's median error >= 10x the NLP's, and the
-    grid needs >= 30x the NLP's time to reach the NLP's median error; warm-started solve
-    median <= 5 ms, cold multi-start median <= 50 ms. ``--quick`` (a few configurations,
-    for the test suite) checks only the exact-contour median: percentiles, failure rates
-    of 1 %, the image statistics and wall times mean nothing on a handful of
-    configurations run inside a loaded test suite. The full run checks everything.
+Seeded random two-object configurations (:func:`epiopt.configurations.make_configurations`,
+default ranges, the default scene's camera): set ``near`` (both objects within 0.5 m of
+the point where the optical axes meet; the accuracy targets are checked here), set
+``general`` (objects 0.8-3 m along the desired camera's view), ``symmetric`` (``p = 1``,
+for Eq. (9)) and ``paper-objects`` (the paper's football + sphere, reported only:
+:data:`OBJECT_SETS_WHY`). The studies are those of :mod:`epiopt.estimation.accuracy`:
+every method on exact and rendered contours (:func:`~epiopt.estimation.accuracy.accuracy_study`,
+with the label sensitivity and the first-order error the contours allow), the grid
+search at growing resolution against the NLP, the error against contour-point noise,
+warm starts along the paper's general-motion path and the approach to the goal. The
+error is the larger of the two cameras' baseline-angle errors (a failure counts as 90
+deg, gross is above 5 deg). Methods: ``nlp`` (the default, checked), ``nlp-cal``,
+``grid``, ``paper-eq11``, ``nlp-sym``, ``paper-eq9``.
 
-Run: ``python experiments/bench_estimation.py [--out figures/bench_estimation]`` (about
-six and a half minutes on two cores; writes data.json, summary.md and four figures).
+Writes ``data.json``, ``summary.md`` and four figures (grid vs NLP, error vs noise and
+conditioning, error near the goal, error distributions and speed).
+
+Self-checks (:data:`TARGETS`): on ``near``, exact median <= 0.01 deg and gross <= 1 %;
+image median <= 0.3 deg, P95 <= 2 deg, gross <= 2 %; on ``general``, the grid's error at
+the NLP's time >= 10x the NLP's and its time to the NLP's error >= 30x; warm solve
+median <= 5 ms, cold <= 50 ms. ``--quick`` checks only the exact median.
+
+    python experiments/bench_estimation.py [--out figures/bench_estimation]   (~6.5 min)
 """
 
 from __future__ import annotations
@@ -108,27 +36,30 @@ import numpy as np
 from _common import check, finite, plt, run, save_figure
 
 from epiopt.configurations import DEFAULT_RANGES as RANGES
-from epiopt.configurations import Configuration, accepts, general_motion_poses, make_configurations
-from epiopt.errors import EpioptError
-from epiopt.estimation import BUILD_COUNTS, EpipoleEstimator, grid_search
+from epiopt.configurations import general_motion_poses, make_configurations
+from epiopt.estimation import BUILD_COUNTS
 from epiopt.estimation.accuracy import (
+    APPROACH_METHODS,
+    EXACT_N_CTRL,
     FAILURE_DEG,
+    GRID_RESOLUTION_DEG,
     GROSS_DEG,
-    Score,
+    NOISE_CURVES,
+    accuracy_study,
+    approach_study,
     error_summary,
-    failed_score,
-    timed_score,
+    grid_study,
+    grid_vs_nlp,
+    noise_growth,
+    noise_study,
+    percentiles,
+    study_estimators,
+    warm_start_study,
+    warm_up,
 )
-from epiopt.estimation.sensitivity import first_order_error, label_jacobian, label_sensitivity
-from epiopt.geometry import PlanarPose, circular_pose, inverse_displacements
-from epiopt.pipeline import (
-    EXACT_SAMPLES,
-    contour_errors,
-    exact_points,
-    fit_splines,
-    two_view_contours,
-)
-from epiopt.scene import Scene, default_scene, paper_poses
+from epiopt.geometry import PlanarPose
+from epiopt.pipeline import EXACT_SAMPLES
+from epiopt.scene import default_scene
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "bench_estimation", "paper": False, "order": 30, "figures": [
@@ -154,8 +85,6 @@ OBJECT_SETS_WHY = (
     "choice, 24, 32, 48). Two non-spherical ellipsoids give 4 label equations for 3 "
     "unknowns. The football + sphere set is kept, reported but not checked "
     "('paper-objects'), so that the degeneracy stays visible.")
-EXACT_N_CTRL = 48
-GRID_DEFAULT_RES = 0.25
 GRID_RESOLUTIONS = (16.0, 8.0, 4.0, 2.0, 1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125)
 GRID_RESOLUTIONS_QUICK = (8.0, 4.0, 2.0, 1.0, 0.5, 0.25)
 NOISE_PX = (0.0, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
@@ -169,7 +98,6 @@ GENERAL_METHODS = ("nlp", "nlp-cal", "grid", "paper-eq11")
 NEAR_METHODS = ("nlp", "nlp-cal")
 PAPER_OBJECT_METHODS = ("nlp", "nlp-cal")
 SYMMETRIC_METHODS = ("nlp", "nlp-sym", "paper-eq9")
-APPROACH_METHODS = ("nlp", "nlp-sym", "paper-eq9", "paper-eq11")
 #: The method whose numbers are checked against the targets (the package's default).
 TARGET_METHOD = "nlp"
 #: The set on which the accuracy targets are checked (see the module docstring).
@@ -196,301 +124,10 @@ AT_LEAST = ("grid_error_ratio_at_equal_time", "grid_time_ratio_to_nlp_accuracy")
 QUICK_CHECKED = ("exact_median_deg",)
 
 
-# ----------------------------------------------------------------------------- contours
-def exact_splines(scene: Scene, pose: PlanarPose) -> list:
-    """The B-splines with EXACT_N_CTRL control points of one exact view."""
-    return fit_splines(exact_points(scene, pose), EXACT_N_CTRL)
-
-
-def _collect(scores: list[Score]) -> dict:
-    keys = ("err_a", "err_d", "err", "success", "time_s", "ambiguous", "reason", "n_starts",
-            "n_minima", "truth_in_minima")
-    return {k: [getattr(r, k) for r in scores] for k in keys}
-
-
-# ----------------------------------------------------------------------------- studies
-def _estimators() -> dict:
-    return {
-        "nlp": EpipoleEstimator(2),
-        "nlp-cal": EpipoleEstimator(2, calibrated=True),
-        "paper-eq11": EpipoleEstimator(2, method="paper"),
-        "nlp-sym": EpipoleEstimator(2, symmetric=True),
-        "paper-eq9": EpipoleEstimator(2, method="paper", symmetric=True),
-    }
-
-
-def warm_up(ests, config: Configuration) -> None:
-    """One untimed solve per method, so that no timed solve includes building an NLP."""
-    cam = config.scene.camera
-    sa = exact_splines(config.scene, config.actual)
-    sd = exact_splines(config.scene, config.desired)
-    for m in (*ests, "grid"):
-        try:
-            res = _solver(ests, m, sa, sd, cam)()
-            if m == "nlp" and res.success:
-                ests[m].solve(sa, sd, cam.principal_point, warm_start=res)
-        except EpioptError:
-            pass
-
-
-def _solver(ests, method, sa, sd, cam):
-    """A no-argument call that runs ``method`` on the contours."""
-    pp = cam.principal_point
-    if method == "grid":
-        return lambda: grid_search(sa, sd, pp, resolution=GRID_DEFAULT_RES)
-    if method == "nlp-cal":
-        return lambda: ests["nlp-cal"].solve(sa, sd, pp, focal=cam.fu)
-    return lambda: ests[method].solve(sa, sd, pp)
-
-
-def study_accuracy(configs, methods, ests, bar, sensitivity: bool = False) -> dict:
-    """Every method on exact and image contours of every configuration."""
-    res = {"exact": {m: [] for m in methods}, "image": {m: [] for m in methods},
-           "image_contour_error_px": [], "image_n_ctrl": [], "order_rule_ok": []}
-    if sensitivity:
-        res["sensitivity_deg_per_px"] = {"nlp": [], "nlp-cal": []}
-        res["first_order_deg"] = {"nlp": [], "nlp-cal": []}
-    for c in configs:
-        cam = c.scene.camera
-        truth = inverse_displacements(cam, c.actual, c.desired)
-        jac = {}
-        if sensitivity:
-            for m in ("nlp", "nlp-cal"):
-                jac[m] = label_jacobian(c.scene, c.actual, c.desired,
-                                        calibrated=m == "nlp-cal")
-                res["sensitivity_deg_per_px"][m].append(label_sensitivity(jac[m]))
-        sa = exact_splines(c.scene, c.actual)
-        sd = exact_splines(c.scene, c.desired)
-        for m in methods:
-            res["exact"][m].append(timed_score(_solver(ests, m, sa, sd, cam), truth, cam.fu))
-        try:
-            # contours paired with the objects through the scene (known correspondence:
-            # the benchmark measures the estimate, not the matching); info["rule_agrees"]:
-            # whether the left-to-right rule of match_contours gives the same pairs
-            views = two_view_contours(c.scene, c.actual, c.desired, "image", order="scene")
-            fitted = views.fit()
-            ia, id_ = fitted.splines_a, fitted.splines_d
-        except EpioptError as exc:
-            for key in ("image_contour_error_px", "image_n_ctrl", "order_rule_ok"):
-                res[key].append(None)
-            if sensitivity:
-                for m in ("nlp", "nlp-cal"):
-                    res["first_order_deg"][m].append(math.nan)
-            for m in methods:
-                res["image"][m].append(failed_score(f"contours: {exc}"))
-        else:
-            res["image_contour_error_px"].append(
-                contour_errors(c.scene, c.actual, views.points_a)
-                + contour_errors(c.scene, c.desired, views.points_d))
-            res["image_n_ctrl"].append([s.n_ctrl for s in ia + id_])
-            res["order_rule_ok"].append(views.info["rule_agrees"])
-            if sensitivity:
-                for m in ("nlp", "nlp-cal"):
-                    res["first_order_deg"][m].append(first_order_error(jac[m], ia, id_))
-            for m in methods:
-                res["image"][m].append(timed_score(_solver(ests, m, ia, id_, cam), truth,
-                                                    cam.fu))
-        bar.update(1)
-    for src in ("exact", "image"):
-        res[src] = {m: _collect(v) for m, v in res[src].items()}
-    return res
-
-
-def study_grid(configs, resolutions, nlp_exact, bar) -> dict:
-    """Grid search at growing resolution on the exact contours, against the NLP."""
-    err = np.full((len(configs), len(resolutions)), np.nan)
-    tim = np.full_like(err, np.nan)
-    for i, c in enumerate(configs):
-        cam = c.scene.camera
-        truth = inverse_displacements(cam, c.actual, c.desired)
-        sa = exact_splines(c.scene, c.actual)
-        sd = exact_splines(c.scene, c.desired)
-        for j, res in enumerate(resolutions):
-            def solve(res=res, sa=sa, sd=sd, pp=cam.principal_point):
-                return grid_search(sa, sd, pp, resolution=res)
-            r = timed_score(solve, truth, cam.fu)
-            err[i, j], tim[i, j] = r.err, r.time_s
-        bar.update(1)
-    n = len(configs)
-    return {"resolutions_deg": list(resolutions), "err": err, "time_s": tim,
-            "nlp_err": np.array(nlp_exact["err"][:n], float),
-            "nlp_time_s": np.array(nlp_exact["time_s"][:n], float)}
-
-
-NOISE_CURVES = (("image", "nlp"), ("image", "nlp-cal"), ("exact", "nlp"))
-
-
-def study_noise(configs, sigmas, ests, seed, bar) -> dict:
-    """Error against Gaussian contour-point noise (pixels) added before the fit."""
-    out = {"sigmas_px": list(sigmas)}
-    for src, m in NOISE_CURVES:
-        out[f"{src}/{m}"] = np.full((len(configs), len(sigmas)), FAILURE_DEG)
-    for i, c in enumerate(configs):
-        cam = c.scene.camera
-        truth = inverse_displacements(cam, c.actual, c.desired)
-        pts = {"exact": two_view_contours(c.scene, c.actual, c.desired, "exact")}
-        try:
-            pts["image"] = two_view_contours(c.scene, c.actual, c.desired, "image",
-                                             order="scene")
-        except EpioptError:
-            pts["image"] = None
-        for j, s in enumerate(sigmas):
-            for k, src in enumerate(("image", "exact")):
-                if pts[src] is None:
-                    continue
-                rng = np.random.default_rng([seed, i, j, k])
-                try:
-                    fitted = pts[src].fit(noise_px=s, rng=rng)
-                except EpioptError:
-                    continue
-                for src2, m in NOISE_CURVES:
-                    if src2 == src:
-                        r = timed_score(_solver(ests, m, fitted.splines_a, fitted.splines_d,
-                                                 cam), truth, cam.fu)
-                        out[f"{src}/{m}"][i, j] = r.err
-        bar.update(1)
-    return out
-
-
 def trajectory(n_frames: int | None) -> list[PlanarPose]:
     """The paper's general-motion path at FRAME_RATE_HZ (``n_frames`` of it, or all)."""
     return general_motion_poses(FRAME_RATE_HZ, translation_s=TRAJ_TRANSLATION_S,
                                 arc_s=TRAJ_ARC_S, arc_tau_s=TRAJ_ARC_TAU_S, n_frames=n_frames)
-
-
-def study_warm(est: EpipoleEstimator, n_frames, bar) -> dict:
-    """Warm-started solves along the trajectory, and cold solves of the same frames."""
-    scene = default_scene()
-    cam = scene.camera
-    pp = cam.principal_point
-    desired = paper_poses()["desired"]
-    sd = exact_splines(scene, desired)
-    poses = trajectory(n_frames)
-    frames = [exact_splines(scene, p) for p in poses]
-    r0 = est.solve(frames[0], sd, pp)  # warm-up, untimed: builds the warm solver
-    est.solve(frames[0], sd, pp, warm_start=r0)
-    rec = {k: [] for k in ("warm_time_s", "warm_err", "warm_used", "warm_success",
-                           "cold_time_s", "cold_err", "cold_success", "cold_ambiguous",
-                           "dist_to_goal_m")}
-    prev = None
-    for pose, sa in zip(poses, frames):
-        truth = inverse_displacements(cam, pose, desired)
-        if prev is not None and prev.success:
-            def solve(sa=sa, prev=prev):
-                return est.solve(sa, sd, pp, warm_start=prev)
-        else:
-            def solve(sa=sa):
-                return est.solve(sa, sd, pp)
-        r = timed_score(solve, truth, cam.fu)
-        prev = r.result
-        rec["warm_time_s"].append(r.time_s)
-        rec["warm_err"].append(r.err)
-        rec["warm_used"].append(r.warm)
-        rec["warm_success"].append(r.success)
-        c = timed_score(lambda sa=sa: est.solve(sa, sd, pp), truth, cam.fu)
-        rec["cold_time_s"].append(c.time_s)
-        rec["cold_err"].append(c.err)
-        rec["cold_success"].append(c.success)
-        rec["cold_ambiguous"].append(c.ambiguous)
-        rec["dist_to_goal_m"].append(math.hypot(pose.x - desired.x, pose.y - desired.y))
-        bar.update(1)
-    rec["frame_rate_hz"] = FRAME_RATE_HZ
-    rec["n_frames"] = len(poses)
-    return rec
-
-
-def study_approach(configs, thetas, ests, bar) -> dict:
-    """Errors as the actual camera approaches the desired one along the circle (p = 1)."""
-    shape = (len(configs), len(thetas))
-    out = {"theta_deg": list(thetas), "dist_m": np.full(shape, np.nan),
-           "de_true_px": np.full(shape, np.nan)}
-    for m in APPROACH_METHODS:
-        out[m] = {"err": np.full(shape, np.nan), "success": np.zeros(shape, bool),
-                  "time_s": np.full(shape, np.nan), "reason": [[""] * len(thetas)
-                                                              for _ in configs]}
-    for i, c in enumerate(configs):
-        cam = c.scene.camera
-        sd = exact_splines(c.scene, c.desired)
-        sgn = math.copysign(1.0, c.theta_deg)
-        for j, th in enumerate(thetas):
-            actual = circular_pose(math.radians(c.phi_d_deg - sgn * th), c.r_des)
-            if not accepts(c.scene, actual):
-                continue
-            truth = inverse_displacements(cam, actual, c.desired)
-            out["dist_m"][i, j] = math.hypot(actual.x - c.desired.x, actual.y - c.desired.y)
-            out["de_true_px"][i, j] = abs(1.0 / truth[0]) if truth[0] != 0 else math.inf
-            sa = exact_splines(c.scene, actual)
-            for m in APPROACH_METHODS:
-                r = timed_score(_solver(ests, m, sa, sd, cam), truth, cam.fu)
-                out[m]["err"][i, j] = r.err
-                out[m]["success"][i, j] = r.success
-                out[m]["time_s"][i, j] = r.time_s
-                out[m]["reason"][i][j] = r.reason
-        bar.update(1)
-    return out
-
-
-# ----------------------------------------------------------------------------- ratios
-def grid_ratios(g: dict) -> dict:
-    """The two grid-vs-NLP ratios, read off the median error-vs-time curve."""
-    med_e = np.median(np.where(np.isnan(g["err"]), FAILURE_DEG, g["err"]), axis=0)
-    med_t = np.nanmedian(g["time_s"], axis=0)
-    nlp_e = float(np.median(g["nlp_err"]))
-    nlp_t = float(np.nanmedian(g["nlp_time_s"]))
-    order = np.argsort(med_t)
-    t_s, e_s = med_t[order], np.maximum(med_e[order], 1e-12)
-    out = {"grid_median_err_deg": med_e, "grid_median_time_s": med_t,
-           "nlp_median_err_deg": nlp_e, "nlp_median_time_s": nlp_t}
-    # 1. the grid's median error at the NLP's wall time
-    if nlp_t <= t_s[0]:
-        e_at = float(e_s[0])
-        out["grid_err_at_nlp_time_kind"] = ("lower bound: the coarsest grid tried is already "
-                                            "slower than the NLP")
-    elif nlp_t >= t_s[-1]:
-        e_at = float(e_s[-1])
-        out["grid_err_at_nlp_time_kind"] = "upper bound: the finest grid is faster than the NLP"
-    else:
-        e_at = float(np.exp(np.interp(math.log(nlp_t), np.log(t_s), np.log(e_s))))
-        out["grid_err_at_nlp_time_kind"] = "interpolated"
-    out["grid_err_at_nlp_time_deg"] = e_at
-    out["error_ratio_at_equal_time"] = e_at / max(nlp_e, 1e-12)
-    # 2. the grid's time to reach the NLP's median error
-    reached = np.flatnonzero(e_s <= nlp_e)
-    if reached.size and reached[0] == 0:
-        t_reach = float(t_s[0])
-        out["grid_time_to_nlp_err_kind"] = "upper bound: the coarsest grid already reaches it"
-    elif reached.size:
-        j = int(reached[0])
-        le, lt = np.log(e_s[j - 1:j + 1]), np.log(t_s[j - 1:j + 1])
-        frac = (math.log(max(nlp_e, 1e-12)) - le[0]) / (le[1] - le[0])
-        t_reach = float(np.exp(lt[0] + frac * (lt[1] - lt[0])))
-        out["grid_time_to_nlp_err_kind"] = "interpolated"
-    else:
-        t_reach = float(t_s[-1])
-        out["grid_time_to_nlp_err_kind"] = ("lower bound: the finest grid tried is still less "
-                                            "accurate than the NLP")
-        tail = slice(max(len(t_s) - 3, 0), len(t_s))
-        if len(t_s) >= 2:
-            slope, icpt = np.polyfit(np.log(t_s[tail]), np.log(e_s[tail]), 1)
-            out["grid_error_time_slope"] = float(slope)
-            if slope < 0:
-                out["grid_time_to_nlp_err_extrapolated_s"] = float(
-                    math.exp((math.log(max(nlp_e, 1e-12)) - icpt) / slope))
-    out["grid_time_to_nlp_err_s"] = t_reach
-    out["time_ratio_to_nlp_accuracy"] = t_reach / nlp_t
-    return out
-
-
-def noise_fit(sigmas, errs) -> dict:
-    """Medians per sigma and their growth per pixel of noise (line through the origin
-    of the excess over the noise-free median, sigma > 0)."""
-    s = np.asarray(sigmas, float)
-    med = np.median(np.asarray(errs, float), axis=0)
-    sel = s > 0
-    base = med[0] if s[0] == 0 else 0.0
-    slope = float(np.sum(s[sel] * (med[sel] - base)) / np.sum(s[sel] ** 2)) \
-        if sel.any() else math.nan
-    return {"median_deg": med, "deg_per_px": slope}
 
 
 # ----------------------------------------------------------------------------- compute
@@ -508,26 +145,28 @@ def compute(args) -> dict:
                                               kinds=PAPER_OBJECTS)
     symmetric, draws_s = make_configurations(size["n_symmetric"], SEED + 1, camera,
                                              kinds=TARGET_OBJECTS, symmetric=True)
-    ests = _estimators()
+    ests = study_estimators(2)
     warm_up(ests, general[0])
     n_traj = len(trajectory(size["traj_frames"]))
     total = (len(general) + len(near) + len(paper_objs) + len(symmetric) + size["n_grid"]
              + size["n_noise"] + n_traj + size["n_approach"])
     bar = tqdm(total=total, desc="bench_estimation", unit="step", disable=args.quiet,
                file=sys.stderr)
-    gen = study_accuracy(general, GENERAL_METHODS, ests, bar, sensitivity=True)
-    nea = study_accuracy(near, NEAR_METHODS, ests, bar, sensitivity=True)
-    pap = study_accuracy(paper_objs, PAPER_OBJECT_METHODS, ests, bar, sensitivity=True)
-    sym = study_accuracy(symmetric, SYMMETRIC_METHODS, ests, bar)
-    grid = study_grid(general[: size["n_grid"]],
+    step = {"progress": lambda: bar.update(1)}
+    gen = accuracy_study(general, GENERAL_METHODS, ests, sensitivity=True, **step)
+    nea = accuracy_study(near, NEAR_METHODS, ests, sensitivity=True, **step)
+    pap = accuracy_study(paper_objs, PAPER_OBJECT_METHODS, ests, sensitivity=True, **step)
+    sym = accuracy_study(symmetric, SYMMETRIC_METHODS, ests, **step)
+    grid = grid_study(general[: size["n_grid"]],
                       GRID_RESOLUTIONS_QUICK if args.quick else GRID_RESOLUTIONS,
-                      gen["exact"]["nlp"], bar)
-    noise = study_noise(general[: size["n_noise"]], NOISE_PX_QUICK if args.quick else NOISE_PX,
-                        ests, SEED, bar)
-    warm = study_warm(ests["nlp"], size["traj_frames"], bar)
-    approach = study_approach(symmetric[: size["n_approach"]],
+                      gen["exact"]["nlp"], **step)
+    noise = noise_study(general[: size["n_noise"]], NOISE_PX_QUICK if args.quick else NOISE_PX,
+                        ests, SEED, **step)
+    warm = warm_start_study(ests["nlp"], trajectory(size["traj_frames"]),
+                            frame_rate_hz=FRAME_RATE_HZ, **step)
+    approach = approach_study(symmetric[: size["n_approach"]],
                               APPROACH_THETA_DEG_QUICK if args.quick else APPROACH_THETA_DEG,
-                              ests, bar)
+                              ests, **step)
     bar.close()
 
     summary = {"near": {}, "general": {}, "paper-objects": {}, "symmetric": {}}
@@ -538,8 +177,8 @@ def compute(args) -> dict:
                 summary[name][f"{src}/{m}"] = error_summary(
                     rec["err"], rec["time_s"], rec["ambiguous"], rec["truth_in_minima"],
                     rec["success"])
-    ratios = grid_ratios(grid)
-    noise_fits = {k: noise_fit(noise["sigmas_px"], noise[k]) for k in
+    ratios = grid_vs_nlp(grid)
+    noise_fits = {k: noise_growth(noise["sigmas_px"], noise[k]) for k in
                   (f"{s}/{m}" for s, m in NOISE_CURVES)}
     cerr = np.array([e for blk in (nea, gen) for row in blk["image_contour_error_px"] if row
                      for e in row], float)
@@ -560,20 +199,14 @@ def compute(args) -> dict:
               if not ratios["grid_time_to_nlp_err_kind"].startswith("upper") else math.nan,
               "warm_median_ms": float(np.median(wt[used]) * 1e3) if used.any() else math.inf,
               "cold_median_ms": summary["general"][f"exact/{TARGET_METHOD}"]["median_time_ms"]}
-    def pct(v):
-        v = finite(v)
-        v = v[np.isfinite(v)]
-        if not v.size:
-            return {"median": math.nan, "p10": math.nan, "p90": math.nan}
-        return {"median": float(np.median(v)), "p10": float(np.percentile(v, 10)),
-                "p90": float(np.percentile(v, 90))}
 
-    sens = {m: pct(v) for m, v in gen["sensitivity_deg_per_px"].items()}
-    sens_near = {m: pct(v) for m, v in nea["sensitivity_deg_per_px"].items()}
-    first_order = {name: {m: {**pct(v), "gross_frac": float(np.mean(finite(v) > GROSS_DEG))}
+    sens = {m: percentiles(v) for m, v in gen["sensitivity_deg_per_px"].items()}
+    sens_near = {m: percentiles(v) for m, v in nea["sensitivity_deg_per_px"].items()}
+    first_order = {name: {m: {**percentiles(v),
+                              "gross_frac": float(np.mean(finite(v) > GROSS_DEG))}
                           for m, v in blk["first_order_deg"].items()}
                    for name, blk in (("near", nea), ("general", gen))}
-    sens_paper = {m: pct(v) for m, v in pap["sensitivity_deg_per_px"].items()}
+    sens_paper = {m: percentiles(v) for m, v in pap["sensitivity_deg_per_px"].items()}
     data = {
         "settings": {
             "seed": SEED, "camera": {"fu": camera.fu, "fv": camera.fv, "u0": camera.u0,
@@ -595,7 +228,7 @@ def compute(args) -> dict:
             "exact_n_ctrl": EXACT_N_CTRL, "exact_samples": EXACT_SAMPLES,
             "image_n_ctrl": "automatic (epiopt.contours.choose_n_ctrl)",
             "gross_deg": GROSS_DEG, "failure_counts_as_deg": FAILURE_DEG,
-            "grid_default_resolution_deg": GRID_DEFAULT_RES, "sizes": size,
+            "grid_default_resolution_deg": GRID_RESOLUTION_DEG, "sizes": size,
             "acceptance": {"general": len(general) / draws_g, "near": len(near) / draws_n,
                            "paper-objects": len(paper_objs) / draws_p,
                            "symmetric": len(symmetric) / draws_s},
@@ -646,6 +279,11 @@ def _met(key: str, value, limit) -> bool:
     return value >= limit if key in AT_LEAST else value <= limit
 
 
+def _spread(p: dict) -> str:
+    """``median (p10-p90)`` of a :func:`percentiles` record."""
+    return f"{_fmt(p['median'])} ({_fmt(p['p10'])}-{_fmt(p['p90'])})"
+
+
 def summary_table(data: dict) -> str:
     lines = ["# bench_estimation" + (" (quick)" if data.get("quick") else ""), "",
              f"Error: {data['settings']['error']}; a failed estimate counts as "
@@ -668,20 +306,16 @@ def summary_table(data: dict) -> str:
     ce = data["image_contour_error_px"]
     lines += ["", "Conditioning (general set, exact tangents): epipole-direction error per "
               "pixel of tangent-label error, median (10th-90th percentile): uncalibrated "
-              f"{_fmt(sens['nlp']['median'])} ({_fmt(sens['nlp']['p10'])}-"
-              f"{_fmt(sens['nlp']['p90'])}) deg/px, calibrated "
-              f"{_fmt(sens['nlp-cal']['median'])} ({_fmt(sens['nlp-cal']['p10'])}-"
-              f"{_fmt(sens['nlp-cal']['p90'])}) deg/px. Extracted image contours vs the exact "
+              f"{_spread(sens['nlp'])} deg/px, calibrated {_spread(sens['nlp-cal'])} deg/px. "
+              "Extracted image contours vs the exact "
               f"conics: RMS distance {_fmt(ce['rms_median'])} px (median; max "
               f"{_fmt(ce['rms_max'])}), mean signed {_fmt(ce['mean_signed_median'])} px."]
     sn = data.get("sensitivity_deg_per_px_near")
     if sn:
         lines += ["", "Conditioning of the 'near' set (objects within "
                   f"{data['settings']['near_radius_m']:g} m of the point both optical axes "
-                  f"meet): uncalibrated {_fmt(sn['nlp']['median'])} "
-                  f"({_fmt(sn['nlp']['p10'])}-{_fmt(sn['nlp']['p90'])}) deg/px, calibrated "
-                  f"{_fmt(sn['nlp-cal']['median'])} ({_fmt(sn['nlp-cal']['p10'])}-"
-                  f"{_fmt(sn['nlp-cal']['p90'])}) deg/px."]
+                  f"meet): uncalibrated {_spread(sn['nlp'])} deg/px, calibrated "
+                  f"{_spread(sn['nlp-cal'])} deg/px."]
     fo = data.get("first_order_deg")
     if fo:
         lines += ["", "What the contours allow (first order): the label errors of the "
@@ -692,8 +326,7 @@ def summary_table(data: dict) -> str:
         for name in ("near", "general"):
             for m in ("nlp", "nlp-cal"):
                 f, got = fo[name][m], data["summary"][name][f"image/{m}"]
-                lines.append(f"  {name:8s} {m:8s}: predicted {_fmt(f['median'])} "
-                             f"({_fmt(f['p10'])}-{_fmt(f['p90'])}) deg, "
+                lines.append(f"  {name:8s} {m:8s}: predicted {_spread(f)} deg, "
                              f"{100 * f['gross_frac']:.1f} % above 5 deg; NLP median "
                              f"{_fmt(got['median_deg'])} deg, {100 * got['gross_frac']:.1f} "
                              "% gross")
@@ -710,8 +343,7 @@ def summary_table(data: dict) -> str:
                   "(reported, not checked): the paper's football + sphere, just determined "
                   "uncalibrated (a sphere gives one condition on the epipoles, see "
                   "data.json settings.object_sets_why). Its conditioning: uncalibrated "
-                  f"{_fmt(sp['nlp']['median'])} ({_fmt(sp['nlp']['p10'])}-"
-                  f"{_fmt(sp['nlp']['p90'])}) deg/px, calibrated "
+                  f"{_spread(sp['nlp'])} deg/px, calibrated "
                   f"{_fmt(sp['nlp-cal']['median'])} deg/px."]
     r = data["grid"]["ratios"]
     extra = ""

@@ -1,4 +1,8 @@
-"""Rows and summaries of scored estimates (epiopt.estimation.accuracy), against angles here."""
+"""Rows, summaries and studies of scored estimates (epiopt.estimation.accuracy).
+
+References: baseline angles computed here, exact power laws and lines, numpy percentiles,
+the chord of a circle; small studies recover seeded configurations.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,20 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from epiopt.estimation.accuracy import row_summary, scored_row
+from epiopt.configurations import general_motion_poses, make_configurations
+from epiopt.estimation.accuracy import (
+    accuracy_study,
+    approach_study,
+    grid_study,
+    grid_vs_nlp,
+    noise_growth,
+    percentiles,
+    row_summary,
+    scored_row,
+    study_estimators,
+    warm_start_study,
+)
+from epiopt.scene import default_scene
 
 FU = 900.0
 
@@ -52,3 +69,92 @@ def test_row_summary_counts_a_failure_as_ninety_degrees():
     assert s["p75_deg"] == pytest.approx(np.percentile(errs + [90.0], 75))
     assert s["n_within_2deg"] == sum(e <= 2.0 for e in errs)
     assert row_summary(rows, within_deg=1.0)["n_within_1deg"] == sum(e <= 1.0 for e in errs)
+
+
+# ---------------------------------------------------------------- the studies' arithmetic
+
+
+def power_law_grid(times, nlp_err, nlp_time, c=1e-3):
+    """A grid study whose error is exactly c / t at every resolution (3 configurations)."""
+    t = np.asarray(times, float)
+    return {"err": np.tile(c / t, (3, 1)), "time_s": np.tile(t, (3, 1)),
+            "nlp_err": np.full(3, nlp_err), "nlp_time_s": np.full(3, nlp_time)}
+
+
+def test_grid_ratios_read_off_a_power_law():
+    r = grid_vs_nlp(power_law_grid([1e-3, 1e-2, 1e-1, 1.0], 1e-2, 3e-3))
+    assert r["grid_err_at_nlp_time_kind"] == "interpolated"
+    assert r["grid_err_at_nlp_time_deg"] == pytest.approx(1e-3 / 3e-3, rel=1e-9)
+    assert r["error_ratio_at_equal_time"] == pytest.approx(1e-3 / 3e-3 / 1e-2, rel=1e-9)
+    assert r["grid_time_to_nlp_err_kind"] == "interpolated"
+    assert r["grid_time_to_nlp_err_s"] == pytest.approx(0.1, rel=1e-9)
+    assert r["time_ratio_to_nlp_accuracy"] == pytest.approx(0.1 / 3e-3, rel=1e-9)
+    # the finest grid is still less accurate than the NLP: a bound and an extrapolation
+    b = grid_vs_nlp(power_law_grid([1e-3, 1e-2, 1e-1], 1e-4, 3e-3))
+    assert b["grid_time_to_nlp_err_kind"].startswith("lower bound")
+    assert b["grid_time_to_nlp_err_s"] == pytest.approx(0.1)
+    assert b["grid_error_time_slope"] == pytest.approx(-1.0)
+    assert b["grid_time_to_nlp_err_extrapolated_s"] == pytest.approx(10.0, rel=1e-9)
+    # a coarsest grid already slower than the NLP: a lower bound on its error
+    c = grid_vs_nlp(power_law_grid([1e-2, 1e-1], 1e-4, 1e-3))
+    assert c["grid_err_at_nlp_time_kind"].startswith("lower bound")
+    assert c["grid_err_at_nlp_time_deg"] == pytest.approx(0.1)
+
+
+def test_noise_growth_is_the_slope_of_the_excess():
+    sigmas = [0.0, 0.1, 0.5, 1.0]
+    errs = np.array([[0.2 + 3.0 * s for s in sigmas], [0.4 + 3.0 * s for s in sigmas],
+                     [0.3 + 3.0 * s for s in sigmas]])
+    g = noise_growth(sigmas, errs)
+    np.testing.assert_allclose(g["median_deg"], [0.3 + 3.0 * s for s in sigmas])
+    assert g["deg_per_px"] == pytest.approx(3.0)
+    assert math.isnan(noise_growth([0.0], [[1.0]])["deg_per_px"])
+
+
+def test_percentiles_skip_missing_values():
+    v = [1.0, None, 3.0, float("nan"), 2.0, 10.0]
+    p = percentiles(v)
+    ref = np.array([1.0, 3.0, 2.0, 10.0])
+    assert p == {"median": 2.5, "p10": pytest.approx(np.percentile(ref, 10)),
+                 "p90": pytest.approx(np.percentile(ref, 90))}
+    assert math.isnan(percentiles([None])["median"])
+
+
+# ---------------------------------------------------------------- the studies, run small
+
+@pytest.fixture(scope="module")
+def small():
+    camera = default_scene().camera
+    general, _ = make_configurations(1, 7, camera)
+    symmetric, _ = make_configurations(1, 8, camera, symmetric=True)
+    return general, symmetric, study_estimators(2)
+
+
+def test_accuracy_and_grid_studies_agree_with_the_truth(small):
+    general, _, ests = small
+    calls = []
+    acc = accuracy_study(general, ("nlp", "nlp-cal", "grid"), ests, sensitivity=True,
+                         progress=lambda: calls.append(1))
+    assert calls == [1]
+    assert acc["exact"]["nlp"]["err"][0] < 0.01 and acc["exact"]["nlp-cal"]["err"][0] < 0.01
+    assert acc["exact"]["grid"]["err"][0] < 5.0  # the 0.25 deg grid: not a gross error
+    assert acc["image"]["nlp"]["success"] == [True]
+    assert acc["sensitivity_deg_per_px"]["nlp"][0] > acc["sensitivity_deg_per_px"]["nlp-cal"][0]
+    g = grid_study(general, [4.0, 0.25], acc["exact"]["nlp"])
+    assert g["err"].shape == (1, 2) and g["err"][0, 1] <= g["err"][0, 0] + 1e-9
+    assert g["nlp_err"][0] == acc["exact"]["nlp"]["err"][0]
+
+
+def test_approach_and_warm_start_studies(small):
+    _, symmetric, ests = small
+    a = approach_study(symmetric, [10.0, 1.0], ests)
+    c = symmetric[0]
+    for j, th in enumerate([10.0, 1.0]):
+        if not math.isnan(a["dist_m"][0, j]):  # chord of the circle of radius r_des
+            assert a["dist_m"][0, j] == pytest.approx(2 * c.r_des * math.sin(math.radians(th) / 2))
+            assert a["nlp-sym"]["err"][0, j] < 0.01
+    assert not np.isnan(a["dist_m"]).all()
+    poses = general_motion_poses(2.5)[20:23]  # consecutive frames at 2.5 frames/s
+    w = warm_start_study(ests["nlp"], poses, frame_rate_hz=2.5)
+    assert w["n_frames"] == 3 and w["warm_used"][1:] == [True, True]
+    assert max(w["warm_err"]) < 0.01 and max(w["cold_err"]) < 0.01

@@ -14,6 +14,18 @@ Example::
     s = timed_score(lambda: estimator.solve(sa, sd, pp), truth=(rho_a, rho_d), fu=400.0)
     s.err, s.time_s, s.success
     error_summary([s.err for s in scores])   # median, 95th percentile, gross fraction
+
+Rows and summaries
+    :func:`scored_row` (an estimate and its errors as a JSON row) and
+    :func:`row_summary` (over view pairs, failures counted as :data:`FAILURE_DEG`).
+Studies over configurations
+    Named estimator variants (:data:`METHODS`, :func:`study_estimators`,
+    :func:`method_solver`) run on sets of
+    :func:`epiopt.configurations.make_configurations`: :func:`accuracy_study` (exact
+    and rendered contours), :func:`grid_study` with :func:`grid_vs_nlp` (the grid search
+    at growing resolution against the NLP), :func:`noise_study` with
+    :func:`noise_growth` (contour-point noise), :func:`warm_start_study` (along a path)
+    and :func:`approach_study` (towards the goal, where the epipoles go to infinity).
 """
 
 from __future__ import annotations
@@ -30,15 +42,33 @@ from ..errors import EpioptError
 from ..geometry import baseline_angle_error
 
 __all__ = [
+    "APPROACH_METHODS",
+    "EXACT_N_CTRL",
     "FAILURE_DEG",
+    "GRID_RESOLUTION_DEG",
     "GROSS_DEG",
+    "METHODS",
+    "NOISE_CURVES",
     "Score",
+    "accuracy_study",
+    "approach_study",
     "error_summary",
+    "exact_splines",
     "failed_score",
+    "grid_study",
+    "grid_vs_nlp",
+    "method_solver",
+    "noise_growth",
+    "noise_study",
+    "percentiles",
     "row_summary",
     "score",
+    "score_columns",
     "scored_row",
+    "study_estimators",
     "timed_score",
+    "warm_start_study",
+    "warm_up",
 ]
 
 #: The error a failed estimate counts as, degrees (the largest angle between two lines).
@@ -231,3 +261,430 @@ def row_summary(rows, within_deg: float = 2.0) -> dict:
             "max_deg": float(np.max(err_all)) if len(err_all) else None,
             f"n_within_{within_deg:g}deg": int(np.sum(err <= within_deg)),
             "median_time_s": float(np.median([r["time_s"] for r in rows]))}
+
+
+# ---------------------------------------------------------------- studies over configurations
+#
+# The benchmark of the estimators (experiments/bench_estimation.py) is made of these: each
+# runs named methods (:data:`METHODS`) on configurations of
+# :func:`epiopt.configurations.make_configurations` and scores every estimate (:func:`score`).
+
+#: The estimator variants of the studies: name -> ``EpipoleEstimator`` keyword arguments
+#: (``"nlp-cal"`` is solved with the focal length known; ``"grid"``, not listed, is
+#: :func:`epiopt.estimation.grid_search`).
+METHODS = {"nlp": {}, "nlp-cal": {"calibrated": True}, "paper-eq11": {"method": "paper"},
+           "nlp-sym": {"symmetric": True}, "paper-eq9": {"method": "paper", "symmetric": True}}
+#: Control points of the B-splines fitted to the exact conics (residual about 1e-5 px).
+EXACT_N_CTRL = 48
+#: Resolution of the ``"grid"`` method, degrees.
+GRID_RESOLUTION_DEG = 0.25
+#: The (contours, method) curves of :func:`noise_study`.
+NOISE_CURVES = (("image", "nlp"), ("image", "nlp-cal"), ("exact", "nlp"))
+#: The methods of :func:`approach_study`.
+APPROACH_METHODS = ("nlp", "nlp-sym", "paper-eq9", "paper-eq11")
+
+
+def study_estimators(n_objects: int = 2) -> dict:
+    """One :class:`~epiopt.estimation.EpipoleEstimator` per entry of :data:`METHODS`."""
+    from .estimator import EpipoleEstimator
+
+    return {name: EpipoleEstimator(n_objects, **kw) for name, kw in METHODS.items()}
+
+
+def method_solver(estimators: dict, method: str, splines_a, splines_d, camera,
+                  grid_resolution: float = GRID_RESOLUTION_DEG) -> Callable[[], Any]:
+    """A no-argument call that runs ``method`` on the contours (for :func:`timed_score`).
+
+    ``method`` is a key of ``estimators`` (:func:`study_estimators`) or ``"grid"``;
+    ``"nlp-cal"`` is given the camera's focal length.
+    """
+    from .grid import grid_search
+
+    pp = camera.principal_point
+    if method == "grid":
+        return lambda: grid_search(splines_a, splines_d, pp, resolution=grid_resolution)
+    if method == "nlp-cal":
+        return lambda: estimators["nlp-cal"].solve(splines_a, splines_d, pp, focal=camera.fu)
+    return lambda: estimators[method].solve(splines_a, splines_d, pp)
+
+
+def exact_splines(scene, pose, n_ctrl: int = EXACT_N_CTRL) -> list:
+    """The B-splines with ``n_ctrl`` control points fitted to one exact view's conics."""
+    from ..pipeline import exact_points, fit_splines
+
+    return fit_splines(exact_points(scene, pose), n_ctrl)
+
+
+def warm_up(estimators: dict, configuration) -> None:
+    """One untimed solve per method (and a warm start of ``"nlp"``), so that no timed
+    solve includes building an NLP."""
+    cam = configuration.scene.camera
+    sa = exact_splines(configuration.scene, configuration.actual)
+    sd = exact_splines(configuration.scene, configuration.desired)
+    for m in (*estimators, "grid"):
+        try:
+            res = method_solver(estimators, m, sa, sd, cam)()
+            if m == "nlp" and res.success:
+                estimators[m].solve(sa, sd, cam.principal_point, warm_start=res)
+        except EpioptError:
+            pass
+
+
+def score_columns(scores: list[Score]) -> dict:
+    """The scores as columns: ``err_a``, ``err_d``, ``err``, ``success``, ``time_s``,
+    ``ambiguous``, ``reason``, ``n_starts``, ``n_minima``, ``truth_in_minima`` lists."""
+    keys = ("err_a", "err_d", "err", "success", "time_s", "ambiguous", "reason", "n_starts",
+            "n_minima", "truth_in_minima")
+    return {k: [getattr(r, k) for r in scores] for k in keys}
+
+
+def _tick(progress) -> None:
+    if progress is not None:
+        progress()
+
+
+def accuracy_study(configs, methods, estimators: dict, *, sensitivity: bool = False,
+                   progress: Callable[[], None] | None = None) -> dict:
+    """Every method on the exact and the rendered contours of every configuration.
+
+    Exact: :func:`exact_splines`. Image: :func:`epiopt.pipeline.two_view_contours` with
+    ``source="image"``, paired with the objects through the scene (the study measures
+    the estimate, not the matching), fitted with the automatic number of control points.
+
+    Parameters
+    ----------
+    configs : list of Configuration
+    methods : sequence of str
+        Keys of ``estimators`` or ``"grid"`` (:func:`method_solver`).
+    estimators : dict
+        :func:`study_estimators`.
+    sensitivity : bool
+        Also the label sensitivity of each configuration and the first-order error of
+        its rendered contours (:mod:`epiopt.estimation.sensitivity`), uncalibrated
+        (``"nlp"``) and calibrated (``"nlp-cal"``).
+    progress : callable, optional
+        Called once per configuration.
+
+    Returns
+    -------
+    dict
+        ``exact``, ``image``: per method :func:`score_columns`; per configuration
+        ``image_contour_error_px`` (:func:`epiopt.pipeline.contour_errors` of both views),
+        ``image_n_ctrl`` and ``order_rule_ok`` (whether the left-to-right rule pairs the
+        contours as the scene does), None when the image contours failed; with
+        ``sensitivity`` also ``sensitivity_deg_per_px`` and ``first_order_deg`` (NaN when
+        the image contours failed).
+    """
+    from ..geometry import inverse_displacements
+    from ..pipeline import contour_errors, two_view_contours
+    from .sensitivity import first_order_error, label_jacobian, label_sensitivity
+
+    res = {"exact": {m: [] for m in methods}, "image": {m: [] for m in methods},
+           "image_contour_error_px": [], "image_n_ctrl": [], "order_rule_ok": []}
+    if sensitivity:
+        res["sensitivity_deg_per_px"] = {"nlp": [], "nlp-cal": []}
+        res["first_order_deg"] = {"nlp": [], "nlp-cal": []}
+    for c in configs:
+        cam = c.scene.camera
+        truth = inverse_displacements(cam, c.actual, c.desired)
+        jac = {}
+        if sensitivity:
+            for m in ("nlp", "nlp-cal"):
+                jac[m] = label_jacobian(c.scene, c.actual, c.desired,
+                                        calibrated=m == "nlp-cal")
+                res["sensitivity_deg_per_px"][m].append(label_sensitivity(jac[m]))
+        sa = exact_splines(c.scene, c.actual)
+        sd = exact_splines(c.scene, c.desired)
+        for m in methods:
+            res["exact"][m].append(timed_score(method_solver(estimators, m, sa, sd, cam),
+                                               truth, cam.fu))
+        try:
+            views = two_view_contours(c.scene, c.actual, c.desired, "image", order="scene")
+            fitted = views.fit()
+            ia, id_ = fitted.splines_a, fitted.splines_d
+        except EpioptError as exc:
+            for key in ("image_contour_error_px", "image_n_ctrl", "order_rule_ok"):
+                res[key].append(None)
+            if sensitivity:
+                for m in ("nlp", "nlp-cal"):
+                    res["first_order_deg"][m].append(math.nan)
+            for m in methods:
+                res["image"][m].append(failed_score(f"contours: {exc}"))
+        else:
+            res["image_contour_error_px"].append(
+                contour_errors(c.scene, c.actual, views.points_a)
+                + contour_errors(c.scene, c.desired, views.points_d))
+            res["image_n_ctrl"].append([s.n_ctrl for s in ia + id_])
+            res["order_rule_ok"].append(views.info["rule_agrees"])
+            if sensitivity:
+                for m in ("nlp", "nlp-cal"):
+                    res["first_order_deg"][m].append(first_order_error(jac[m], ia, id_))
+            for m in methods:
+                res["image"][m].append(timed_score(method_solver(estimators, m, ia, id_, cam),
+                                                   truth, cam.fu))
+        _tick(progress)
+    for src in ("exact", "image"):
+        res[src] = {m: score_columns(v) for m, v in res[src].items()}
+    return res
+
+
+def grid_study(configs, resolutions, nlp_exact: dict, *,
+               progress: Callable[[], None] | None = None) -> dict:
+    """The grid search at each resolution (degrees) on the exact contours, beside the NLP.
+
+    ``nlp_exact`` is the ``"exact"`` ``"nlp"`` block of :func:`accuracy_study` on the
+    same configurations (its first ``len(configs)`` entries are used). Returns
+    ``resolutions_deg``, (n, k) arrays ``err`` (degrees) and ``time_s``, and the NLP's
+    ``nlp_err`` and ``nlp_time_s``; :func:`grid_vs_nlp` reads the ratios off them.
+    """
+    from ..geometry import inverse_displacements
+    from .grid import grid_search
+
+    err = np.full((len(configs), len(resolutions)), np.nan)
+    tim = np.full_like(err, np.nan)
+    for i, c in enumerate(configs):
+        cam = c.scene.camera
+        truth = inverse_displacements(cam, c.actual, c.desired)
+        sa = exact_splines(c.scene, c.actual)
+        sd = exact_splines(c.scene, c.desired)
+        for j, res in enumerate(resolutions):
+            def solve(res=res, sa=sa, sd=sd, pp=cam.principal_point):
+                return grid_search(sa, sd, pp, resolution=res)
+            r = timed_score(solve, truth, cam.fu)
+            err[i, j], tim[i, j] = r.err, r.time_s
+        _tick(progress)
+    n = len(configs)
+    return {"resolutions_deg": list(resolutions), "err": err, "time_s": tim,
+            "nlp_err": np.array(nlp_exact["err"][:n], float),
+            "nlp_time_s": np.array(nlp_exact["time_s"][:n], float)}
+
+
+def noise_study(configs, sigmas, estimators: dict, seed, *,
+                progress: Callable[[], None] | None = None) -> dict:
+    """The error against Gaussian contour-point noise (pixels) added before the fit.
+
+    For each curve of :data:`NOISE_CURVES`: the rendered contours (paired through the
+    scene) or the dense exact samples of each configuration, with noise of standard
+    deviation ``sigma`` from ``numpy.random.default_rng([seed, i, j, k])``, fitted and
+    estimated. Returns ``sigmas_px`` and per curve ``"<contours>/<method>"`` an (n, k)
+    array of errors (degrees; :data:`FAILURE_DEG` where the contours or the fit failed).
+    """
+    from ..geometry import inverse_displacements
+    from ..pipeline import two_view_contours
+
+    out = {"sigmas_px": list(sigmas)}
+    for src, m in NOISE_CURVES:
+        out[f"{src}/{m}"] = np.full((len(configs), len(sigmas)), FAILURE_DEG)
+    for i, c in enumerate(configs):
+        cam = c.scene.camera
+        truth = inverse_displacements(cam, c.actual, c.desired)
+        pts = {"exact": two_view_contours(c.scene, c.actual, c.desired, "exact")}
+        try:
+            pts["image"] = two_view_contours(c.scene, c.actual, c.desired, "image",
+                                             order="scene")
+        except EpioptError:
+            pts["image"] = None
+        for j, s in enumerate(sigmas):
+            for k, src in enumerate(("image", "exact")):
+                if pts[src] is None:
+                    continue
+                rng = np.random.default_rng([seed, i, j, k])
+                try:
+                    fitted = pts[src].fit(noise_px=s, rng=rng)
+                except EpioptError:
+                    continue
+                for src2, m in NOISE_CURVES:
+                    if src2 == src:
+                        r = timed_score(method_solver(estimators, m, fitted.splines_a,
+                                                      fitted.splines_d, cam), truth, cam.fu)
+                        out[f"{src}/{m}"][i, j] = r.err
+        _tick(progress)
+    return out
+
+
+def warm_start_study(estimator, poses, *, frame_rate_hz: float, scene=None, desired=None,
+                     progress: Callable[[], None] | None = None) -> dict:
+    """Warm-started solves along a path of poses, and cold solves of the same frames.
+
+    The exact contours (:func:`exact_splines`) of ``scene`` (default: the package's
+    default scene) at each pose against the ``desired`` view (default: the paper's
+    goal); every frame warm-started from the previous estimate when that succeeded.
+    Returns per frame ``warm_time_s``, ``warm_err``, ``warm_used``, ``warm_success``,
+    ``cold_time_s``, ``cold_err``, ``cold_success``, ``cold_ambiguous`` and
+    ``dist_to_goal_m``, with ``frame_rate_hz`` and ``n_frames``.
+    """
+    from ..geometry import inverse_displacements
+    from ..scene import default_scene, paper_poses
+
+    scene = default_scene() if scene is None else scene
+    desired = paper_poses()["desired"] if desired is None else desired
+    cam = scene.camera
+    pp = cam.principal_point
+    sd = exact_splines(scene, desired)
+    frames = [exact_splines(scene, p) for p in poses]
+    r0 = estimator.solve(frames[0], sd, pp)  # warm-up, untimed: builds the warm solver
+    estimator.solve(frames[0], sd, pp, warm_start=r0)
+    rec = {k: [] for k in ("warm_time_s", "warm_err", "warm_used", "warm_success",
+                           "cold_time_s", "cold_err", "cold_success", "cold_ambiguous",
+                           "dist_to_goal_m")}
+    prev = None
+    for pose, sa in zip(poses, frames):
+        truth = inverse_displacements(cam, pose, desired)
+        if prev is not None and prev.success:
+            def solve(sa=sa, prev=prev):
+                return estimator.solve(sa, sd, pp, warm_start=prev)
+        else:
+            def solve(sa=sa):
+                return estimator.solve(sa, sd, pp)
+        r = timed_score(solve, truth, cam.fu)
+        prev = r.result
+        rec["warm_time_s"].append(r.time_s)
+        rec["warm_err"].append(r.err)
+        rec["warm_used"].append(r.warm)
+        rec["warm_success"].append(r.success)
+        c = timed_score(lambda sa=sa: estimator.solve(sa, sd, pp), truth, cam.fu)
+        rec["cold_time_s"].append(c.time_s)
+        rec["cold_err"].append(c.err)
+        rec["cold_success"].append(c.success)
+        rec["cold_ambiguous"].append(c.ambiguous)
+        rec["dist_to_goal_m"].append(math.hypot(pose.x - desired.x, pose.y - desired.y))
+        _tick(progress)
+    rec["frame_rate_hz"] = frame_rate_hz
+    rec["n_frames"] = len(poses)
+    return rec
+
+
+def approach_study(configs, thetas_deg, estimators: dict, *,
+                   progress: Callable[[], None] | None = None) -> dict:
+    """Errors as the actual camera approaches the desired one along its circle (p = 1).
+
+    For symmetric configurations (:func:`epiopt.configurations.make_configurations` with
+    ``symmetric=True``): the actual camera at ``theta`` degrees before the desired one
+    on the circle (on the configuration's side), where every object is usable
+    (:func:`epiopt.configurations.accepts`); exact contours; the methods of
+    :data:`APPROACH_METHODS`. Returns ``theta_deg``, (n, k) ``dist_m`` and
+    ``de_true_px`` (NaN where not usable), and per method (n, k) ``err``, ``success``,
+    ``time_s`` and ``reason``.
+    """
+    from ..configurations import accepts
+    from ..geometry import circular_pose, inverse_displacements
+
+    shape = (len(configs), len(thetas_deg))
+    out = {"theta_deg": list(thetas_deg), "dist_m": np.full(shape, np.nan),
+           "de_true_px": np.full(shape, np.nan)}
+    for m in APPROACH_METHODS:
+        out[m] = {"err": np.full(shape, np.nan), "success": np.zeros(shape, bool),
+                  "time_s": np.full(shape, np.nan), "reason": [[""] * len(thetas_deg)
+                                                              for _ in configs]}
+    for i, c in enumerate(configs):
+        cam = c.scene.camera
+        sd = exact_splines(c.scene, c.desired)
+        sgn = math.copysign(1.0, c.theta_deg)
+        for j, th in enumerate(thetas_deg):
+            actual = circular_pose(math.radians(c.phi_d_deg - sgn * th), c.r_des)
+            if not accepts(c.scene, actual):
+                continue
+            truth = inverse_displacements(cam, actual, c.desired)
+            out["dist_m"][i, j] = math.hypot(actual.x - c.desired.x, actual.y - c.desired.y)
+            out["de_true_px"][i, j] = abs(1.0 / truth[0]) if truth[0] != 0 else math.inf
+            sa = exact_splines(c.scene, actual)
+            for m in APPROACH_METHODS:
+                r = timed_score(method_solver(estimators, m, sa, sd, cam), truth, cam.fu)
+                out[m]["err"][i, j] = r.err
+                out[m]["success"][i, j] = r.success
+                out[m]["time_s"][i, j] = r.time_s
+                out[m]["reason"][i][j] = r.reason
+        _tick(progress)
+    return out
+
+
+def grid_vs_nlp(g: dict) -> dict:
+    """The two grid-vs-NLP ratios of a :func:`grid_study`, read off its median curve.
+
+    The grid's median error and wall time per resolution form a curve; on it (log-log
+    interpolation) are read the grid's error at the NLP's median wall time and the time
+    the grid needs to reach the NLP's median error (a bound, named in the ``*_kind``
+    entries, when the curve does not reach it; then also a power-law extrapolation of
+    its last three points when it falls).
+
+    Returns
+    -------
+    dict
+        ``grid_median_err_deg``, ``grid_median_time_s``, ``nlp_median_err_deg``,
+        ``nlp_median_time_s``, ``grid_err_at_nlp_time_deg`` (and ``_kind``),
+        ``error_ratio_at_equal_time``, ``grid_time_to_nlp_err_s`` (and ``_kind``),
+        ``time_ratio_to_nlp_accuracy``, and possibly ``grid_error_time_slope``,
+        ``grid_time_to_nlp_err_extrapolated_s``.
+    """
+    med_e = np.median(np.where(np.isnan(g["err"]), FAILURE_DEG, g["err"]), axis=0)
+    med_t = np.nanmedian(g["time_s"], axis=0)
+    nlp_e = float(np.median(g["nlp_err"]))
+    nlp_t = float(np.nanmedian(g["nlp_time_s"]))
+    order = np.argsort(med_t)
+    t_s, e_s = med_t[order], np.maximum(med_e[order], 1e-12)
+    out = {"grid_median_err_deg": med_e, "grid_median_time_s": med_t,
+           "nlp_median_err_deg": nlp_e, "nlp_median_time_s": nlp_t}
+    # 1. the grid's median error at the NLP's wall time
+    if nlp_t <= t_s[0]:
+        e_at = float(e_s[0])
+        out["grid_err_at_nlp_time_kind"] = ("lower bound: the coarsest grid tried is already "
+                                            "slower than the NLP")
+    elif nlp_t >= t_s[-1]:
+        e_at = float(e_s[-1])
+        out["grid_err_at_nlp_time_kind"] = "upper bound: the finest grid is faster than the NLP"
+    else:
+        e_at = float(np.exp(np.interp(math.log(nlp_t), np.log(t_s), np.log(e_s))))
+        out["grid_err_at_nlp_time_kind"] = "interpolated"
+    out["grid_err_at_nlp_time_deg"] = e_at
+    out["error_ratio_at_equal_time"] = e_at / max(nlp_e, 1e-12)
+    # 2. the grid's time to reach the NLP's median error
+    reached = np.flatnonzero(e_s <= nlp_e)
+    if reached.size and reached[0] == 0:
+        t_reach = float(t_s[0])
+        out["grid_time_to_nlp_err_kind"] = "upper bound: the coarsest grid already reaches it"
+    elif reached.size:
+        j = int(reached[0])
+        le, lt = np.log(e_s[j - 1:j + 1]), np.log(t_s[j - 1:j + 1])
+        frac = (math.log(max(nlp_e, 1e-12)) - le[0]) / (le[1] - le[0])
+        t_reach = float(np.exp(lt[0] + frac * (lt[1] - lt[0])))
+        out["grid_time_to_nlp_err_kind"] = "interpolated"
+    else:
+        t_reach = float(t_s[-1])
+        out["grid_time_to_nlp_err_kind"] = ("lower bound: the finest grid tried is still less "
+                                            "accurate than the NLP")
+        tail = slice(max(len(t_s) - 3, 0), len(t_s))
+        if len(t_s) >= 2:
+            slope, icpt = np.polyfit(np.log(t_s[tail]), np.log(e_s[tail]), 1)
+            out["grid_error_time_slope"] = float(slope)
+            if slope < 0:
+                out["grid_time_to_nlp_err_extrapolated_s"] = float(
+                    math.exp((math.log(max(nlp_e, 1e-12)) - icpt) / slope))
+    out["grid_time_to_nlp_err_s"] = t_reach
+    out["time_ratio_to_nlp_accuracy"] = t_reach / nlp_t
+    return out
+
+
+def noise_growth(sigmas, errors) -> dict:
+    """Median errors per noise level and their growth per pixel of noise.
+
+    ``errors`` is (n, k) for the ``k`` values of ``sigmas`` (pixels). ``deg_per_px``: the
+    least-squares slope through the origin of the median's excess over the noise-free
+    median (when ``sigmas[0] == 0``) against ``sigma > 0``.
+    """
+    s = np.asarray(sigmas, float)
+    med = np.median(np.asarray(errors, float), axis=0)
+    sel = s > 0
+    base = med[0] if s[0] == 0 else 0.0
+    slope = float(np.sum(s[sel] * (med[sel] - base)) / np.sum(s[sel] ** 2)) \
+        if sel.any() else math.nan
+    return {"median_deg": med, "deg_per_px": slope}
+
+
+def percentiles(values) -> dict:
+    """``median``, ``p10`` and ``p90`` of the finite values (``None`` counts as missing)."""
+    v = _floats(values)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return {"median": math.nan, "p10": math.nan, "p90": math.nan}
+    return {"median": float(np.median(v)), "p10": float(np.percentile(v, 10)),
+            "p90": float(np.percentile(v, 90))}
