@@ -23,7 +23,8 @@ one ``Delta`` against their closed form (:func:`spurious_closed_form`), their
 linearisation against simulated growth rates (:func:`growth_rates`) and the full
 simulator started on them (:func:`rest_at`); :func:`classify` and
 :func:`summarise_basin` turn a basin map's runs into outcome classes
-(:data:`CELL_CLASSES`) and the converged neighbourhood of the goal.
+(:data:`CELL_CLASSES`) and the converged neighbourhood of the goal. :func:`pi_gain`
+chooses the integral gain of the PI variant from the loop linearised near the goal.
 
 Configurations
 --------------
@@ -81,6 +82,7 @@ __all__ = [
     "equilibria",
     "equilibrium_study",
     "growth_rates",
+    "pi_gain",
     "relation_maps",
     "rest_at",
     "spurious_closed_form",
@@ -811,3 +813,50 @@ def equilibrium_study(delta_deg: float, *, r: float = 1.0, lambda_r: float = 1.0
         row["simulate_from_spurious_pose"] = rest_at(e.pose, e.r_hat, duration_s=duration_s,
                                                      **gains)
     return row
+
+
+# ---------------------------------------------------------------- the PI variant near the goal
+
+def pi_gain(scenario) -> float:
+    r"""The integral gain ``lambda_i`` of the PI variant of a scenario's angular law.
+
+    Near the goal both angular laws are first order in ``theta``: with a known radius,
+    Eq. (16) on the circle (``rho_a = tan(theta/2) / fu``) gives ``theta_dot = -a theta``
+    with ``a = lambda / (2 fu)``; with an unknown radius, the ``psi`` law of Eq. (19)
+    (``m_s ~ theta / fu``) gives ``a = lambda_a / fu``. The integral action adds
+    ``-b int theta``, ``b = lambda_i / (2 fu)`` resp. ``lambda_i / fu``: the poles of
+    ``s^2 + a s + b``. The plant integrates, so the P law has no steady-state error and
+    any ``b > 0`` makes ``theta`` overshoot (``int theta dt`` must return to 0). The rule:
+    the largest ``b`` whose linearised overshoot from the start ``theta_0`` is the heading
+    tolerance, ``b = k a^2`` with ``k`` from the closed-form step response (critical
+    damping, ``k = 1/4``, would overshoot 13 %).
+
+    Parameters
+    ----------
+    scenario : epiopt.scenario.Scenario
+        Its start and goal headings, ``tol_heading_deg``, gains and focal length ``fu``
+        (pixels).
+
+    Returns
+    -------
+    float
+        ``lambda_i``, in the units of the scenario's angular gain per second.
+    """
+    from scipy.optimize import brentq
+
+    p, c, fu = scenario.params, scenario.params.control, scenario.camera.fu
+    theta0 = abs(math.remainder(p.initial.alpha - p.desired.alpha, 2.0 * math.pi))
+    ratio = math.radians(p.tol_heading_deg) / theta0
+
+    def overshoot(k: float) -> float:  # -min_t theta(t) / theta_0 for a = 1, b = k
+        d = math.sqrt(1.0 - 4.0 * k)
+        r1, r2 = (-1.0 + d) / 2.0, (-1.0 - d) / 2.0  # slow, fast
+        t = math.log(r2 * r2 / (r1 * r1)) / (r1 - r2)
+        return -(r1 * math.exp(r1 * t) - r2 * math.exp(r2 * t)) / (r1 - r2)
+
+    k = brentq(lambda k: overshoot(k) - ratio, 1e-9, 0.2499)
+    if c.radius is not None:
+        a, scale = c.lambda_ / (2.0 * fu), 2.0 * fu
+    else:
+        a, scale = c.lambda_a / fu, fu
+    return k * a * a * scale

@@ -340,51 +340,17 @@ def assert_close(a, b, tol: float, what: str) -> None:
 
 
 # ----------------------------------------------------------------------------- servoing
-def pi_gain(scenario) -> float:
-    """Integral gain of the PI variant, pixel rad/s^2 (rule below; 0 < lambda_i).
-
-    Near the goal both angular laws are first order: known radius, Eq. (16) on the circle
-    (``rho_a = tan(theta/2) / fu``) gives ``theta_dot = -a theta`` with
-    ``a = lambda / (2 fu)``; unknown radius, the ``psi`` law of Eq. (19)
-    (``m_s ~ theta / fu``) gives ``a = lambda_a / fu``. The integral action adds
-    ``-b int theta``, ``b = lambda_i / (2 fu)`` resp. ``lambda_i / fu``: poles of
-    ``s^2 + a s + b``. The plant integrates, so the P law has no steady-state error and
-    any ``b > 0`` makes ``theta`` overshoot (``int theta dt`` must return to 0). Rule: the
-    largest ``b`` whose linearised overshoot from the start (``theta_0``, 60 deg) is the
-    heading tolerance (0.5 deg), ``b = k a^2`` with ``k`` from the closed-form step
-    response (``k ~ 0.5 / 60``; critical damping, ``k = 1/4``, would overshoot 13 %).
-    """
-    import math
-
-    from scipy.optimize import brentq
-
-    p, c, fu = scenario.params, scenario.params.control, scenario.camera.fu
-    theta0 = abs(math.remainder(p.initial.alpha - p.desired.alpha, 2.0 * math.pi))
-    ratio = math.radians(p.tol_heading_deg) / theta0
-
-    def overshoot(k: float) -> float:  # -min_t theta(t) / theta_0 for a = 1, b = k
-        d = math.sqrt(1.0 - 4.0 * k)
-        r1, r2 = (-1.0 + d) / 2.0, (-1.0 - d) / 2.0  # slow, fast
-        t = math.log(r2 * r2 / (r1 * r1)) / (r1 - r2)
-        return -(r1 * math.exp(r1 * t) - r2 * math.exp(r2 * t)) / (r1 - r2)
-
-    k = brentq(lambda k: overshoot(k) - ratio, 1e-9, 0.2499)
-    if c.radius is not None:
-        a, scale = c.lambda_ / (2.0 * fu), 2.0 * fu
-    else:
-        a, scale = c.lambda_a / fu, fu
-    return k * a * a * scale
-
-
 def simulate_law(scenario_name: str, item: dict):
     """Run a shipped scenario with the P or PI law of ``item`` (a picklable work item).
 
-    ``item`` has ``law`` ("P" or "PI": PI adds the gain of :func:`pi_gain`) and
+    ``item`` has ``law`` ("P" or "PI": PI adds the gain of
+    :func:`epiopt.stability.pi_gain`) and
     ``overrides`` (scenario fields). Returns ``(scenario, result, out)`` with ``out`` the
     result's dict (trajectory included) plus ``law`` and ``lambda_i``.
     """
     from epiopt.scenario import load_scenario
     from epiopt.simulation import simulate
+    from epiopt.stability import pi_gain
 
     scenario = load_scenario(scenario_name)
     overrides = dict(item["overrides"])

@@ -1,14 +1,15 @@
 """Benchmark: vision-in-the-loop servoing, per-frame cost and final accuracy.
 
-The paper's two experiments (scenarios ``exp_circular_known`` and ``exp_general_motion``:
-2.5 frames/s, the printed gains, rendered images) run with every frame's pipeline stages
-timed by :class:`epiopt.timing.TimedMeasurement` (render, extract, match, fit, estimate;
-``other``: the rest of the measurement; ``control``: supervisor, law and integration;
-``total``: one frame to the next; ``loop``: ``total`` without ``other``; ``total_cpu``:
-its CPU time). The timed runs go one after the other in this process; the PI variants
-(integral gain of :func:`pi_gain`) use ``--jobs``. Median and 95th percentile per
-experiment and pooled, the load averages around the timed runs, and the final errors of
-the P and PI runs go to ``data.json``; ``bench_servo.png`` draws the costs.
+The paper's two experiments (scenarios ``exp_circular_known`` and
+``exp_general_motion``: 2.5 frames/s, the printed gains, rendered images) run with every
+frame's pipeline stages timed by :class:`epiopt.timing.TimedMeasurement` (render,
+extract, match, fit, estimate; ``other``: the rest of the measurement; ``control``:
+supervisor, law and integration; ``total``: one frame to the next; ``loop``: ``total``
+without ``other``; ``total_cpu``: its CPU time). The timed runs go one after the other
+in this process; the PI variants (integral gain of :func:`epiopt.stability.pi_gain`) use
+``--jobs``. Median and 95th percentile per experiment and pooled, the load averages
+around the timed runs, and the final errors of the P and PI runs go to ``data.json``;
+``bench_servo.png`` draws the costs.
 
 Self-checks: every frame of the P runs measured and timed; full mode (``--quick`` runs
 20 s of each and checks only that): both P runs converged within 1 cm and 0.5 deg, and
@@ -24,9 +25,10 @@ import platform
 import time
 
 import numpy as np
-from _common import check, executor_from, finite, pi_gain, plt, print_table, run, save_figure
+from _common import check, executor_from, finite, plt, print_table, run, save_figure
 
 from epiopt.parallel import parallel_map
+from epiopt.stability import pi_gain
 from epiopt.timing import COSTS, STAGES, TimedMeasurement, cost_statistics, frame_costs
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).

@@ -1,13 +1,13 @@
 """Figs. 16-17: the circular-motion experiment (Section 6.1.1) re-enacted with camera images.
 
 The run is the shipped scenario ``exp_circular_known`` (football only, fu = 400 px
-assumed, 2.5 frames/s, Eq. (15)-(16) with ``lambda = 20`` pixel rad/s, 300 s): every frame
-renders the image, extracts and fits the contour and estimates the epipole with the
-one-object symmetric estimator (Eq. (9)), :func:`epiopt.simulation.simulate` with
+assumed, 2.5 frames/s, Eq. (15)-(16) with ``lambda = 20`` pixel rad/s, 300 s): every
+frame renders the image, extracts and fits the contour and estimates the epipole with
+the one-object symmetric estimator (Eq. (9)), :func:`epiopt.simulation.simulate` with
 ``measurement = "image"``. Beside the paper's P law the PI variant runs (the integral
-gain of :func:`pi_gain`). The per-frame estimates are scored against the exact epipoles
-(:class:`epiopt.records.FrameErrors`); near the goal the heading error follows the
-closed form ``sin(theta/2) = sin(theta_0/2) exp(-lambda t / (2 fu))``.
+gain of :func:`epiopt.stability.pi_gain`). The per-frame estimates are scored against
+the exact epipoles (:class:`epiopt.records.FrameErrors`); near the goal the heading
+error follows the closed form ``sin(theta/2) = sin(theta_0/2) exp(-lambda t / (2 fu))``.
 
 Draws ``fig16.png`` (setup and trajectories from above, the control variable of Eq. (16),
 the heading error against the closed form) and ``fig17.png`` (final and desired contours

@@ -1,12 +1,12 @@
 """Figs. 19-22: the general-motion experiment (Section 6.1.2) re-enacted with camera images.
 
 The run is the shipped scenario ``exp_general_motion`` (football and sphere, fu = 400 px
-assumed, 2.5 frames/s, 300 s, ``measurement = "image"``): a translation along the optical
-axis by Eq. (13) (``lambda = 30`` pixel m/s), then the unknown-radius law (``lambda_r =
-50``, ``lambda_a = 10``, ``r_hat0 = 2`` m), both epipoles estimated from the four
-tangents of the two objects at every frame. Beside the P laws the PI variant of the
-``psi`` law runs (the integral gain of :func:`pi_gain`; ``--quick``: P only). The
-per-frame estimates are scored against the exact epipoles
+assumed, 2.5 frames/s, 300 s, ``measurement = "image"``): a translation along the
+optical axis by Eq. (13) (``lambda = 30`` pixel m/s), then the unknown-radius law
+(``lambda_r = 50``, ``lambda_a = 10``, ``r_hat0 = 2`` m), both epipoles estimated from
+the four tangents of the two objects at every frame. Beside the P laws the PI variant of
+the ``psi`` law runs (the integral gain of :func:`epiopt.stability.pi_gain`;
+``--quick``: P only). The per-frame estimates are scored against the exact epipoles
 (:class:`epiopt.records.FrameErrors`), the objects' distance to the image border and to
 each other recorded (:func:`epiopt.pipeline.view_margins`). Fig. 19 re-runs the pipeline
 on the images of the frame 5 s after the switch to the circular phase (the loop does not

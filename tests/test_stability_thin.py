@@ -141,3 +141,26 @@ def test_equilibrium_study_and_rest_at():
     # turned away from the equilibrium the loop moves (so that the check can fail)
     moved = st.rest_at([e["pose"][0], e["pose"][1], 20.0], e["r_hat"], duration_s=20.0)
     assert moved["max_displacement_m"] > 1e-3
+
+
+@pytest.mark.parametrize("name", ["exp_circular_known", "exp_general_motion"])
+def test_pi_gain_overshoots_by_the_heading_tolerance(name):
+    """The linearised PI loop theta' = -a theta - b int(theta), integrated with scipy."""
+    from scipy.integrate import solve_ivp
+
+    from epiopt.scenario import load_scenario
+
+    sc = load_scenario(name)
+    p, c, fu = sc.params, sc.params.control, sc.camera.fu
+    lam_i = st.pi_gain(sc)
+    if c.radius is not None:  # Eq. (16) on the circle
+        a, b = c.lambda_ / (2 * fu), lam_i / (2 * fu)
+    else:  # the psi law of Eq. (19)
+        a, b = c.lambda_a / fu, lam_i / fu
+    theta0 = abs(math.remainder(p.initial.alpha - p.desired.alpha, 2 * math.pi))
+    sol = solve_ivp(lambda _t, z: [-a * z[0] - b * z[1], z[0]], (0.0, 40.0 / a),
+                    [theta0, 0.0], rtol=1e-10, atol=1e-13, dense_output=True)
+    t = np.linspace(0.0, 40.0 / a, 200001)
+    undershoot = -np.min(sol.sol(t)[0])
+    assert undershoot == pytest.approx(math.radians(p.tol_heading_deg), rel=1e-4)
+    assert b < a * a / 4  # overdamped: well below critical damping
