@@ -14,8 +14,9 @@ Stages (each a function, usable on its own)
     :func:`scene_order`
         With a scene known, which object each extracted contour shows (nearest exact
         conic centre): the correspondence without the matching rule.
-    :func:`contour_errors`
-        How far contour points are from the exact conics.
+    :func:`contour_errors`, :func:`extraction_errors`
+        How far contour points are from the exact conics; the same for rendered and
+        extracted contours and their B-splines over poses and rendering options.
     :func:`view_margins`
         How far the objects are from leaving the image, and from each other, at poses.
     :func:`perturb_points`, :func:`fit_splines`
@@ -56,6 +57,7 @@ __all__ = [
     "TwoViewSplines",
     "contour_errors",
     "exact_points",
+    "extraction_errors",
     "fit_splines",
     "image_contours",
     "match_images",
@@ -250,6 +252,59 @@ def contour_errors(scene: Scene, pose: PlanarPose, points: Sequence[np.ndarray],
         d = conics[k].distance(p, signed=True)
         out.append([float(np.mean(d)), float(np.sqrt(np.mean(d * d)))])
     return out
+
+
+def extraction_errors(scene: Scene, poses: Sequence[PlanarPose],
+                      render_options: Mapping[str, Any] | None = None,
+                      extract_options: Mapping[str, Any] | None = None, seeds=(None,),
+                      spline_samples: int = 2000) -> dict:
+    """How far rendered-and-extracted contours and their B-splines are from the exact conics.
+
+    At each pose (and, with image noise, for each seed) the scene is rendered
+    (:func:`epiopt.imaging.render` with ``render_options``), its contours extracted
+    (:func:`epiopt.imaging.extract_contours` with ``extract_options``), each paired with
+    the exact apparent contour whose centre is nearest and fitted with the automatic
+    number of control points (:func:`epiopt.contours.fit_closed_bspline`). Distances are
+    exact (:meth:`epiopt.scene.Conic.distance`), pixels; the spline is sampled at
+    ``spline_samples`` points.
+
+    Returns
+    -------
+    dict
+        ``points_rms``, ``points_max``, ``spline_rms``, ``spline_max`` (over every
+        contour), ``spline_max_median`` (the median of the contours' maxima),
+        ``n_contours``, ``n_ctrl`` (the numbers chosen) and ``failures`` (one message
+        per view whose extraction failed); only ``failures`` when every view failed.
+    """
+    pts_d, spl_d, n_ctrl, failures = [], [], [], []
+    for pose in poses:
+        conics = scene.apparent_contours(pose)
+        for seed in seeds:
+            kw = dict(render_options or {})
+            if kw.get("noise_sigma", 0.0) > 0.0:
+                kw["seed"] = seed
+            image = render(scene, pose, **kw)
+            try:
+                contours = extract_contours(image, expected=len(conics),
+                                            **(extract_options or {}))
+            except EpioptError as exc:  # reported as a failure of the options
+                failures.append(f"{pose.as_array().round(3).tolist()}: {exc}")
+                continue
+            for c in contours:
+                k = int(np.argmin([np.linalg.norm(c.mean(0) - q.center) for q in conics]))
+                pts_d.append(conics[k].distance(c))
+                spline = fit_closed_bspline(c)
+                n_ctrl.append(spline.n_ctrl)
+                spl_d.append(conics[k].distance(spline.sample(spline_samples)))
+    if not pts_d:
+        return {"failures": failures}
+    p, s = np.concatenate(pts_d), np.concatenate(spl_d)
+    return {
+        "points_rms": float(np.sqrt(np.mean(p**2))), "points_max": float(p.max()),
+        "spline_rms": float(np.sqrt(np.mean(s**2))), "spline_max": float(s.max()),
+        "spline_max_median": float(np.median([float(np.max(d)) for d in spl_d])),
+        "n_contours": len(pts_d), "n_ctrl": sorted(set(n_ctrl)), "failures": failures,
+    }
 
 
 def view_margins(scene: Scene, poses: Sequence[PlanarPose]) -> dict:

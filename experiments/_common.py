@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -49,7 +48,6 @@ from epiopt.parallel import get_executor, parallel_map  # noqa: E402
 __all__ = [
     "STYLE",
     "SelfCheckError",
-    "assert_close",
     "check",
     "check_converged",
     "draw_distances",
@@ -327,16 +325,6 @@ def check_converged(run_: dict, tol_position_m: float, tol_heading_deg: float,
     check(run_["converged"] and run_["position_error_m"] <= tol_position_m
           and run_["orientation_error_deg"] <= tol_heading_deg,
           f"{name} did not converge to the goal: {run_['reason']}")
-
-
-def assert_close(a, b, tol: float, what: str) -> None:
-    """Self-check that ``|a - b| <= tol`` elementwise, naming the largest deviation."""
-    a, b = finite(a), finite(b)
-    dev = np.abs(a - b)
-    worst = float(np.nanmax(dev)) if dev.size else 0.0
-    check(np.all(np.isfinite(dev)) and worst <= tol,
-          f"{what}: largest deviation {worst:.3g} > {tol:.3g}"
-          if math.isfinite(worst) else f"{what}: non-finite values")
 
 
 # ----------------------------------------------------------------------------- servoing

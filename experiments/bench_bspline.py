@@ -1,18 +1,16 @@
 """Benchmark: closed B-spline fit error against the number of control points.
 
-Exact ellipses of the sizes seen in a 320 x 240 image (major axes 20 to 80 px, axis
-ratios 1 to 0.4) are sampled at 1 px spacing along the curve, as an extracted contour
-would be, and fitted by :func:`epiopt.contours.fit_closed_bspline` with every value of
-the ladder ``N_CTRL_LADDER`` that the contour admits (at least two points per control
-point). The error is the exact Euclidean distance of the fitted curve (2000 samples) to
-the true ellipse (:meth:`epiopt.scene.Conic.distance`), max and RMS, in pixels. The same
-is repeated with 0.1 px Gaussian noise on the points (5 seeded draws), where too many
-control points fit the noise. For every case the script also records the number chosen
-by the automatic rule (:func:`epiopt.contours.choose_n_ctrl`) and its error.
+Exact ellipses of the sizes seen in a 320 x 240 image (major axes 20 to 80 px, axis ratios
+1 to 0.4), sampled every pixel along the curve, are fitted by
+:func:`epiopt.contours.fit_closed_bspline` with every admissible value of
+``N_CTRL_LADDER``, without and with 0.1 px noise (5 draws), and with the automatic choice
+(:func:`epiopt.contours.choose_n_ctrl`); the error is the exact distance of the fitted
+curve to the ellipse (max and RMS, pixels). Prints the tables and the default choice;
+draws ``bench_bspline.png``; the numbers go to ``data.json``.
 
-It prints the tables, writes ``data.json`` and ``bench_bspline.png`` into ``--out``
-(default ``figures/bench_bspline``), states the default choice, and checks that the
-error falls with N at about the cubic-spline rate (N^-4) on exact samples.
+Self-checks: on exact samples the error falls with N, at about the cubic rate (N^-4) for
+circles; the automatic choice meets its target; a single fixed N meets 0.05 px on 40-80 px
+ellipses.
 
     python experiments/bench_bspline.py [--out DIR] [--quick]
 """

@@ -1,29 +1,19 @@
 """Benchmark: exact apparent contours, rendering, and contour extraction accuracy.
 
-1. Exact conics against a brute-force silhouette. For both objects of the default scene
-   (:func:`epiopt.scene.default_scene`) and poses along the paper's trajectories, the
-   silhouette boundary is found by bisection along image rays from the projected object
-   centre (a pixel is inside when its back-projected ray hits the ellipsoid, computed
-   here in the object's unit-sphere frame, without quadrics or conics); the largest
-   distance of those points to the exact conic ``inv(P Q* P^T)`` is reported (goal
-   below 1e-6 px).
-2. Timing of :func:`epiopt.imaging.render` (320x240, supersample 1, 2, 4),
-   :func:`epiopt.imaging.extract_contours` and :func:`epiopt.contours.fit_closed_bspline`
-   (median of repeated calls; the closed loop renders, extracts and fits every frame).
-3. Rendered image -> extracted contour -> closed B-spline, against the exact conic:
-   RMS and max of the exact Euclidean distance (:meth:`epiopt.scene.Conic.distance`) of
-   the contour points, and of 2000 samples of the fitted spline (default ``n_ctrl``), in
-   pixels, over 10 poses on the paper's trajectories; for several refinement methods
-   (none, mid-level without curvature correction, mid-level crossing on an image
-   smoothed by 0.7 / 1.0 / 1.5 (default) / 2.0 px, bilinear
-   interpolation, gradient peak) and then, with the default method, against pixel
-   noise (sigma in 8-bit grey levels, 0.5 to 20, i.e. in units of the 153-level
-   object/background contrast 0.003 to 0.13; seeded draws), camera blur (Gaussian
-   sigma 0 to 3 px), 8-bit quantisation and shading.
+1. The exact conics of the default scene's objects against a brute-force silhouette
+   (bisection along image rays, each pixel tested by intersecting its back-projected ray
+   with the ellipsoid in the object's frame: no quadrics, no conics), at poses along the
+   paper's trajectories.
+2. Timing of :func:`epiopt.imaging.render`, :func:`~epiopt.imaging.extract_contours`
+   and :func:`epiopt.contours.fit_closed_bspline` (medians).
+3. Rendered image -> contour -> B-spline against the exact conic (RMS and max distance,
+   pixels): for each refinement method of :data:`METHODS`, then with the default one
+   against pixel noise, camera blur, 8-bit quantisation and shading.
 
-Prints the tables, writes ``data.json`` and ``bench_contours.png`` into ``--out``
-(default ``figures/bench_contours``), and checks: brute-force distance below 1e-6 px;
-noise-free default spline RMS <= 0.1 px and max <= 0.3 px (the issue's targets).
+Prints the tables; draws ``bench_contours.png``; the numbers go to ``data.json``.
+
+Self-checks: brute force within 1e-6 px; noise-free default contour points and spline
+within RMS 0.1 px and max 0.3 px; no extraction failure with the default method.
 
     python experiments/bench_contours.py [--out DIR] [--quick]
 """
@@ -39,6 +29,7 @@ from _common import check, plt, run, save_figure
 from epiopt.contours import fit_closed_bspline
 from epiopt.geometry import PlanarPose, circular_pose
 from epiopt.imaging import extract_contours, render
+from epiopt.pipeline import extraction_errors
 from epiopt.scene import default_scene, paper_poses
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
@@ -107,43 +98,9 @@ def brute_force_silhouette(scene, obj, pose, n_rays=180):
     return start + (0.5 * (lo + hi))[:, None] * dirs
 
 
-# ------------------------------------------------------------------ accuracy
-def _match(contours, conics):
-    """Conic index of each contour (nearest centre)."""
-    return [int(np.argmin([np.linalg.norm(c.mean(0) - q.center) for q in conics]))
-            for c in contours]
-
-
-def contour_errors(scene, poses, render_kw, extract_kw, seeds=(None,)):
-    """Distances of contour points and of fitted splines to the exact conics."""
-    pts_d, spl_d, n_ctrl, failures = [], [], [], []
-    for pose in poses:
-        conics = scene.apparent_contours(pose)
-        for seed in seeds:
-            kw = dict(render_kw)
-            if kw.get("noise_sigma", 0.0) > 0.0:
-                kw["seed"] = seed
-            image = render(scene, pose, **kw)
-            try:
-                contours = extract_contours(image, expected=len(conics), **extract_kw)
-            except Exception as exc:  # noqa: BLE001 - reported as a failure of the method
-                failures.append(f"{pose.as_array().round(3).tolist()}: {exc}")
-                continue
-            for c, k in zip(contours, _match(contours, conics), strict=True):
-                pts_d.append(conics[k].distance(c))
-                spline = fit_closed_bspline(c)
-                n_ctrl.append(spline.n_ctrl)
-                spl_d.append(conics[k].distance(spline.sample(SPLINE_SAMPLES)))
-    if not pts_d:
-        return {"failures": failures}
-    p, s = np.concatenate(pts_d), np.concatenate(spl_d)
-    per_contour_max = [float(np.max(d)) for d in spl_d]
-    return {
-        "points_rms": float(np.sqrt(np.mean(p**2))), "points_max": float(p.max()),
-        "spline_rms": float(np.sqrt(np.mean(s**2))), "spline_max": float(s.max()),
-        "spline_max_median": float(np.median(per_contour_max)),
-        "n_contours": len(pts_d), "n_ctrl": sorted(set(n_ctrl)), "failures": failures,
-    }
+def contour_errors(scene, poses, render_kw, extract_kw, seeds=(None,)) -> dict:
+    """:func:`epiopt.pipeline.extraction_errors` with SPLINE_SAMPLES spline samples."""
+    return extraction_errors(scene, poses, render_kw, extract_kw, seeds, SPLINE_SAMPLES)
 
 
 def timing(fn, repeat):

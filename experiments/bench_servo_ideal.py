@@ -1,19 +1,15 @@
 """Benchmark: accuracy of the ideal closed loop at the paper's simulation settings.
 
-The Fig. 11 runs of the shipped scenarios ``fig11_rhat0_*`` (Section 6 poses in
-epiopt's reading, K = I, lambda_r = 1, lambda_a = 0.1, r = 1, r_hat0 in {0.1, 1, 2, 3} r,
-150 s, exact epipoles inside one CasADi/CVODES ODE), each from the printed start
-(theta = +60 deg) and from the start 60 deg on the other side of the goal on the same
-circle (theta = -60 deg); then the Fig. 12 runs (translation first, ``fig12_rhat0_*``), and,
-for comparison, the same Fig. 11 runs in the sampled loop at 2.5 frames/s
-("ideal-sampled": exact epipoles at the frames, zero-order hold).
+The Fig. 11 runs (scenarios ``fig11_rhat0_*``) from the printed start (``theta = +60``
+deg) and from the mirrored start on the other side of the goal (``-60`` deg), then the
+Fig. 12 runs and, in full mode, the Fig. 11 runs in the sampled loop at 2.5 frames/s
+(exact epipoles at the frames). Per run: final position and heading errors, final radius
+estimate, time to stay within 1e-4 m and 0.01 deg, phase switch, wall time. Prints the
+table; draws ``bench_servo_ideal.png`` (distance to the goal); the numbers go to
+``data.json``.
 
-For each run: final position error (m), heading error (deg), final radius estimate,
-time to stay within 1e-4 m and 0.01 deg, phase switch time, wall time. Prints the table,
-writes ``data.json`` and ``bench_servo_ideal.png`` (distance to the goal against time)
-into ``--out`` (default ``figures/bench_servo_ideal``), and checks the claim: final
-position error <= 1e-4 m and heading error <= 0.01 deg for every r_hat0 of Fig. 11, on
-both sides, in the ideal loop.
+Self-check: final errors <= 1e-4 m and <= 0.01 deg for every Fig. 11 run, both sides, in
+the ideal loop.
 
     python experiments/bench_servo_ideal.py [--out DIR] [--quick]
 """
@@ -24,7 +20,7 @@ import math
 import time
 
 import numpy as np
-from _common import check, finite, plt, run, save_figure, sweep
+from _common import check, finite, plt, print_table, run, save_figure, sweep
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "bench_servo_ideal", "paper": False, "order": 80, "figures": [
@@ -100,16 +96,12 @@ def items(quick: bool) -> list[dict]:
 
 def compute(args) -> dict:
     runs = sweep(args, run_one, items(args.quick), "bench_servo_ideal")
-    header = (f"{'run':34s} {'pos err (m)':>12s} {'head err (deg)':>14s} {'r_hat':>9s} "
-              f"{'t_conv (s)':>10s} {'switch (s)':>10s} {'wall (s)':>8s}")
-    print(header)
-    print("-" * len(header))
-    for r in runs:
-        tc = "-" if r["time_to_converge_s"] is None else f"{r['time_to_converge_s']:.1f}"
-        sw = "-" if r["phase_switch_s"] is None else f"{r['phase_switch_s']:.2f}"
-        print(f"{r['label']:34s} {r['position_error_m']:12.3e} "
-              f"{r['orientation_error_deg']:14.3e} {r['r_hat_final']:9.6f} {tc:>10s} "
-              f"{sw:>10s} {r['wall_time_s']:8.2f}")
+    print_table({"run": "{}", "pos err (m)": "{:.3e}", "head err (deg)": "{:.3e}",
+                 "r_hat": "{:.6f}", "t_conv (s)": "{:.1f}", "switch (s)": "{:.2f}",
+                 "wall (s)": "{:.2f}"},
+                [[r[k] for k in ("label", "position_error_m", "orientation_error_deg",
+                                 "r_hat_final", "time_to_converge_s", "phase_switch_s",
+                                 "wall_time_s")] for r in runs])
     fig11 = [r for r in runs if r["group"] == "fig11 ideal"]
     summary = {
         "fig11_max_position_error_m": max(r["position_error_m"] for r in fig11),

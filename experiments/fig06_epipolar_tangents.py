@@ -1,40 +1,24 @@
 """Figs. 6 and 7: epipolar tangents in both views, for the exact and a wrong epipole.
 
-Paper, Section 4.1 (Fig. 6, symmetric case, ``p = 1``): draw the tangent to the
-apparent contour through the guessed epipole ``w`` in the actual view; in the desired
-view the line "characterized by the opposite angular coefficient and passing through
-the epipole guess" ``-w`` is tangent to the contour only if the guess is exact.
-Section 4.2 (Fig. 7, asymmetric case): with guesses ``w'`` (actual view) and ``w``
-(desired view), build three of the four upper and lower tangents and the fourth from
-the tan-ratio constraint Eq. (10); it is tangent only for the exact epipoles.
-Captions: exact estimate in the lower row, wrong one in the upper row.
+Fig. 6 (Section 4.1, symmetric case ``p = 1``): tangents through the guess ``w`` in the
+actual view, and in the desired view the lines of opposite slope through ``-w``, tangent
+to the contour only for the exact guess. Fig. 7 (Section 4.2, ``p = 1.5``): three of the
+upper and lower tangents from the guesses ``w'``, ``w`` and the fourth from the tan-ratio
+constraint Eq. (10). All exact, no image: the conics of the default scene's first object
+(:func:`epiopt.tangents.conic_tangents`), the exact epipoles of
+:func:`epiopt.geometry.inverse_displacements`; a line through ``e = (1, 0, rho)`` is
+labelled by its intercept ``eta`` with the vertical through the principal point, so Eq.
+(10) is ``eta_u' / eta_l' = eta_u / eta_l``. A line's tangency mismatch is its signed
+distance to the conic (support function, :func:`line_gap`), independent of the tangent
+construction.
 
-Computation (all exact, no image): the contours are the exact conics of the first
-object of the package's default scene (:func:`epiopt.scene.default_scene`), the
-tangents from a horizon point ``e = (1, 0, rho)`` are
-:func:`epiopt.tangents.conic_tangents`, the exact epipoles come from
-:func:`epiopt.geometry.inverse_displacements`. A line through ``e`` is labelled by its
-intercept ``eta`` with the vertical through the principal point; its slope is
-``-rho eta``, so "opposite angular coefficient through -w" is "the same label" and
-Eq. (10) is ``eta_u' / eta_l' = eta_u / eta_l``. The tangency mismatch of a line is
-its signed distance to the contour (pixels; negative: it cuts the contour), computed
-from the conic's centre and shape matrix (support function), independently of the
-tangent construction.
+Draws ``fig06.png`` and ``fig07.png`` (wrong guess above, exact below); the numbers go to
+``data.json``.
 
-Poses: desired camera on the unit circle about the origin at ``phi_d = 0``, looking at
-it; actual camera at ``phi_a = phi_d - 60 deg`` on the same circle (Fig. 6, ``p = 1``)
-or 0.5 m further back on its optical axis (Fig. 7, ``p = 1.5``: halfway along the
-translation of the experiment of Section 6.1.2; at its start, ``p = 2``, the desired
-epipole is at infinity, which would make the desired-view guess meaningless).
-
-Self-checks: the symmetric pair has ``rho_d = -rho_a`` (Eq. (4)); every tangent drawn
-from an epipole (exact or guessed) has zero mismatch in its own view; with the exact
-epipoles the transferred lines (Fig. 6) and the line from Eq. (10) (Fig. 7) have zero
-mismatch (< 1e-6 px); with the wrong guesses the worst of them misses the contour by
-more than 0.1 px. (With one object and distant epipoles Eq. (10) is a weak
-constraint: the tangency points of the upper and lower tangents lie nearly above each
-other, so the ratio of their labels hardly depends on the epipole. This is why the
-asymmetric estimators need two objects.)
+Self-checks: ``rho_d = -rho_a`` for the symmetric pair (Eq. (4)); every tangent drawn from
+an epipole is tangent in its own view; with the exact epipoles the transferred lines
+(Fig. 6) and the Eq. (10) lines (Fig. 7) are tangent (< 1e-6 px), with the wrong guesses
+the worst misses by more than 0.1 px.
 """
 
 from __future__ import annotations

@@ -1,22 +1,14 @@
 """Fig. 11: circular motion of unknown radius, trajectories for four initial estimates.
 
-Paper, Section 5.2: "Figure 11 shows the trajectories followed by the camera for four
-different initial estimates r_hat0 of the unknown circular radius r = 1. Control
-parameters were set to lambda_r = 1 and lambda_a = 0.1." Caption: r_hat0 = 0.1 r, r,
-2 r and 3 r.
+Paper, Section 5.2: ``r_hat0`` in {0.1, 1, 2, 3} r, ``r = 1``, ``lambda_r = 1``,
+``lambda_a = 0.1``. The runs are the shipped scenarios ``fig11_rhat0_*`` (their comments
+give the reading of the Section 6 poses; ``K = I``, ideal epipoles, continuous loop),
+simulated by :func:`epiopt.simulation.simulate` (Eq. (18)-(19), ``law = "sign"``). Draws
+``fig11.png`` (trajectories, distance to the goal); the numbers go to ``data.json``.
 
-The runs are the shipped scenarios ``fig11_rhat0_0p1``, ``fig11_rhat0_1``,
-``fig11_rhat0_2``, ``fig11_rhat0_3`` (``epiopt/data/scenarios``; their comments give
-the reading of the Section 6 poses: start ``c_i = (-0.5, -0.866)`` heading 60 deg,
-goal ``c_d = (0.5, -0.866)`` heading 120 deg, both on the unit circle, ``theta = 60``
-deg; camera ``K = I``; ideal epipoles, continuous loop), simulated with
-:func:`epiopt.simulation.simulate` (Eq. (18)-(19) in epiopt's sign convention,
-``law = "sign"``, see :mod:`epiopt.control`).
-
-Self-checks: every trajectory converged to the goal within 1e-4 m and 0.01 deg; the
-radius estimate converged to the distance of the goal from the centre; with the exact
-radius (r_hat0 = r) the camera stays on the circle of Eq. (14) (within 1e-4 m: the
-printed poses lie on the unit circle to their 3 digits).
+Self-checks: every run converged within 1e-4 m and 0.01 deg; the radius estimate ends at
+the goal's distance from the centre; with ``r_hat0 = r`` the camera stays on the circle
+(1e-4 m).
 """
 
 from __future__ import annotations

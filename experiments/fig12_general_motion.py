@@ -1,30 +1,16 @@
 """Fig. 12: general planar motion, a translation and then a rotation of unknown radius.
 
-Paper, Section 6: "The pure translation moves the robot along the optical axis from
-c_a to the intersection c_i with the circle passing through c_d and centered on o.
-From this point the robot-camera starts to rotate as described in Section 5.2. [...]
-Simulations are reported in Fig. 12: the solid line (dashed line) corresponds to an
-initial guess which is 3 (0) times the true value. Control parameters are set to
-lambda = 1, lambda_r = 1 and lambda_a = 0.1."
+Paper, Section 6: a translation along the optical axis from ``c_a`` to the circle through
+``c_d`` about ``o`` (Eq. (13), ``lambda = 1``), then Section 5.2 (``lambda_r = 1``,
+``lambda_a = 0.1``) with ``r_hat0 = 3 r`` (solid) and ``0`` (dashed). The runs are the
+shipped scenarios ``fig12_rhat0_3`` and ``fig12_rhat0_0`` (the start is ``c_i`` of Fig.
+11 moved back 1 m along its optical axis, ``p = 2``; ``K = I``, ideal epipoles,
+continuous loop; the switch at ``|m_a| <= 1e-6 |m_s|``). Draws ``fig12.png``; the numbers
+go to ``data.json``.
 
-The runs are the shipped scenarios ``fig12_rhat0_3`` (solid) and ``fig12_rhat0_0``
-(dashed) (``epiopt/data/scenarios``, whose comments give the reading): goal
-``c_d = (0.5, -0.866)`` heading 120 deg and ``c_i = (-0.5, -0.866)`` heading 60 deg as
-in Fig. 11; the paper does not print ``c_a``, so the start is ``c_i`` moved back 1 m
-along its optical axis (as in the experiment of Section 6.1.2), ``p = 2``. Camera
-``K = I``, ideal epipoles, continuous loop; Eq. (13) with gain lambda until the
-supervisor sees ``|m_a| <= 1e-6 |m_s|``, then Eq. (18)-(19) (epiopt's sign
-convention, ``law = "sign"``).
-
-The unknown-radius phase cannot remove what the translation leaves: its motion keeps
-the rotation centre estimate on the optical axis of the pose where it starts, so the
-final error is of the order of the distance of that pose from the circle. The
-scenarios' switching threshold is therefore tight (1e-6).
-
-Self-checks: both runs converged to the goal within 1e-4 m and 0.01 deg; during the
-translation the robot stayed on the start's optical axis with a constant heading; the
-translation ended on the circle through c_d about o (within 1e-4 m, the printed
-poses being on the unit circle to 3 digits).
+Self-checks: both runs converged within 1e-4 m and 0.01 deg; during the translation the
+robot stayed on the start's optical axis with a constant heading; the translation ended
+on the circle (1e-4 m).
 """
 
 from __future__ import annotations

@@ -1,31 +1,15 @@
 """Fig. 13: circular motion of unknown radius, r_hat0 = 3 r, for lambda_r = 0.5, 1 and 2.
 
-Paper, Section 6: "Circular motions of unknown radius were considered. Figure 13 shows
-the trajectories followed for r_hat0 = 3 r, lambda_a = 1 and different values of
-lambda_r" (caption: 0.5, 1 and 2).
+Paper, Section 6: ``r_hat0 = 3 r``, ``lambda_a = 1``. The runs are the shipped scenarios
+``fig13_lambda_r_*`` (the setting of Fig. 11). With the printed ``lambda_a = 1`` every run
+stops within the first second: the optical axis sweeps onto the goal centre, ``rho_a``
+and the laws of Eq. (19) blow up. The figure shows (a) the printed setting, each run
+marked where it stopped, and (b) the same sweep with ``lambda_a = 0.2``, where all three
+converge. Draws ``fig13.png``; the numbers go to ``data.json``.
 
-The runs are the shipped scenarios ``fig13_lambda_r_0p5``, ``fig13_lambda_r_1`` and
-``fig13_lambda_r_2`` (``epiopt/data/scenarios``): the setting of Fig. 11 (start
-``c_i = (-0.5, -0.866)`` heading 60 deg, goal ``c_d = (0.5, -0.866)`` heading 120 deg,
-r = 1, ``K = I``, ideal epipoles, continuous loop, Eq. (18)-(19) in epiopt's sign
-convention) with r_hat0 = 3 r and lambda_a = 1.
-
-What this reproduction finds: with the printed gain lambda_a = 1 the angle law
-turns the camera so fast, while r_hat is still far from r, that its optical axis
-sweeps towards the goal centre. There the epipole ``e_a`` approaches the principal
-point, ``rho_a = 1 / de_a`` and hence ``m_a``, ``m_s`` grow without bound and the laws
-of Eq. (19) are singular: every run stops within the first second (the integrator
-cannot follow the blow-up). The figure therefore shows (a) the printed setting, each
-run marked where it stopped, and (b) the same lambda_r sweep with lambda_a = 0.2, the
-largest of 0.1, 0.2, 0.3, 0.4 for which all three runs converge, which is what the
-paper's figure displays: the influence of lambda_r on the path (the same scenarios
-with ``lambda_a`` overridden).
-
-Self-checks: (b) every trajectory converged to the goal within 1e-4 m and 0.01 deg;
-(a) every printed-gain run that did not converge stopped in a blow-up of ``rho_a``:
-over the last five recorded poses ``|rho_a|`` (recomputed from the poses with
-epiopt.geometry) rises monotonically, more than doubles and ends above 3 (the goal
-within 18 deg of the optical axis and closing) or infinite (the goal on it).
+Self-checks: (b) every run converged within 1e-4 m and 0.01 deg; (a) every printed-gain
+run that did not converge stopped in a blow-up of ``rho_a`` (recomputed from the last
+five poses: rising, more than doubling, ending above 3 or infinite) within 5 s.
 """
 
 from __future__ import annotations

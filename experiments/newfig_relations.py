@@ -1,31 +1,17 @@
 """New figure: where relations (12) and (17) hold, as printed and in epiopt's convention.
 
-The paper's Section 5 rests on two sign relations between the symmetry measures and
-the configuration:
+The maps of :func:`epiopt.stability.relation_maps` over the relative configuration
+``(theta, p)`` (``K = I``): Eq. (12) ``m_a r_tilde <= 0`` and Eq. (17) ``m_s (phi_a -
+phi_d) >= 0`` as printed, and the convention-independent forms ``sign(m_s) m_a r_tilde
+>= 0`` and ``m_s (phi_a - phi_d) <= 0``. Two independent references: explicit pose
+pairs through ``epiopt.geometry`` on a sub-grid (:func:`row`), and the closed forms
+``m_a = (p - 1/p) / sin(theta)``, ``m_s = (p + 1/p - 2 cos(theta)) / sin(theta)``.
+Draws ``relations.png``; the numbers go to ``data.json``.
 
-* Eq. (12): ``m_a = 0  <=>  r_tilde = 0``  and  ``m_a * r_tilde <= 0``,
-* Eq. (17): ``m_s = 0  <=>  phi_a = phi_d``  and  ``m_s * (phi_a - phi_d) >= 0``
-  ("in some neighbourhood of the desired position").
-
-The maps come from :func:`epiopt.stability.relation_maps` over the relative
-configuration ``(theta, p)`` of Section 3.2 (``theta = phi_d - phi_a``, ``p = r_act /
-r_des > 0``): the desired camera on the unit circle at ``phi_d = 0`` looking at ``o``,
-the actual one at distance ``p`` from ``o`` at ``phi_a = -theta``, also looking at
-``o``, with ``K = I`` as in the paper's Section 3. Two independent references check
-them: the numeric path of ``epiopt.geometry`` (exact epipoles of explicit pose pairs
-on a sub-grid, with ``relative_configuration`` confirming each ``(theta, p)``), and the
-closed forms ``m_a = (p - 1/p) / sin(theta)`` and ``m_s = (p + 1/p - 2 cos(theta)) /
-sin(theta)`` (from Eq. (5)-(8) with epiopt's reading of Eq. (6)).
-
-In epiopt's convention the printed inequalities hold only for one sign of
-``theta``; the convention-independent forms ``sign(m_s) m_a r_tilde >= 0`` and
-``m_s (phi_a - phi_d) <= 0`` hold everywhere. The figure shows both.
-
-Self-checks: the sub-grid pose pairs have the intended ``(theta, p)`` and their
-measures equal the maps'; the maps' measures match the closed forms; ``m_a = 0``
-exactly on ``p = 1``; the printed (12) holds exactly where ``theta < 0`` (or ``p = 1``);
-the printed (17) inequality fails at every sampled configuration; both corrected
-forms hold at every one.
+Self-checks: the sub-grid poses have the intended ``(theta, p)`` and the maps' measures;
+the measures match the closed forms; ``m_a = 0`` exactly on ``p = 1``; the printed (12)
+holds exactly where ``theta < 0``; the printed (17) fails everywhere; both corrected
+forms hold everywhere.
 """
 
 from __future__ import annotations

@@ -1,42 +1,20 @@
 """New figure: robustness of vision-in-the-loop servoing to pixel noise and principal-point error.
 
-A seeded Monte Carlo over the paper's two experiments re-enacted with rendered images
-(shipped scenarios ``exp_circular_known``, Section 6.1.1, one object, symmetric
-estimate; ``exp_general_motion``, Section 6.1.2, two objects, both epipoles; 2.5
-frames/s, the printed gains, 300 s), in a grid of cells:
+A seeded Monte Carlo over the paper's two experiments with rendered images (scenarios
+``exp_circular_known`` and ``exp_general_motion``, 2.5 frames/s, 300 s) in cells of
+image noise (``noise_sigma`` of :func:`epiopt.imaging.render`, [0, 1] grey levels, a
+fresh draw per frame) x principal-point error (the pipeline assumes ``(u0, v0) + e (cos
+a, sin a)`` px, the directions ``a`` of a cell's runs spread over half a turn).
+``RUNS_PER_CELL`` runs per cell (one for the deterministic noise-free, error-free cell);
+``--quick``: noise {0, 0.04} x error {0, 5} px, 20 s runs. Each run records its outcome,
+final errors, failed frames, the heading equivalent ``fu |dm_s|`` of the ``m_s`` error
+at every frame and the epipole direction errors while the heading error is above 5 deg.
+A run is a success when it ends normally within 1 cm and 0.5 deg. Draws
+``robustness.png``; the numbers go to ``data.json``.
 
-* pixel noise: additive Gaussian noise of the rendered images,
-  ``noise_sigma`` of :func:`epiopt.imaging.render` in grey-level units of the [0, 1]
-  image (1/255 is one 8-bit grey level; the objects' contrast against the background is
-  0.6), a fresh seeded draw at every frame (``[servo] render_noise_sigma``, ``seed``);
-* principal-point error: the pipeline fits and estimates with an assumed principal point
-  ``(u0, v0) + e (cos a, sin a)`` pixels, ``e`` fixed per cell, the directions ``a`` of
-  the runs of a cell spread over half a turn from a seeded random offset (with 2 runs: two
-  orthogonal errors). A wrong ``u0`` shifts the epipoles along the horizon; a wrong
-  ``v0`` moves the horizon the epipolar tangents are drawn from, which matters far more:
-  the epipoles are 600 px to infinity away and the contours tens of pixels across, so
-  the tangents are nearly horizontal and a tilt of ``dv / de`` moves their labels by a
-  sizeable fraction of a pixel.
-
-Each run records its outcome (the stop kind and the reason of
-:class:`epiopt.simulation.ServoResult`), final position and heading errors, failed
-frames, and the errors of the per-frame estimates against the exact geometry (the
-pair of :func:`epiopt.geometry.inverse_displacements` each frame record carries): the
-heading equivalent ``fu |dm_s|`` of the ``m_s`` error (what the angular laws see) at
-every frame, and the epipole direction errors while the heading error is above 5 deg
-(near the goal the directions of the two-object estimate are poorly determined, see
-``fig18_general_experiment.py``). A run is a success when it ends normally with the final
-errors within 1 cm and 0.5 deg (the tolerances of the scenarios).
-
-Full mode: noise {0, 0.01, 0.02, 0.04} x principal-point error {0, 2, 5} px, 2 runs per
-cell (1 for the noise-free, error-free cell, which is deterministic), both experiments:
-46 runs of 300 s, 5 to 8 minutes with ``--jobs 2`` on the shared 2-core machine.
-``--quick``: noise {0, 0.04} x error {0, 5} px, one run per cell, 20 s runs.
-
-Self-checks: every run ends with a documented reason (a normal end or a stop rule, never
-an exception) and finite final errors; in full mode the noise-free, error-free runs of
-both experiments converge (as in ``fig16_circular_experiment.py`` and
-``fig18_general_experiment.py``). The other cells are measured, not asserted.
+Self-checks: every run ends with a reason and finite final errors; full mode: the
+noise-free, error-free runs of both experiments converge. The other cells are measured,
+not asserted.
 
     python experiments/newfig_robustness.py [--out figures/robustness] [--quick] [--jobs 2]
 """
@@ -46,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import check, executor_from, finite, plt, run, save_figure
+from _common import check, executor_from, finite, plt, print_table, run, save_figure
 
 from epiopt.parallel import parallel_map
 
@@ -164,16 +142,15 @@ def compute(args) -> dict:
         runs = parallel_map(run_one, items, executor=ex, progress=not args.quiet,
                             desc="robustness")
     table = cells(runs)
-    print(f"{'experiment':20s} {'noise':>6s} {'pp px':>6s} {'runs':>4s} {'success':>7s} "
-          f"{'pos err m (med/max)':>20s} {'head deg (med/max)':>19s} {'dm_s deg':>8s} "
-          f"{'dir deg':>7s} {'failed':>6s}")
-    for c in table:
-        de = c["direction_error_deg_median"]
-        print(f"{c['scenario']:20s} {c['noise']:6.3f} {c['pp_error_px']:6.1f} {c['runs']:4d} "
-              f"{c['success_rate']:7.2f} {c['position_error_m']['median']:9.2e}/"
-              f"{c['position_error_m']['max']:<9.2e} {c['orientation_error_deg']['median']:8.3f}/"
-              f"{c['orientation_error_deg']['max']:<9.3f} {c['m_s_error_deg_median']:8.3f} "
-              f"{'-' if de is None else f'{de:.3f}':>7s} {c['failed_frames']:6d}")
+    print_table({"experiment": "{}", "noise": "{:.3f}", "pp px": "{:.1f}", "runs": "{}",
+                 "success": "{:.2f}", "pos err m (med/max)": "{}",
+                 "head deg (med/max)": "{}", "dm_s deg": "{:.3f}", "dir deg": "{:.3f}",
+                 "failed": "{}"},
+                [[c["scenario"], c["noise"], c["pp_error_px"], c["runs"], c["success_rate"],
+                  f"{c['position_error_m']['median']:.2e}/{c['position_error_m']['max']:.2e}",
+                  f"{c['orientation_error_deg']['median']:.3f}/"
+                  f"{c['orientation_error_deg']['max']:.3f}", c["m_s_error_deg_median"],
+                  c["direction_error_deg_median"], c["failed_frames"]] for c in table])
     for r in runs:
         if not r["success"]:
             print(f"  not a success: {r['scenario']} noise {r['noise']} pp {r['pp_error_px']} "

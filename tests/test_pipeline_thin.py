@@ -41,3 +41,21 @@ def test_an_object_leaving_the_image_has_a_negative_margin():
     turned = PlanarPose(d.x, d.y, d.alpha + math.radians(25.0))
     m = view_margins(scene, [turned])
     assert m["ok"] == [False] and m["margin_px"][0] < 0
+
+
+def test_extraction_errors_are_sub_pixel_and_failures_are_reported():
+    from epiopt.pipeline import extraction_errors
+
+    scene = default_scene()
+    pose = paper_poses()["initial_circular"]
+    fine = extraction_errors(scene, [pose])
+    coarse = extraction_errors(scene, [pose], extract_options={"subpixel": False})
+    assert fine["failures"] == [] and fine["n_contours"] == 2
+    assert fine["points_rms"] < 0.02 and fine["spline_max"] < 0.1
+    assert fine["points_rms"] <= fine["points_max"] and fine["spline_max_median"] <= \
+        fine["spline_max"]
+    assert coarse["points_rms"] > 5 * fine["points_rms"]  # pixel chains are coarser
+    d = paper_poses()["desired"]
+    half_out = PlanarPose(d.x, d.y, d.alpha + math.radians(25.0))
+    failed = extraction_errors(scene, [half_out])
+    assert set(failed) == {"failures"} and len(failed["failures"]) == 1
