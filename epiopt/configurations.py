@@ -37,7 +37,8 @@ How a configuration is drawn (every range is a field of :class:`ConfigurationRan
 
 A deterministic pose sequence, :func:`general_motion_poses`, samples the paper's
 general-motion path (Section 6.1.2) at a camera frame rate, for estimates along a
-trajectory (warm starts).
+trajectory (warm starts); :func:`mirrored_start` is the paper's Fig. 11 start moved to
+the other side of the goal.
 
 The random numbers are drawn from one ``numpy.random.default_rng(seed)`` in a fixed
 order, so a seed gives the same configurations on every machine (for a given numpy).
@@ -65,6 +66,7 @@ __all__ = [
     "accepts",
     "general_motion_poses",
     "make_configurations",
+    "mirrored_start",
     "random_object",
 ]
 
@@ -377,3 +379,19 @@ def general_motion_poses(frame_rate_hz: float = 2.5, *, translation_s: float = 1
         idx = np.unique(np.linspace(0, len(out) - 1, n_frames).round().astype(int))
         out = [out[i] for i in idx]
     return out
+
+
+def mirrored_start(goal_deg=(0.5, -0.866, 120.0), angle_deg: float = 60.0) -> list[float]:
+    """The start ``angle_deg`` after a goal on its circle: the other side of the goal.
+
+    The circle has the radius ``|c_d|`` of the goal ``goal_deg`` ``[x m, y m, alpha deg]``
+    and its centre ``o`` on the goal's optical axis at that distance (for the paper's
+    printed goal, the default, ``o`` is the origin to 1e-5 m). The paper's Fig. 11 start
+    is ``angle_deg`` before the goal on it; the mirrored start, returned as ``[x m, y m,
+    alpha deg]``, is ``angle_deg`` after it, looking at ``o`` (``theta = -angle_deg``).
+    """
+    x, y, a = goal_deg[0], goal_deg[1], math.radians(goal_deg[2])
+    r = math.hypot(x, y)
+    ox, oy = x + r * math.cos(a), y + r * math.sin(a)
+    phi = a - math.pi + math.radians(angle_deg)  # the goal is at polar angle a - pi about o
+    return [ox + r * math.cos(phi), oy + r * math.sin(phi), math.degrees(phi + math.pi)]

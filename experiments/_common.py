@@ -1,23 +1,16 @@
 """Shared plumbing of the figure scripts in this folder.
 
-Every figure script is three functions and one call::
+Every figure script is three functions and one call: ``compute(args) -> dict`` (the
+numbers, through epiopt's public API), ``plot(data, out)`` (the figures, from the saved
+numbers only), ``checks(data)`` (the key claims, with :func:`check`) and
+``run(compute, plot, checks, __doc__)``. :func:`run` parses the common options (``--out
+DIR``, ``--quick``, ``--jobs N``, ``--scheduler ADDRESS``, ``--quiet``), calls
+``compute``, writes ``OUT/data.json``, reads it back and gives the read-back numbers to
+``plot`` and ``checks``. Exit status: 0 when every check held, 1 when a self-check failed
+(last line ``self-check failed: ...``), 2 for any other error.
 
-    def compute(args) -> dict:      # the numbers, through epiopt's public API
-    def plot(data, out) -> None:    # the figure(s), from the saved numbers only
-    def checks(data) -> None:       # the script's key claims, with check(...)
-
-    if __name__ == "__main__":
-        run(compute, plot, checks, __doc__)
-
-:func:`run` parses the common options (``--out DIR``, ``--quick``, ``--jobs N``,
-``--scheduler ADDRESS``, ``--quiet``), calls ``compute``, writes its result to
-``OUT/data.json``, reads that file back and gives the read-back numbers to ``plot``
-and ``checks`` (so the figure is drawn from exactly what was saved). Exit status:
-0 when every check held, 1 when a self-check failed (the message is printed as the
-last line, ``self-check failed: ...``), 2 for any other error.
-
-Scripts import this module as ``from _common import ...``: Python puts a script's
-own folder first on ``sys.path``, so no path manipulation is needed.
+Scripts import this module as ``from _common import ...``: Python puts a script's own
+folder first on ``sys.path``, so no path manipulation is needed.
 """
 
 from __future__ import annotations
@@ -44,12 +37,14 @@ import numpy as np  # noqa: E402
 from epiopt.errors import EpioptError  # noqa: E402
 from epiopt.jsonio import to_jsonable  # noqa: E402
 from epiopt.parallel import get_executor, parallel_map  # noqa: E402
+from epiopt.plotting.servo import draw_circle  # noqa: E402
 
 __all__ = [
     "STYLE",
     "SelfCheckError",
     "check",
     "check_converged",
+    "converged_runs",
     "draw_distances",
     "executor_from",
     "finite",
@@ -58,6 +53,7 @@ __all__ = [
     "print_table",
     "read_json",
     "run",
+    "runs_figure",
     "run_scenarios",
     "save_figure",
     "simulate_scenario",
@@ -291,6 +287,23 @@ def run_scenarios(args, names, overrides: dict, desc: str) -> list[dict]:
                  [{"scenario": name, "overrides": overrides} for name in names], desc)
 
 
+def runs_figure(data: dict, styles, tol_position_m: float, *, figsize, width_ratio: float,
+                circle_label: str, centre: bool = False, xlabel: str = "t (s)"):
+    """Figs. 11, 12: the runs from above beside their distance to the goal.
+
+    The circle of ``data["radius"]`` (and its centre marked, with ``centre``), then
+    :func:`draw_distances` of ``data["runs"]``; returns ``(fig, ax, ax_err, lines)``.
+    """
+    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=figsize, constrained_layout=True,
+                                     gridspec_kw={"width_ratios": [width_ratio, 1]})
+    draw_circle(ax, data["radius"], label=circle_label)
+    if centre:
+        ax.plot(*data["centre"], "+", color="0.4", ms=8)
+    lines = draw_distances(ax, ax_err, data["runs"], styles, data["radius"], tol_position_m,
+                           xlabel)
+    return fig, ax, ax_err, lines
+
+
 def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float,
                    tol_position_m: float, xlabel: str = "t (s)") -> list:
     """Trajectories in ``ax`` (X, Y in m) and their distance to the goal in ``ax_err``.
@@ -325,6 +338,22 @@ def check_converged(run_: dict, tol_position_m: float, tol_heading_deg: float,
     check(run_["converged"] and run_["position_error_m"] <= tol_position_m
           and run_["orientation_error_deg"] <= tol_heading_deg,
           f"{name} did not converge to the goal: {run_['reason']}")
+
+
+def converged_runs(data: dict, n: int, tol_position_m: float, tol_heading_deg: float,
+                   figure: str) -> list[tuple[dict, float, str]]:
+    """Self-check that ``data["runs"]`` are ``n`` runs that all converged.
+
+    Returns ``(run, r_hat0 / r, name)`` per run (``r = data["radius"]``, ``name`` the
+    run's ``r_hat0`` in words) for the figure's own checks.
+    """
+    check(len(data["runs"]) == n, f"{figure} has {n} trajectories")
+    out = []
+    for run_ in data["runs"]:
+        k = run_["scenario"]["control"]["r_hat0"] / data["radius"]
+        check_converged(run_, tol_position_m, tol_heading_deg, f"r_hat0 = {k:g} r")
+        out.append((run_, k, f"r_hat0 = {k:g} r"))
+    return out
 
 
 # ----------------------------------------------------------------------------- servoing

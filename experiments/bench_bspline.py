@@ -21,7 +21,7 @@ import math
 import time
 
 import numpy as np
-from _common import check, finite, plt, run, save_figure
+from _common import check, finite, plt, print_table, run, save_figure
 
 from epiopt.contours import (
     MIN_POINTS_PER_CTRL,
@@ -126,33 +126,27 @@ def compute(args) -> dict:
 
 
 def report(data: dict) -> None:
-    """Print the tables and the default choice."""
+    """Print the tables (max | RMS distance per N, and the automatic choice) and the default."""
     ladder = data["ladder"]
-    for kind, title in (("exact", "exact samples"),
-                        ("noisy", f"{data['noise_px']} px noise (mean of "
-                                  f"{data['noise_draws']})")):
+
+    def cell(e):
+        return f"{e['max']:.1e}|{e['rms']:.1e}" if e else None
+
+    for kind, title in (("exact", "exact samples"), ("noisy", f"{data['noise_px']} px noise "
+                                                              f"(mean of {data['noise_draws']})")):
         print(f"\nmax | RMS distance to the true ellipse (px), {title}")
-        head = f"{'ellipse':>12} {'M':>4} " + " ".join(f"{'N=' + str(n):>15}" for n in ladder)
-        print(head + f" {'auto':>20}")
-        for c in data["cases"]:
-            cells = []
-            for n in ladder:
-                e = c[kind].get(str(n))
-                cells.append(f"{e['max']:7.1e}|{e['rms']:7.1e}" if e else f"{'-':>15}")
-            auto = c[f"auto_{kind}"]
-            ns = auto["n_ctrl"]
-            ns = ns if isinstance(ns, int) else "/".join(str(v) for v in sorted(set(ns)))
-            print(f"{c['major_px']:>6.0f}x{c['major_px'] * c['ratio']:<5.0f} "
-                  f"{c['n_points']:>4} " + " ".join(cells)
-                  + f" {str(ns):>6}:{auto['max']:6.1e}|{auto['rms']:6.1e}")
+        print_table({"ellipse": "{}", "M": "{}", **{f"N={n}": "{}" for n in ladder},
+                     "auto": "{}"},
+                    [[f"{c['major_px']:.0f}x{c['major_px'] * c['ratio']:.0f}", c["n_points"],
+                      *(cell(c[kind].get(str(n))) for n in ladder),
+                      "/".join(str(v) for v in sorted(set(np.atleast_1d(
+                          c[f"auto_{kind}"]["n_ctrl"])))) + ":" + cell(c[f"auto_{kind}"])]
+                     for c in data["cases"]])
     print(f"\nmean fit time {data['mean_fit_time_ms']:.2f} ms")
-    print(
-        "Default: fit_closed_bspline(points) chooses n_ctrl per contour (choose_n_ctrl: the "
-        f"smallest ladder value with RMS residual <= max({data['rms_target_px']} px, 1.1 x "
-        "estimated noise)); "
-        f"a single fixed NLP structure meeting {data['fixed_goal_px']} px max error on "
-        f"40-80 px ellipses: n_ctrl = {data['fixed_n_ctrl']}."
-    )
+    print("Default: fit_closed_bspline(points) chooses n_ctrl per contour (choose_n_ctrl: the "
+          f"smallest ladder value with RMS residual <= max({data['rms_target_px']} px, 1.1 x "
+          f"estimated noise)); a single fixed NLP structure meeting {data['fixed_goal_px']} "
+          f"px max error on 40-80 px ellipses: n_ctrl = {data['fixed_n_ctrl']}.")
 
 
 def plot(data: dict, out) -> None:

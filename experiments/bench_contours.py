@@ -24,7 +24,7 @@ import math
 import time
 
 import numpy as np
-from _common import check, plt, run, save_figure
+from _common import check, plt, print_table, run, save_figure
 
 from epiopt.contours import fit_closed_bspline
 from epiopt.geometry import PlanarPose, circular_pose
@@ -159,12 +159,15 @@ def compute(args) -> dict:
 
 
 # ------------------------------------------------------------------ report, plot, checks
-def _row(name, e, width=42):
-    if "points_rms" not in e:
-        return f"{name:<{width}} failed: {e['failures'][:1]}"
-    fail = f"  ({len(e['failures'])} failed)" if e["failures"] else ""
-    return (f"{name:<{width}} {e['points_rms']:8.4f} {e['points_max']:8.4f} "
-            f"{e['spline_rms']:8.4f} {e['spline_max']:8.4f}   N={e['n_ctrl']}{fail}")
+def _table(title: str, entries: dict) -> None:
+    """One accuracy table: per entry the four distances (pixels) and the N chosen."""
+    keys = ("points_rms", "points_max", "spline_rms", "spline_max")
+    print()
+    print_table({title: "{}", "pts RMS": "{:.4f}", "pts max": "{:.4f}", "spl RMS": "{:.4f}",
+                 "spl max": "{:.4f}", "N (failed)": "{}"},
+                [[name, *(e.get(k) for k in keys),
+                  f"{e.get('n_ctrl', '-')} ({len(e['failures'])})"]
+                 for name, e in entries.items()])
 
 
 def report(data: dict) -> None:
@@ -176,22 +179,14 @@ def report(data: dict) -> None:
     print("\n2. time per call (median, ms): render supersample 1 / 2 / 4: "
           f"{t['render_ss1_ms']:.2f} / {t['render_ss2_ms']:.2f} / {t['render_ss4_ms']:.2f}; "
           f"extract_contours {t['extract_ms']:.2f}; fit_closed_bspline x2 {t['fit_ms']:.2f}")
-    head = (f"{'':<42} {'pts RMS':>8} {'pts max':>8} {'spl RMS':>8} {'spl max':>8}"
-            "   (pixels)")
-    print("\n3a. refinement methods, no noise, no blur\n" + head)
-    for name, e in data["methods"].items():
-        print(_row(name, e))
     c = data["contrast_grey_levels"]
-    print(f"\n3b. pixel noise (sigma, 8-bit grey levels; contrast {c:.0f} levels; "
-          f"{len(data['seeds'])} seeds)\n" + head)
-    for g, e in data["noise"].items():
-        print(_row(f"sigma {float(g):4.1f} gl = {float(g) / c:.4f} contrast", e))
-    print("\n3c. camera blur (Gaussian sigma, pixels)\n" + head)
-    for b, e in data["blur"].items():
-        print(_row(f"blur {float(b):.1f} px", e))
-    print("\n3d. other images\n" + head)
-    for name, e in data["other"].items():
-        print(_row(name, e))
+    _table("3a. refinement methods, no noise, no blur (px)", data["methods"])
+    _table(f"3b. pixel noise, 8-bit grey levels (contrast {c:.0f}; {len(data['seeds'])} "
+           "seeds)", {f"sigma {float(g):4.1f} gl = {float(g) / c:.4f} contrast": e
+                      for g, e in data["noise"].items()})
+    _table("3c. camera blur (Gaussian sigma)", {f"blur {float(b):.1f} px": e
+                                                for b, e in data["blur"].items()})
+    _table("3d. other images", data["other"])
 
 
 #: The four error measures of the plot: key, label, marker and line style.

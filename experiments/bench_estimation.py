@@ -1,26 +1,21 @@
 """Epipole estimation benchmark: accuracy and speed of the NLP, grid search and paper forms.
 
-Seeded random two-object configurations (:func:`epiopt.configurations.make_configurations`,
-default ranges, the default scene's camera): set ``near`` (both objects within 0.5 m of
-the point where the optical axes meet; the accuracy targets are checked here), set
-``general`` (objects 0.8-3 m along the desired camera's view), ``symmetric`` (``p = 1``,
-for Eq. (9)) and ``paper-objects`` (the paper's football + sphere, reported only:
-:data:`OBJECT_SETS_WHY`). The studies are those of :mod:`epiopt.estimation.accuracy`:
-every method on exact and rendered contours (:func:`~epiopt.estimation.accuracy.accuracy_study`,
-with the label sensitivity and the first-order error the contours allow), the grid
-search at growing resolution against the NLP, the error against contour-point noise,
-warm starts along the paper's general-motion path and the approach to the goal. The
-error is the larger of the two cameras' baseline-angle errors (a failure counts as 90
-deg, gross is above 5 deg). Methods: ``nlp`` (the default, checked), ``nlp-cal``,
-``grid``, ``paper-eq11``, ``nlp-sym``, ``paper-eq9``.
-
-Writes ``data.json``, ``summary.md`` and four figures (grid vs NLP, error vs noise and
-conditioning, error near the goal, error distributions and speed).
+Seeded two-object configurations (:func:`epiopt.configurations.make_configurations`):
+sets ``near`` (objects within 0.5 m of where the optical axes meet; the accuracy targets
+are checked here), ``general`` (objects 0.8-3 m along the desired view), ``symmetric``
+(``p = 1``, for Eq. (9)) and ``paper-objects`` (football + sphere, reported only:
+:data:`OBJECT_SETS_WHY`). The studies of :mod:`epiopt.estimation.accuracy`: every method
+(``nlp``, the default and the one checked; ``nlp-cal``, ``grid``, ``paper-eq11``,
+``nlp-sym``, ``paper-eq9``) on exact and rendered contours with the label sensitivity and
+the first-order error the contours allow, the grid at growing resolution against the NLP,
+contour-point noise, warm starts along the paper's general-motion path and the approach
+to the goal. Error: the larger of the cameras' baseline-angle errors (a failure counts as
+90 deg, gross is above 5 deg). Writes ``data.json``, ``summary.md`` and four figures.
 
 Self-checks (:data:`TARGETS`): on ``near``, exact median <= 0.01 deg and gross <= 1 %;
 image median <= 0.3 deg, P95 <= 2 deg, gross <= 2 %; on ``general``, the grid's error at
-the NLP's time >= 10x the NLP's and its time to the NLP's error >= 30x; warm solve
-median <= 5 ms, cold <= 50 ms. ``--quick`` checks only the exact median.
+the NLP's time >= 10x the NLP's and its time to the NLP's error >= 30x; warm solve median
+<= 5 ms, cold <= 50 ms. ``--quick`` checks only the exact median.
 
     python experiments/bench_estimation.py [--out figures/bench_estimation]   (~6.5 min)
 """
@@ -501,19 +496,18 @@ def plot(data: dict, out: Path) -> None:
 
     # 4. error distributions and trajectory timing
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    def cdf(ax, err, **kw):
+        ev = np.sort(finite(err))
+        ax.semilogx(np.maximum(ev, 1e-7), np.arange(1, ev.size + 1) / ev.size, **kw)
+
     for ax, src in zip(axes[:2], ("exact", "image")):
         for m, rec in data["general"][src].items():
-            ev = np.sort(finite(rec["err"]))
-            ax.semilogx(np.maximum(ev, 1e-7), np.arange(1, ev.size + 1) / ev.size, label=m)
+            cdf(ax, rec["err"], label=m)
         for m, rec in data.get("near", {}).get(src, {}).items():
-            ev = np.sort(finite(rec["err"]))
-            ax.semilogx(np.maximum(ev, 1e-7), np.arange(1, ev.size + 1) / ev.size, ls="-.",
-                        lw=2, label=f"{m} (near set: targets)")
+            cdf(ax, rec["err"], ls="-.", lw=2, label=f"{m} (near set: targets)")
         for m, rec in data["symmetric"][src].items():
             if m != "nlp":
-                ev = np.sort(finite(rec["err"]))
-                ax.semilogx(np.maximum(ev, 1e-7), np.arange(1, ev.size + 1) / ev.size,
-                            ls="--", label=f"{m} (symmetric set)")
+                cdf(ax, rec["err"], ls="--", label=f"{m} (symmetric set)")
         ax.axvline(GROSS_DEG, color="0.5", lw=0.8, ls=":")
         ax.set_xlabel("baseline angle error (deg)")
         ax.set_ylabel("fraction of configurations")

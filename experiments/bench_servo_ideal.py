@@ -16,11 +16,12 @@ the ideal loop.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 from _common import check, finite, plt, print_table, run, save_figure, sweep
+
+from epiopt.configurations import mirrored_start
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "bench_servo_ideal", "paper": False, "order": 80, "figures": [
@@ -30,21 +31,6 @@ FIGURE = {"key": "bench_servo_ideal", "paper": False, "order": 80, "figures": [
 FIG11 = ("fig11_rhat0_0p1", "fig11_rhat0_1", "fig11_rhat0_2", "fig11_rhat0_3")
 FIG12 = ("fig12_rhat0_3", "fig12_rhat0_0")
 TOL_POSITION_M, TOL_HEADING_DEG = 1e-4, 0.01
-
-
-def mirrored_start(goal=(0.5, -0.866, 120.0)) -> list[float]:
-    """The Fig. 11 start on the other side of the goal (theta = -60 deg), exactly on a circle.
-
-    The printed start is 60 deg before the goal on the circle of radius ``|c_d|`` about
-    the point ``o`` on the goal's optical axis at that distance (with the printed 3
-    digits, ``o`` is the origin to 1e-5 m); the mirrored start is 60 deg after it on
-    the same circle, looking at ``o``.
-    """
-    x, y, a = goal[0], goal[1], math.radians(goal[2])
-    r = math.hypot(x, y)
-    ox, oy = x + r * math.cos(a), y + r * math.sin(a)
-    phi = a - math.pi + math.radians(60.0)  # the goal is at polar angle a - pi about o
-    return [ox + r * math.cos(phi), oy + r * math.sin(phi), math.degrees(phi + math.pi)]
 
 
 def run_one(item: dict) -> dict:

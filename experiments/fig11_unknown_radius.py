@@ -16,18 +16,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import (
-    check,
-    check_converged,
-    draw_distances,
-    finite,
-    plt,
-    run,
-    run_scenarios,
-    save_figure,
-)
+from _common import check, converged_runs, finite, run, run_scenarios, runs_figure, save_figure
 
-from epiopt.plotting.servo import draw_circle, draw_pose
+from epiopt.plotting.servo import draw_pose
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig11", "paper": True, "order": 11, "figures": [
@@ -45,11 +36,8 @@ def compute(args) -> dict:
 
 
 def plot(data: dict, out) -> None:
-    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 4.4), constrained_layout=True,
-                                     gridspec_kw={"width_ratios": [1.15, 1]})
-    draw_circle(ax, data["radius"], label="circle of radius r")
-    draw_distances(ax, ax_err, data["runs"], ["-", "--", "-.", ":"], data["radius"],
-                   TOL_POSITION_M)
+    fig, ax, _, _ = runs_figure(data, ["-", "--", "-.", ":"], TOL_POSITION_M, figsize=(10, 4.4),
+                                width_ratio=1.15, circle_label="circle of radius r")
     first = data["runs"][0]["scenario"]
     draw_pose(ax, first["initial"], "k", r"start $c_i$")
     draw_pose(ax, first["desired"], "#D55E00", r"goal $c_d$")
@@ -66,11 +54,8 @@ def plot(data: dict, out) -> None:
 
 def checks(data: dict) -> None:
     r = data["radius"]
-    check(len(data["runs"]) == 4, "Fig. 11 has four trajectories")
-    for run_ in data["runs"]:
+    for run_, k, _ in converged_runs(data, 4, TOL_POSITION_M, TOL_HEADING_DEG, "Fig. 11"):
         sc = run_["scenario"]
-        k = sc["control"]["r_hat0"] / r
-        check_converged(run_, TOL_POSITION_M, TOL_HEADING_DEG, f"r_hat0 = {k:g} r")
         r_goal = math.hypot(*sc["desired"][:2])
         r_hat = finite(run_["trajectory"]["r_hat"])
         check(abs(r_hat[-1] - r_goal) < 1e-3,

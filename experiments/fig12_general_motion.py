@@ -18,18 +18,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import (
-    check,
-    check_converged,
-    draw_distances,
-    finite,
-    plt,
-    run,
-    run_scenarios,
-    save_figure,
-)
+from _common import check, converged_runs, finite, run, run_scenarios, runs_figure, save_figure
 
-from epiopt.plotting.servo import draw_circle, draw_pose
+from epiopt.plotting.servo import draw_pose
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig12", "paper": True, "order": 12, "figures": [
@@ -47,12 +38,10 @@ def compute(args) -> dict:
 
 
 def plot(data: dict, out) -> None:
-    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 4.6), constrained_layout=True,
-                                     gridspec_kw={"width_ratios": [1.1, 1]})
-    draw_circle(ax, data["radius"], label="circle through $c_d$ about o")
-    ax.plot(*data["centre"], "+", color="0.4", ms=8)
-    lines = draw_distances(ax, ax_err, data["runs"], ["-", "--"], data["radius"],
-                           TOL_POSITION_M, "t (s)  (dotted vertical: end of the translation)")
+    fig, ax, ax_err, lines = runs_figure(
+        data, ["-", "--"], TOL_POSITION_M, figsize=(10, 4.6), width_ratio=1.1,
+        circle_label="circle through $c_d$ about o", centre=True,
+        xlabel="t (s)  (dotted vertical: end of the translation)")
     for run_, line in zip(data["runs"], lines, strict=True):
         if run_["phase_switch_s"] is not None:
             ax_err.axvline(run_["phase_switch_s"], color=line.get_color(), lw=0.6, ls=":")
@@ -72,13 +61,8 @@ def plot(data: dict, out) -> None:
 
 
 def checks(data: dict) -> None:
-    r = data["radius"]
-    check(len(data["runs"]) == 2, "Fig. 12 has two trajectories")
-    for run_ in data["runs"]:
+    for run_, _, name in converged_runs(data, 2, TOL_POSITION_M, TOL_HEADING_DEG, "Fig. 12"):
         x0, y0, a0 = run_["scenario"]["initial"]
-        k = run_["scenario"]["control"]["r_hat0"] / r
-        name = f"r_hat0 = {k:g} r"
-        check_converged(run_, TOL_POSITION_M, TOL_HEADING_DEG, name)
         tr = run_["trajectory"]
         t_switch = run_["phase_switch_s"]
         check(t_switch is not None, f"{name}: the translation phase never ended")

@@ -99,11 +99,8 @@ def compute(args) -> dict:
         err = finite(r["frame_errors"]["direction_error_deg"]).reshape(-1, 2)
         late = finite(r["frame_errors"]["t"]) >= CHECK_FROM_S
         summary[r["law"]] = {
-            "position_error_m": r["position_error_m"],
-            "orientation_error_deg": r["orientation_error_deg"],
-            "converged": r["converged"], "time_to_converge_s": r["time_to_converge_s"],
-            "failed_frames": r["failed_frames"], "frames": r["frames"],
-            "lambda_i": r["lambda_i"],
+            **{k: r[k] for k in ("position_error_m", "orientation_error_deg", "converged",
+                                 "time_to_converge_s", "failed_frames", "frames", "lambda_i")},
             "max_epipole_direction_error_deg": float(np.nanmax(np.abs(err))),
             "max_epipole_direction_error_deg_from_1s": float(np.nanmax(np.abs(err[late]))),
             "first_frames_epipole_direction_error_deg": np.abs(err[:3, 0]).tolist(),

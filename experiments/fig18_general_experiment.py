@@ -1,28 +1,25 @@
 """Figs. 19-22: the general-motion experiment (Section 6.1.2) re-enacted with camera images.
 
 The run is the shipped scenario ``exp_general_motion`` (football and sphere, fu = 400 px
-assumed, 2.5 frames/s, 300 s, ``measurement = "image"``): a translation along the
-optical axis by Eq. (13) (``lambda = 30`` pixel m/s), then the unknown-radius law
-(``lambda_r = 50``, ``lambda_a = 10``, ``r_hat0 = 2`` m), both epipoles estimated from
-the four tangents of the two objects at every frame. Beside the P laws the PI variant of
-the ``psi`` law runs (the integral gain of :func:`epiopt.stability.pi_gain`;
-``--quick``: P only). The per-frame estimates are scored against the exact epipoles
-(:class:`epiopt.records.FrameErrors`), the objects' distance to the image border and to
-each other recorded (:func:`epiopt.pipeline.view_margins`). Fig. 19 re-runs the pipeline
-on the images of the frame 5 s after the switch to the circular phase (the loop does not
-keep contours or tangents).
+assumed, 2.5 frames/s, 300 s, rendered images): a translation by Eq. (13) (``lambda =
+30`` pixel m/s), then the unknown-radius law (``lambda_r = 50``, ``lambda_a = 10``,
+``r_hat0 = 2`` m), both epipoles estimated from the four tangents of the two objects at
+every frame; beside the P laws the PI variant of the ``psi`` law (integral gain of
+:func:`epiopt.stability.pi_gain`; ``--quick``: P only). The per-frame estimates are
+scored by :class:`epiopt.records.FrameErrors`, the objects' room in the image by
+:func:`epiopt.pipeline.view_margins`. Fig. 19 re-runs the pipeline on the frame 5 s after
+the switch to the circular phase (the loop keeps no contours).
 
-Draws ``fig19.png`` (views, contours and the four epipolar tangents), ``fig20.png``
-(positions during the translation), ``fig21.png`` (on the circle, radius estimate and
-heading error) and ``fig22.png`` (optical axes at seven sampling times); the numbers go
-to ``data.json``.
+Draws ``fig19.png`` (views, contours, the four tangents), ``fig20.png`` (the
+translation), ``fig21.png`` (the circle, radius estimate, heading error) and
+``fig22.png`` (optical axes at seven times); the numbers go to ``data.json``.
 
-Self-checks (P law): every frame measured; both objects in the image and apart at every
-frame; the translation on the initial optical axis, ending within 1 cm of the circle;
-during it the epipole directions within 1 deg; at every frame the heading equivalent of
-the ``m_s`` error within 1 deg; the Fig. 19 estimate within 0.5 deg; the heading errors
-at the Fig. 22 frames decreasing; full mode: converged within 1 cm and 0.5 deg, the
-radius estimate within 2 cm of the final distance to the centre.
+Self-checks (P law): every frame measured; both objects in the image and apart; the
+translation on the initial optical axis, ending within 1 cm of the circle, its epipole
+directions within 1 deg; the heading equivalent of the ``m_s`` error within 1 deg at every
+frame; the Fig. 19 estimate within 0.5 deg; the Fig. 22 heading errors decreasing; full
+mode: converged within 1 cm and 0.5 deg, ``r_hat`` within 2 cm of the final distance to
+the centre.
 """
 
 from __future__ import annotations
@@ -132,21 +129,20 @@ def compute(args) -> dict:
     for r in runs:
         fe = r["frame_errors"]
         err = np.abs(finite(fe["direction_error_deg"]).reshape(-1, 2))
+        dms = np.abs(finite(fe["m_s_error_deg"]))
         in_tr = np.array([f["phase"] == "translation" for f in r["frame_log"]])
         tr = r["trajectory"]
         summary[r["law"]] = {
-            "position_error_m": r["position_error_m"],
-            "orientation_error_deg": r["orientation_error_deg"],
-            "converged": r["converged"], "time_to_converge_s": r["time_to_converge_s"],
-            "phase_switch_s": r["phase_switch_s"], "failed_frames": r["failed_frames"],
-            "frames": r["frames"], "lambda_i": r["lambda_i"],
+            **{k: r[k] for k in ("position_error_m", "orientation_error_deg", "converged",
+                                 "time_to_converge_s", "phase_switch_s", "failed_frames",
+                                 "frames", "lambda_i")},
             "r_hat_final_m": tr["r_hat"][-1],
             "max_epipole_direction_error_deg": float(np.nanmax(err)),
             "median_epipole_direction_error_deg": float(np.nanmedian(err)),
             "max_epipole_direction_error_translation_deg": float(np.nanmax(err[in_tr]))
             if in_tr.any() else None,
-            "max_m_s_error_deg": float(np.nanmax(np.abs(finite(fe["m_s_error_deg"])))),
-            "median_m_s_error_deg": float(np.nanmedian(np.abs(finite(fe["m_s_error_deg"])))),
+            "max_m_s_error_deg": float(np.nanmax(dms)),
+            "median_m_s_error_deg": float(np.nanmedian(dms)),
             "max_m_a_error_deg": float(np.nanmax(np.abs(finite(fe["m_a_error_deg"])))),
             "min_visibility_margin_px": float(min(r["visibility"]["margin_px"])),
             "min_object_gap_px": float(min(r["visibility"]["gap_px"])),
@@ -187,6 +183,19 @@ def _scene_from_above(ax, data):
     ax.set_aspect("equal")
     ax.set_xlabel("X (m)")
     ax.set_ylabel("Y (m)")
+
+
+def _positions(ax, data, frames, n_arrows, colour, marks, ylim, legend_loc) -> None:
+    """Figs. 20, 21 from above: the scene, about ``n_arrows`` of the frames' headings, the
+    marked poses ``(pose_deg, colour, label)`` and then the goal."""
+    _scene_from_above(ax, data)
+    draw_headings(ax, [f["pose_deg"] for f in frames[::max(1, len(frames) // n_arrows)]],
+                  colour, dots=True)
+    for pose, c, label in [*marks, (data["scenario"]["desired"], "#CC79A7", "goal $c_d$")]:
+        draw_pose(ax, pose, c, label)
+    ax.set_xlim(-1.1, 1.4)
+    ax.set_ylim(*ylim)
+    ax.legend(loc=legend_loc, fontsize=7)
 
 
 def plot(data: dict, out) -> None:
@@ -236,16 +245,9 @@ def plot(data: dict, out) -> None:
 
     # Fig. 20: positions during the translation
     fig, ax = plt.subplots(figsize=(5.6, 5.2), constrained_layout=True)
-    _scene_from_above(ax, data)
-    draw_headings(ax, [f["pose_deg"] for f in trans[::max(1, len(trans) // 25)]], "#0072B2",
-                  dots=True)
-    draw_pose(ax, sc["initial"], "k", "start $c_a$")
-    if circ:
-        draw_pose(ax, circ[0]["pose_deg"], "#009E73", "end of translation $c_i$")
-    draw_pose(ax, sc["desired"], "#CC79A7", "goal $c_d$")
-    ax.set_xlim(-1.1, 1.4)
-    ax.set_ylim(-1.9, 0.8)
-    ax.legend(loc="upper right", fontsize=7)
+    c_i = [(circ[0]["pose_deg"], "#009E73", "end of translation $c_i$")] if circ else []
+    _positions(ax, data, trans, 25, "#0072B2", [(sc["initial"], "k", "start $c_a$"), *c_i],
+               (-1.9, 0.8), "upper right")
     ax.set_title(rf"Fig. 20: positions during the translation ($\lambda = "
                  rf"{sc['lambda_t']:g}$ pixel m/s, {len(trans)} frames)")
     save_figure(fig, out, "fig20")
@@ -253,15 +255,8 @@ def plot(data: dict, out) -> None:
     # Fig. 21: positions on the circle, and the radius estimate / errors
     fig, (ax, ax_r) = plt.subplots(1, 2, figsize=(10.5, 4.6), constrained_layout=True,
                                    gridspec_kw={"width_ratios": [1, 1.1]})
-    _scene_from_above(ax, data)
-    draw_headings(ax, [f["pose_deg"] for f in circ[::max(1, len(circ) // 30)]], "#009E73",
-                  dots=True)
-    if circ:
-        draw_pose(ax, circ[0]["pose_deg"], "k", "$c_i$")
-    draw_pose(ax, sc["desired"], "#CC79A7", "goal $c_d$")
-    ax.set_xlim(-1.1, 1.4)
-    ax.set_ylim(-1.2, 0.8)
-    ax.legend(loc="lower left", fontsize=7)
+    _positions(ax, data, circ, 30, "#009E73", [(circ[0]["pose_deg"], "k", "$c_i$")]
+               if circ else [], (-1.2, 0.8), "lower left")
     ax.set_title(rf"Fig. 21: positions while tracking the circle ($\lambda_r = "
                  rf"{sc['lambda_r']:g}$, $\lambda_a = {sc['lambda_a']:g}$, "
                  rf"$\hat r_0 = {sc['r_hat0']:g}$ m)", fontsize=8)

@@ -1,27 +1,25 @@
 r"""New figure: equilibria and basins of attraction of the unknown-radius loop (18)-(19).
 
-Setting: the paper's Section 6 simulations (``K = I``, circle of radius ``r = 1``, goal at
-polar angle 0 looking at the centre, start ``c_i`` on the circle ``Delta`` before it,
-translation skipped, ``lambda_r = 1``, ``lambda_a = 0.1``, law ``"sign"``). The numbers
-come from :mod:`epiopt.stability`: :func:`~epiopt.stability.equilibrium_study` per
-``Delta`` (equilibria, their closed form and linearisation, checked by simulation) and
-:func:`~epiopt.stability.basin_map` over ``Delta`` x ``r_hat0`` for (a) the ideal loop,
-(b) the printed signs, (c) the sampled loop at 2.5 frames/s with exact epipoles, and
-(d) the vision loop (``"contours"``) on the scenario ``exp_general_motion`` beside (e)
-the same with exact epipoles. Each cell is classified by
-:func:`~epiopt.stability.classify`.
-
-Draws ``stability.png`` (the maps), ``stability_times.png`` (time to converge) and
-``equilibria.png``; the numbers go to ``data.json``.
+Setting: the paper's Section 6 simulations (``K = I``, circle of radius 1, goal at polar
+angle 0 looking at the centre, start ``Delta`` before it, translation skipped,
+``lambda_r = 1``, ``lambda_a = 0.1``, law ``"sign"``). From :mod:`epiopt.stability`:
+:func:`~epiopt.stability.equilibrium_study` per ``Delta`` (equilibria, closed form,
+linearisation checked by simulation) and :func:`~epiopt.stability.basin_map` over
+``Delta`` x ``r_hat0`` for (a) the ideal loop, (b) the printed signs, (c) the sampled loop
+at 2.5 frames/s with exact epipoles, (d) the vision loop (``"contours"``) on the scenario
+``exp_general_motion`` beside (e) the same with exact epipoles, each cell classified by
+:func:`~epiopt.stability.classify`. Draws ``stability.png`` (the maps),
+``stability_times.png`` (time to converge) and ``equilibria.png``; the numbers go to
+``data.json``.
 
 Self-checks: one spurious equilibrium per ``Delta``, at its closed form, facing away,
-``m_a = m_s = 0``, a saddle for the law with the start's sign, with eigenvalues equal to
-the simulated growth rates, and ``simulate`` started on it does not move; the ideal loop
-converges for ``|Delta| <= 60 deg``, ``r_hat0`` in ``[0.1, 3] r``; the sampled loop
-there for ``|Delta| >= 30 deg``, failing nearer only by a translation left at the goal
-heading; both maps symmetric in ``Delta``; the printed signs never converge; the vision
-loop and its twin converge in the paper's setting, and the twin fails only where an
-object leaves the image.
+``m_a = m_s = 0``, a saddle for the law with the start's sign, its eigenvalues the
+simulated growth rates, and ``simulate`` started on it does not move; the ideal loop
+converges for ``|Delta| <= 60 deg``, ``r_hat0`` in ``[0.1, 3] r``; the sampled loop there
+for ``|Delta| >= 30 deg``, failing nearer only by a translation left at the goal heading;
+both maps symmetric in ``Delta``; the printed signs never converge; the vision loop and
+its twin converge in the paper's setting, the twin failing only where an object leaves
+the image.
 
     python experiments/newfig_stability.py [--out DIR] [--quick] [--jobs N]
 """
@@ -191,10 +189,6 @@ def _basin_panel(ax, basin: dict, title: str) -> set:
     return {c for row in basin["summary"]["classes"] for c in row}
 
 
-def lambda_a_of(data: dict) -> float:
-    return float(data["setting"]["lambda_a"]) / float(data["setting"]["fu"])
-
-
 def plot(data: dict, out) -> None:
     basins = data["basins"]
     panels = [("ideal", "(a) ideal continuous loop, law 'sign'"),
@@ -286,8 +280,9 @@ def plot(data: dict, out) -> None:
                 top = max(top, float(np.max(np.abs(ev[:, 0]))))
         axe.plot(xs, ys, mk, color=col, mfc="none", ms=8, mew=1.3, label=label)
     axe.axhline(0.0, color="k", lw=0.6)
-    axe.axhline(-lambda_a_of(data), color="0.6", lw=0.6, ls=":")
-    axe.axhline(lambda_a_of(data), color="0.6", lw=0.6, ls=":")
+    lambda_a = float(data["setting"]["lambda_a"]) / float(data["setting"]["fu"])
+    axe.axhline(-lambda_a, color="0.6", lw=0.6, ls=":")
+    axe.axhline(lambda_a, color="0.6", lw=0.6, ls=":")
     axe.set_yscale("symlog", linthresh=0.05)
     axe.set_ylim(-2.0 * top, 2.0 * top)
     axe.set_xlabel(r"$\Delta$ (deg)")

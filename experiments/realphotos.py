@@ -1,25 +1,20 @@
 """New figure: epipoles estimated on real photographs against the calibration's.
 
 Data: the Middlebury "dinoSparseRing" set (Seitz et al., CVPR 2006), read from ``--data
-DIR``, else ``$EPIOPT_MIDDLEBURY``, else ``../shared/data/middlebury-dinoSparseRing``;
-nothing of it is copied into the output (the figure re-reads its two views from the
-folder recorded in ``data.json``). :mod:`epiopt.datasets` rectifies every view to an
-upright virtual camera (fu = 900 px) and extracts its silhouette contour; the usable
-views (:func:`~epiopt.datasets.usable_views`: views 2, 3 and 6 are left out) give the
-pairs ``(i, i + k)``, k = 2..5 (``--quick``: 3, 4). Each pair is estimated from its one
-contour pair (B-splines on the package ladder extended by 96 and 128 control points) by
-every configuration of :data:`CONFIGS` (symmetric Eq. (9) and calibrated estimators, NLP
-and grid, with and without the priors "sense of rotation" and "near symmetric") and
-scored by :func:`epiopt.estimation.accuracy.scored_row`: the larger of the two cameras'
-baseline-line errors, a failed estimate counting as 90 deg.
+DIR``, else ``$EPIOPT_MIDDLEBURY``, else ``../shared/data/middlebury-dinoSparseRing``,
+never copied (the figure re-reads its two views from the folder named in ``data.json``).
+:mod:`epiopt.datasets` rectifies the views to upright virtual cameras (fu = 900 px) and
+extracts their silhouettes; the usable views (:func:`~epiopt.datasets.usable_views`) give
+the pairs ``(i, i + k)``, k = 2..5 (``--quick``: 3, 4), each estimated from its one
+contour pair by every configuration of :data:`CONFIGS` (symmetric Eq. (9) and calibrated;
+NLP and grid; with and without the priors "sense of rotation" and "near symmetric") and
+scored by :func:`epiopt.estimation.accuracy.scored_row` (the larger camera error, a
+failure counting as 90 deg). Draws ``realphotos_pair.png`` (a pair with its outer
+epipolar tangents) and ``realphotos_errors.png``; the numbers, a grid-resolution sweep and
+the label consistency at the true epipoles go to ``data.json``.
 
-Draws ``realphotos_pair.png`` (the pair ``FIG_PAIR`` with its outer epipolar tangents)
-and ``realphotos_errors.png`` (the error of every pair); the numbers, a grid-resolution
-sweep and the label consistency at the true epipoles go to ``data.json``.
-
-Self-checks: the virtual poses reproduce the projection matrices' epipoles, on the
-horizon; views 2, 3 and 6 left out; at least ten pairs; the median pair error of the
-calibrated estimator at most 2 deg.
+Self-checks: the virtual poses reproduce the true epipoles, on the horizon; views 2, 3 and
+6 left out; at least ten pairs; calibrated median pair error at most 2 deg.
 """
 
 from __future__ import annotations
