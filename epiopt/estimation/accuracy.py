@@ -205,15 +205,8 @@ def error_summary(errors, times=None, ambiguous=None, truth_in_minima=None,
 def scored_row(result, truth, fu: float, time_s: float = math.nan) -> dict:
     """An estimate and its errors against the truth, as a JSON-ready row.
 
-    Parameters
-    ----------
-    result : EstimationResult
-    truth : (float, float)
-        True ``(rho_a, rho_d)``, 1/pixel.
-    fu : float
-        Focal length, pixels.
-    time_s : float
-        Wall time of the solve, seconds.
+    The parameters are those of :func:`score` (``truth`` the true ``(rho_a, rho_d)`` in
+    1/pixel, ``fu`` in pixels, ``time_s`` the solve's wall time in seconds).
 
     Returns
     -------
