@@ -38,8 +38,14 @@ from typing import Any
 
 import numpy as np
 
+from ..configurations import accepts
 from ..errors import EpioptError
-from ..geometry import baseline_angle_error
+from ..geometry import baseline_angle_error, circular_pose, inverse_displacements
+from ..pipeline import contour_errors, exact_points, fit_splines, two_view_contours
+from ..scene import default_scene, paper_poses
+from .estimator import EpipoleEstimator
+from .grid import grid_search
+from .sensitivity import first_order_error, label_jacobian, label_sensitivity
 
 __all__ = [
     "APPROACH_METHODS",
@@ -279,8 +285,6 @@ APPROACH_METHODS = ("nlp", "nlp-sym", "paper-eq9", "paper-eq11")
 
 def study_estimators(n_objects: int = 2) -> dict:
     """One :class:`~epiopt.estimation.EpipoleEstimator` per entry of :data:`METHODS`."""
-    from .estimator import EpipoleEstimator
-
     return {name: EpipoleEstimator(n_objects, **kw) for name, kw in METHODS.items()}
 
 
@@ -291,8 +295,6 @@ def method_solver(estimators: dict, method: str, splines_a, splines_d, camera,
     ``method`` is a key of ``estimators`` (:func:`study_estimators`) or ``"grid"``;
     ``"nlp-cal"`` is given the camera's focal length.
     """
-    from .grid import grid_search
-
     pp = camera.principal_point
     if method == "grid":
         return lambda: grid_search(splines_a, splines_d, pp, resolution=grid_resolution)
@@ -303,8 +305,6 @@ def method_solver(estimators: dict, method: str, splines_a, splines_d, camera,
 
 def exact_splines(scene, pose, n_ctrl: int = EXACT_N_CTRL) -> list:
     """The B-splines with ``n_ctrl`` control points fitted to one exact view's conics."""
-    from ..pipeline import exact_points, fit_splines
-
     return fit_splines(exact_points(scene, pose), n_ctrl)
 
 
@@ -368,10 +368,6 @@ def accuracy_study(configs, methods, estimators: dict, *, sensitivity: bool = Fa
         ``sensitivity`` also ``sensitivity_deg_per_px`` and ``first_order_deg`` (NaN when
         the image contours failed).
     """
-    from ..geometry import inverse_displacements
-    from ..pipeline import contour_errors, two_view_contours
-    from .sensitivity import first_order_error, label_jacobian, label_sensitivity
-
     res = {"exact": {m: [] for m in methods}, "image": {m: [] for m in methods},
            "image_contour_error_px": [], "image_n_ctrl": [], "order_rule_ok": []}
     if sensitivity:
@@ -430,9 +426,6 @@ def grid_study(configs, resolutions, nlp_exact: dict, *,
     ``resolutions_deg``, (n, k) arrays ``err`` (degrees) and ``time_s``, and the NLP's
     ``nlp_err`` and ``nlp_time_s``; :func:`grid_vs_nlp` reads the ratios off them.
     """
-    from ..geometry import inverse_displacements
-    from .grid import grid_search
-
     err = np.full((len(configs), len(resolutions)), np.nan)
     tim = np.full_like(err, np.nan)
     for i, c in enumerate(configs):
@@ -462,9 +455,6 @@ def noise_study(configs, sigmas, estimators: dict, seed, *,
     estimated. Returns ``sigmas_px`` and per curve ``"<contours>/<method>"`` an (n, k)
     array of errors (degrees; :data:`FAILURE_DEG` where the contours or the fit failed).
     """
-    from ..geometry import inverse_displacements
-    from ..pipeline import two_view_contours
-
     out = {"sigmas_px": list(sigmas)}
     for src, m in NOISE_CURVES:
         out[f"{src}/{m}"] = np.full((len(configs), len(sigmas)), FAILURE_DEG)
@@ -506,9 +496,6 @@ def warm_start_study(estimator, poses, *, frame_rate_hz: float, scene=None, desi
     ``cold_time_s``, ``cold_err``, ``cold_success``, ``cold_ambiguous`` and
     ``dist_to_goal_m``, with ``frame_rate_hz`` and ``n_frames``.
     """
-    from ..geometry import inverse_displacements
-    from ..scene import default_scene, paper_poses
-
     scene = default_scene() if scene is None else scene
     desired = paper_poses()["desired"] if desired is None else desired
     cam = scene.camera
@@ -559,9 +546,6 @@ def approach_study(configs, thetas_deg, estimators: dict, *,
     ``de_true_px`` (NaN where not usable), and per method (n, k) ``err``, ``success``,
     ``time_s`` and ``reason``.
     """
-    from ..configurations import accepts
-    from ..geometry import circular_pose, inverse_displacements
-
     shape = (len(configs), len(thetas_deg))
     out = {"theta_deg": list(thetas_deg), "dist_m": np.full(shape, np.nan),
            "de_true_px": np.full(shape, np.nan)}
