@@ -1,30 +1,22 @@
 """Shared plumbing of the figure scripts in this folder.
 
-Every figure script is three functions and one call::
+Every figure script is three functions and one call: ``compute(args) -> dict`` (the
+numbers, through epiopt's public API), ``plot(data, out)`` (the figures, from the saved
+numbers only), ``checks(data)`` (the key claims, with :func:`check`) and
+``run(compute, plot, checks, __doc__)``. :func:`run` parses the common options (``--out
+DIR``, ``--quick``, ``--jobs N``, ``--scheduler ADDRESS``, ``--quiet``), calls
+``compute``, writes ``OUT/data.json``, reads it back and gives the read-back numbers to
+``plot`` and ``checks``. Exit status: 0 when every check held, 1 when a self-check failed
+(last line ``self-check failed: ...``), 2 for any other error.
 
-    def compute(args) -> dict:      # the numbers, through epiopt's public API
-    def plot(data, out) -> None:    # the figure(s), from the saved numbers only
-    def checks(data) -> None:       # the script's key claims, with check(...)
-
-    if __name__ == "__main__":
-        run(compute, plot, checks, __doc__)
-
-:func:`run` parses the common options (``--out DIR``, ``--quick``, ``--jobs N``,
-``--scheduler ADDRESS``, ``--quiet``), calls ``compute``, writes its result to
-``OUT/data.json``, reads that file back and gives the read-back numbers to ``plot``
-and ``checks`` (so the figure is drawn from exactly what was saved). Exit status:
-0 when every check held, 1 when a self-check failed (the message is printed as the
-last line, ``self-check failed: ...``), 2 for any other error.
-
-Scripts import this module as ``from _common import ...``: Python puts a script's
-own folder first on ``sys.path``, so no path manipulation is needed.
+Scripts import this module as ``from _common import ...``: Python puts a script's own
+folder first on ``sys.path``, so no path manipulation is needed.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -45,22 +37,23 @@ import numpy as np  # noqa: E402
 from epiopt.errors import EpioptError  # noqa: E402
 from epiopt.jsonio import to_jsonable  # noqa: E402
 from epiopt.parallel import get_executor, parallel_map  # noqa: E402
+from epiopt.plotting.servo import draw_circle  # noqa: E402
 
 __all__ = [
     "STYLE",
     "SelfCheckError",
-    "assert_close",
     "check",
     "check_converged",
-    "draw_circle",
+    "converged_runs",
     "draw_distances",
-    "draw_pose",
     "executor_from",
     "finite",
     "make_parser",
     "plt",
+    "print_table",
     "read_json",
     "run",
+    "runs_figure",
     "run_scenarios",
     "save_figure",
     "simulate_scenario",
@@ -176,6 +169,28 @@ def finite(values) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in np.ravel(values)], dtype=float)
 
 
+def print_table(columns: dict[str, str], rows, title: str | None = None) -> None:
+    """Print ``rows`` (sequences of values) as an aligned text table.
+
+    ``columns`` maps each header to the format of its values (``"{:.3e}"``, ``"{}"``);
+    ``None`` prints as ``-``. The first column is aligned left, the others right.
+    """
+    fmts = list(columns.values())
+    cells = [["-" if v is None else f.format(v) for v, f in zip(row, fmts, strict=True)]
+             for row in rows]
+    widths = [max([len(h)] + [len(c[k]) for c in cells]) for k, h in enumerate(columns)]
+
+    def line(values) -> str:
+        return "  ".join(v.ljust(w) if k == 0 else v.rjust(w)
+                         for k, (v, w) in enumerate(zip(values, widths, strict=True)))
+
+    if title:
+        print(title)
+    print(line(list(columns)))
+    for c in cells:
+        print(line(c))
+
+
 def run(
     compute: Callable[[argparse.Namespace], dict],
     plot: Callable[[dict, Path], None],
@@ -272,21 +287,21 @@ def run_scenarios(args, names, overrides: dict, desc: str) -> list[dict]:
                  [{"scenario": name, "overrides": overrides} for name in names], desc)
 
 
-def draw_pose(ax, pose_deg, color, label=None, length: float = 0.15, **kw) -> None:
-    """A camera pose ``[x m, y m, alpha deg]`` as a dot and an arrow along its axis."""
-    x, y, a = pose_deg
-    ax.plot(x, y, "o", color=color, ms=6, zorder=5, label=label, **kw)
-    ax.annotate("", xy=(x + length * math.cos(math.radians(a)),
-                        y + length * math.sin(math.radians(a))),
-                xytext=(x, y), arrowprops={"arrowstyle": "->", "color": color, "lw": 1.4},
-                zorder=5)
+def runs_figure(data: dict, styles, tol_position_m: float, *, figsize, width_ratio: float,
+                circle_label: str, centre: bool = False, xlabel: str = "t (s)"):
+    """Figs. 11, 12: the runs from above beside their distance to the goal.
 
-
-def draw_circle(ax, radius: float, centre=(0.0, 0.0), label: str | None = None) -> None:
-    """The circle of ``radius`` (m) about ``centre`` that the circular motions follow."""
-    phi = np.linspace(0, 2 * math.pi, 361)
-    ax.plot(centre[0] + radius * np.cos(phi), centre[1] + radius * np.sin(phi), color="0.75",
-            lw=0.8, ls="--", label=label)
+    The circle of ``data["radius"]`` (and its centre marked, with ``centre``), then
+    :func:`draw_distances` of ``data["runs"]``; returns ``(fig, ax, ax_err, lines)``.
+    """
+    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=figsize, constrained_layout=True,
+                                     gridspec_kw={"width_ratios": [width_ratio, 1]})
+    draw_circle(ax, data["radius"], label=circle_label)
+    if centre:
+        ax.plot(*data["centre"], "+", color="0.4", ms=8)
+    lines = draw_distances(ax, ax_err, data["runs"], styles, data["radius"], tol_position_m,
+                           xlabel)
+    return fig, ax, ax_err, lines
 
 
 def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float,
@@ -325,62 +340,34 @@ def check_converged(run_: dict, tol_position_m: float, tol_heading_deg: float,
           f"{name} did not converge to the goal: {run_['reason']}")
 
 
-def assert_close(a, b, tol: float, what: str) -> None:
-    """Self-check that ``|a - b| <= tol`` elementwise, naming the largest deviation."""
-    a, b = finite(a), finite(b)
-    dev = np.abs(a - b)
-    worst = float(np.nanmax(dev)) if dev.size else 0.0
-    check(np.all(np.isfinite(dev)) and worst <= tol,
-          f"{what}: largest deviation {worst:.3g} > {tol:.3g}"
-          if math.isfinite(worst) else f"{what}: non-finite values")
+def converged_runs(data: dict, n: int, tol_position_m: float, tol_heading_deg: float,
+                   figure: str) -> list[tuple[dict, float, str]]:
+    """Self-check that ``data["runs"]`` are ``n`` runs that all converged.
+
+    Returns ``(run, r_hat0 / r, name)`` per run (``r = data["radius"]``, ``name`` the
+    run's ``r_hat0`` in words) for the figure's own checks.
+    """
+    check(len(data["runs"]) == n, f"{figure} has {n} trajectories")
+    out = []
+    for run_ in data["runs"]:
+        k = run_["scenario"]["control"]["r_hat0"] / data["radius"]
+        check_converged(run_, tol_position_m, tol_heading_deg, f"r_hat0 = {k:g} r")
+        out.append((run_, k, f"r_hat0 = {k:g} r"))
+    return out
 
 
 # ----------------------------------------------------------------------------- servoing
-def pi_gain(scenario) -> float:
-    """Integral gain of the PI variant, pixel rad/s^2 (rule below; 0 < lambda_i).
-
-    Near the goal both angular laws are first order: known radius, Eq. (16) on the circle
-    (``rho_a = tan(theta/2) / fu``) gives ``theta_dot = -a theta`` with
-    ``a = lambda / (2 fu)``; unknown radius, the ``psi`` law of Eq. (19)
-    (``m_s ~ theta / fu``) gives ``a = lambda_a / fu``. The integral action adds
-    ``-b int theta``, ``b = lambda_i / (2 fu)`` resp. ``lambda_i / fu``: poles of
-    ``s^2 + a s + b``. The plant integrates, so the P law has no steady-state error and
-    any ``b > 0`` makes ``theta`` overshoot (``int theta dt`` must return to 0). Rule: the
-    largest ``b`` whose linearised overshoot from the start (``theta_0``, 60 deg) is the
-    heading tolerance (0.5 deg), ``b = k a^2`` with ``k`` from the closed-form step
-    response (``k ~ 0.5 / 60``; critical damping, ``k = 1/4``, would overshoot 13 %).
-    """
-    import math
-
-    from scipy.optimize import brentq
-
-    p, c, fu = scenario.params, scenario.params.control, scenario.camera.fu
-    theta0 = abs(math.remainder(p.initial.alpha - p.desired.alpha, 2.0 * math.pi))
-    ratio = math.radians(p.tol_heading_deg) / theta0
-
-    def overshoot(k: float) -> float:  # -min_t theta(t) / theta_0 for a = 1, b = k
-        d = math.sqrt(1.0 - 4.0 * k)
-        r1, r2 = (-1.0 + d) / 2.0, (-1.0 - d) / 2.0  # slow, fast
-        t = math.log(r2 * r2 / (r1 * r1)) / (r1 - r2)
-        return -(r1 * math.exp(r1 * t) - r2 * math.exp(r2 * t)) / (r1 - r2)
-
-    k = brentq(lambda k: overshoot(k) - ratio, 1e-9, 0.2499)
-    if c.radius is not None:
-        a, scale = c.lambda_ / (2.0 * fu), 2.0 * fu
-    else:
-        a, scale = c.lambda_a / fu, fu
-    return k * a * a * scale
-
-
 def simulate_law(scenario_name: str, item: dict):
     """Run a shipped scenario with the P or PI law of ``item`` (a picklable work item).
 
-    ``item`` has ``law`` ("P" or "PI": PI adds the gain of :func:`pi_gain`) and
+    ``item`` has ``law`` ("P" or "PI": PI adds the gain of
+    :func:`epiopt.stability.pi_gain`) and
     ``overrides`` (scenario fields). Returns ``(scenario, result, out)`` with ``out`` the
     result's dict (trajectory included) plus ``law`` and ``lambda_i``.
     """
     from epiopt.scenario import load_scenario
     from epiopt.simulation import simulate
+    from epiopt.stability import pi_gain
 
     scenario = load_scenario(scenario_name)
     overrides = dict(item["overrides"])

@@ -1,18 +1,16 @@
 """Benchmark: closed B-spline fit error against the number of control points.
 
-Exact ellipses of the sizes seen in a 320 x 240 image (major axes 20 to 80 px, axis
-ratios 1 to 0.4) are sampled at 1 px spacing along the curve, as an extracted contour
-would be, and fitted by :func:`epiopt.contours.fit_closed_bspline` with every value of
-the ladder ``N_CTRL_LADDER`` that the contour admits (at least two points per control
-point). The error is the exact Euclidean distance of the fitted curve (2000 samples) to
-the true ellipse (:meth:`epiopt.scene.Conic.distance`), max and RMS, in pixels. The same
-is repeated with 0.1 px Gaussian noise on the points (5 seeded draws), where too many
-control points fit the noise. For every case the script also records the number chosen
-by the automatic rule (:func:`epiopt.contours.choose_n_ctrl`) and its error.
+Exact ellipses of the sizes seen in a 320 x 240 image (major axes 20 to 80 px, axis ratios
+1 to 0.4), sampled every pixel along the curve, are fitted by
+:func:`epiopt.contours.fit_closed_bspline` with every admissible value of
+``N_CTRL_LADDER``, without and with 0.1 px noise (5 draws), and with the automatic choice
+(:func:`epiopt.contours.choose_n_ctrl`); the error is the exact distance of the fitted
+curve to the ellipse (max and RMS, pixels). Prints the tables and the default choice;
+draws ``bench_bspline.png``; the numbers go to ``data.json``.
 
-It prints the tables, writes ``data.json`` and ``bench_bspline.png`` into ``--out``
-(default ``figures/bench_bspline``), states the default choice, and checks that the
-error falls with N at about the cubic-spline rate (N^-4) on exact samples.
+Self-checks: on exact samples the error falls with N, at about the cubic rate (N^-4) for
+circles; the automatic choice meets its target; a single fixed N meets 0.05 px on 40-80 px
+ellipses.
 
     python experiments/bench_bspline.py [--out DIR] [--quick]
 """
@@ -23,7 +21,7 @@ import math
 import time
 
 import numpy as np
-from _common import check, finite, plt, run, save_figure
+from _common import check, finite, plt, print_table, run, save_figure
 
 from epiopt.contours import (
     MIN_POINTS_PER_CTRL,
@@ -128,33 +126,27 @@ def compute(args) -> dict:
 
 
 def report(data: dict) -> None:
-    """Print the tables and the default choice."""
+    """Print the tables (max | RMS distance per N, and the automatic choice) and the default."""
     ladder = data["ladder"]
-    for kind, title in (("exact", "exact samples"),
-                        ("noisy", f"{data['noise_px']} px noise (mean of "
-                                  f"{data['noise_draws']})")):
+
+    def cell(e):
+        return f"{e['max']:.1e}|{e['rms']:.1e}" if e else None
+
+    for kind, title in (("exact", "exact samples"), ("noisy", f"{data['noise_px']} px noise "
+                                                              f"(mean of {data['noise_draws']})")):
         print(f"\nmax | RMS distance to the true ellipse (px), {title}")
-        head = f"{'ellipse':>12} {'M':>4} " + " ".join(f"{'N=' + str(n):>15}" for n in ladder)
-        print(head + f" {'auto':>20}")
-        for c in data["cases"]:
-            cells = []
-            for n in ladder:
-                e = c[kind].get(str(n))
-                cells.append(f"{e['max']:7.1e}|{e['rms']:7.1e}" if e else f"{'-':>15}")
-            auto = c[f"auto_{kind}"]
-            ns = auto["n_ctrl"]
-            ns = ns if isinstance(ns, int) else "/".join(str(v) for v in sorted(set(ns)))
-            print(f"{c['major_px']:>6.0f}x{c['major_px'] * c['ratio']:<5.0f} "
-                  f"{c['n_points']:>4} " + " ".join(cells)
-                  + f" {str(ns):>6}:{auto['max']:6.1e}|{auto['rms']:6.1e}")
+        print_table({"ellipse": "{}", "M": "{}", **{f"N={n}": "{}" for n in ladder},
+                     "auto": "{}"},
+                    [[f"{c['major_px']:.0f}x{c['major_px'] * c['ratio']:.0f}", c["n_points"],
+                      *(cell(c[kind].get(str(n))) for n in ladder),
+                      "/".join(str(v) for v in sorted(set(np.atleast_1d(
+                          c[f"auto_{kind}"]["n_ctrl"])))) + ":" + cell(c[f"auto_{kind}"])]
+                     for c in data["cases"]])
     print(f"\nmean fit time {data['mean_fit_time_ms']:.2f} ms")
-    print(
-        "Default: fit_closed_bspline(points) chooses n_ctrl per contour (choose_n_ctrl: the "
-        f"smallest ladder value with RMS residual <= max({data['rms_target_px']} px, 1.1 x "
-        "estimated noise)); "
-        f"a single fixed NLP structure meeting {data['fixed_goal_px']} px max error on "
-        f"40-80 px ellipses: n_ctrl = {data['fixed_n_ctrl']}."
-    )
+    print("Default: fit_closed_bspline(points) chooses n_ctrl per contour (choose_n_ctrl: the "
+          f"smallest ladder value with RMS residual <= max({data['rms_target_px']} px, 1.1 x "
+          f"estimated noise)); a single fixed NLP structure meeting {data['fixed_goal_px']} "
+          f"px max error on 40-80 px ellipses: n_ctrl = {data['fixed_n_ctrl']}.")
 
 
 def plot(data: dict, out) -> None:

@@ -1,29 +1,19 @@
 """Benchmark: exact apparent contours, rendering, and contour extraction accuracy.
 
-1. Exact conics against a brute-force silhouette. For both objects of the default scene
-   (:func:`epiopt.scene.default_scene`) and poses along the paper's trajectories, the
-   silhouette boundary is found by bisection along image rays from the projected object
-   centre (a pixel is inside when its back-projected ray hits the ellipsoid, computed
-   here in the object's unit-sphere frame, without quadrics or conics); the largest
-   distance of those points to the exact conic ``inv(P Q* P^T)`` is reported (goal
-   below 1e-6 px).
-2. Timing of :func:`epiopt.imaging.render` (320x240, supersample 1, 2, 4),
-   :func:`epiopt.imaging.extract_contours` and :func:`epiopt.contours.fit_closed_bspline`
-   (median of repeated calls; the closed loop renders, extracts and fits every frame).
-3. Rendered image -> extracted contour -> closed B-spline, against the exact conic:
-   RMS and max of the exact Euclidean distance (:meth:`epiopt.scene.Conic.distance`) of
-   the contour points, and of 2000 samples of the fitted spline (default ``n_ctrl``), in
-   pixels, over 10 poses on the paper's trajectories; for several refinement methods
-   (none, mid-level without curvature correction, mid-level crossing on an image
-   smoothed by 0.7 / 1.0 / 1.5 (default) / 2.0 px, bilinear
-   interpolation, gradient peak) and then, with the default method, against pixel
-   noise (sigma in 8-bit grey levels, 0.5 to 20, i.e. in units of the 153-level
-   object/background contrast 0.003 to 0.13; seeded draws), camera blur (Gaussian
-   sigma 0 to 3 px), 8-bit quantisation and shading.
+1. The exact conics of the default scene's objects against a brute-force silhouette
+   (bisection along image rays, each pixel tested by intersecting its back-projected ray
+   with the ellipsoid in the object's frame: no quadrics, no conics), at poses along the
+   paper's trajectories.
+2. Timing of :func:`epiopt.rendering.render`, :func:`~epiopt.imaging.extract_contours`
+   and :func:`epiopt.contours.fit_closed_bspline` (medians).
+3. Rendered image -> contour -> B-spline against the exact conic (RMS and max distance,
+   pixels): for each refinement method of :data:`METHODS`, then with the default one
+   against pixel noise, camera blur, 8-bit quantisation and shading.
 
-Prints the tables, writes ``data.json`` and ``bench_contours.png`` into ``--out``
-(default ``figures/bench_contours``), and checks: brute-force distance below 1e-6 px;
-noise-free default spline RMS <= 0.1 px and max <= 0.3 px (the issue's targets).
+Prints the tables; draws ``bench_contours.png``; the numbers go to ``data.json``.
+
+Self-checks: brute force within 1e-6 px; noise-free default contour points and spline
+within RMS 0.1 px and max 0.3 px; no extraction failure with the default method.
 
     python experiments/bench_contours.py [--out DIR] [--quick]
 """
@@ -34,11 +24,12 @@ import math
 import time
 
 import numpy as np
-from _common import check, plt, run, save_figure
+from _common import check, plt, print_table, run, save_figure
 
 from epiopt.contours import fit_closed_bspline
 from epiopt.geometry import PlanarPose, circular_pose
 from epiopt.imaging import extract_contours
+from epiopt.pipeline import extraction_errors
 from epiopt.rendering import render
 from epiopt.scene import default_scene, paper_poses
 
@@ -108,43 +99,9 @@ def brute_force_silhouette(scene, obj, pose, n_rays=180):
     return start + (0.5 * (lo + hi))[:, None] * dirs
 
 
-# ------------------------------------------------------------------ accuracy
-def _match(contours, conics):
-    """Conic index of each contour (nearest centre)."""
-    return [int(np.argmin([np.linalg.norm(c.mean(0) - q.center) for q in conics]))
-            for c in contours]
-
-
-def contour_errors(scene, poses, render_kw, extract_kw, seeds=(None,)):
-    """Distances of contour points and of fitted splines to the exact conics."""
-    pts_d, spl_d, n_ctrl, failures = [], [], [], []
-    for pose in poses:
-        conics = scene.apparent_contours(pose)
-        for seed in seeds:
-            kw = dict(render_kw)
-            if kw.get("noise_sigma", 0.0) > 0.0:
-                kw["seed"] = seed
-            image = render(scene, pose, **kw)
-            try:
-                contours = extract_contours(image, expected=len(conics), **extract_kw)
-            except Exception as exc:  # noqa: BLE001 - reported as a failure of the method
-                failures.append(f"{pose.as_array().round(3).tolist()}: {exc}")
-                continue
-            for c, k in zip(contours, _match(contours, conics), strict=True):
-                pts_d.append(conics[k].distance(c))
-                spline = fit_closed_bspline(c)
-                n_ctrl.append(spline.n_ctrl)
-                spl_d.append(conics[k].distance(spline.sample(SPLINE_SAMPLES)))
-    if not pts_d:
-        return {"failures": failures}
-    p, s = np.concatenate(pts_d), np.concatenate(spl_d)
-    per_contour_max = [float(np.max(d)) for d in spl_d]
-    return {
-        "points_rms": float(np.sqrt(np.mean(p**2))), "points_max": float(p.max()),
-        "spline_rms": float(np.sqrt(np.mean(s**2))), "spline_max": float(s.max()),
-        "spline_max_median": float(np.median(per_contour_max)),
-        "n_contours": len(pts_d), "n_ctrl": sorted(set(n_ctrl)), "failures": failures,
-    }
+def contour_errors(scene, poses, render_kw, extract_kw, seeds=(None,)) -> dict:
+    """:func:`epiopt.pipeline.extraction_errors` with SPLINE_SAMPLES spline samples."""
+    return extraction_errors(scene, poses, render_kw, extract_kw, seeds, SPLINE_SAMPLES)
 
 
 def timing(fn, repeat):
@@ -203,12 +160,15 @@ def compute(args) -> dict:
 
 
 # ------------------------------------------------------------------ report, plot, checks
-def _row(name, e, width=42):
-    if "points_rms" not in e:
-        return f"{name:<{width}} failed: {e['failures'][:1]}"
-    fail = f"  ({len(e['failures'])} failed)" if e["failures"] else ""
-    return (f"{name:<{width}} {e['points_rms']:8.4f} {e['points_max']:8.4f} "
-            f"{e['spline_rms']:8.4f} {e['spline_max']:8.4f}   N={e['n_ctrl']}{fail}")
+def _table(title: str, entries: dict) -> None:
+    """One accuracy table: per entry the four distances (pixels) and the N chosen."""
+    keys = ("points_rms", "points_max", "spline_rms", "spline_max")
+    print()
+    print_table({title: "{}", "pts RMS": "{:.4f}", "pts max": "{:.4f}", "spl RMS": "{:.4f}",
+                 "spl max": "{:.4f}", "N (failed)": "{}"},
+                [[name, *(e.get(k) for k in keys),
+                  f"{e.get('n_ctrl', '-')} ({len(e['failures'])})"]
+                 for name, e in entries.items()])
 
 
 def report(data: dict) -> None:
@@ -220,22 +180,14 @@ def report(data: dict) -> None:
     print("\n2. time per call (median, ms): render supersample 1 / 2 / 4: "
           f"{t['render_ss1_ms']:.2f} / {t['render_ss2_ms']:.2f} / {t['render_ss4_ms']:.2f}; "
           f"extract_contours {t['extract_ms']:.2f}; fit_closed_bspline x2 {t['fit_ms']:.2f}")
-    head = (f"{'':<42} {'pts RMS':>8} {'pts max':>8} {'spl RMS':>8} {'spl max':>8}"
-            "   (pixels)")
-    print("\n3a. refinement methods, no noise, no blur\n" + head)
-    for name, e in data["methods"].items():
-        print(_row(name, e))
     c = data["contrast_grey_levels"]
-    print(f"\n3b. pixel noise (sigma, 8-bit grey levels; contrast {c:.0f} levels; "
-          f"{len(data['seeds'])} seeds)\n" + head)
-    for g, e in data["noise"].items():
-        print(_row(f"sigma {float(g):4.1f} gl = {float(g) / c:.4f} contrast", e))
-    print("\n3c. camera blur (Gaussian sigma, pixels)\n" + head)
-    for b, e in data["blur"].items():
-        print(_row(f"blur {float(b):.1f} px", e))
-    print("\n3d. other images\n" + head)
-    for name, e in data["other"].items():
-        print(_row(name, e))
+    _table("3a. refinement methods, no noise, no blur (px)", data["methods"])
+    _table(f"3b. pixel noise, 8-bit grey levels (contrast {c:.0f}; {len(data['seeds'])} "
+           "seeds)", {f"sigma {float(g):4.1f} gl = {float(g) / c:.4f} contrast": e
+                      for g, e in data["noise"].items()})
+    _table("3c. camera blur (Gaussian sigma)", {f"blur {float(b):.1f} px": e
+                                                for b, e in data["blur"].items()})
+    _table("3d. other images", data["other"])
 
 
 #: The four error measures of the plot: key, label, marker and line style.
