@@ -4,7 +4,7 @@ Seeded two-object configurations (:func:`epiopt.configurations.make_configuratio
 sets ``near`` (objects within 0.5 m of where the optical axes meet; the accuracy targets
 are checked here), ``general`` (objects 0.8-3 m along the desired view), ``symmetric``
 (``p = 1``, for Eq. (9)) and ``paper-objects`` (football + sphere, reported only:
-:data:`OBJECT_SETS_WHY`). The studies of :mod:`epiopt.estimation.accuracy`: every method
+:data:`OBJECT_SETS_WHY`). The studies of :mod:`epiopt.accuracy`: every method
 (``nlp``, the default and the one checked; ``nlp-cal``, ``grid``, ``paper-eq11``,
 ``nlp-sym``, ``paper-eq9``) on exact and rendered contours with the label sensitivity and
 the first-order error the contours allow, the grid at growing resolution against the NLP,
@@ -30,10 +30,7 @@ from pathlib import Path
 import numpy as np
 from _common import check, finite, plt, run, save_figure
 
-from epiopt.configurations import DEFAULT_RANGES as RANGES
-from epiopt.configurations import general_motion_poses, make_configurations
-from epiopt.estimation import BUILD_COUNTS
-from epiopt.estimation.accuracy import (
+from epiopt.accuracy import (
     APPROACH_METHODS,
     EXACT_N_CTRL,
     FAILURE_DEG,
@@ -52,6 +49,9 @@ from epiopt.estimation.accuracy import (
     warm_start_study,
     warm_up,
 )
+from epiopt.configurations import DEFAULT_RANGES as RANGES
+from epiopt.configurations import general_motion_poses, make_configurations
+from epiopt.estimation import BUILD_COUNTS
 from epiopt.geometry import PlanarPose
 from epiopt.pipeline import EXACT_SAMPLES
 from epiopt.scene import default_scene

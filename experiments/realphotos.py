@@ -8,7 +8,7 @@ extracts their silhouettes; the usable views (:func:`~epiopt.datasets.usable_vie
 the pairs ``(i, i + k)``, k = 2..5 (``--quick``: 3, 4), each estimated from its one
 contour pair by every configuration of :data:`CONFIGS` (symmetric Eq. (9) and calibrated;
 NLP and grid; with and without the priors "sense of rotation" and "near symmetric") and
-scored by :func:`epiopt.estimation.accuracy.scored_row` (the larger camera error, a
+scored by :func:`epiopt.accuracy.scored_row` (the larger camera error, a
 failure counting as 90 deg). Draws ``realphotos_pair.png`` (a pair with its outer
 epipolar tangents) and ``realphotos_errors.png``; the numbers, a grid-resolution sweep and
 the label consistency at the true epipoles go to ``data.json``.
@@ -25,6 +25,7 @@ from dataclasses import asdict
 import numpy as np
 from _common import check, finite, plt, run, save_figure
 
+from epiopt.accuracy import row_summary, scored_row
 from epiopt.contours import N_CTRL_LADDER, choose_n_ctrl, fit_closed_bspline
 from epiopt.datasets import (
     label_consistency,
@@ -37,7 +38,6 @@ from epiopt.datasets import (
 )
 from epiopt.errors import ContourError
 from epiopt.estimation import EpipoleEstimator, EstimatorOptions, Prior
-from epiopt.estimation.accuracy import row_summary, scored_row
 from epiopt.tangents import tangent_parameters
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).

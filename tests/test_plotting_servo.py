@@ -6,13 +6,25 @@ test_scene.py against their shadows) and the run's own end pose.
 
 from __future__ import annotations
 
+import math
+
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from epiopt.plotting.lines import draw_footprint
-from epiopt.plotting.servo import animate_result, plot_trajectory
+from epiopt.contours import fit_closed_bspline
+from epiopt.plotting.lines import draw_footprint, image_box, tangent_segments
+from epiopt.plotting.servo import (
+    animate_result,
+    draw_circle,
+    draw_headings,
+    draw_pose,
+    plot_trajectory,
+)
 from epiopt.scenario import load_scenario
+from epiopt.scene import Conic
 from epiopt.simulation import simulate
+from epiopt.tangents import tangent_parameters
 
 
 def test_plot_trajectory_draws_the_path_and_the_objects():
@@ -46,3 +58,49 @@ def test_animation_writes_a_gif(tmp_path):
 
     with Image.open(path) as im:
         assert im.format == "GIF" and im.n_frames == 4
+
+
+# ------------------------------------------------------------
+# Drawing helpers added to epiopt.plotting (tangent segments, poses, headings, circles).
+
+PP = (160.0, 120.0)
+
+
+def test_tangent_segments_join_the_tangency_point_and_the_epipole():
+    spline = fit_closed_bspline(Conic.from_ellipse(150.0, 130.0, 30.0, 18.0, 0.4).sample(400))
+    box = image_box(320, 240)
+    for rho in (1 / 700.0, -1 / 250.0, 0.0):
+        t = tangent_parameters(spline, rho, PP)
+        segs = tangent_segments(spline, t.outer, rho, PP, box)
+        assert len(segs) == 2
+        for seg, x in zip(segs, t.outer_points, strict=True):
+            assert seg[4:] == pytest.approx(list(x), abs=1e-9)
+            e = np.array([1.0, 0.0, rho])  # the epipole, centred homogeneous
+            for end in (seg[0:2], seg[2:4]):
+                m = np.array([e, [x[0] - PP[0], x[1] - PP[1], 1.0],
+                              [end[0] - PP[0], end[1] - PP[1], 1.0]])
+                assert abs(np.linalg.det(m)) < 1e-6 * (1 + abs(rho) * 1e3)
+            u0, u1 = sorted([seg[0], seg[2]])
+            assert u0 == pytest.approx(-0.5) and u1 == pytest.approx(319.5)  # across
+
+
+def test_a_tangent_that_misses_the_image_has_nan_ends():
+    spline = fit_closed_bspline(Conic.from_ellipse(150.0, 130.0, 30.0, 18.0, 0.4).sample(400))
+    t = tangent_parameters(spline, 0.0, PP)
+    (seg, _) = tangent_segments(spline, t.outer, 0.0, PP, image_box(20, 20))
+    assert all(math.isnan(v) for v in seg[:4])
+
+
+def test_pose_headings_and_circle():
+    fig, ax = plt.subplots()
+    draw_pose(ax, [1.0, 2.0, 90.0], "k", "start", length=0.5)
+    (dot,) = ax.lines
+    assert dot.get_label() == "start" and list(dot.get_xydata()[0]) == [1.0, 2.0]
+    (arrow,) = ax.texts
+    assert arrow.xy == pytest.approx((1.0, 2.5))
+    draw_headings(ax, [[0.0, 0.0, 0.0], [1.0, 1.0, 180.0]], "r", length=0.2, dots=True)
+    assert len(ax.lines) == 3 and ax.texts[-1].xy == pytest.approx((0.8, 1.0))
+    draw_circle(ax, 2.0, centre=(1.0, -1.0))
+    xy = ax.lines[-1].get_xydata()
+    np.testing.assert_allclose(np.hypot(xy[:, 0] - 1.0, xy[:, 1] + 1.0), 2.0)
+    plt.close(fig)

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from factories import ConstantMeasurement, FlakyMeasurement, unknown_radius
 
-from epiopt import Camera
-from epiopt.geometry import PlanarPose, circular_pose
-from epiopt.records import Frame, ServoResult, StopKind
+from epiopt import Camera, PlanarPose
+from epiopt.geometry import circular_pose
+from epiopt.records import Frame, FrameErrors, ServoResult, StopKind
 from epiopt.simulation import simulate
 
 DESIRED = circular_pose(0.0)  # (1, 0) looking at the origin
@@ -116,3 +116,45 @@ def test_servo_result_json_is_strict_and_in_degrees():
     assert full["measurements"]["rho_a"] == [1e-3, None]  # inf -> null
     assert full["measurements"]["rho_d"] == [None, 0.0]
     assert full["frame_log"] == []
+
+
+# ------------------------------------------------------------
+# Per-frame estimate errors (epiopt.records.FrameErrors), against angles computed here.
+
+FU = 400.0
+
+
+def direction_deg(rho):
+    """Angle of the epipole direction (fu rho, 1) from image right (independent of epiopt)."""
+    return math.degrees(math.atan2(1.0, FU * rho))
+
+
+def frame(k, rho, exact, success=True):
+    return Frame(k, 0.4 * k, PlanarPose(0.0, 0.0, 0.0), rho[0], rho[1], success, "",
+                 "translation", success, exact)
+
+
+def test_frame_errors_against_hand_computed_angles():
+    frames = [frame(0, (2e-3, -1e-3), (2.1e-3, -0.9e-3)),
+              frame(1, (0.0, 5e-4), (1e-4, 5e-4)),
+              frame(2, (math.nan, math.nan), (1e-3, -1e-3), success=False)]
+    fe = FrameErrors.from_frames(frames, FU)
+    np.testing.assert_allclose(fe.t, [0.0, 0.4, 0.8])
+    for k, f in enumerate(frames[:2]):
+        for v in range(2):
+            expected = direction_deg(f.rho[v]) - direction_deg(f.rho_exact[v])
+            assert fe.direction_error_deg[k, v] == pytest.approx(expected, abs=1e-12)
+        (ea, ed), (xa, xd) = f.rho, f.rho_exact
+        assert fe.m_s_error_deg[k] == pytest.approx(math.degrees(FU * ((ea - ed) - (xa - xd))))
+        assert fe.m_a_error_deg[k] == pytest.approx(math.degrees(FU * ((ea + ed) - (xa + xd))))
+    assert np.isnan(fe.direction_error_deg[2]).all() and np.isnan(fe.m_s_error_deg[2])
+    d = fe.to_dict()
+    assert d["rho_estimated"][0] == [2e-3, -1e-3] and d["rho_exact"][1] == [1e-4, 5e-4]
+    assert set(fe.to_dict(measures=False)) == {"t", "rho_exact", "rho_estimated",
+                                               "direction_error_deg"}
+    np.testing.assert_array_equal(d["m_a_error_deg"], fe.m_a_error_deg)
+
+
+def test_no_frames_give_empty_errors():
+    fe = FrameErrors.from_frames([], FU)
+    assert fe.direction_error_deg.shape == (0, 2) and fe.to_dict()["t"] == []

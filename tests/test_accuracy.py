@@ -1,8 +1,4 @@
-"""Rows, summaries and studies of scored estimates (epiopt.estimation.accuracy).
-
-References: baseline angles computed here, exact power laws and lines, numpy percentiles,
-the chord of a circle; small studies recover seeded configurations.
-"""
+"""Scoring estimates (epiopt.accuracy) against an angle computed here."""
 
 from __future__ import annotations
 
@@ -12,22 +8,29 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from epiopt.configurations import general_motion_poses, make_configurations
-from epiopt.estimation.accuracy import (
+from epiopt.accuracy import (
+    FAILURE_DEG,
+    GROSS_DEG,
     accuracy_study,
     approach_study,
+    error_summary,
+    failed_score,
     grid_study,
     grid_vs_nlp,
     noise_growth,
     percentiles,
     row_summary,
+    score,
     scored_row,
     study_estimators,
+    timed_score,
     warm_start_study,
 )
+from epiopt.configurations import general_motion_poses, make_configurations
+from epiopt.errors import EstimationError
 from epiopt.scene import default_scene
 
-FU = 900.0
+FU = 400.0
 
 
 def angle_deg(rho, rho_true):
@@ -36,31 +39,85 @@ def angle_deg(rho, rho_true):
     return math.degrees(min(d, math.pi - d))
 
 
-def result(rho_a, rho_d, success=True, ambiguous=False):
+def result(rho_a, rho_d, success=True, minima=()):
+    return SimpleNamespace(rho_a=rho_a, rho_d=rho_d, success=success, reason="r",
+                           ambiguous=False, warm=True, n_starts_run=3, minima=list(minima))
+
+
+def test_score_is_the_larger_camera_error():
+    truth = (1e-3, -2e-3)
+    other = SimpleNamespace(rho_a=1.01e-3, rho_d=-2.0e-3)
+    s = score(result(1.2e-3, -2.1e-3, minima=[other]), truth, FU, time_s=0.5)
+    assert s.err_a == pytest.approx(angle_deg(1.2e-3, 1e-3))
+    assert s.err_d == pytest.approx(angle_deg(-2.1e-3, -2e-3))
+    assert s.err == max(s.err_a, s.err_d) and s.success and s.warm and s.time_s == 0.5
+    assert s.truth_in_minima and s.n_minima == 1 and s.n_starts == 3
+    assert "result" not in s.record() and s.record()["err"] == s.err
+
+
+def test_failures_count_as_ninety_degrees():
+    s = score(result(1.2e-3, -2.1e-3, success=False), (1e-3, -2e-3), FU)
+    assert s.err == FAILURE_DEG == 90.0 and not s.success
+    f = failed_score("contours: none")
+    assert f.err == FAILURE_DEG and math.isnan(f.err_a) and f.reason == "contours: none"
+
+    def raises():
+        raise EstimationError("ill-posed")
+
+    t = timed_score(raises, (1e-3, -2e-3), FU)
+    assert t.err == FAILURE_DEG and t.reason == "error: ill-posed" and t.time_s >= 0
+
+
+def test_error_summary():
+    errs = [0.1, 0.2, None, 7.0, float("nan"), 0.3]
+    s = error_summary(errs, times=[0.01, 0.02, None, 0.03, 0.04, 0.05],
+                      ambiguous=[1, 0, 0, 0, 0, 1], success=[1, 1, 0, 1, 0, 1],
+                      truth_in_minima=[0, 0, 1, 1, 0, 0])
+    e = np.array([0.1, 0.2, 90.0, 7.0, 90.0, 0.3])
+    assert s["n"] == 6 and s["median_deg"] == pytest.approx(np.median(e))
+    assert s["p95_deg"] == pytest.approx(np.percentile(e, 95))
+    assert s["gross_frac"] == pytest.approx(np.mean(e > GROSS_DEG)) == pytest.approx(0.5)
+    assert s["median_time_ms"] == pytest.approx(30.0)
+    assert s["ambiguous"] == 2 and s["failed"] == 2 and s["gross_truth_in_minima"] == 2
+
+
+# ------------------------------------------------------------
+# Rows, summaries and studies of scored estimates (epiopt.accuracy).
+
+FU_RING = 900.0
+
+
+def ring_angle_deg(rho, rho_true):
+    """Angle between the baseline lines of two epipoles (independent of epiopt)."""
+    d = abs(math.atan2(1.0, FU_RING * rho) - math.atan2(1.0, FU_RING * rho_true)) % math.pi
+    return math.degrees(min(d, math.pi - d))
+
+
+def row_result(rho_a, rho_d, success=True, ambiguous=False):
     m = SimpleNamespace(rho_a=rho_a, rho_d=rho_d, objective=1e-9)
     return SimpleNamespace(rho_a=rho_a, rho_d=rho_d, success=success, reason="why",
                            ambiguous=ambiguous, warm=False, n_starts_run=4, minima=[m])
 
 
 def test_scored_row_has_the_errors_of_both_cameras():
-    row = scored_row(result(1.1e-3, -2.3e-3), (1e-3, -2e-3), FU, 0.25)
-    assert row["err_a_deg"] == pytest.approx(angle_deg(1.1e-3, 1e-3))
-    assert row["err_d_deg"] == pytest.approx(angle_deg(-2.3e-3, -2e-3))
+    row = scored_row(row_result(1.1e-3, -2.3e-3), (1e-3, -2e-3), FU_RING, 0.25)
+    assert row["err_a_deg"] == pytest.approx(ring_angle_deg(1.1e-3, 1e-3))
+    assert row["err_d_deg"] == pytest.approx(ring_angle_deg(-2.3e-3, -2e-3))
     assert row["err_deg"] == max(row["err_a_deg"], row["err_d_deg"])
     assert (row["true_rho_a"], row["true_rho_d"], row["time_s"]) == (1e-3, -2e-3, 0.25)
     assert row["minima"] == [{"rho_a": 1.1e-3, "rho_d": -2.3e-3, "objective": 1e-9}]
     assert row["success"] and row["n_minima"] == 1 and row["reason"] == "why"
-    failed = scored_row(result(1.1e-3, -2.3e-3, success=False), (1e-3, -2e-3), FU)
+    failed = scored_row(row_result(1.1e-3, -2.3e-3, success=False), (1e-3, -2e-3), FU_RING)
     assert failed["err_deg"] is None and failed["err_a_deg"] is None
     assert math.isnan(failed["time_s"])
 
 
 def test_row_summary_counts_a_failure_as_ninety_degrees():
     truth = (1e-3, -2e-3)
-    rows = [scored_row(result(1e-3 * (1 + k / 10), -2e-3, ambiguous=k == 1), truth, FU,
+    rows = [scored_row(row_result(1e-3 * (1 + k / 10), -2e-3, ambiguous=k == 1), truth, FU_RING,
                        time_s=k) for k in range(4)]
-    rows.append(scored_row(result(0.0, 0.0, success=False), truth, FU, time_s=9.0))
-    errs = [angle_deg(1e-3 * (1 + k / 10), 1e-3) for k in range(4)]
+    rows.append(scored_row(row_result(0.0, 0.0, success=False), truth, FU_RING, time_s=9.0))
+    errs = [ring_angle_deg(1e-3 * (1 + k / 10), 1e-3) for k in range(4)]
     s = row_summary(rows)
     assert s["n_pairs"] == 5 and s["n_failed"] == 1 and s["n_ambiguous"] == 1
     assert s["median_deg"] == pytest.approx(np.median(errs + [90.0]))

@@ -38,14 +38,14 @@ from typing import Any
 
 import numpy as np
 
-from ..configurations import accepts
-from ..errors import EpioptError
-from ..geometry import baseline_angle_error, circular_pose, inverse_displacements
-from ..pipeline import contour_errors, exact_points, fit_splines, two_view_contours
-from ..scene import default_scene, paper_poses
-from .estimator import EpipoleEstimator
-from .grid import grid_search
-from .sensitivity import first_order_error, label_jacobian, label_sensitivity
+from .configurations import accepts
+from .errors import EpioptError
+from .estimation.estimator import EpipoleEstimator
+from .estimation.grid import grid_search
+from .estimation.sensitivity import first_order_error, label_jacobian, label_sensitivity
+from .geometry import baseline_angle_error, circular_pose, inverse_displacements
+from .pipeline import contour_errors, exact_points, fit_splines, two_view_contours
+from .scene import default_scene, paper_poses
 
 __all__ = [
     "APPROACH_METHODS",
