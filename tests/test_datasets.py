@@ -333,17 +333,6 @@ def test_rectified_contour_is_closed_inside_and_on_the_edge(ring, i):
 # ------------------------------------------------------------
 # The checks of the real-photograph set in epiopt.datasets, on the Middlebury data.
 
-def _data_folder():
-    try:
-        return find_middlebury_ring()
-    except EpioptError:
-        return None
-
-
-DATA = _data_folder()
-pytestmark = pytest.mark.skipif(
-    DATA is None, reason=f"Middlebury dinoSparseRing data not found (set ${DATA_ENV} or "
-                         f"put it at {default_data_path()})")
 
 
 
@@ -353,6 +342,7 @@ def views(ring):
     return usable_views(ring)
 
 
+@needs_data
 def test_usable_views_leave_out_the_cut_and_the_not_good_silhouettes(ring, views):
     records, contours = views
     assert [v["index"] + 1 for v in records if not v["usable"]] == [2, 3, 6]
@@ -363,6 +353,7 @@ def test_usable_views_leave_out_the_cut_and_the_not_good_silhouettes(ring, views
     assert all(records[k]["n_points"] == len(c.points) for k, c in contours.items())
 
 
+@needs_data
 def test_virtual_geometry_error_is_rounding_and_sees_a_moved_pose(ring):
     err = virtual_geometry_error(ring)
     assert err["max_rel_rho_deviation"] < 1e-9 and err["max_horizon_offset_px"] < 1e-7
@@ -372,6 +363,7 @@ def test_virtual_geometry_error_is_rounding_and_sees_a_moved_pose(ring):
     assert virtual_geometry_error(moved)["max_rel_rho_deviation"] > 1e-3
 
 
+@needs_data
 def test_rotation_sign_is_the_sign_of_the_heading_change(ring):
     pairs = [(0, 3), (4, 8), (9, 12)]
     d = math.remainder(ring.poses[3].alpha - ring.poses[0].alpha, 2 * math.pi)
@@ -381,6 +373,7 @@ def test_rotation_sign_is_the_sign_of_the_heading_change(ring):
         rotation_sign(ring, [(0, 3), (3, 0)])
 
 
+@needs_data
 def test_label_consistency_at_the_true_epipoles(ring, views):
     _, contours = views
     i, j = 0, 4

@@ -13,17 +13,10 @@ import pytest
 
 import epiopt
 from epiopt import errors
-from epiopt.errors import (
-    ContourError,
-    DegenerateGeometryError,
-    EpioptError,
-    EstimationError,
-    ScenarioError,
-    SceneError,
-    finite_real,
-)
+from epiopt.errors import EpioptError, finite_real
 
-KINDS = [DegenerateGeometryError, SceneError, ContourError, EstimationError, ScenarioError]
+KINDS = [errors.DegenerateGeometryError, errors.SceneError, errors.ContourError,
+         errors.EstimationError, errors.ScenarioError]
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -62,7 +55,7 @@ def test_finite_real_refuses_with_the_name(value, message):
 
 
 def test_finite_real_raises_the_callers_error_with_its_unit():
-    with pytest.raises(ContourError, match=r"^rho must be finite \(1/pixel\), got inf$"):
-        finite_real(math.inf, "rho", error=ContourError, unit=" (1/pixel)")
-    with pytest.raises(SceneError, match=r"^radius must be a real number \(m\), got 'big'$"):
-        finite_real("big", "radius", error=SceneError, unit=" (m)")
+    with pytest.raises(errors.ContourError, match=r"^rho must be finite \(1/pixel\), got inf$"):
+        finite_real(math.inf, "rho", error=errors.ContourError, unit=" (1/pixel)")
+    with pytest.raises(errors.SceneError, match=r"^radius must be a real number \(m\), got 'big'$"):
+        finite_real("big", "radius", error=errors.SceneError, unit=" (m)")
