@@ -14,8 +14,11 @@ Stages (each a function, usable on its own)
     :func:`scene_order`
         With a scene known, which object each extracted contour shows (nearest exact
         conic centre): the correspondence without the matching rule.
-    :func:`contour_errors`
-        How far contour points are from the exact conics.
+    :func:`contour_errors`, :func:`extraction_errors`
+        How far contour points are from the exact conics; the same for rendered and
+        extracted contours and their B-splines over poses and rendering options.
+    :func:`view_margins`
+        How far the objects are from leaving the image, and from each other, at poses.
     :func:`perturb_points`, :func:`fit_splines`
         Gaussian noise on contour points; closed B-splines of one view
         (:func:`epiopt.contours.fit_closed_bspline`), errors naming the view and contour.
@@ -33,6 +36,7 @@ Pixels throughout; poses in the world frame of :mod:`epiopt.geometry`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -54,6 +58,7 @@ __all__ = [
     "TwoViewSplines",
     "contour_errors",
     "exact_points",
+    "extraction_errors",
     "fit_splines",
     "image_contours",
     "match_images",
@@ -61,6 +66,7 @@ __all__ = [
     "scene_order",
     "two_view_contours",
     "two_view_splines",
+    "view_margins",
 ]
 
 #: Samples of each exact conic that the exact-source B-splines are fitted to.
@@ -247,6 +253,79 @@ def contour_errors(scene: Scene, pose: PlanarPose, points: Sequence[np.ndarray],
         d = conics[k].distance(p, signed=True)
         out.append([float(np.mean(d)), float(np.sqrt(np.mean(d * d)))])
     return out
+
+
+def extraction_errors(scene: Scene, poses: Sequence[PlanarPose],
+                      render_options: Mapping[str, Any] | None = None,
+                      extract_options: Mapping[str, Any] | None = None, seeds=(None,),
+                      spline_samples: int = 2000) -> dict:
+    """How far rendered-and-extracted contours and their B-splines are from the exact conics.
+
+    At each pose (and, with image noise, for each seed) the scene is rendered
+    (:func:`epiopt.rendering.render` with ``render_options``), its contours extracted
+    (:func:`epiopt.imaging.extract_contours` with ``extract_options``), each paired with
+    the exact apparent contour whose centre is nearest and fitted with the automatic
+    number of control points (:func:`epiopt.contours.fit_closed_bspline`). Distances are
+    exact (:meth:`epiopt.scene.Conic.distance`), pixels; the spline is sampled at
+    ``spline_samples`` points.
+
+    Returns
+    -------
+    dict
+        ``points_rms``, ``points_max``, ``spline_rms``, ``spline_max`` (over every
+        contour), ``spline_max_median`` (the median of the contours' maxima),
+        ``n_contours``, ``n_ctrl`` (the numbers chosen) and ``failures`` (one message
+        per view whose extraction failed); only ``failures`` when every view failed.
+    """
+    pts_d, spl_d, n_ctrl, failures = [], [], [], []
+    for pose in poses:
+        conics = scene.apparent_contours(pose)
+        for seed in seeds:
+            kw = dict(render_options or {})
+            if kw.get("noise_sigma", 0.0) > 0.0:
+                kw["seed"] = seed
+            image = render(scene, pose, **kw)
+            try:
+                contours = extract_contours(image, expected=len(conics),
+                                            **(extract_options or {}))
+            except EpioptError as exc:  # reported as a failure of the options
+                failures.append(f"{pose.as_array().round(3).tolist()}: {exc}")
+                continue
+            for c in contours:
+                k = int(np.argmin([np.linalg.norm(c.mean(0) - q.center) for q in conics]))
+                pts_d.append(conics[k].distance(c))
+                spline = fit_closed_bspline(c)
+                n_ctrl.append(spline.n_ctrl)
+                spl_d.append(conics[k].distance(spline.sample(spline_samples)))
+    if not pts_d:
+        return {"failures": failures}
+    p, s = np.concatenate(pts_d), np.concatenate(spl_d)
+    return {
+        "points_rms": float(np.sqrt(np.mean(p**2))), "points_max": float(p.max()),
+        "spline_rms": float(np.sqrt(np.mean(s**2))), "spline_max": float(s.max()),
+        "spline_max_median": float(np.median([float(np.max(d)) for d in spl_d])),
+        "n_contours": len(pts_d), "n_ctrl": sorted(set(n_ctrl)), "failures": failures,
+    }
+
+
+def view_margins(scene: Scene, poses: Sequence[PlanarPose]) -> dict:
+    """How far the objects are from leaving the image, and from each other, at each pose.
+
+    From :meth:`epiopt.scene.Scene.visibility` with no required margin: per pose,
+    ``margin_px``, the smallest distance of an object's contour (its bounding box) to
+    the image border, pixels (negative: outside); ``gap_px``, the smallest distance
+    between two objects' contours (``inf`` for one object; negative: overlapping); and
+    ``ok``, the scene's verdict that every object is in view and apart.
+    """
+    cam = scene.camera
+    margins, gaps, ok = [], [], []
+    for pose in poses:
+        vis = scene.visibility(pose, margin=0.0)
+        margins.append(min(min(v.bbox[0] + 0.5, cam.width - 0.5 - v.bbox[1], v.bbox[2] + 0.5,
+                               cam.height - 0.5 - v.bbox[3]) for v in vis.objects))
+        gaps.append(min(vis.gaps.values()) if vis.gaps else math.inf)
+        ok.append(vis.ok)
+    return {"margin_px": margins, "gap_px": gaps, "ok": ok}
 
 
 def perturb_points(points: Sequence[np.ndarray], sigma: float, rng: np.random.Generator,

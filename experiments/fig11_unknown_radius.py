@@ -1,22 +1,14 @@
 """Fig. 11: circular motion of unknown radius, trajectories for four initial estimates.
 
-Paper, Section 5.2: "Figure 11 shows the trajectories followed by the camera for four
-different initial estimates r_hat0 of the unknown circular radius r = 1. Control
-parameters were set to lambda_r = 1 and lambda_a = 0.1." Caption: r_hat0 = 0.1 r, r,
-2 r and 3 r.
+Paper, Section 5.2: ``r_hat0`` in {0.1, 1, 2, 3} r, ``r = 1``, ``lambda_r = 1``,
+``lambda_a = 0.1``. The runs are the shipped scenarios ``fig11_rhat0_*`` (their comments
+give the reading of the Section 6 poses; ``K = I``, ideal epipoles, continuous loop),
+simulated by :func:`epiopt.simulation.simulate` (Eq. (18)-(19), ``law = "sign"``). Draws
+``fig11.png`` (trajectories, distance to the goal); the numbers go to ``data.json``.
 
-The runs are the shipped scenarios ``fig11_rhat0_0p1``, ``fig11_rhat0_1``,
-``fig11_rhat0_2``, ``fig11_rhat0_3`` (``epiopt/data/scenarios``; their comments give
-the reading of the Section 6 poses: start ``c_i = (-0.5, -0.866)`` heading 60 deg,
-goal ``c_d = (0.5, -0.866)`` heading 120 deg, both on the unit circle, ``theta = 60``
-deg; camera ``K = I``; ideal epipoles, continuous loop), simulated with
-:func:`epiopt.simulation.simulate` (Eq. (18)-(19) in epiopt's sign convention,
-``law = "sign"``, see :mod:`epiopt.control`).
-
-Self-checks: every trajectory converged to the goal within 1e-4 m and 0.01 deg; the
-radius estimate converged to the distance of the goal from the centre; with the exact
-radius (r_hat0 = r) the camera stays on the circle of Eq. (14) (within 1e-4 m: the
-printed poses lie on the unit circle to their 3 digits).
+Self-checks: every run converged within 1e-4 m and 0.01 deg; the radius estimate ends at
+the goal's distance from the centre; with ``r_hat0 = r`` the camera stays on the circle
+(1e-4 m).
 """
 
 from __future__ import annotations
@@ -24,18 +16,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import (
-    check,
-    check_converged,
-    draw_circle,
-    draw_distances,
-    draw_pose,
-    finite,
-    plt,
-    run,
-    run_scenarios,
-    save_figure,
-)
+from _common import check, converged_runs, finite, run, run_scenarios, runs_figure, save_figure
+
+from epiopt.plotting.servo import draw_pose
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig11", "paper": True, "order": 11, "figures": [
@@ -53,11 +36,8 @@ def compute(args) -> dict:
 
 
 def plot(data: dict, out) -> None:
-    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(10, 4.4), constrained_layout=True,
-                                     gridspec_kw={"width_ratios": [1.15, 1]})
-    draw_circle(ax, data["radius"], label="circle of radius r")
-    draw_distances(ax, ax_err, data["runs"], ["-", "--", "-.", ":"], data["radius"],
-                   TOL_POSITION_M)
+    fig, ax, _, _ = runs_figure(data, ["-", "--", "-.", ":"], TOL_POSITION_M, figsize=(10, 4.4),
+                                width_ratio=1.15, circle_label="circle of radius r")
     first = data["runs"][0]["scenario"]
     draw_pose(ax, first["initial"], "k", r"start $c_i$")
     draw_pose(ax, first["desired"], "#D55E00", r"goal $c_d$")
@@ -74,11 +54,8 @@ def plot(data: dict, out) -> None:
 
 def checks(data: dict) -> None:
     r = data["radius"]
-    check(len(data["runs"]) == 4, "Fig. 11 has four trajectories")
-    for run_ in data["runs"]:
+    for run_, k, _ in converged_runs(data, 4, TOL_POSITION_M, TOL_HEADING_DEG, "Fig. 11"):
         sc = run_["scenario"]
-        k = sc["control"]["r_hat0"] / r
-        check_converged(run_, TOL_POSITION_M, TOL_HEADING_DEG, f"r_hat0 = {k:g} r")
         r_goal = math.hypot(*sc["desired"][:2])
         r_hat = finite(run_["trajectory"]["r_hat"])
         check(abs(r_hat[-1] - r_goal) < 1e-3,
