@@ -56,6 +56,8 @@ __all__ = [
     "ConicTangents",
     "TangentSet",
     "conic_tangents",
+    "label_denominator",
+    "tangency",
     "tangency_residual",
     "tangent_labels",
     "tangent_parameters",
@@ -92,6 +94,26 @@ def _describe(rho: float) -> str:
     return f"u - u0 = {1.0 / rho:.6g} px"
 
 
+def tangency(u, v, du, dv, c, s):
+    """The epipolar tangency condition ``det[e, x, x'] = -c v' + s (u v' - v u')``.
+
+    The one home of the formula (design notes, section 3): the line through the contour
+    point ``x = (u, v, 1)`` along its tangent ``x' = (u', v', 0)`` passes through the
+    horizon epipole ``e = (c, 0, s)`` (homogeneous, centred coordinates) iff it vanishes.
+    ``e = (1, 0, rho)`` is the inverse-displacement chart, ``(cos t, 0, sin t)`` the
+    estimators' angle chart, ``(w, 0, 1)`` the paper's displacement ``w``. Applied to
+    ``(u, v, u'', v'')`` it is the derivative along the contour. Works on floats, numpy
+    arrays and CasADi expressions alike.
+    """
+    return -c * dv + s * (u * dv - v * du)
+
+
+def label_denominator(u, c, s):
+    """``D = c - s u``: the label of the line through ``e = (c, 0, s)`` and ``(u, v)`` is
+    ``eta = c v / D`` (its intercept with the vertical through the principal point)."""
+    return c - s * u
+
+
 def tangency_residual(x, dx, rho):
     """Tangency function ``g = -v' + rho (u v' - v u')`` (pixels per unit s).
 
@@ -103,7 +125,7 @@ def tangency_residual(x, dx, rho):
         Inverse displacement of the epipole on the horizon, 1/pixel.
     """
     x, dx = np.asarray(x, dtype=float), np.asarray(dx, dtype=float)
-    return -dx[..., 1] + rho * (x[..., 0] * dx[..., 1] - x[..., 1] * dx[..., 0])
+    return tangency(x[..., 0], x[..., 1], dx[..., 0], dx[..., 1], 1.0, rho)
 
 
 def tangent_labels(points_centred, rho) -> np.ndarray:
@@ -112,7 +134,7 @@ def tangent_labels(points_centred, rho) -> np.ndarray:
     ``+-inf`` (sign of ``v``) for a point on the vertical ``u = 1/rho`` through ``e``.
     """
     x = np.asarray(points_centred, dtype=float)
-    den = 1.0 - rho * x[..., 0]
+    den = label_denominator(x[..., 0], 1.0, rho)
     num = x[..., 1]
     out = np.full(np.shape(num), np.inf)
     out = np.where(num < 0, -np.inf, out)

@@ -147,6 +147,6 @@ def test_the_reader_sees_lazy_and_relative_imports(name):
     graph = imports()
     expected = {"pipeline": {"contours", "errors", "geometry", "imaging", "rendering", "scene"},
                 "plotting.lines": set(),
-                "estimation.nlp": {"contours"}}[name]
+                "estimation.nlp": {"contours", "tangents"}}[name]
     assert graph[name] == expected
     assert "plotting.servo" in graph["commands.simulate"]  # imported inside a function

@@ -373,3 +373,24 @@ def test_epipole_inside_or_on_the_contour_raises():
         tangent_parameters(sp, float("inf"), PP)
     with pytest.raises(ContourError):
         tangent_parameters(ell, 0.0, PP)
+
+
+def test_the_one_tangency_formula_in_every_chart():
+    """det[e, x, x'] written out as a 3x3 determinant (independent), in three charts."""
+    import casadi as ca
+
+    from epiopt.tangents import label_denominator, tangency
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        u, v, du, dv, c, s = rng.normal(size=6)
+        det = np.linalg.det(np.array([[c, u, du], [0.0, v, dv], [s, 1.0, 0.0]]))
+        assert tangency(u, v, du, dv, c, s) == pytest.approx(det, abs=1e-12)
+        # the label: the line through e and x meets u = 0 at v c / D
+        D = label_denominator(u, c, s)
+        e, x = np.array([c, 0.0, s]), np.array([u, v, 1.0])
+        line = np.cross(e, x)
+        assert -line[2] / line[1] == pytest.approx(v * c / D, rel=1e-9)
+    X = ca.SX.sym("X", 6)
+    f = ca.Function("f", [X], [tangency(*ca.vertsplit(X))])
+    assert float(f([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])) == pytest.approx(tangency(1, 2, 3, 4, 5, 6))

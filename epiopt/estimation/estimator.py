@@ -45,6 +45,7 @@ import numpy as np
 
 from ..contours import ClosedBSpline
 from ..errors import EstimationError
+from ..tangents import label_denominator
 from . import inputs
 from .charts import (
     angle_distance_deg,
@@ -251,7 +252,7 @@ class EpipoleEstimator:
         for k, sp in enumerate(splines):
             x = (sp.evaluate(s[k]) - np.asarray(d.pp)) / d.L
             v[k] = x[:, 1]
-            D[k] = math.cos(t) - x[:, 0] * math.sin(t)
+            D[k] = label_denominator(x[:, 0], math.cos(t), math.sin(t))
         return v, D
 
     def _labels(self, d: _Data, t: float, splines, s: np.ndarray) -> np.ndarray:

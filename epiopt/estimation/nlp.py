@@ -52,6 +52,7 @@ import casadi as ca
 import numpy as np
 
 from ..contours import bspline_function as spline_fn
+from ..tangents import label_denominator, tangency
 
 __all__ = ["KAPPA_MAX", "KAPPA_MIN", "build_default"]
 
@@ -75,7 +76,7 @@ def _points(n_ctrls: tuple[int, ...], view: str, s: ca.SX, u0, v0, L):
 
 def _tangency(ce, se, pt):
     u, v, du, dv = pt
-    return (-ce * dv + se * (u * dv - v * du)) / ca.sqrt(du * du + dv * dv)
+    return tangency(u, v, du, dv, ce, se) / ca.sqrt(du * du + dv * dv)
 
 
 def build_default(variant: str, n_ctrl_a: tuple[int, ...], n_ctrl_d: tuple[int, ...]):
@@ -101,8 +102,8 @@ def build_default(variant: str, n_ctrl_a: tuple[int, ...], n_ctrl_d: tuple[int, 
         g.append(kappa**2 * (cd_**2 + phi**2 * sd_**2) - (ca_**2 + phi**2 * sa_**2))
     num, den = 0, 0
     for qa, qd in zip(pa, pd, strict=True):
-        D_a = ca_ - qa[0] * sa_
-        D_d = cd_ - qd[0] * sd_
+        D_a = label_denominator(qa[0], ca_, sa_)
+        D_d = label_denominator(qd[0], cd_, sd_)
         b = qd[1] * D_a
         a = qa[1] * D_d
         num += (b - kappa * a) ** 2

@@ -43,6 +43,7 @@ import casadi as ca
 import numpy as np
 
 from ..contours import bspline_function as spline_fn
+from ..tangents import tangency
 
 __all__ = ["build_paper"]
 
@@ -62,7 +63,7 @@ def _points(n_ctrls, view, s, u0, v0):
 
 def _tangency_w(w, pt):
     u, v, du, dv = pt
-    return ((u - w) * dv - v * du) / ca.sqrt(du * du + dv * dv)
+    return tangency(u, v, du, dv, w, 1.0) / ca.sqrt(du * du + dv * dv)  # e = (w, 0, 1)
 
 
 def _dist(pt, w, m):

@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from ..contours import bspline_basis
+from ..tangents import tangency
 
 __all__ = ["ContourSet"]
 
@@ -88,8 +89,8 @@ class ContourSet:
         ce, se = np.cos(t), np.sin(t)
         for _ in range(iterations):
             x, dx, ddx = self.jet(c, s)
-            g = -ce * dx[:, 1] + se * (x[:, 0] * dx[:, 1] - x[:, 1] * dx[:, 0])
-            dg = -ce * ddx[:, 1] + se * (x[:, 0] * ddx[:, 1] - x[:, 1] * ddx[:, 0])
+            g = tangency(x[:, 0], x[:, 1], dx[:, 0], dx[:, 1], ce, se)
+            dg = tangency(x[:, 0], x[:, 1], ddx[:, 0], ddx[:, 1], ce, se)  # its derivative
             ok = np.abs(dg) > 1e-300
             step = np.where(ok, -g / np.where(ok, dg, 1.0), 0.0)
             s = s + np.clip(np.where(np.isfinite(step), step, 0.0), -max_step, max_step)

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..tangents import label_denominator
 from .charts import canonical_t, rho_from_t
 
 __all__ = ["Statistics", "contour_noise", "statistics"]
@@ -144,8 +145,8 @@ def _residuals(cs, variant, th, phi, kappa_sign, sigma_a, sigma_d, s_a, s_d):
     na, nd = n[: 2 * K], n[2 * K:]
     ca_, sa_ = math.cos(t_a), math.sin(t_a)
     cd_, sd_ = math.cos(t_d), math.sin(t_d)
-    Da = ca_ - xa[:, 0] * sa_
-    Dd = cd_ - xd[:, 0] * sd_
+    Da = label_denominator(xa[:, 0], ca_, sa_)
+    Dd = label_denominator(xd[:, 0], cd_, sd_)
     if np.any(np.abs(Da) < _MIN_D) or np.any(np.abs(Dd) < _MIN_D):
         return None
     eta_a, eta_d = xa[:, 1] / Da, xd[:, 1] / Dd
