@@ -59,13 +59,22 @@ TARGET_MEDIAN_DEG = 2.0
 RHO_RTOL, HORIZON_TOL_PX = 1e-9, 1e-7
 
 #: Estimator configurations: key -> (method, variant kwargs, options, prior?, ladder).
+#: With one object the calibrated equations have several near-exact roots: the estimator
+#: reports most pairs as ambiguous (success False). The configurations with the priors
+#: (rotation sign, near-symmetric) accept an ambiguous or loosely determined estimate and
+#: let the prior choose
+#: (the key claim); "calibrated_verdict" is the estimator's own verdict, focal length
+#: only, reported (its confident answers are the issue's trust measure).
+ACCEPT = {"accept_ambiguous": True, "max_std_deg": 180.0}
 CONFIGS = {
-    "symmetric": ("nlp", {"symmetric": True}, {}, True, LADDER),
-    "calibrated": ("nlp", {"calibrated": True}, {}, True, LADDER),
-    "symmetric_no_prior": ("nlp", {"symmetric": True}, {}, False, LADDER),
-    "calibrated_no_prior": ("nlp", {"calibrated": True}, {}, False, LADDER),
-    "calibrated_16_starts": ("nlp", {"calibrated": True}, {"n_starts": 16}, True, LADDER),
-    "calibrated_ladder64": ("nlp", {"calibrated": True}, {}, True, tuple(N_CTRL_LADDER)),
+    "symmetric": ("nlp", {"symmetric": True}, ACCEPT, True, LADDER),
+    "calibrated": ("nlp", {"calibrated": True}, ACCEPT, True, LADDER),
+    "symmetric_no_prior": ("nlp", {"symmetric": True}, ACCEPT, False, LADDER),
+    "calibrated_no_prior": ("nlp", {"calibrated": True}, ACCEPT, False, LADDER),
+    "calibrated_verdict": ("nlp", {"calibrated": True}, {}, False, LADDER),
+    "calibrated_16_starts": ("nlp", {"calibrated": True}, {**ACCEPT, "n_starts": 16}, True,
+                             LADDER),
+    "calibrated_ladder64": ("nlp", {"calibrated": True}, ACCEPT, True, tuple(N_CTRL_LADDER)),
     "symmetric_grid": ("grid", {"symmetric": True}, {}, True, LADDER),
     "calibrated_grid": ("grid", {"calibrated": True}, {}, True, LADDER),
 }

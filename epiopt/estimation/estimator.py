@@ -691,7 +691,8 @@ class EpipoleEstimator:
         if m.chi2 <= limit:
             return ""
         return (f"the best minimum's weighted residual chi2 = {m.chi2:.3g} ({m.dof} degrees "
-                f"of freedom) exceeds {limit:.3g}, the {self.options.fit_level:g} quantile: "
+                f"of freedom) exceeds {limit:.3g}, its chi-square quantile at 1 - "
+                f"{1 - self.options.fit_level:.1e}: "
                 "the contours do not fit a planar motion within their noise (contours that "
                 "do not correspond, the wrong variant, or contour errors above the noise "
                 "model)")
