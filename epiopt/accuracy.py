@@ -42,6 +42,7 @@ from .configurations import accepts
 from .errors import EpioptError
 from .estimation.estimator import EpipoleEstimator
 from .estimation.grid import grid_search
+from .estimation.options import EstimatorOptions
 from .estimation.sensitivity import first_order_error, label_jacobian, label_sensitivity
 from .geometry import baseline_angle_error, circular_pose, inverse_displacements
 from .pipeline import contour_errors, exact_points, fit_splines, two_view_contours
@@ -283,9 +284,20 @@ NOISE_CURVES = (("image", "nlp"), ("image", "nlp-cal"), ("exact", "nlp"))
 APPROACH_METHODS = ("nlp", "nlp-sym", "paper-eq9", "paper-eq11")
 
 
+#: The accuracy studies score the estimate itself (the best candidate, even when the
+#: estimator would not vouch for it); the estimator's verdict is scored apart
+#: (``experiments/bench_trust.py``).
+BEST_CANDIDATE = EstimatorOptions(accept_ambiguous=True, max_std_deg=180.0)
+
+
 def study_estimators(n_objects: int = 2) -> dict:
-    """One :class:`~epiopt.estimation.EpipoleEstimator` per entry of :data:`METHODS`."""
-    return {name: EpipoleEstimator(n_objects, **kw) for name, kw in METHODS.items()}
+    """One :class:`~epiopt.estimation.EpipoleEstimator` per entry of :data:`METHODS`.
+
+    Each returns its best candidate (:data:`BEST_CANDIDATE`): the studies measure how
+    accurate the estimate is, as before the estimator judged its own trust.
+    """
+    return {name: EpipoleEstimator(n_objects, options=BEST_CANDIDATE, **kw)
+            for name, kw in METHODS.items()}
 
 
 def method_solver(estimators: dict, method: str, splines_a, splines_d, camera,
