@@ -41,31 +41,52 @@ trajectory (warm starts).
 
 The random numbers are drawn from one ``numpy.random.default_rng(seed)`` in a fixed
 order, so a seed gives the same configurations on every machine (for a given numpy).
+
+The sets of the trust benchmark (``experiments/bench_trust.py``) are drawn by
+:func:`draw_configurations`, one generator per configuration (``default_rng([seed,
+i])``, so that a set can be drawn in parallel) and with a draw rejected at its first
+unusable object; its object makers give the recipe of :func:`make_configurations`
+(:func:`recipe_objects`), objects of random kinds and placements
+(:func:`random_kind_objects`, the set 'circle' of :func:`circle_configurations`) and
+mirror-symmetric scenes (:func:`mirror_objects`, :func:`mirror_configurations`);
+:func:`default_circle_pairs` puts a fixed scene's cameras on the paper's circle.
 """
 
 from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .errors import EpioptError
 from .geometry import Camera, PlanarPose, circular_pose
-from .scene import Ellipsoid, Scene, Sphere, paper_poses
+from .scene import Ellipsoid, Scene, Sphere, default_scene, paper_poses
 
 __all__ = [
+    "CIRCLE_RANGES",
+    "DEFAULT_CIRCLE_THETA_DEG",
     "DEFAULT_RANGES",
+    "MIRROR_SHAPES",
     "OBJECT_KINDS",
     "Configuration",
     "ConfigurationRanges",
+    "ObjectMaker",
     "Placement",
     "accepts",
+    "circle_configurations",
+    "default_circle_pairs",
+    "draw_configurations",
     "general_motion_poses",
     "make_configurations",
+    "mirror_configurations",
+    "mirror_objects",
+    "random_kind_objects",
     "random_object",
+    "recipe_objects",
 ]
 
 
@@ -253,9 +274,35 @@ def random_object(rng: np.random.Generator, kind: str, x: float, y: float, floor
     return make(rng, x, y, floor, ranges)
 
 
-def _draw(rng, camera: Camera, symmetric: bool, index: int, kinds: Sequence[str],
-          placement: Placement, r: ConfigurationRanges) -> Configuration | None:
-    """One draw (steps 1-3); None when step 4 rejects it."""
+def _placement(placement: Placement | str) -> Placement:
+    try:
+        return Placement(placement)
+    except ValueError:
+        raise EpioptError(f"placement must be 'view' or 'centre', got {placement!r}") from None
+
+
+def _kinds(kinds: Sequence[str]) -> tuple[str, ...]:
+    kinds = tuple(kinds)
+    for kind in kinds:
+        if kind not in OBJECT_KINDS:
+            raise EpioptError(f"unknown object kind {kind!r}; known: {', '.join(OBJECT_KINDS)}")
+    return kinds
+
+
+class _PoseDraw(NamedTuple):
+    """Steps 1-2 of a draw: the relative pose (radians, metres) and the floor depth (m)."""
+
+    theta: float
+    p: float
+    r_des: float
+    phi_d: float
+    desired: PlanarPose
+    actual: PlanarPose
+    floor: float
+
+
+def _draw_pose(rng, symmetric: bool, r: ConfigurationRanges) -> _PoseDraw:
+    """Steps 1-2 of the module docstring (the random numbers in their fixed order)."""
     theta = math.radians(rng.uniform(*r.theta_abs_deg)) * rng.choice((-1.0, 1.0))
     p = 1.0 if symmetric else rng.uniform(*r.p)
     r_des = rng.uniform(*r.r_des_m)
@@ -263,23 +310,39 @@ def _draw(rng, camera: Camera, symmetric: bool, index: int, kinds: Sequence[str]
     desired = circular_pose(phi_d, r_des)
     actual = circular_pose(phi_d - theta, p * r_des)  # theta = alpha_d - alpha_a
     floor = rng.uniform(*r.floor_depth_m)
+    return _PoseDraw(theta, p, r_des, phi_d, desired, actual, floor)
+
+
+def _place(rng, placement: Placement, desired: PlanarPose, camera: Camera,
+           r: ConfigurationRanges) -> tuple[float, float]:
+    """Step 3: the horizontal position ``(x, y)`` (metres) of one object."""
+    if placement is Placement.CENTRE:  # uniform in the disc about o, the world origin
+        rad = r.near_radius_m * math.sqrt(rng.uniform())
+        ang = rng.uniform(0.0, 2.0 * math.pi)
+        return rad * math.cos(ang), rad * math.sin(ang)
     half_fov = math.atan2(0.5 * camera.width, camera.fu)
+    beta = desired.alpha + rng.uniform(-half_fov, half_fov)
+    dist = rng.uniform(*r.object_distance_m)
+    return desired.x + dist * math.cos(beta), desired.y + dist * math.sin(beta)
+
+
+def _configuration(index: int, scene: Scene, pose: _PoseDraw) -> Configuration:
+    return Configuration(index, scene, pose.actual, pose.desired, math.degrees(pose.theta),
+                         pose.p, pose.r_des, math.degrees(pose.phi_d))
+
+
+def _draw(rng, camera: Camera, symmetric: bool, index: int, kinds: Sequence[str],
+          placement: Placement, r: ConfigurationRanges) -> Configuration | None:
+    """One draw (steps 1-3); None when step 4 rejects it."""
+    pose = _draw_pose(rng, symmetric, r)
     objs = []
     for kind in kinds:
-        if placement is Placement.CENTRE:  # uniform in the disc about o, the world origin
-            rad = r.near_radius_m * math.sqrt(rng.uniform())
-            ang = rng.uniform(0.0, 2.0 * math.pi)
-            x, y = rad * math.cos(ang), rad * math.sin(ang)
-        else:
-            beta = desired.alpha + rng.uniform(-half_fov, half_fov)
-            dist = rng.uniform(*r.object_distance_m)
-            x, y = desired.x + dist * math.cos(beta), desired.y + dist * math.sin(beta)
-        objs.append(random_object(rng, kind, x, y, floor, r))
+        x, y = _place(rng, placement, pose.desired, camera, r)
+        objs.append(random_object(rng, kind, x, y, pose.floor, r))
     scene = Scene(camera, tuple(objs))
-    if not (accepts(scene, actual, r) and accepts(scene, desired, r)):
+    if not (accepts(scene, pose.actual, r) and accepts(scene, pose.desired, r)):
         return None
-    return Configuration(index, scene, actual, desired, math.degrees(theta), p, r_des,
-                         math.degrees(phi_d))
+    return _configuration(index, scene, pose)
 
 
 def make_configurations(n: int, seed, camera: Camera, *, symmetric: bool = False,
@@ -317,14 +380,8 @@ def make_configurations(n: int, seed, camera: Camera, *, symmetric: bool = False
     EpioptError
         for an unknown kind or placement, or when too few draws are accepted.
     """
-    try:
-        placement = Placement(placement)
-    except ValueError:
-        raise EpioptError(f"placement must be 'view' or 'centre', got {placement!r}") from None
-    kinds = tuple(kinds)
-    for kind in kinds:
-        if kind not in OBJECT_KINDS:
-            raise EpioptError(f"unknown object kind {kind!r}; known: {', '.join(OBJECT_KINDS)}")
+    placement = _placement(placement)
+    kinds = _kinds(kinds)
     rng = np.random.default_rng(seed)
     out: list[Configuration] = []
     draws = 0
@@ -377,3 +434,257 @@ def general_motion_poses(frame_rate_hz: float = 2.5, *, translation_s: float = 1
         idx = np.unique(np.linspace(0, len(out) - 1, n_frames).round().astype(int))
         out = [out[i] for i in idx]
     return out
+
+
+# --------------------------------------------------------------------------- trust sets
+#: An object maker of :func:`draw_configurations`: called as
+#: ``maker(rng, desired, floor, camera, ranges)`` it yields the objects of one draw one
+#: at a time (drawing each one's random numbers only when it is asked for the next).
+ObjectMaker = Callable[..., Iterator]
+
+#: The ranges of the trust benchmark's set 'circle': ``|theta|`` in [2, 90] deg.
+CIRCLE_RANGES = ConfigurationRanges(theta_abs_deg=(2.0, 90.0))
+
+#: ``|theta|`` (degrees) of the pose pairs of the shipped default scene on its circle.
+DEFAULT_CIRCLE_THETA_DEG = (2.0, 60.0)
+
+#: The shapes of :func:`mirror_objects`, each symmetric about a vertical axis or plane.
+MIRROR_SHAPES = ("sphere", "upright", "lying-parallel", "lying-perpendicular")
+
+
+def _seeds(seed, start: int, n: int) -> list[list[int]]:
+    base = [int(s) for s in np.atleast_1d(np.asarray(seed, dtype=np.int64))]
+    return [[*base, int(i)] for i in range(start, start + n)]
+
+
+def recipe_objects(kinds: Sequence[str] = ("rugby", "rugby"),
+                   placement: Placement | str = Placement.VIEW) -> ObjectMaker:
+    """The objects of :func:`make_configurations`: one per entry of ``kinds``, placed by
+    ``placement`` (module docstring, step 3), with the same random numbers per object."""
+    placement = _placement(placement)
+    kinds = _kinds(kinds)
+
+    def make(rng, desired, floor, camera, r):
+        for kind in kinds:
+            x, y = _place(rng, placement, desired, camera, r)
+            yield random_object(rng, kind, x, y, floor, r)
+    return make
+
+
+def random_kind_objects(n_objects: int = 2, kinds: Sequence[str] = tuple(OBJECT_KINDS),
+                        placements: Sequence[Placement | str] = tuple(Placement),
+                        ) -> ObjectMaker:
+    """``n_objects`` objects, each of a kind and a placement drawn uniformly.
+
+    For each object in turn: its kind (uniform over ``kinds``), its placement (uniform
+    over ``placements``), its position (step 3) and its size and yaw
+    (:func:`random_object`).
+    """
+    kinds = _kinds(kinds)
+    placements = tuple(_placement(p) for p in placements)
+
+    def make(rng, desired, floor, camera, r):
+        for _ in range(int(n_objects)):
+            kind = kinds[int(rng.integers(len(kinds)))]
+            placement = placements[int(rng.integers(len(placements)))]
+            x, y = _place(rng, placement, desired, camera, r)
+            yield random_object(rng, kind, x, y, floor, r)
+    return make
+
+
+def mirror_objects(placement: Placement | str = Placement.CENTRE,
+                   shapes: Sequence[str] = MIRROR_SHAPES) -> ObjectMaker:
+    """Two objects whose scene is symmetric about the vertical plane through their centres.
+
+    Both positions are drawn first (step 3, ``placement``); then for each object a
+    shape uniform over ``shapes`` (:data:`MIRROR_SHAPES`), each symmetric about that
+    plane: ``"sphere"`` (radius in ``sphere_radius_m``); ``"upright"``, a spheroid with a
+    vertical axis of revolution (vertical semi-axis in the long range of
+    ``football_axes_m``, the two equal horizontal ones in its short range);
+    ``"lying-parallel"`` and ``"lying-perpendicular"``, a prolate spheroid lying on the
+    floor (``rugby_axes_m``, as the other sets' objects) whose long axis is parallel or
+    perpendicular to the line of centres. Objects are named after their shape.
+    """
+    placement = _placement(placement)
+    shapes = tuple(shapes)
+    for s in shapes:
+        if s not in MIRROR_SHAPES:
+            raise EpioptError(f"unknown mirror shape {s!r}; known: {', '.join(MIRROR_SHAPES)}")
+
+    def make(rng, desired, floor, camera, r):
+        (x1, y1), (x2, y2) = (_place(rng, placement, desired, camera, r) for _ in range(2))
+        line = math.atan2(y2 - y1, x2 - x1)  # direction of the line of centres
+        for x, y in ((x1, y1), (x2, y2)):
+            shape = shapes[int(rng.integers(len(shapes)))]
+            if shape == "sphere":
+                radius = rng.uniform(*r.sphere_radius_m)
+                yield Sphere([x, y, -floor + radius], radius, name=shape)
+            elif shape == "upright":
+                c = rng.uniform(*r.football_axes_m[0])
+                h = rng.uniform(*r.football_axes_m[1])
+                yield Ellipsoid([x, y, -floor + c], [h, h, c], name=shape)
+            else:
+                a = rng.uniform(*r.rugby_axes_m[0])
+                b = rng.uniform(*r.rugby_axes_m[1])
+                yaw = line if shape == "lying-parallel" else line + 0.5 * math.pi
+                yield Ellipsoid([x, y, -floor + b], [a, b, b], yaw=yaw, name=shape)
+    return make
+
+
+def _usable(obj, camera: Camera, poses, r: ConfigurationRanges) -> bool:
+    single = Scene(camera, (obj,))
+    return all(accepts(single, pose, r) for pose in poses)
+
+
+def draw_configurations(n: int, seed, camera: Camera, objects: ObjectMaker, *,
+                        symmetric: bool = False, ranges: ConfigurationRanges = DEFAULT_RANGES,
+                        start: int = 0, max_draws_per_config: int = 100_000,
+                        ) -> tuple[list[Configuration], int]:
+    """Configurations ``start .. start + n - 1`` of a seeded set, and the draws they took.
+
+    Configuration ``i`` is the first accepted draw from
+    ``numpy.random.default_rng([seed, i])`` (``[*seed, i]`` for a sequence), so any one
+    of them can be drawn alone and a set in parallel. A draw is the relative pose and the
+    floor (steps 1-2 of the module docstring, ``symmetric``: ``p = 1``) and the objects
+    of ``objects`` (:func:`recipe_objects`, :func:`random_kind_objects`,
+    :func:`mirror_objects`). It is rejected at its first object that is not usable from
+    both poses alone (inside both images with the margin, large enough: :func:`accepts`
+    of a one-object scene), before the next object is drawn, and, once every object is
+    drawn, when two contours are too close (:func:`accepts` of the scene). The accepted
+    configurations have the distribution of :func:`make_configurations`' rejection of
+    whole draws (the trials are independent either way); a rejected draw just uses fewer
+    random numbers, which matters when most are rejected (three objects about ``o``:
+    about 0.06 % accepted).
+
+    Parameters
+    ----------
+    n : int
+        Number of configurations.
+    seed : int or sequence of int
+        The set's seed (non-negative).
+    camera : Camera
+        The camera of both views.
+    objects : ObjectMaker
+        The objects of a draw.
+    symmetric : bool
+        ``p = 1``.
+    ranges : ConfigurationRanges
+    start : int
+        Index of the first configuration.
+    max_draws_per_config : int
+        Give up after this many draws of one configuration.
+
+    Returns
+    -------
+    (list of Configuration, int)
+        Their ``index`` is ``i``.
+
+    Raises
+    ------
+    EpioptError
+        when a configuration is not accepted within ``max_draws_per_config`` draws.
+    """
+    out: list[Configuration] = []
+    total = 0
+    for s in _seeds(seed, int(start), int(n)):
+        rng = np.random.default_rng(s)
+        for _ in range(int(max_draws_per_config)):
+            total += 1
+            pose = _draw_pose(rng, symmetric, ranges)
+            objs = []
+            for obj in objects(rng, pose.desired, pose.floor, camera, ranges):
+                if not _usable(obj, camera, (pose.desired, pose.actual), ranges):
+                    break
+                objs.append(obj)
+            else:
+                scene = Scene(camera, tuple(objs))
+                if accepts(scene, pose.actual, ranges) and accepts(scene, pose.desired, ranges):
+                    out.append(_configuration(s[-1], scene, pose))
+                    break
+        else:
+            raise EpioptError(f"configuration {s[-1]} of seed {seed!r} was not accepted in "
+                              f"{max_draws_per_config} draws")
+    return out, total
+
+
+def circle_configurations(n: int, seed, camera: Camera, *, start: int = 0,
+                          ranges: ConfigurationRanges = CIRCLE_RANGES,
+                          ) -> tuple[list[Configuration], int]:
+    """The random part of the trust benchmark's set 'circle' (:func:`draw_configurations`).
+
+    The paper's circle: both cameras at the same distance from ``o`` (``p = 1``),
+    ``|theta|`` uniform in ``ranges.theta_abs_deg`` (:data:`CIRCLE_RANGES`: [2, 90] deg)
+    with a random sign; two objects of random kinds and placements
+    (:func:`random_kind_objects` over every kind of :data:`OBJECT_KINDS` and both
+    placements).
+    """
+    return draw_configurations(n, seed, camera, random_kind_objects(2), symmetric=True,
+                               ranges=ranges, start=start)
+
+
+def mirror_configurations(n: int, seed, camera: Camera, *, start: int = 0,
+                          placement: Placement | str = Placement.CENTRE,
+                          ranges: ConfigurationRanges = DEFAULT_RANGES,
+                          ) -> tuple[list[Configuration], int]:
+    """Mirror-symmetric scenes (:func:`mirror_objects`) from the relative poses of the
+    module docstring (:func:`draw_configurations`; ``placement`` of both objects)."""
+    return draw_configurations(n, seed, camera, mirror_objects(placement), ranges=ranges,
+                               start=start)
+
+
+def default_circle_pairs(n: int, seed, *, scene: Scene | None = None, start: int = 0,
+                         theta_abs_deg: tuple[float, float] = DEFAULT_CIRCLE_THETA_DEG,
+                         radius: float = 1.0, ranges: ConfigurationRanges = DEFAULT_RANGES,
+                         max_draws_per_config: int = 10_000,
+                         ) -> tuple[list[Configuration], int]:
+    """Pose pairs of a fixed scene on the paper's circle, and the draws they took.
+
+    The desired camera at polar angle 0 on the circle of ``radius`` about the origin
+    (``(1, 0, 180 deg)`` for the 1 m circle, :func:`epiopt.scene.paper_poses`), the actual
+    one at polar angle ``-theta`` on it, both looking at the centre (``p = 1``), with
+    ``|theta|`` uniform in ``theta_abs_deg`` and a random sign. Pair ``i`` is the first
+    draw of ``numpy.random.default_rng([seed, i])`` from which the scene is usable in
+    both views (:func:`accepts`): the pairs are uniform over the part of the range where
+    every object is in view (for the default scene, ``theta > 0``: from the other side
+    of the circle its objects leave the image).
+
+    Parameters
+    ----------
+    n : int
+    seed : int or sequence of int
+    scene : Scene, optional
+        The shipped default scene when None.
+    start : int
+        Index of the first pair.
+    theta_abs_deg : (float, float)
+    radius : float
+        Metres.
+    ranges : ConfigurationRanges
+        Its acceptance fields (margin, gap, semi-axis).
+    max_draws_per_config : int
+
+    Raises
+    ------
+    EpioptError
+        when no draw of a pair is usable within ``max_draws_per_config``.
+    """
+    if scene is None:
+        scene = default_scene()
+    desired = circular_pose(0.0, radius)
+    out: list[Configuration] = []
+    total = 0
+    for s in _seeds(seed, int(start), int(n)):
+        rng = np.random.default_rng(s)
+        for _ in range(int(max_draws_per_config)):
+            total += 1
+            theta = math.radians(rng.uniform(*theta_abs_deg)) * rng.choice((-1.0, 1.0))
+            actual = circular_pose(-theta, radius)
+            if accepts(scene, actual, ranges) and accepts(scene, desired, ranges):
+                out.append(Configuration(s[-1], scene, actual, desired, math.degrees(theta),
+                                         1.0, float(radius), 0.0))
+                break
+        else:
+            raise EpioptError(f"no pose pair of the scene on the {radius:g} m circle with "
+                              f"|theta| in {theta_abs_deg} deg has every object in view "
+                              f"({max_draws_per_config} draws)")
+    return out, total
