@@ -532,8 +532,9 @@ def plot(data: dict, out: Path) -> None:
     ax.invert_yaxis()
     ax.set_xlim(0, 1.15)
     ax.set_xlabel("fraction of the set")
-    ax.set_title("verdicts (confident wrong: error > 5 deg)")
-    ax.legend(loc="lower right", fontsize=7)
+    ax.set_title("verdicts (confident wrong: error > 5 deg)", pad=16)
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=7, frameon=False,
+              borderaxespad=0.1)
     # 2. accuracy of the confident answers
     ax = axes[0, 1]
     for k, s in enumerate(summ):
