@@ -176,7 +176,7 @@ def _refind(cs, K, t_a, t_d, s_a, s_d):
     c = np.repeat(np.arange(2 * K), 2)
     s0 = np.concatenate([np.ravel(s_a), np.ravel(s_d)])
     t = np.concatenate([np.full(2 * K, t_a), np.full(2 * K, t_d)])
-    s = cs.refine(c, s0, t, iterations=4, max_step=0.02)
+    s = cs.refine(c, s0, t, iterations=2, max_step=0.02)
     return s[: 2 * K].reshape(K, 2), s[2 * K:].reshape(K, 2)
 
 
@@ -192,7 +192,7 @@ def _direction_std_deg(t: float, var_t: float, scale: float, fu: float) -> float
 
 
 def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a, s_d, *,
-               sigma_a, sigma_d, phi: float, fu: float, iterations: int = 10
+               sigma_a, sigma_d, phi: float, fu: float, iterations: int = 2
                ) -> Statistics | None:
     """Maximum-likelihood refinement and first-order statistics of one minimum.
 
@@ -232,7 +232,7 @@ def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a
         JtJ, g = J.T @ J, J.T @ w
         f0 = float(w @ w)
         accepted = False
-        for _try in range(8):
+        for _try in range(3):
             A = JtJ + lam * np.diag(np.maximum(np.diag(JtJ), 1e-300))
             try:
                 step = np.linalg.solve(A, -g)
