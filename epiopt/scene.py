@@ -171,7 +171,9 @@ class _QuadricObject:
             raise SceneError(f"a footprint needs an integer n >= 3 points, got {n!r}")
         L = np.linalg.cholesky(np.asarray(self.shape_matrix())[:2, :2])
         t = np.linspace(0.0, 2.0 * math.pi, int(n))
-        return (np.asarray(self.center)[:2, None] + L @ np.vstack([np.cos(t), np.sin(t)])).T
+        out = (np.asarray(self.center)[:2, None] + L @ np.vstack([np.cos(t), np.sin(t)])).T
+        out[-1] = out[0]  # closed exactly (sin(2 pi) is not 0 in floating point)
+        return out
 
     def depth_range(self, pose: PlanarPose) -> tuple[float, float]:
         """Smallest and largest depth (metres, along the optical axis) of the surface."""
