@@ -62,7 +62,7 @@ from .options import EstimatorOptions
 from .orientation import orient
 from .paper import build_paper
 from .problem import Problem, RunOutcome, get_problem, ipopt_options, sqp_options
-from .result import EstimationResult, Prior, StartOutcome
+from .result import EstimationResult, Prior, StartOutcome, implied_focal
 from .selection import Candidate, choose, cluster
 from .starts import GridStart, grid_starts
 from .tangency import ContourSet
@@ -650,6 +650,8 @@ class EpipoleEstimator:
                 st["ml"] = {"rho_a": ra, "rho_d": rd,
                             "kappa": p_from_kappa(stats.kappa_prime, stats.t_a, stats.t_d)}
                 m.chi2, m.dof, m.std_deg = stats.chi2, stats.dof, stats.std_deg
+                if self.variant == "general":
+                    m.focal_std = self._focal_std(d, st, stats.cov)
             pa, pd = self._tangency_points(d, st["s_a"], st["s_d"])
             orientation, why = None, ""
             for f in self._focal_candidates(d, fu, prior):
@@ -659,6 +661,30 @@ class EpipoleEstimator:
             m.orientation = orientation
             if orientation is None:
                 m.rejected = why
+
+    def _focal_std(self, d: _Data, st: dict, cov: np.ndarray) -> float:
+        """First-order std (pixels) of the implied focal length, from the covariance of
+        ``(t_a, t_d, kappa')`` (central differences of :func:`.result.implied_focal`)."""
+        x0 = np.array([st["t_a"], st["t_d"], st["kappa_prime"]], dtype=float)
+
+        def focal(x):
+            rho_a, rho_d = float(rho_from_t(x[0], d.L)), float(rho_from_t(x[1], d.L))
+            return implied_focal(rho_a, rho_d, p_from_kappa(x[2], x[0], x[1]))
+
+        f0 = focal(x0)
+        if not (math.isfinite(f0) and f0 > 0 and np.all(np.isfinite(cov))):
+            return math.nan
+        grad = np.zeros(3)
+        for k in range(3):
+            h = 1e-6 * max(1.0, abs(x0[k]))
+            e = np.zeros(3)
+            e[k] = h
+            fp, fm = focal(x0 + e), focal(x0 - e)
+            if not (math.isfinite(fp) and math.isfinite(fm)):
+                return math.nan
+            grad[k] = (fp - fm) / (2 * h)
+        var = float(grad @ cov @ grad)
+        return math.sqrt(var) if var >= 0 else math.nan
 
     def _merge(self, minima):
         """Minima that the refinement brought together (within ``distinct_deg``) as one.

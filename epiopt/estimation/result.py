@@ -146,6 +146,10 @@ class Minimum:
         Why the minimum is not a candidate ("" when it is one): a failed orientation
         (cheirality) check, a prior, or a weighted residual significantly worse than
         the best one's.
+    focal_std : float
+        First-order standard deviation of :attr:`focal_implied`, pixels (NaN where not
+        assessed or undetermined): a focal-length prior discards the minimum only if
+        its range is more than two of them away.
     """
 
     rho_a: float
@@ -160,6 +164,7 @@ class Minimum:
     std_deg: tuple[float, float] = (math.nan, math.nan)
     orientation: Any = None
     rejected: str = ""
+    focal_std: float = math.nan
 
     @property
     def theta_deg(self) -> float:
@@ -178,6 +183,7 @@ class Minimum:
             "focal_implied": self.focal_implied, "chi2": self.chi2, "dof": self.dof,
             "std_deg": self.std_deg, "theta_deg": self.theta_deg,
             "orientation": self.orientation, "rejected": self.rejected,
+            "focal_std": self.focal_std,
         })
 
 

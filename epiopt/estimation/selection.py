@@ -130,7 +130,8 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
 
         def in_range(m: Minimum) -> bool:
             f = m.focal_implied
-            return math.isnan(f) or lo <= f <= hi
+            tol = 2.0 * m.focal_std if math.isfinite(m.focal_std) else 0.0
+            return math.isnan(f) or lo - tol <= f <= hi + tol
 
         kept = [m for m in eligible if in_range(m)]
         if not kept:
