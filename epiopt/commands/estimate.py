@@ -436,7 +436,11 @@ def format_summary(payload: dict) -> str:
                      f"{num(payload.get('chi2'), '.3g')} ({payload.get('dof')} dof)")
     theta = payload.get("theta_deg")
     if theta is not None:
-        lines.append(f"  relative rotation alpha_d - alpha_a: {theta:.4g} deg")
+        chosen = [m for m in payload.get("minima", []) if m.get("rho_a") == payload.get("rho_a")]
+        orient = (chosen[0].get("orientation") or {}) if chosen else {}
+        with_fu = f" (reconstructed with fu = {orient['focal']:.4g} px)" if "focal" in orient \
+            else ""
+        lines.append(f"  relative rotation alpha_d - alpha_a: {theta:.4g} deg{with_fu}")
     cands = payload.get("candidates", [])
     if len(cands) > 1:
         minima = payload.get("minima", [])
