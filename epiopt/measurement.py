@@ -173,11 +173,12 @@ class IdealSampledMeasurement:
 
 
 def _loop_options(options) -> EstimatorOptions:
-    """The estimator's options in the servo loop: the verdict on ambiguity relaxed.
+    """The estimator's options in the servo loop: the estimator's verdict relaxed.
 
-    The loop acts on the best candidate of an ambiguous estimate, and on a loosely
-    determined one, as it did before the estimator judged its own trust; the frame's
-    ``details`` say so (``ambiguous``, ``std_deg``). A loop that chooses among the
+    The loop acts on the best candidate of an ambiguous estimate, on a loosely determined
+    one, on one that fits worse than the noise model allows (a wrong principal point) and
+    on nearly identical views (the goal), as it did before the estimator judged its own
+    trust; the frame's ``details`` say so (``ambiguous``, ``std_deg``). A loop that chooses among the
     candidates by the motion it commanded is future work (the tracking of the roadmap).
     """
     if options is None:
@@ -187,7 +188,8 @@ def _loop_options(options) -> EstimatorOptions:
     if not isinstance(options, EstimatorOptions):
         raise ScenarioError("estimator options must be an EstimatorOptions or a table of "
                             "its fields")
-    return dataclasses.replace(options, accept_ambiguous=True, max_std_deg=180.0)
+    return dataclasses.replace(options, accept_ambiguous=True, max_std_deg=180.0,
+                               check_fit=False, refuse_identical_views=False)
 
 
 class ContourMeasurement:

@@ -47,10 +47,7 @@ FIGURE = {"key": "fig18", "paper": True, "order": 19, "figures": [
 SCENARIO = "exp_general_motion"
 TOL_POSITION_M, TOL_HEADING_DEG = 0.01, 0.5
 TOL_EPIPOLE_DEG = 1.0
-#: The default scene without a mirror plane (football turned 20.5 deg off the perpendicular
-#: to the line of centres) has an m_s error of 1.40 deg in the cold first frame (0.92 deg
-#: epipole direction); the symmetric scene of epiopt 0.1 had less than 1 deg.
-TOL_MS_DEG = 1.5
+TOL_MS_DEG = 1.0
 TOL_FIG19_DEG = 0.5
 TOL_SWITCH_M = 0.01
 TOL_RADIUS_M = 0.02

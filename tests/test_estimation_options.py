@@ -40,7 +40,8 @@ def test_the_defaults_are_valid_and_the_record_is_frozen():
 def test_every_field_is_checked_or_free():
     names = {f.name for f in dataclasses.fields(EstimatorOptions)}
     assert set(INTEGERS) | set(POSITIVE) | set(PROBABILITIES) | {
-        "kappa_sign", "scale", "ipopt", "newton_steps", "warm_sqp", "accept_ambiguous"} == names
+        "kappa_sign", "scale", "ipopt", "newton_steps", "warm_sqp", "accept_ambiguous",
+        "check_fit", "refuse_identical_views"} == names
 
 
 @pytest.mark.parametrize("name", PROBABILITIES)

@@ -85,11 +85,9 @@ def test_contour_measurement_agrees_with_the_exact_epipoles():
                  PlanarPose.from_degrees(0.95, -0.1, 175.0)):
         m, ref = vision.measure(pose), ideal.measure(pose)
         assert m.success, m.reason
-        # exact contours, automatic B-splines: 0.67 deg at the start on the default scene
-        # without a mirror plane (the symmetric scene of epiopt 0.1 gave less than 0.2)
         np.testing.assert_allclose(epipole_angles(scenario.camera, m.rho_a, m.rho_d),
                                    epipole_angles(scenario.camera, ref.rho_a, ref.rho_d),
-                                   atol=1.0)
+                                   atol=0.2)
 
 
 def test_image_measurement_agrees_with_the_exact_epipoles():

@@ -25,14 +25,13 @@ from epiopt.simulation import StopKind, simulate
 #: principal point and the contours 30 to 70 px across: a contour error of 0.01 px moves
 #: a tangent label by about that much, and an epipole direction by about 0.1 deg
 #: (d eta / d rho ~ u v ~ 2000 px^2, d angle / d rho = fu / (1 + (fu rho)^2) rad). The
-#: two-object estimate during the translation: at most 0.92 deg (the cold first frame) on
-#: the default scene without a mirror plane (experiments/fig18_general_experiment.py).
+#: two-object estimate during the translation stays within 0.63 deg over the whole paper
+#: run (experiments/fig18_general_experiment.py); 1 deg leaves a margin.
 TOL_DIRECTION_GENERAL_DEG = 1.0
 #: One object, symmetric estimate (Eq. (9)) away from the mirror-symmetric start.
 TOL_DIRECTION_CIRCULAR_DEG = 0.5
-#: ``fu |dm_s|``: the heading error the angular law would see (rad -> deg); 1.40 deg in the
-#: cold first frame of the default scene without a mirror plane.
-TOL_MS_DEG = 1.5
+#: ``fu |dm_s|``: the heading error the angular law would see (rad -> deg).
+TOL_MS_DEG = 1.0
 
 
 def direction_deg(fu, rho):

@@ -463,7 +463,7 @@ class EpipoleEstimator:
                                n_samples=self.options.grid_samples, prior=prior,
                                options=self.options, image_shapes=image_shapes)
         d = self._prepare(splines_a, splines_d, principal_point, focal, image_shapes)
-        same = self._identical_views(d)
+        same = self._identical_views(d) if self.options.refuse_identical_views else ""
         if same:
             res = EstimationResult.failed(same, [], method=self.method, variant=self.variant,
                                           principal_point=d.pp, scale=d.L,
@@ -709,7 +709,7 @@ class EpipoleEstimator:
 
     def _misfit(self, m) -> str:
         """Why the chosen minimum does not fit the contours within their noise, or ""."""
-        if not (math.isfinite(m.chi2) and m.dof >= 1):
+        if not (self.options.check_fit and math.isfinite(m.chi2) and m.dof >= 1):
             return ""
         from scipy.stats import chi2
 

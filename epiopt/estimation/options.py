@@ -97,6 +97,10 @@ class EstimatorOptions:
     accept_ambiguous: bool = False
     """Return the best candidate of an ambiguous estimate with ``success = True`` (still
     flagged ``ambiguous``, every candidate in the result) instead of failing."""
+    check_fit: bool = True
+    """Fail an estimate whose best minimum does not fit within the noise (``fit_level``)."""
+    refuse_identical_views: bool = True
+    """Refuse views that are identical within the noise (``identical_views_sigma``)."""
     identical_views_sigma: float = 3.0
     """Views whose contours coincide within this many noise standard deviations are
     refused as identical (no measurable baseline)."""
@@ -142,8 +146,9 @@ class EstimatorOptions:
             if not (isinstance(v, (int, float)) and 0 < v < 1):
                 raise EstimationError(f"EstimatorOptions.{name} must be a probability in "
                                       f"(0, 1), got {v!r}")
-        if not isinstance(self.accept_ambiguous, bool):
-            raise EstimationError("EstimatorOptions.accept_ambiguous must be a bool")
+        for name in ("accept_ambiguous", "check_fit", "refuse_identical_views"):
+            if not isinstance(getattr(self, name), bool):
+                raise EstimationError(f"EstimatorOptions.{name} must be a bool")
         for name in ("tol", "max_objective", "paper_max_rms_px", "distinct_deg",
                      "ambiguity_factor", "objective_floor", "start_separation_deg",
                      "noise_floor_px", "noise_factor", "identical_views_sigma", "max_std_deg",
