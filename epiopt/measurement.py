@@ -178,8 +178,9 @@ def _loop_options(options) -> EstimatorOptions:
     The loop acts on the best candidate of an ambiguous estimate, on a loosely determined
     one, on one that fits worse than the noise model allows (a wrong principal point) and
     on nearly identical views (the goal), as it did before the estimator judged its own
-    trust; the frame's ``details`` say so (``ambiguous``, ``std_deg``). A loop that chooses among the
-    candidates by the motion it commanded is future work (the tracking of the roadmap).
+    trust; the frame's ``details`` say so (``ambiguous``, ``std_deg``). A loop that
+    chooses among the candidates by the motion it commanded is future work (the tracking
+    of the roadmap).
     """
     if options is None:
         options = EstimatorOptions()
