@@ -115,8 +115,8 @@ from pathlib import Path
 
 import numpy as np
 from _common import check, plt, run, save_figure, sweep
-from epiopt.estimation.accuracy import Score, failed_score, timed_score
 
+from epiopt.accuracy import Score, failed_score, timed_score
 from epiopt.configurations import (
     CIRCLE_RANGES,
     DEFAULT_CIRCLE_THETA_DEG,
