@@ -26,6 +26,9 @@ Studies over configurations
     at growing resolution against the NLP), :func:`noise_study` with
     :func:`noise_growth` (contour-point noise), :func:`warm_start_study` (along a path)
     and :func:`approach_study` (towards the goal, where the epipoles go to infinity).
+The estimation benchmark (``experiments/bench_estimation.py``)
+    Its targets (:data:`ESTIMATION_TARGETS`, :func:`missed_targets`) and its summary.md
+    (:func:`summary_table`).
 """
 
 from __future__ import annotations
@@ -50,12 +53,15 @@ from .scene import default_scene, paper_poses
 
 __all__ = [
     "APPROACH_METHODS",
+    "ESTIMATION_TARGETS",
     "EXACT_N_CTRL",
     "FAILURE_DEG",
     "GRID_RESOLUTION_DEG",
     "GROSS_DEG",
     "METHODS",
     "NOISE_CURVES",
+    "TARGETS_AT_LEAST",
+    "TARGETS_QUICK",
     "Score",
     "accuracy_study",
     "approach_study",
@@ -65,6 +71,7 @@ __all__ = [
     "grid_study",
     "grid_vs_nlp",
     "method_solver",
+    "missed_targets",
     "noise_growth",
     "noise_study",
     "percentiles",
@@ -73,6 +80,7 @@ __all__ = [
     "score_columns",
     "scored_row",
     "study_estimators",
+    "summary_table",
     "timed_score",
     "warm_start_study",
     "warm_up",
@@ -677,3 +685,174 @@ def percentiles(values) -> dict:
         return {"median": math.nan, "p10": math.nan, "p90": math.nan}
     return {"median": float(np.median(v)), "p10": float(np.percentile(v, 10)),
             "p90": float(np.percentile(v, 90))}
+
+
+# ------------------------------------------------------------ the estimation benchmark: targets
+#: The targets of the estimation benchmark (``experiments/bench_estimation.py``), checked
+#: on the values of its target method and set (``data["values"]``); upper bounds except
+#: :data:`TARGETS_AT_LEAST`.
+ESTIMATION_TARGETS = {
+    "exact_median_deg": 0.01, "exact_gross_frac": 0.01,
+    "image_median_deg": 0.3, "image_p95_deg": 2.0, "image_gross_frac": 0.02,
+    "grid_error_ratio_at_equal_time": 10.0, "grid_time_ratio_to_nlp_accuracy": 30.0,
+    "warm_median_ms": 5.0, "cold_median_ms": 50.0,
+}
+#: Targets that are lower bounds (the others are upper bounds).
+TARGETS_AT_LEAST = ("grid_error_ratio_at_equal_time", "grid_time_ratio_to_nlp_accuracy")
+#: Targets checked in --quick mode (the others need the full run, see the script).
+# --quick (4 configurations, run by the test suite) checks what 4 configurations can
+# show, and no timing (the suite runs on loaded machines; speed targets belong to the full
+# run): the image-contour targets are statistics over the full 200-configuration set and
+# are checked in full mode only (where, uncalibrated, they are not met: see the README).
+TARGETS_QUICK = ("exact_median_deg",)
+
+
+def _float_array(x) -> np.ndarray:
+    """A JSON list (of lists) as a float array, None as nan."""
+    a = np.array(x, dtype=object)
+    return np.where(a == None, np.nan, a).astype(float)  # noqa: E711
+
+
+def _fmt(x, fmt=".3g") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "n/a"
+    if isinstance(x, float) and math.isinf(x):
+        return "inf"
+    return format(x, fmt)
+
+
+def _met(key: str, value, limit) -> bool:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return False
+    return value >= limit if key in TARGETS_AT_LEAST else value <= limit
+
+
+def _spread(p: dict) -> str:
+    """``median (p10-p90)`` of a :func:`percentiles` record."""
+    return f"{_fmt(p['median'])} ({_fmt(p['p10'])}-{_fmt(p['p90'])})"
+
+
+def missed_targets(data: dict) -> list[str]:
+    """The estimation benchmark's checked targets (``data["checked"]``) that its values miss."""
+    v, t = data["values"], data["targets"]
+    return [f"{k} = {_fmt(v[k])} (target {'>=' if k in TARGETS_AT_LEAST else '<='} {t[k]:g})"
+            for k in data["checked"] if not _met(k, v[k], t[k])]
+
+
+def summary_table(data: dict) -> str:
+    """summary.md of the estimation benchmark: its sets, studies and targets, as text."""
+    lines = ["# bench_estimation" + (" (quick)" if data.get("quick") else ""), "",
+             f"Error: {data['settings']['error']}; a failed estimate counts as "
+             f"{FAILURE_DEG:g} deg; gross = above {GROSS_DEG:g} deg.", "",
+             "| set | contours / method | n | median (deg) | p95 (deg) | gross | failed | "
+             "gross, truth among the minima | ambiguous | median time (ms) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name in ("near", "general", "paper-objects", "symmetric"):
+        for key, s in data["summary"].get(name, {}).items():
+            lines.append(f"| {name} | {key} | {s['n']} | {_fmt(s['median_deg'])} | "
+                         f"{_fmt(s['p95_deg'])} | {100 * s['gross_frac']:.1f} % | "
+                         f"{s['failed']} | {s['gross_truth_in_minima']} | {s['ambiguous']} | "
+                         f"{_fmt(s['median_time_ms'])} |")
+    rule = [x for x in data["general"]["order_rule_ok"] if x is not None]
+    lines += ["", f"Image contours are paired with the objects through the scene (known "
+              f"correspondence); the left-to-right rule of epiopt.imaging.match_contours "
+              f"would have paired them wrongly in {sum(1 for x in rule if not x)} of "
+              f"{len(rule)} general configurations (objects swapping sides between views)."]
+    sens = data["sensitivity_deg_per_px"]
+    ce = data["image_contour_error_px"]
+    lines += ["", "Conditioning (general set, exact tangents): epipole-direction error per "
+              "pixel of tangent-label error, median (10th-90th percentile): uncalibrated "
+              f"{_spread(sens['nlp'])} deg/px, calibrated {_spread(sens['nlp-cal'])} deg/px. "
+              "Extracted image contours vs the exact "
+              f"conics: RMS distance {_fmt(ce['rms_median'])} px (median; max "
+              f"{_fmt(ce['rms_max'])}), mean signed {_fmt(ce['mean_signed_median'])} px."]
+    sn = data.get("sensitivity_deg_per_px_near")
+    if sn:
+        lines += ["", "Conditioning of the 'near' set (objects within "
+                  f"{data['settings']['near_radius_m']:g} m of the point both optical axes "
+                  f"meet): uncalibrated {_spread(sn['nlp'])} deg/px, calibrated "
+                  f"{_spread(sn['nlp-cal'])} deg/px."]
+    fo = data.get("first_order_deg")
+    if fo:
+        lines += ["", "What the contours allow (first order): the label errors of the "
+                  "rendered contours' outer tangents from the TRUE epipoles, propagated "
+                  "through the linearised label equations (any estimator that finds the "
+                  "minimum nearest the truth has this error). Median (10th-90th "
+                  "percentile), and the fraction above 5 deg, vs what the NLP got:"]
+        for name in ("near", "general"):
+            for m in ("nlp", "nlp-cal"):
+                f, got = fo[name][m], data["summary"][name][f"image/{m}"]
+                lines.append(f"  {name:8s} {m:8s}: predicted {_spread(f)} deg, "
+                             f"{100 * f['gross_frac']:.1f} % above 5 deg; NLP median "
+                             f"{_fmt(got['median_deg'])} deg, {100 * got['gross_frac']:.1f} "
+                             "% gross")
+    sp = data.get("sensitivity_deg_per_px_paper_objects")
+    if sp:
+        lines += ["", "Sets: 'near' (the accuracy targets are checked here) and 'general' "
+                  "(reported; the exact and timing figures of the grid, warm-start and "
+                  "noise studies come from it): two rugby-ball-like prolate spheroids, "
+                  "'near' within "
+                  f"{data['settings']['near_radius_m']:g} m of the point both optical axes "
+                  "meet, 'general' at 0.8-3 m along the desired camera's view (the paper's "
+                  "own objects, 0.8 m from the centre of its 1 m circle, are at about 1.7 "
+                  "m); 'symmetric': drawn like 'general' with p = 1; 'paper-objects' "
+                  "(reported, not checked): the paper's football + sphere, just determined "
+                  "uncalibrated (a sphere gives one condition on the epipoles, see "
+                  "data.json settings.object_sets_why). Its conditioning: uncalibrated "
+                  f"{_spread(sp['nlp'])} deg/px, calibrated "
+                  f"{_fmt(sp['nlp-cal']['median'])} deg/px."]
+    r = data["grid"]["ratios"]
+    extra = ""
+    if "grid_time_to_nlp_err_extrapolated_s" in r:
+        extra = (f"; power-law extrapolation of the last points: "
+                 f"{_fmt(r['grid_time_to_nlp_err_extrapolated_s'])} s")
+    lines += ["", f"Grid search vs NLP (exact contours, the same {len(data['grid']['err'])} "
+              f"configurations): NLP median {_fmt(r['nlp_median_err_deg'])} deg in "
+              f"{_fmt(1e3 * r['nlp_median_time_s'])} ms; the grid at that time "
+              f"{_fmt(r['grid_err_at_nlp_time_deg'])} deg ({r['grid_err_at_nlp_time_kind']}), "
+              f"ratio {_fmt(r['error_ratio_at_equal_time'])}; the grid's time to the NLP's "
+              f"error {_fmt(r['grid_time_to_nlp_err_s'])} s ({r['grid_time_to_nlp_err_kind']}"
+              f"{extra}), ratio {_fmt(r['time_ratio_to_nlp_accuracy'])}."]
+    n = data["noise"]
+    lines += ["", "Error vs contour-point noise (median deg) at sigma = "
+              + ", ".join(_fmt(s) for s in n["sigmas_px"]) + " px:"]
+    for k, f in n["fits"].items():
+        lines.append(f"  {k:14s}: " + ", ".join(_fmt(x) for x in _floats(f["median_deg"]))
+                     + f"   ({_fmt(f['deg_per_px'])} deg per px)")
+    w = data["warm"]
+    wt, ct = _floats(w["warm_time_s"]) * 1e3, _floats(w["cold_time_s"]) * 1e3
+    used = np.array(w["warm_used"], bool)
+    lines += ["", f"Trajectory ({w['n_frames']} frames at {w['frame_rate_hz']:g} frames/s, "
+              f"exact contours): warm-started median "
+              f"{_fmt(float(np.median(wt[used])) if used.any() else math.nan)} ms "
+              f"({int(used.sum())} warm frames), cold median {_fmt(float(np.median(ct)))} "
+              f"ms; largest error warm {_fmt(float(np.nanmax(_floats(w['warm_err']))))} deg, "
+              f"cold {_fmt(float(np.nanmax(_floats(w['cold_err']))))} deg "
+              f"({int(np.sum(_floats(w['cold_err']) > GROSS_DEG))} cold frames gross)."]
+    a = data["approach"]
+    lines += ["", "Approach to the goal (symmetric set, exact contours, p = 1), median error "
+              "(deg) / successes at theta = " + ", ".join(_fmt(t) for t in a["theta_deg"])
+              + " deg:"]
+    for m in APPROACH_METHODS:
+        e = _float_array(a[m]["err"])
+        meds = [_fmt(float(np.median(col[~np.isnan(col)]))) if np.any(~np.isnan(col))
+                else "n/a" for col in e.T]
+        ok = np.array(a[m]["success"], bool)
+        lines.append(f"  {m:10s}: " + ", ".join(meds) + f"   (successes {int(ok.sum())} of "
+                     f"{int(np.sum(~np.isnan(e)))})")
+    vc = data["values_calibrated"]
+    vg, vgc = data.get("values_general", {}), data.get("values_general_calibrated", {})
+    tset = data["settings"].get("target_set", "general")
+    lines += ["", f"| target ({data['settings']['target_method']}, set '{tset}') | value | "
+              "limit | checked | met | nlp-cal | 'general': nlp (met) | 'general': nlp-cal |",
+              "|---|---|---|---|---|---|---|---|"]
+    for k, lim in data["targets"].items():
+        v = data["values"][k]
+        cal = _fmt(vc[k]) if k in vc else ""
+        gen = (f"{_fmt(vg[k])} ({'yes' if _met(k, vg[k], lim) else 'no'})" if k in vg else "")
+        genc = _fmt(vgc[k]) if k in vgc else ""
+        lines.append(f"| {k} | {_fmt(v)} | {'>=' if k in TARGETS_AT_LEAST else '<='} {lim:g} | "
+                     f"{'yes' if k in data['checked'] else 'full run only'} | "
+                     f"{'yes' if _met(k, v, lim) else 'NO'} | {cal} | {gen} | {genc} |")
+    lines.append(f"\nwall time {data['wall_time_s']:.0f} s")
+    return "\n".join(lines)

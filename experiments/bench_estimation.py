@@ -12,10 +12,11 @@ contour-point noise, warm starts along the paper's general-motion path and the a
 to the goal. Error: the larger of the cameras' baseline-angle errors (a failure counts as
 90 deg, gross is above 5 deg). Writes ``data.json``, ``summary.md`` and four figures.
 
-Self-checks (:data:`TARGETS`): on ``near``, exact median <= 0.01 deg and gross <= 1 %;
-image median <= 0.3 deg, P95 <= 2 deg, gross <= 2 %; on ``general``, the grid's error at
-the NLP's time >= 10x the NLP's and its time to the NLP's error >= 30x; warm solve median
-<= 5 ms, cold <= 50 ms. ``--quick`` checks only the exact median.
+Self-checks (:data:`epiopt.accuracy.ESTIMATION_TARGETS`; summary.md is written by
+:func:`epiopt.accuracy.summary_table`): on ``near``, exact median <= 0.01 deg and gross
+<= 1 %; image median <= 0.3 deg, P95 <= 2 deg, gross <= 2 %; on ``general``, the grid's
+error at the NLP's time >= 10x the NLP's and its time to the NLP's error >= 30x; warm
+solve median <= 5 ms, cold <= 50 ms. ``--quick`` checks only the exact median.
 
     python experiments/bench_estimation.py [--out figures/bench_estimation]   (~6.5 min)
 """
@@ -32,20 +33,24 @@ from _common import check, finite, plt, run, save_figure
 
 from epiopt.accuracy import (
     APPROACH_METHODS,
+    ESTIMATION_TARGETS,
     EXACT_N_CTRL,
     FAILURE_DEG,
     GRID_RESOLUTION_DEG,
     GROSS_DEG,
     NOISE_CURVES,
+    TARGETS_QUICK,
     accuracy_study,
     approach_study,
     error_summary,
     grid_study,
     grid_vs_nlp,
+    missed_targets,
     noise_growth,
     noise_study,
     percentiles,
     study_estimators,
+    summary_table,
     warm_start_study,
     warm_up,
 )
@@ -102,22 +107,6 @@ FULL = {"n_general": 200, "n_near": 200, "n_paper": 100, "n_symmetric": 60, "n_g
         "n_noise": 20, "n_approach": 12, "traj_frames": None}
 QUICK = {"n_general": 4, "n_near": 4, "n_paper": 4, "n_symmetric": 2, "n_grid": 2, "n_noise": 1,
          "n_approach": 1, "traj_frames": 6}
-
-TARGETS = {
-    "exact_median_deg": 0.01, "exact_gross_frac": 0.01,
-    "image_median_deg": 0.3, "image_p95_deg": 2.0, "image_gross_frac": 0.02,
-    "grid_error_ratio_at_equal_time": 10.0, "grid_time_ratio_to_nlp_accuracy": 30.0,
-    "warm_median_ms": 5.0, "cold_median_ms": 50.0,
-}
-#: Targets that are lower bounds (the others are upper bounds).
-AT_LEAST = ("grid_error_ratio_at_equal_time", "grid_time_ratio_to_nlp_accuracy")
-#: Targets checked in --quick mode (the others need the full run, see the docstring).
-# --quick (4 configurations, run by the test suite) checks what 4 configurations can
-# show, and no timing (the suite runs on loaded machines; speed targets belong to the full
-# run): the image-contour targets are statistics over the full 200-configuration set and
-# are checked in full mode only (where, uncalibrated, they are not met: see the README).
-QUICK_CHECKED = ("exact_median_deg",)
-
 
 def trajectory(n_frames: int | None) -> list[PlanarPose]:
     """The paper's general-motion path at FRAME_RATE_HZ (``n_frames`` of it, or all)."""
@@ -245,11 +234,11 @@ def compute(args) -> dict:
             "mean_signed_median": float(np.median(cerr[:, 0])) if cerr.size else math.nan,
             "rms_median": float(np.median(cerr[:, 1])) if cerr.size else math.nan,
             "rms_max": float(np.max(cerr[:, 1])) if cerr.size else math.nan},
-        "summary": summary, "targets": TARGETS, "values": values,
+        "summary": summary, "targets": ESTIMATION_TARGETS, "values": values,
         "values_calibrated": values_for("nlp-cal"),
         "values_general": values_for(TARGET_METHOD, "general"),
         "values_general_calibrated": values_for("nlp-cal", "general"),
-        "checked": list(QUICK_CHECKED) if args.quick else list(TARGETS),
+        "checked": list(TARGETS_QUICK) if args.quick else list(ESTIMATION_TARGETS),
         "wall_time_s": time.perf_counter() - t_start,
     }
     data["quick"] = bool(args.quick)
@@ -257,144 +246,6 @@ def compute(args) -> dict:
     print(table)
     (Path(args.out) / "summary.md").write_text(table + "\n", encoding="utf-8")
     return data
-
-
-# ----------------------------------------------------------------------------- table
-def _fmt(x, fmt=".3g") -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "n/a"
-    if isinstance(x, float) and math.isinf(x):
-        return "inf"
-    return format(x, fmt)
-
-
-def _met(key: str, value, limit) -> bool:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return False
-    return value >= limit if key in AT_LEAST else value <= limit
-
-
-def _spread(p: dict) -> str:
-    """``median (p10-p90)`` of a :func:`percentiles` record."""
-    return f"{_fmt(p['median'])} ({_fmt(p['p10'])}-{_fmt(p['p90'])})"
-
-
-def summary_table(data: dict) -> str:
-    lines = ["# bench_estimation" + (" (quick)" if data.get("quick") else ""), "",
-             f"Error: {data['settings']['error']}; a failed estimate counts as "
-             f"{FAILURE_DEG:g} deg; gross = above {GROSS_DEG:g} deg.", "",
-             "| set | contours / method | n | median (deg) | p95 (deg) | gross | failed | "
-             "gross, truth among the minima | ambiguous | median time (ms) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for name in ("near", "general", "paper-objects", "symmetric"):
-        for key, s in data["summary"].get(name, {}).items():
-            lines.append(f"| {name} | {key} | {s['n']} | {_fmt(s['median_deg'])} | "
-                         f"{_fmt(s['p95_deg'])} | {100 * s['gross_frac']:.1f} % | "
-                         f"{s['failed']} | {s['gross_truth_in_minima']} | {s['ambiguous']} | "
-                         f"{_fmt(s['median_time_ms'])} |")
-    rule = [x for x in data["general"]["order_rule_ok"] if x is not None]
-    lines += ["", f"Image contours are paired with the objects through the scene (known "
-              f"correspondence); the left-to-right rule of epiopt.imaging.match_contours "
-              f"would have paired them wrongly in {sum(1 for x in rule if not x)} of "
-              f"{len(rule)} general configurations (objects swapping sides between views)."]
-    sens = data["sensitivity_deg_per_px"]
-    ce = data["image_contour_error_px"]
-    lines += ["", "Conditioning (general set, exact tangents): epipole-direction error per "
-              "pixel of tangent-label error, median (10th-90th percentile): uncalibrated "
-              f"{_spread(sens['nlp'])} deg/px, calibrated {_spread(sens['nlp-cal'])} deg/px. "
-              "Extracted image contours vs the exact "
-              f"conics: RMS distance {_fmt(ce['rms_median'])} px (median; max "
-              f"{_fmt(ce['rms_max'])}), mean signed {_fmt(ce['mean_signed_median'])} px."]
-    sn = data.get("sensitivity_deg_per_px_near")
-    if sn:
-        lines += ["", "Conditioning of the 'near' set (objects within "
-                  f"{data['settings']['near_radius_m']:g} m of the point both optical axes "
-                  f"meet): uncalibrated {_spread(sn['nlp'])} deg/px, calibrated "
-                  f"{_spread(sn['nlp-cal'])} deg/px."]
-    fo = data.get("first_order_deg")
-    if fo:
-        lines += ["", "What the contours allow (first order): the label errors of the "
-                  "rendered contours' outer tangents from the TRUE epipoles, propagated "
-                  "through the linearised label equations (any estimator that finds the "
-                  "minimum nearest the truth has this error). Median (10th-90th "
-                  "percentile), and the fraction above 5 deg, vs what the NLP got:"]
-        for name in ("near", "general"):
-            for m in ("nlp", "nlp-cal"):
-                f, got = fo[name][m], data["summary"][name][f"image/{m}"]
-                lines.append(f"  {name:8s} {m:8s}: predicted {_spread(f)} deg, "
-                             f"{100 * f['gross_frac']:.1f} % above 5 deg; NLP median "
-                             f"{_fmt(got['median_deg'])} deg, {100 * got['gross_frac']:.1f} "
-                             "% gross")
-    sp = data.get("sensitivity_deg_per_px_paper_objects")
-    if sp:
-        lines += ["", "Sets: 'near' (the accuracy targets are checked here) and 'general' "
-                  "(reported; the exact and timing figures of the grid, warm-start and "
-                  "noise studies come from it): two rugby-ball-like prolate spheroids, "
-                  "'near' within "
-                  f"{data['settings']['near_radius_m']:g} m of the point both optical axes "
-                  "meet, 'general' at 0.8-3 m along the desired camera's view (the paper's "
-                  "own objects, 0.8 m from the centre of its 1 m circle, are at about 1.7 "
-                  "m); 'symmetric': drawn like 'general' with p = 1; 'paper-objects' "
-                  "(reported, not checked): the paper's football + sphere, just determined "
-                  "uncalibrated (a sphere gives one condition on the epipoles, see "
-                  "data.json settings.object_sets_why). Its conditioning: uncalibrated "
-                  f"{_spread(sp['nlp'])} deg/px, calibrated "
-                  f"{_fmt(sp['nlp-cal']['median'])} deg/px."]
-    r = data["grid"]["ratios"]
-    extra = ""
-    if "grid_time_to_nlp_err_extrapolated_s" in r:
-        extra = (f"; power-law extrapolation of the last points: "
-                 f"{_fmt(r['grid_time_to_nlp_err_extrapolated_s'])} s")
-    lines += ["", f"Grid search vs NLP (exact contours, the same {len(data['grid']['err'])} "
-              f"configurations): NLP median {_fmt(r['nlp_median_err_deg'])} deg in "
-              f"{_fmt(1e3 * r['nlp_median_time_s'])} ms; the grid at that time "
-              f"{_fmt(r['grid_err_at_nlp_time_deg'])} deg ({r['grid_err_at_nlp_time_kind']}), "
-              f"ratio {_fmt(r['error_ratio_at_equal_time'])}; the grid's time to the NLP's "
-              f"error {_fmt(r['grid_time_to_nlp_err_s'])} s ({r['grid_time_to_nlp_err_kind']}"
-              f"{extra}), ratio {_fmt(r['time_ratio_to_nlp_accuracy'])}."]
-    n = data["noise"]
-    lines += ["", "Error vs contour-point noise (median deg) at sigma = "
-              + ", ".join(_fmt(s) for s in n["sigmas_px"]) + " px:"]
-    for k, f in n["fits"].items():
-        lines.append(f"  {k:14s}: " + ", ".join(_fmt(x) for x in finite(f["median_deg"]))
-                     + f"   ({_fmt(f['deg_per_px'])} deg per px)")
-    w = data["warm"]
-    wt, ct = finite(w["warm_time_s"]) * 1e3, finite(w["cold_time_s"]) * 1e3
-    used = np.array(w["warm_used"], bool)
-    lines += ["", f"Trajectory ({w['n_frames']} frames at {w['frame_rate_hz']:g} frames/s, "
-              f"exact contours): warm-started median "
-              f"{_fmt(float(np.median(wt[used])) if used.any() else math.nan)} ms "
-              f"({int(used.sum())} warm frames), cold median {_fmt(float(np.median(ct)))} "
-              f"ms; largest error warm {_fmt(float(np.nanmax(finite(w['warm_err']))))} deg, "
-              f"cold {_fmt(float(np.nanmax(finite(w['cold_err']))))} deg "
-              f"({int(np.sum(finite(w['cold_err']) > GROSS_DEG))} cold frames gross)."]
-    a = data["approach"]
-    lines += ["", "Approach to the goal (symmetric set, exact contours, p = 1), median error "
-              "(deg) / successes at theta = " + ", ".join(_fmt(t) for t in a["theta_deg"])
-              + " deg:"]
-    for m in APPROACH_METHODS:
-        e = _arr(a[m]["err"])
-        meds = [_fmt(float(np.median(col[~np.isnan(col)]))) if np.any(~np.isnan(col))
-                else "n/a" for col in e.T]
-        ok = np.array(a[m]["success"], bool)
-        lines.append(f"  {m:10s}: " + ", ".join(meds) + f"   (successes {int(ok.sum())} of "
-                     f"{int(np.sum(~np.isnan(e)))})")
-    vc = data["values_calibrated"]
-    vg, vgc = data.get("values_general", {}), data.get("values_general_calibrated", {})
-    tset = data["settings"].get("target_set", "general")
-    lines += ["", f"| target ({data['settings']['target_method']}, set '{tset}') | value | "
-              "limit | checked | met | nlp-cal | 'general': nlp (met) | 'general': nlp-cal |",
-              "|---|---|---|---|---|---|---|---|"]
-    for k, lim in data["targets"].items():
-        v = data["values"][k]
-        cal = _fmt(vc[k]) if k in vc else ""
-        gen = (f"{_fmt(vg[k])} ({'yes' if _met(k, vg[k], lim) else 'no'})" if k in vg else "")
-        genc = _fmt(vgc[k]) if k in vgc else ""
-        lines.append(f"| {k} | {_fmt(v)} | {'>=' if k in AT_LEAST else '<='} {lim:g} | "
-                     f"{'yes' if k in data['checked'] else 'full run only'} | "
-                     f"{'yes' if _met(k, v, lim) else 'NO'} | {cal} | {gen} | {genc} |")
-    lines.append(f"\nwall time {data['wall_time_s']:.0f} s")
-    return "\n".join(lines)
 
 
 # ----------------------------------------------------------------------------- plots
@@ -528,9 +379,7 @@ def plot(data: dict, out: Path) -> None:
 
 # ----------------------------------------------------------------------------- checks
 def checks(data: dict) -> None:
-    v, t = data["values"], data["targets"]
-    failed = [f"{k} = {_fmt(v[k])} (target {'>=' if k in AT_LEAST else '<='} {t[k]:g})"
-              for k in data["checked"] if not _met(k, v[k], t[k])]
+    failed = missed_targets(data)
     check(not failed, "targets not met for method " + data["settings"]["target_method"]
           + ": " + "; ".join(failed))
 
