@@ -100,6 +100,7 @@ __all__ = [
     "ServoResult",
     "StopKind",
     "simulate",
+    "simulate_scenario",
 ]
 
 #: Names of the ODE state components.
@@ -719,6 +720,37 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
     return _finish(run, stop, early, "sampled" if sampled else "continuous",
                    getattr(model, "name", p.measurement if not sampled else "custom"),
                    time.perf_counter() - t0)
+
+
+def simulate_scenario(item: dict) -> dict:
+    """Run one servoing scenario as a JSON record; a picklable work item (figure sweeps).
+
+    Parameters
+    ----------
+    item : dict
+        ``{"scenario": name or path, "overrides": {...}}``: a shipped scenario
+        (``epiopt/data/scenarios``) or a file, and parameters to change
+        (``duration_s``, ``lambda_a``, ...; see ``epiopt.scenario.SERVO_KEYS``).
+
+    Returns
+    -------
+    dict
+        ``ServoResult.to_dict(trajectory=True)`` plus the ``item`` and the scenario's
+        name, description and initial / desired poses ``[x m, y m, alpha deg]``.
+    """
+    scenario = load_scenario(item["scenario"])
+    overrides = dict(item.get("overrides") or {})
+    result = simulate(scenario, **overrides)
+    out = result.to_dict(trajectory=True)
+    p = scenario.replace(**overrides).params if overrides else scenario.params
+    out["item"] = item
+    out["scenario"] = {
+        "name": scenario.name, "description": scenario.description,
+        "initial": [p.initial.x, p.initial.y, p.initial.alpha_deg],
+        "desired": [p.desired.x, p.desired.y, p.desired.alpha_deg],
+        "control": {k: v for k, v in vars(p.control).items() if k != "extra"},
+    }
+    return out
 
 
 def _finish(run: _Run, stop: _Stop | None, early: StopKind | None, loop: str,

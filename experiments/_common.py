@@ -37,7 +37,6 @@ import numpy as np  # noqa: E402
 from epiopt.errors import EpioptError  # noqa: E402
 from epiopt.jsonio import to_jsonable  # noqa: E402
 from epiopt.parallel import get_executor, parallel_map  # noqa: E402
-from epiopt.plotting.servo import draw_circle  # noqa: E402
 
 __all__ = [
     "STYLE",
@@ -45,7 +44,6 @@ __all__ = [
     "check",
     "check_converged",
     "converged_runs",
-    "draw_distances",
     "executor_from",
     "finite",
     "make_parser",
@@ -53,10 +51,8 @@ __all__ = [
     "print_table",
     "read_json",
     "run",
-    "runs_figure",
     "run_scenarios",
     "save_figure",
-    "simulate_scenario",
     "sweep",
     "to_jsonable",
     "write_json",
@@ -247,89 +243,12 @@ def run(
           f"({time.perf_counter() - t0:.1f} s)")
 
 
-def simulate_scenario(item: dict) -> dict:
-    """Run one servoing scenario; a picklable work item for :func:`parallel_map`.
-
-    Parameters
-    ----------
-    item : dict
-        ``{"scenario": name or path, "overrides": {...}}``: a shipped scenario
-        (``epiopt/data/scenarios``) or a file, and parameters to change
-        (``duration_s``, ``lambda_a``, ...; see ``epiopt.scenario.SERVO_KEYS``).
-
-    Returns
-    -------
-    dict
-        ``ServoResult.to_dict(trajectory=True)`` plus the ``item`` and the scenario's
-        name, description and initial / desired poses ``[x m, y m, alpha deg]``.
-    """
-    from epiopt.scenario import load_scenario
-    from epiopt.simulation import simulate
-
-    scenario = load_scenario(item["scenario"])
-    overrides = dict(item.get("overrides") or {})
-    result = simulate(scenario, **overrides)
-    out = result.to_dict(trajectory=True)
-    p = scenario.replace(**overrides).params if overrides else scenario.params
-    out["item"] = item
-    out["scenario"] = {
-        "name": scenario.name, "description": scenario.description,
-        "initial": [p.initial.x, p.initial.y, p.initial.alpha_deg],
-        "desired": [p.desired.x, p.desired.y, p.desired.alpha_deg],
-        "control": {k: v for k, v in vars(p.control).items() if k != "extra"},
-    }
-    return out
-
-
 def run_scenarios(args, names, overrides: dict, desc: str) -> list[dict]:
-    """:func:`simulate_scenario` of each shipped scenario in ``names`` with ``overrides``."""
+    """:func:`epiopt.simulation.simulate_scenario` of each of ``names`` with ``overrides``."""
+    from epiopt.simulation import simulate_scenario
+
     return sweep(args, simulate_scenario,
                  [{"scenario": name, "overrides": overrides} for name in names], desc)
-
-
-def runs_figure(data: dict, styles, tol_position_m: float, *, figsize, width_ratio: float,
-                circle_label: str, centre: bool = False, xlabel: str = "t (s)"):
-    """Figs. 11, 12: the runs from above beside their distance to the goal.
-
-    The circle of ``data["radius"]`` (and its centre marked, with ``centre``), then
-    :func:`draw_distances` of ``data["runs"]``; returns ``(fig, ax, ax_err, lines)``.
-    """
-    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=figsize, constrained_layout=True,
-                                     gridspec_kw={"width_ratios": [width_ratio, 1]})
-    draw_circle(ax, data["radius"], label=circle_label)
-    if centre:
-        ax.plot(*data["centre"], "+", color="0.4", ms=8)
-    lines = draw_distances(ax, ax_err, data["runs"], styles, data["radius"], tol_position_m,
-                           xlabel)
-    return fig, ax, ax_err, lines
-
-
-def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float,
-                   tol_position_m: float, xlabel: str = "t (s)") -> list:
-    """Trajectories in ``ax`` (X, Y in m) and their distance to the goal in ``ax_err``.
-
-    ``runs`` are :func:`simulate_scenario` results (read back from JSON), labelled by
-    their ``r_hat0`` in units of ``radius``, one line style each; the distance (log
-    scale, against time) has the position tolerance dotted. Returns the lines.
-    """
-    lines = []
-    for run_, ls in zip(runs, styles, strict=False):
-        tr, goal = run_["trajectory"], run_["scenario"]["desired"]
-        label = rf"$\hat r_0 = {run_['scenario']['control']['r_hat0'] / radius:g}\,r$"
-        (line,) = ax.plot(tr["x"], tr["y"], ls=ls, label=label)
-        err = np.hypot(finite(tr["x"]) - goal[0], finite(tr["y"]) - goal[1])
-        ax_err.semilogy(finite(tr["t"]), np.maximum(err, 1e-12), ls=ls,
-                        color=line.get_color(), label=label)
-        lines.append(line)
-    ax.set_aspect("equal")
-    ax.set_xlabel("X (m)")
-    ax.set_ylabel("Y (m)")
-    ax_err.axhline(tol_position_m, color="0.5", lw=0.8, ls=":")
-    ax_err.set_xlabel(xlabel)
-    ax_err.set_ylabel("distance to the goal (m)")
-    ax_err.set_title("Position error")
-    ax_err.legend()
-    return lines
 
 
 def check_converged(run_: dict, tol_position_m: float, tol_heading_deg: float,

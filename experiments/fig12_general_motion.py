@@ -18,9 +18,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import check, converged_runs, finite, run, run_scenarios, runs_figure, save_figure
+from _common import check, converged_runs, finite, run, run_scenarios, save_figure
 
-from epiopt.plotting.servo import draw_pose
+from epiopt.plotting.servo import draw_pose, runs_figure
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig12", "paper": True, "order": 12, "figures": [

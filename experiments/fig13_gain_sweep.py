@@ -17,10 +17,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from _common import check, check_converged, finite, plt, run, save_figure, simulate_scenario, sweep
+from _common import check, check_converged, finite, plt, run, save_figure, sweep
 
 from epiopt.geometry import Camera, PlanarPose, inverse_displacements
 from epiopt.plotting.servo import draw_circle, draw_pose
+from epiopt.simulation import simulate_scenario
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "fig13", "paper": True, "order": 13, "figures": [

@@ -9,14 +9,18 @@ import numpy as np
 import pytest
 
 from epiopt.accuracy import (
+    ESTIMATION_TARGETS,
     FAILURE_DEG,
     GROSS_DEG,
+    TARGETS_AT_LEAST,
+    TARGETS_QUICK,
     accuracy_study,
     approach_study,
     error_summary,
     failed_score,
     grid_study,
     grid_vs_nlp,
+    missed_targets,
     noise_growth,
     percentiles,
     row_summary,
@@ -215,3 +219,19 @@ def test_approach_and_warm_start_studies(small):
     w = warm_start_study(ests["nlp"], poses, frame_rate_hz=2.5)
     assert w["n_frames"] == 3 and w["warm_used"][1:] == [True, True]
     assert max(w["warm_err"]) < 0.01 and max(w["cold_err"]) < 0.01
+
+
+def test_the_estimation_benchmarks_missed_targets_on_hand_made_values():
+    """Upper bounds, the lower bounds of TARGETS_AT_LEAST, NaN (not met) and the checked set."""
+    targets = dict(ESTIMATION_TARGETS)
+    values = {k: 0.5 * lim for k, lim in targets.items()}  # every upper bound met
+    assert set(TARGETS_AT_LEAST) <= set(targets) and set(TARGETS_QUICK) <= set(targets)
+    data = {"values": values, "targets": targets, "checked": list(targets)}
+    assert missed_targets(data) == [f"{k} = {0.5 * targets[k]:.3g} (target >= {targets[k]:g})"
+                                    for k in targets if k in TARGETS_AT_LEAST]
+    values.update({k: 2.0 * targets[k] for k in TARGETS_AT_LEAST},
+                  exact_median_deg=0.02, image_p95_deg=math.nan)
+    assert missed_targets(data) == ["exact_median_deg = 0.02 (target <= 0.01)",
+                                    "image_p95_deg = n/a (target <= 2)"]
+    data["checked"] = ["image_median_deg"]
+    assert missed_targets(data) == []

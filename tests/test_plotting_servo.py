@@ -20,6 +20,7 @@ from epiopt.plotting.servo import (
     draw_headings,
     draw_pose,
     plot_trajectory,
+    runs_figure,
 )
 from epiopt.scenario import load_scenario
 from epiopt.scene import Conic
@@ -104,3 +105,27 @@ def test_pose_headings_and_circle():
     xy = ax.lines[-1].get_xydata()
     np.testing.assert_allclose(np.hypot(xy[:, 0] - 1.0, xy[:, 1] + 1.0), 2.0)
     plt.close(fig)
+
+
+def test_runs_figure_draws_each_run_and_its_distance_to_the_goal():
+    """Runs as read back from JSON (None for NaN): the path and hypot(x - xg, y - yg)."""
+    runs = [{"trajectory": {"t": [0.0, 1.0, 2.0], "x": [3.0, 1.0, 1.0], "y": [4.0, 0.0, None]},
+             "scenario": {"desired": [1.0, 0.0, 180.0], "control": {"r_hat0": 3.0}}},
+            {"trajectory": {"t": [0.0, 1.0], "x": [0.0, 1.0], "y": [1.0, 0.0]},
+             "scenario": {"desired": [1.0, 0.0, 180.0], "control": {"r_hat0": 0.0}}}]
+    data = {"radius": 1.5, "centre": [0.0, 0.0], "runs": runs}
+    fig, ax, ax_err, lines = runs_figure(data, ["-", "--"], 0.01, figsize=(6, 3),
+                                         width_ratio=1.5, circle_label="circle", centre=True)
+    try:
+        assert len(lines) == 2 and lines[0].get_label() == r"$\hat r_0 = 2\,r$"
+        np.testing.assert_allclose(lines[1].get_xydata(), [[0.0, 1.0], [1.0, 0.0]])
+        err = [ln for ln in ax_err.lines if ln.get_label().startswith("$")]
+        np.testing.assert_allclose(err[0].get_ydata()[:2], [math.hypot(2.0, 4.0), 1e-12])
+        assert math.isnan(err[0].get_ydata()[2])
+        assert err[1].get_linestyle() == "--" and err[1].get_color() == lines[1].get_color()
+        tol = [ln for ln in ax_err.lines if list(ln.get_ydata()) == [0.01, 0.01]]
+        assert len(tol) == 1
+        circle = [ln for ln in ax.lines if ln.get_label() == "circle"][0].get_xydata()
+        np.testing.assert_allclose(np.hypot(circle[:, 0], circle[:, 1]), 1.5)
+    finally:
+        plt.close(fig)

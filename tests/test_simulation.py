@@ -478,3 +478,19 @@ def test_vision_loop_follows_the_ideal_sampled_loop():
     assert vision.success and len(vision.frames) == 11
     assert all(f.success for f in vision.frames)
     np.testing.assert_allclose(vision.poses[-1, :2], ideal.poses[-1, :2], atol=2e-3)
+
+
+def test_simulate_scenario_records_the_run_with_its_overrides():
+    """The work item of the figure sweeps: the scenario's run and the parameters it used."""
+    item = {"scenario": "fig11_rhat0_1", "overrides": {"duration_s": 1.0, "lambda_a": 0.5}}
+    out = sim.simulate_scenario(item)
+    ref = simulate(load_scenario("fig11_rhat0_1"), duration_s=1.0, lambda_a=0.5)
+    assert out["item"] == item
+    assert out["trajectory"]["x"] == pytest.approx(ref.to_dict(trajectory=True)["trajectory"]["x"])
+    p = load_scenario("fig11_rhat0_1").params
+    assert out["scenario"]["name"] == "fig11_rhat0_1"
+    assert out["scenario"]["initial"] == pytest.approx([p.initial.x, p.initial.y,
+                                                        p.initial.alpha_deg])
+    assert out["scenario"]["control"]["lambda_a"] == 0.5
+    assert out["scenario"]["control"]["r_hat0"] == p.control.r_hat0
+    assert out["trajectory"]["t"][-1] == pytest.approx(1.0)

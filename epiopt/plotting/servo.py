@@ -10,6 +10,9 @@ r"""Drawings of a closed-loop run (:class:`epiopt.records.ServoResult`).
 :func:`draw_pose`, :func:`draw_headings`, :func:`draw_circle`
     The pieces of such drawings for a given Axes: a camera pose as a dot and an arrow,
     the headings at a run's frames, the circle of a circular motion.
+:func:`draw_distances`, :func:`runs_figure`
+    Runs read back from JSON (:func:`epiopt.simulation.simulate_scenario`) from above
+    beside their distance to the goal (Figs. 11 and 12).
 
 matplotlib is imported inside the functions: importing this module does not need it.
 """
@@ -27,7 +30,8 @@ from ..records import ServoResult
 from ..scenario import NORMALISED_CAMERA, Scenario
 from .lines import draw_footprint
 
-__all__ = ["animate_result", "draw_circle", "draw_headings", "draw_pose", "plot_trajectory"]
+__all__ = ["animate_result", "draw_circle", "draw_distances", "draw_headings", "draw_pose",
+           "plot_trajectory", "runs_figure"]
 
 _PHASE_COLOURS = {"idle": "0.6", "translation": "#0072B2", "circular": "#D55E00",
                   "circular_unknown": "#009E73"}
@@ -66,6 +70,59 @@ def draw_circle(ax, radius: float, centre=(0.0, 0.0), label: str | None = None) 
     phi = np.linspace(0, 2 * math.pi, 361)
     ax.plot(centre[0] + radius * np.cos(phi), centre[1] + radius * np.sin(phi), color="0.75",
             lw=0.8, ls="--", label=label)
+
+
+def _floats(values) -> np.ndarray:
+    """``values`` as a float array (``None`` from JSON becomes NaN)."""
+    return np.array([np.nan if v is None else v for v in np.ravel(values)], dtype=float)
+
+
+def runs_figure(data: dict, styles, tol_position_m: float, *, figsize, width_ratio: float,
+                circle_label: str, centre: bool = False, xlabel: str = "t (s)"):
+    """Figs. 11, 12: the runs from above beside their distance to the goal.
+
+    The circle of ``data["radius"]`` (and its centre marked, with ``centre``), then
+    :func:`draw_distances` of ``data["runs"]``; returns ``(fig, ax, ax_err, lines)``.
+    """
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=figsize, constrained_layout=True,
+                                     gridspec_kw={"width_ratios": [width_ratio, 1]})
+    draw_circle(ax, data["radius"], label=circle_label)
+    if centre:
+        ax.plot(*data["centre"], "+", color="0.4", ms=8)
+    lines = draw_distances(ax, ax_err, data["runs"], styles, data["radius"], tol_position_m,
+                           xlabel)
+    return fig, ax, ax_err, lines
+
+
+def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float,
+                   tol_position_m: float, xlabel: str = "t (s)") -> list:
+    """Trajectories in ``ax`` (X, Y in m) and their distance to the goal in ``ax_err``.
+
+    ``runs`` are :func:`epiopt.simulation.simulate_scenario` results (read back from
+    JSON), labelled by their ``r_hat0`` in units of ``radius``, one line style each; the
+    distance (log scale, against time) has the position tolerance dotted. Returns the
+    lines.
+    """
+    lines = []
+    for run_, ls in zip(runs, styles, strict=False):
+        tr, goal = run_["trajectory"], run_["scenario"]["desired"]
+        label = rf"$\hat r_0 = {run_['scenario']['control']['r_hat0'] / radius:g}\,r$"
+        (line,) = ax.plot(tr["x"], tr["y"], ls=ls, label=label)
+        err = np.hypot(_floats(tr["x"]) - goal[0], _floats(tr["y"]) - goal[1])
+        ax_err.semilogy(_floats(tr["t"]), np.maximum(err, 1e-12), ls=ls,
+                        color=line.get_color(), label=label)
+        lines.append(line)
+    ax.set_aspect("equal")
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    ax_err.axhline(tol_position_m, color="0.5", lw=0.8, ls=":")
+    ax_err.set_xlabel(xlabel)
+    ax_err.set_ylabel("distance to the goal (m)")
+    ax_err.set_title("Position error")
+    ax_err.legend()
+    return lines
 
 
 def plot_trajectory(result: ServoResult, ax=None, *, scene=None, arrows: int = 30,
