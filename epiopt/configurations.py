@@ -602,26 +602,38 @@ def draw_configurations(n: int, seed, camera: Camera, objects: ObjectMaker, *,
     EpioptError
         when a configuration is not accepted within ``max_draws_per_config`` draws.
     """
+    def draw(rng, index):
+        pose = _draw_pose(rng, symmetric, ranges)
+        objs = []
+        for obj in objects(rng, pose.desired, pose.floor, camera, ranges):
+            if not _usable(obj, camera, (pose.desired, pose.actual), ranges):
+                return None
+            objs.append(obj)
+        scene = Scene(camera, tuple(objs))
+        if accepts(scene, pose.actual, ranges) and accepts(scene, pose.desired, ranges):
+            return _configuration(index, scene, pose)
+        return None
+
+    return _rejection_sample(seed, start, n, max_draws_per_config, draw,
+                             lambda index: f"configuration {index} of seed {seed!r} was not "
+                             f"accepted in {max_draws_per_config} draws")
+
+
+def _rejection_sample(seed, start, n, max_draws, draw, failure):
+    """Configuration ``i`` is the first ``draw(rng, i)`` that is not None, with ``rng``
+    seeded by ``[seed, i]``; returns the configurations and the number of draws."""
     out: list[Configuration] = []
     total = 0
     for s in _seeds(seed, int(start), int(n)):
         rng = np.random.default_rng(s)
-        for _ in range(int(max_draws_per_config)):
+        for _ in range(int(max_draws)):
             total += 1
-            pose = _draw_pose(rng, symmetric, ranges)
-            objs = []
-            for obj in objects(rng, pose.desired, pose.floor, camera, ranges):
-                if not _usable(obj, camera, (pose.desired, pose.actual), ranges):
-                    break
-                objs.append(obj)
-            else:
-                scene = Scene(camera, tuple(objs))
-                if accepts(scene, pose.actual, ranges) and accepts(scene, pose.desired, ranges):
-                    out.append(_configuration(s[-1], scene, pose))
-                    break
+            c = draw(rng, s[-1])
+            if c is not None:
+                out.append(c)
+                break
         else:
-            raise EpioptError(f"configuration {s[-1]} of seed {seed!r} was not accepted in "
-                              f"{max_draws_per_config} draws")
+            raise EpioptError(failure(s[-1]))
     return out, total
 
 
@@ -689,20 +701,15 @@ def default_circle_pairs(n: int, seed, *, scene: Scene | None = None, start: int
     if scene is None:
         scene = default_scene()
     desired = circular_pose(0.0, radius)
-    out: list[Configuration] = []
-    total = 0
-    for s in _seeds(seed, int(start), int(n)):
-        rng = np.random.default_rng(s)
-        for _ in range(int(max_draws_per_config)):
-            total += 1
-            theta = math.radians(rng.uniform(*theta_abs_deg)) * rng.choice((-1.0, 1.0))
-            actual = circular_pose(-theta, radius)
-            if accepts(scene, actual, ranges) and accepts(scene, desired, ranges):
-                out.append(Configuration(s[-1], scene, actual, desired, math.degrees(theta),
-                                         1.0, float(radius), 0.0))
-                break
-        else:
-            raise EpioptError(f"no pose pair of the scene on the {radius:g} m circle with "
-                              f"|theta| in {theta_abs_deg} deg has every object in view "
-                              f"({max_draws_per_config} draws)")
-    return out, total
+    def draw(rng, index):
+        theta = math.radians(rng.uniform(*theta_abs_deg)) * rng.choice((-1.0, 1.0))
+        actual = circular_pose(-theta, radius)
+        if accepts(scene, actual, ranges) and accepts(scene, desired, ranges):
+            return Configuration(index, scene, actual, desired, math.degrees(theta), 1.0,
+                                 float(radius), 0.0)
+        return None
+
+    return _rejection_sample(seed, start, n, max_draws_per_config, draw,
+                             lambda index: f"no pose pair of the scene on the {radius:g} m "
+                             f"circle with |theta| in {theta_abs_deg} deg has every object in "
+                             f"view ({max_draws_per_config} draws)")

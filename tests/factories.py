@@ -346,3 +346,34 @@ def write_fake(folder: Path, script: str, behaviour: str = "ok") -> Path:
     path = folder / script
     path.write_text(FAKE.replace("{behaviour}", behaviour), encoding="utf-8")
     return path
+
+
+# ------------------------------------------------------------------ figure scripts
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+def import_script(name: str):
+    """A figure script of experiments/ as a module (its sibling _common importable)."""
+    import importlib
+
+    import pytest
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.syspath_prepend(str(EXPERIMENTS))
+        return importlib.import_module(name)
+
+
+def trust_full_run(data: dict) -> dict:
+    """Quick bench_trust data turned into a full run's (every target scored, no timing)."""
+    import copy
+
+    d = copy.deepcopy(data)
+    d["quick"], d["check_timing"] = False, False
+    for block in d["summary"].values():
+        for m in block.values():
+            m.update(confident_wrong_frac=0.0, confident_frac=0.95, median_deg=0.01,
+                     p95_deg=0.5, within_2std_a=0.95, within_2std_d=0.95, n_confident=150,
+                     confident_wrong=0)
+    d["timing"].update(warm_median_ms=100.0, cold_median_ms=1000.0)
+    return d

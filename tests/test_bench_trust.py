@@ -9,22 +9,19 @@ known. The sets, the scores and the targets are tested in test_trust.py.
 from __future__ import annotations
 
 import argparse
-import copy
-import importlib
 import json
 import sys
 from pathlib import Path
 
 import pytest
+from factories import import_script, trust_full_run
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
 
 @pytest.fixture(scope="module")
 def script():
-    with pytest.MonkeyPatch.context() as mp:
-        mp.syspath_prepend(str(EXPERIMENTS))  # the script imports its sibling _common
-        yield importlib.import_module("bench_trust")
+    return import_script("bench_trust")
 
 
 @pytest.fixture(scope="module")
@@ -48,30 +45,17 @@ def test_the_quick_run_passes_its_checks_and_draws_the_figure(script, data, out)
     assert "| near | uncalibrated |" in (out / "summary.md").read_text()
 
 
-def _full(data):
-    """The quick data turned into a full run's (every target scored, no timing)."""
-    d = copy.deepcopy(data)
-    d["quick"], d["check_timing"] = False, False
-    for block in d["summary"].values():
-        for m in block.values():
-            m.update(confident_wrong_frac=0.0, confident_frac=0.95, median_deg=0.01,
-                     p95_deg=0.5, within_2std_a=0.95, within_2std_d=0.95, n_confident=150,
-                     confident_wrong=0)
-    d["timing"].update(warm_median_ms=100.0, cold_median_ms=1000.0)
-    return d
-
-
 def test_the_self_check_is_the_key_claim_and_the_timing_flag(script, data):
     """Full-run self-check: no confident wrong answer in near, small and three (both
     variants), the timing targets with --check-timing; other missed targets are reported
     (epiopt.trust.missed_targets, tested in test_trust.py) but do not fail the run."""
     common = sys.modules["_common"]
-    d = _full(data)
+    d = trust_full_run(data)
     script.checks(d)  # every target met; the (slow) timing is not checked without the flag
     d["check_timing"] = True
     with pytest.raises(common.SelfCheckError, match="warm_median_ms.*95 above"):
         script.checks(d)
-    d = _full(data)
+    d = trust_full_run(data)
     d["summary"]["mirror"]["calibrated"]["confident_wrong_frac"] = 0.015
     d["summary"]["general"]["uncalibrated"]["median_deg"] = 0.25
     d["summary"]["small"]["uncalibrated"]["within_2std_a"] = 0.99
@@ -79,7 +63,7 @@ def test_the_self_check_is_the_key_claim_and_the_timing_flag(script, data):
     d["summary"]["general"]["calibrated"].update(confident_wrong=1)
     script.checks(d)  # missed targets and wrong answers outside the claim's sets
     for s, v in (("near", "uncalibrated"), ("small", "calibrated"), ("three", "calibrated")):
-        d = _full(data)
+        d = trust_full_run(data)
         d["summary"][s][v].update(confident_wrong=1, n=200)
         with pytest.raises(common.SelfCheckError,
                            match=f"confident wrong.*{s}, {v}: 1 confident wrong of 200"):

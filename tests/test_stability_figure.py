@@ -17,7 +17,6 @@ contents are compared with independent facts:
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
 import subprocess
@@ -26,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from factories import import_script
 from scipy.integrate import solve_ivp
 
 from epiopt import Camera, PlanarPose
@@ -41,9 +41,7 @@ UNIT = Camera(1.0, 1.0, 0.0, 0.0)
 
 @pytest.fixture(scope="module")
 def script():
-    with pytest.MonkeyPatch.context() as mp:
-        mp.syspath_prepend(str(EXPERIMENTS))  # the script imports its sibling _common
-        yield importlib.import_module("newfig_stability")
+    return import_script("newfig_stability")
 
 
 @pytest.fixture(scope="module")

@@ -12,13 +12,13 @@ answer is known.
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import re
 
 import numpy as np
 import pytest
+from factories import trust_full_run
 
 from epiopt import trust
 from epiopt.jsonio import to_jsonable
@@ -114,21 +114,8 @@ def test_summary_is_recomputed_from_the_records(data):
                 assert math.isnan(m["median_deg"]) and math.isnan(m["within_2std_a"])
 
 
-def _full(data):
-    """The quick data turned into a full run's (every target scored, no timing)."""
-    d = copy.deepcopy(data)
-    d["quick"], d["check_timing"] = False, False
-    for block in d["summary"].values():
-        for m in block.values():
-            m.update(confident_wrong_frac=0.0, confident_frac=0.95, median_deg=0.01,
-                     p95_deg=0.5, within_2std_a=0.95, within_2std_d=0.95, n_confident=150,
-                     confident_wrong=0)
-    d["timing"].update(warm_median_ms=100.0, cold_median_ms=1000.0)
-    return d
-
-
 def test_targets_are_scored_on_a_full_run_and_misses_say_by_how_much(data):
-    d = _full(data)
+    d = trust_full_run(data)
     assert trust.missed_targets(d) == []  # every target met; timing not scored (no flag)
     rows = trust.evaluate(d)
     assert all(r["met"] for r in rows if r["checked"])
@@ -136,7 +123,7 @@ def test_targets_are_scored_on_a_full_run_and_misses_say_by_how_much(data):
     d["check_timing"] = True
     assert any(re.search("warm_median_ms.*95 above", m)
                for m in trust.missed_targets(d, timing_only=True))
-    d = _full(data)
+    d = trust_full_run(data)
     d["summary"]["mirror"]["calibrated"]["confident_wrong_frac"] = 0.015
     d["summary"]["general"]["uncalibrated"]["median_deg"] = 0.25
     d["summary"]["small"]["uncalibrated"]["within_2std_a"] = 0.99
@@ -149,7 +136,7 @@ def test_targets_are_scored_on_a_full_run_and_misses_say_by_how_much(data):
     assert trust.missed_targets(d, timing_only=True) == []
     # 'small' is not held to the confident rate, and few confident answers are not
     # held to the "within 2 std" range
-    d = _full(data)
+    d = trust_full_run(data)
     d["summary"]["small"]["uncalibrated"]["confident_frac"] = 0.5
     d["summary"]["mirror"]["uncalibrated"].update(n_confident=3, within_2std_a=0.5)
     assert trust.missed_targets(d) == []
@@ -157,7 +144,7 @@ def test_targets_are_scored_on_a_full_run_and_misses_say_by_how_much(data):
 
 @pytest.mark.parametrize("where", [(s, v) for s in trust.SETS for v in trust.VARIANTS])
 def test_the_key_claim_is_no_confident_wrong_answer_in_near_small_and_three(data, where):
-    d = _full(data)
+    d = trust_full_run(data)
     assert trust.claim_violations(d) == []
     s, v = where
     d["summary"][s][v].update(confident_wrong=2, n=200)
@@ -174,7 +161,7 @@ def test_the_summary_states_the_claim_and_every_target(data):
     # confident wrong 6 x 2, confident 4 x 2, median 3 + 3, P95 3, within 2 std 2 x 6 x 2,
     # timing 2
     assert n_rows == len(data["evaluation"]) == 12 + 8 + 6 + 3 + 24 + 2
-    d = _full(data)
+    d = trust_full_run(data)
     d["summary"]["three"]["calibrated"].update(confident_wrong=1, n=200)
     d["summary"]["general"]["uncalibrated"]["median_deg"] = 0.25
     d["evaluation"] = trust.evaluate(d)
