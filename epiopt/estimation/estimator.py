@@ -400,10 +400,16 @@ class EpipoleEstimator:
 
     def _identical_views(self, d: _Data) -> str:
         """Why the two views are the same within the contour noise, or ""."""
+        sig = self.options.identical_views_sigma
+        lims = [sig * math.hypot(na, nd) for na, nd in zip(d.noise_a, d.noise_d, strict=True)]
+        for pa, pd, lim in zip(d.samples_a, d.samples_d, lims, strict=True):
+            # a quick necessary condition: identical contours have the same extent
+            if np.max(np.abs(pa.min(axis=0) - pd.min(axis=0))) > lim + 1.0 or \
+                    np.max(np.abs(pa.max(axis=0) - pd.max(axis=0))) > lim + 1.0:
+                return ""
         worst = 0.0
-        for k, (pa, pd) in enumerate(zip(d.samples_a, d.samples_d, strict=True)):
+        for pa, pd, lim in zip(d.samples_a, d.samples_d, lims, strict=True):
             dist = max(_polyline_distance(pa, pd).max(), _polyline_distance(pd, pa).max())
-            lim = self.options.identical_views_sigma * math.hypot(d.noise_a[k], d.noise_d[k])
             if dist > lim:
                 return ""
             worst = max(worst, dist)

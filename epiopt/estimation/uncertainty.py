@@ -29,11 +29,13 @@ Noise model
 Estimate and covariance
     The label is stationary along the contour at a tangency point, so the residuals'
     derivatives with respect to the unknowns are their partial derivatives at fixed
-    tangency points. :func:`statistics` takes Gauss-Newton steps on ``chi2`` from the
-    NLP's minimum (the maximum-likelihood estimate under this noise; the tangency points
-    re-found at each step), and returns the covariance ``(J^T J)^{-1}`` of the unknowns
-    (scaled by ``chi2 / dof`` when that exceeds 1: contour errors larger than the noise
-    model) and the standard deviation of each view's baseline direction in degrees.
+    tangency points. :func:`statistics` linearises the weighted residuals at the NLP's
+    minimum (optionally after damped Gauss-Newton steps that re-find the tangency points):
+    the least-squares step of the linear model is the maximum-likelihood correction under
+    this noise, the residual it leaves is the minimum of ``chi2``. It returns that
+    ``chi2``, the covariance ``(J^T J)^{-1}`` of the unknowns (scaled by ``chi2 / dof``
+    when that exceeds 1: contour errors larger than the noise model) and the standard
+    deviation of each view's baseline direction in degrees.
 """
 
 from __future__ import annotations
@@ -192,7 +194,7 @@ def _direction_std_deg(t: float, var_t: float, scale: float, fu: float) -> float
 
 
 def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a, s_d, *,
-               sigma_a, sigma_d, phi: float, fu: float, iterations: int = 2
+               sigma_a, sigma_d, phi: float, fu: float, iterations: int = 0
                ) -> Statistics | None:
     """Maximum-likelihood refinement and first-order statistics of one minimum.
 
@@ -262,7 +264,10 @@ def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a
         cov = np.linalg.inv(JtJ) if np.linalg.cond(JtJ) < 1e14 else np.full((p, p), np.nan)
     except np.linalg.LinAlgError:
         cov = np.full((p, p), np.nan)
-    chi2 = float(w @ w)
+    # the minimum of chi2 to first order about this point: the part of the weighted
+    # residuals that no change of the unknowns removes (after ``iterations`` steps)
+    step, *_ = np.linalg.lstsq(J, -w, rcond=None)
+    chi2 = float(np.sum((w + J @ step) ** 2)) if np.all(np.isfinite(step)) else float(w @ w)
     if dof >= 1 and chi2 > dof:
         # residuals larger than the noise model says: scale the covariance by the
         # a-posteriori variance factor (the unknowns' errors grow with the contours')
