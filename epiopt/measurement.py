@@ -189,7 +189,7 @@ def _loop_options(options) -> EstimatorOptions:
     if not isinstance(options, EstimatorOptions):
         raise ScenarioError("estimator options must be an EstimatorOptions or a table of "
                             "its fields")
-    return dataclasses.replace(options, accept_ambiguous=True, max_std_deg=180.0,
+    return dataclasses.replace(options, accept_ambiguous=True, max_std_deg=math.inf,
                                check_fit=False, refuse_identical_views=False)
 
 

@@ -24,7 +24,7 @@ POSITIVE = ["tol", "max_objective", "paper_max_rms_px", "distinct_deg", "ambigui
             "objective_floor", "start_separation_deg", "paper_objective_floor_px2",
             "grid_max_objective", "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",
             "grid_resolution", "noise_floor_px", "noise_factor", "identical_views_sigma",
-            "max_std_deg", "ambiguity_margin"]
+            "ambiguity_margin"]
 PROBABILITIES = ["ambiguity_level", "fit_level"]
 
 
@@ -41,7 +41,7 @@ def test_every_field_is_checked_or_free():
     names = {f.name for f in dataclasses.fields(EstimatorOptions)}
     assert set(INTEGERS) | set(POSITIVE) | set(PROBABILITIES) | {
         "kappa_sign", "scale", "ipopt", "newton_steps", "warm_sqp", "accept_ambiguous",
-        "check_fit", "refuse_identical_views"} == names
+        "check_fit", "refuse_identical_views", "max_std_deg"} == names
 
 
 @pytest.mark.parametrize("name", PROBABILITIES)
@@ -49,6 +49,15 @@ def test_every_field_is_checked_or_free():
 def test_levels_are_probabilities(name, bad):
     with pytest.raises(EstimationError, match=rf"EstimatorOptions.{name} must be a probability"):
         EstimatorOptions(**{name: bad})
+
+
+def test_max_std_deg_is_positive_or_infinite():
+    import math as _m
+
+    assert EstimatorOptions(max_std_deg=_m.inf).max_std_deg == _m.inf
+    for bad in (0.0, -1.0, _m.nan, "2"):
+        with pytest.raises(EstimationError, match="max_std_deg must be a positive"):
+            EstimatorOptions(max_std_deg=bad)
 
 
 def test_accept_ambiguous_is_a_bool():

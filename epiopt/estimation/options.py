@@ -93,7 +93,8 @@ class EstimatorOptions:
     max_std_deg: float = 2.0
     """Largest first-order standard deviation (degrees) of a baseline direction in either
     view of a usable estimate: a minimum the contours determine more loosely is reported
-    with ``success = False`` (the images do not decide where the epipole is)."""
+    with ``success = False`` (the images do not decide where the epipole is); ``inf``:
+    no limit."""
     accept_ambiguous: bool = False
     """Return the best candidate of an ambiguous estimate with ``success = True`` (still
     flagged ``ambiguous``, every candidate in the result) instead of failing."""
@@ -151,7 +152,7 @@ class EstimatorOptions:
                 raise EstimationError(f"EstimatorOptions.{name} must be a bool")
         for name in ("tol", "max_objective", "paper_max_rms_px", "distinct_deg",
                      "ambiguity_factor", "objective_floor", "start_separation_deg",
-                     "noise_floor_px", "noise_factor", "identical_views_sigma", "max_std_deg",
+                     "noise_floor_px", "noise_factor", "identical_views_sigma",
                      "ambiguity_margin",
                      "paper_objective_floor_px2", "grid_max_objective",
                      "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",
@@ -160,6 +161,9 @@ class EstimatorOptions:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise EstimationError(f"EstimatorOptions.{name} must be a positive number, "
                                       f"got {v!r}")
+        if not (isinstance(self.max_std_deg, (int, float)) and self.max_std_deg > 0):
+            raise EstimationError(f"EstimatorOptions.max_std_deg must be a positive number "
+                                  f"(inf: no limit), got {self.max_std_deg!r}")
         if self.scale is not None and not (math.isfinite(self.scale) and self.scale > 0):
             raise EstimationError(f"EstimatorOptions.scale must be positive, got {self.scale}")
         if not isinstance(self.ipopt, dict):
