@@ -501,6 +501,9 @@ class TomlFiles:
             text = self._root().joinpath(f"{path}.toml").read_text("utf-8")
             source, base_dir = self.shipped_source.format(name=path), None
         else:
+            if p.is_dir():
+                raise self.error(f"{self.what} file {str(path)!r} is a folder, not a "
+                                 f"{self.what} file")
             if not p.is_file():
                 raise self.error(f"{self.what} file {str(path)!r} does not exist "
                                  f"(shipped {self.what}s: {', '.join(self.names())})")

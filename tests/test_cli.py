@@ -29,3 +29,45 @@ def test_unknown_subcommand_is_an_error():
     out = run_cli("no-such-command")
     assert out.returncode == 2
     assert "invalid choice" in out.stderr
+
+
+def test_a_folder_given_as_an_input_file_is_named_a_folder(tmp_path):
+    """A folder where a file is expected: the error says so (not "does not exist")."""
+    folder = tmp_path / "not_a_file"
+    folder.mkdir()
+    for args in (("render", "--scene", str(folder), "--pose", "1", "0", "180", "--out",
+                  str(tmp_path / "x.png")),
+                 ("estimate", "--images", str(folder), str(folder), "--principal-point",
+                  "160", "120"),
+                 ("simulate", "--scenario", str(folder))):
+        out = run_cli(*args)
+        assert out.returncode == 2, (args, out.stderr)
+        last = out.stderr.strip().splitlines()[-1]
+        assert last.startswith("epiopt: error:") and "is a folder" in last, (args, last)
+        assert "does not exist" not in last
+
+
+def test_render_noise_is_checked_in_the_options_unit(tmp_path):
+    out = run_cli("render", "--pose", "1", "0", "180", "--noise", "-3", "--out",
+                  str(tmp_path / "x.png"))
+    assert out.returncode == 2
+    last = out.stderr.strip().splitlines()[-1]
+    assert "--noise" in last and "-3" in last and "[0, 255]" in last
+    assert "noise_sigma" not in last and not (tmp_path / "x.png").exists()
+
+
+def test_the_readme_image_example_runs_as_written(tmp_path):
+    """The README's render and estimate examples, in order, in a fresh folder."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = readme.split("### From the command line", 1)[1].split("```bash", 1)[1]
+    lines = [ln.split("#")[0].strip() for ln in block.split("```", 1)[0].splitlines()]
+    wanted = [ln for ln in lines if re.match(r"epiopt (render|estimate --images)", ln)]
+    assert len(wanted) >= 3  # two renders, then the estimate from their images
+    for line in wanted:
+        out = subprocess.run([sys.executable, "-m", "epiopt", *line.split()[1:]],
+                             capture_output=True, text=True, timeout=120, cwd=tmp_path,
+                             env={**__import__("os").environ, "MPLBACKEND": "Agg"})
+        assert out.returncode == 0, (line, out.stderr[-500:])

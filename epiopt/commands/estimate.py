@@ -227,6 +227,8 @@ def _read_image(path: str) -> np.ndarray:
     import cv2
 
     p = Path(path)
+    if p.is_dir():
+        raise EpioptError(f"image file {path!r} is a folder, not an image file")
     if not p.is_file():
         raise EpioptError(f"image file {path!r} does not exist")
     img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)

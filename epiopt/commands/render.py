@@ -9,6 +9,7 @@ default scene (the paper's football and sphere). The pose is the camera centre
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import cv2
@@ -44,6 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     scene = default_scene() if args.scene is None else load_scene(args.scene)
     pose = PlanarPose.from_degrees(*args.pose)
+    if not (math.isfinite(args.noise) and 0.0 <= args.noise <= 255.0):
+        raise EpioptError(f"--noise must be a grey-level standard deviation in [0, 255] "
+                          f"(8-bit levels), got {args.noise:g}")
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise EpioptError(f"--out must name a .png file, got {args.out!r}")
