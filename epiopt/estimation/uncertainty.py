@@ -30,8 +30,7 @@ Estimate and covariance
     The label is stationary along the contour at a tangency point, so the residuals'
     derivatives with respect to the unknowns are their partial derivatives at fixed
     tangency points. :func:`statistics` linearises the weighted residuals at the NLP's
-    minimum (optionally after damped Gauss-Newton steps that re-find the tangency points):
-    the least-squares step of the linear model is the maximum-likelihood correction under
+    minimum: the least-squares step of the linear model is the maximum-likelihood correction under
     this noise, the residual it leaves is the minimum of ``chi2``. It returns that
     ``chi2``, the covariance ``(J^T J)^{-1}`` of the unknowns (scaled by ``chi2 / dof``
     when that exceeds 1: contour errors larger than the noise model) and the standard
@@ -79,9 +78,9 @@ class Statistics:
     Attributes
     ----------
     t_a, t_d, kappa_prime : float
-        The maximum-likelihood unknowns (canonical chart, see :mod:`.charts`).
+        The linearised maximum-likelihood unknowns (canonical chart, see :mod:`.charts`).
     s_a, s_d : (K, 2) arrays
-        Tangency parameters at those unknowns.
+        The tangency parameters of the minimum the statistics were taken at.
     chi2 : float
         Sum of squared weighted residuals.
     dof : int
@@ -173,15 +172,6 @@ def _residuals(cs, variant, th, phi, kappa_sign, sigma_a, sigma_d, s_a, s_d):
     return r / sd_r, J / sd_r[:, None], (t_a, t_d, k)
 
 
-def _refind(cs, K, t_a, t_d, s_a, s_d):
-    """Tangency parameters of both views re-found at new epipole angles (Newton)."""
-    c = np.repeat(np.arange(2 * K), 2)
-    s0 = np.concatenate([np.ravel(s_a), np.ravel(s_d)])
-    t = np.concatenate([np.full(2 * K, t_a), np.full(2 * K, t_d)])
-    s = cs.refine(c, s0, t, iterations=2, max_step=0.02)
-    return s[: 2 * K].reshape(K, 2), s[2 * K:].reshape(K, 2)
-
-
 def _direction_std_deg(t: float, var_t: float, scale: float, fu: float) -> float:
     """Standard deviation of ``atan(fu rho)`` (degrees) for ``rho = tan(t) / scale``."""
     if not (math.isfinite(var_t) and var_t >= 0):
@@ -194,9 +184,9 @@ def _direction_std_deg(t: float, var_t: float, scale: float, fu: float) -> float
 
 
 def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a, s_d, *,
-               sigma_a, sigma_d, phi: float, fu: float, iterations: int = 0
+               sigma_a, sigma_d, phi: float, fu: float
                ) -> Statistics | None:
-    """Maximum-likelihood refinement and first-order statistics of one minimum.
+    """First-order statistics of one minimum and its linearised maximum-likelihood point.
 
     Parameters
     ----------
@@ -228,34 +218,6 @@ def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a
     out = _residuals(cs, variant, th, phi, kappa_sign, sig_a, sig_d, s_a, s_d)
     if out is None:
         return None
-    lam = 1e-6  # Levenberg-Marquardt damping, relative to the diagonal of J^T J
-    for _ in range(iterations):
-        w, J, _ = out
-        JtJ, g = J.T @ J, J.T @ w
-        f0 = float(w @ w)
-        accepted = False
-        for _try in range(3):
-            A = JtJ + lam * np.diag(np.maximum(np.diag(JtJ), 1e-300))
-            try:
-                step = np.linalg.solve(A, -g)
-            except np.linalg.LinAlgError:
-                step = np.full(len(th), np.nan)
-            if not np.all(np.isfinite(step)):
-                lam *= 10.0
-                continue
-            th_new = th + step
-            ta, td, _, _ = _expand(variant, th_new, phi, kappa_sign)
-            sa_new, sd_new = _refind(cs, K, ta, td, s_a, s_d)
-            new = _residuals(cs, variant, th_new, phi, kappa_sign, sig_a, sig_d, sa_new,
-                             sd_new)
-            if new is not None and float(new[0] @ new[0]) <= f0:
-                th, s_a, s_d, out = th_new, sa_new, sd_new, new
-                lam = max(lam / 10.0, 1e-12)
-                accepted = True
-                break
-            lam *= 10.0
-        if not accepted or np.max(np.abs(step)) < 1e-12:
-            break
     w, J, (ta, td, k) = out
     p = J.shape[1]
     dof = 2 * K - p
@@ -265,16 +227,21 @@ def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a
     except np.linalg.LinAlgError:
         cov = np.full((p, p), np.nan)
     # the minimum of chi2 to first order about this point: the part of the weighted
-    # residuals that no change of the unknowns removes (after ``iterations`` steps)
+    # residuals that no change of the unknowns removes; the step is the linearised
+    # maximum-likelihood correction of the unknowns
     step, *_ = np.linalg.lstsq(J, -w, rcond=None)
-    chi2 = float(np.sum((w + J @ step) ** 2)) if np.all(np.isfinite(step)) else float(w @ w)
+    if not np.all(np.isfinite(step)):
+        step = np.zeros(p)
+    chi2 = float(np.sum((w + J @ step) ** 2))
     if dof >= 1 and chi2 > dof:
         # residuals larger than the noise model says: scale the covariance by the
         # a-posteriori variance factor (the unknowns' errors grow with the contours')
         cov = cov * (chi2 / dof)
     var_a = cov[0, 0]
     var_d = cov[0, 0] if variant == "symmetric" else cov[1, 1]
+    # (the directions' std at the NLP's point, where the estimate is reported)
     std = (_direction_std_deg(ta, var_a, cs.L, fu), _direction_std_deg(td, var_d, cs.L, fu))
+    ta, td, k, _ = _expand(variant, th + step, phi, kappa_sign)
     # back to the canonical chart (a homogeneous epipole moved by pi flips kappa')
     ca_, cd_ = float(canonical_t(ta)), float(canonical_t(td))
     flips = round((ta - ca_) / math.pi) + round((td - cd_) / math.pi)
