@@ -257,3 +257,22 @@ def test_identical_views_are_refused(tmp_path):
     assert out.returncode == 1, out.stderr
     d = json.loads(out.stdout)
     assert d["success"] is False and "identical" in d["reason"]
+
+
+def test_plot_file_is_checked_before_the_estimate(tmp_path):
+    existing = tmp_path / "views.png"
+    existing.write_bytes(b"mine")
+    base = ("--scene", "default", "--actual", *ACTUAL_2, "--desired", *DESIRED,
+            "--source", "exact")
+    for path, what in ((existing, "already exists"), (tmp_path / "vnoext", "no file extension"),
+                       (tmp_path / "nodir" / "v.png", "does not exist"),
+                       (tmp_path, "is a folder")):
+        out = run_cli(*base, "--plot", str(path))
+        assert out.returncode == 2, (path, out.stderr)
+        assert out.stdout == ""  # nothing estimated
+        assert out.stderr.count("\n") == 1 and "--plot" in out.stderr and what in out.stderr
+    assert existing.read_bytes() == b"mine"
+    out = run_cli(*base, "--plot", str(existing), "--overwrite", "--json")
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["plot"] == str(existing)
+    assert existing.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

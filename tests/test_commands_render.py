@@ -20,3 +20,38 @@ def test_render_command(tmp_path, capsys):
     assert cli_main(["render", "--scene", str(tmp_path / "none.toml"), "--pose", "1", "0",
                      "180", "--out", str(out)]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_out_is_checked_before_rendering_and_never_replaces_a_file(tmp_path, capsys):
+    pose = ["--pose", "1", "0", "180"]
+    existing = tmp_path / "mine.png"
+    existing.write_bytes(b"not epiopt's")
+    folder = tmp_path / "adir.png"
+    folder.mkdir()
+    for out, what in ((existing, "already exists"), (folder, "is a folder"),
+                      (tmp_path / "nodir" / "x.png", "does not exist"),
+                      (tmp_path / "noext", "no file extension")):
+        assert cli_main(["render", *pose, "--out", str(out)]) == 2, out
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--out" in err and what in err, err
+    assert existing.read_bytes() == b"not epiopt's"
+    assert cli_main(["render", *pose, "--out", str(existing), "--overwrite"]) == 0
+    assert f"wrote {existing}" in capsys.readouterr().out
+    img = cv2.imread(str(existing), cv2.IMREAD_GRAYSCALE)
+    assert np.array_equal(img, render(paper_scene(), desired_pose(), dtype=np.uint8))
+
+
+def test_a_write_that_fails_after_the_check_is_one_epiopt_line(tmp_path, monkeypatch, capfd):
+    """Writing fails although the check passed (the folder went away meanwhile): one
+    epiopt error line, no OpenCV warning line before it (OpenCV writes to fd 2)."""
+    from pathlib import Path
+
+    import epiopt.commands.render as render_command
+
+    monkeypatch.setattr(render_command, "check_output_file",
+                        lambda path, *args, **kwargs: Path(path))
+    target = tmp_path / "gone" / "x.png"
+    assert cli_main(["render", "--pose", "1", "0", "180", "--out", str(target)]) == 2
+    err = capfd.readouterr().err
+    assert err.startswith("epiopt: error: --out: could not write"), err
+    assert err.count("\n") == 1 and "WARN" not in err

@@ -30,10 +30,12 @@ def test_cli_summary_and_plot(tmp_path, capsys):
     from epiopt.cli import main
 
     png = tmp_path / "t.png"
+    # 4 s of a 300 s run: not converged, so exit status 1 (issue 12, item 7)
     assert main(["simulate", "--scenario", "exp_circular_known", "--duration", "4",
-                 "--plot", str(png)]) == 0
+                 "--plot", str(png)]) == 1
     out = capsys.readouterr().out
     assert "phase switch  t = 0 s" in out and "frames        11 (0 failed)" in out
+    assert "converged     no" in out and f"plot          {png}" in out
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
@@ -54,3 +56,106 @@ def test_cli_bad_scenario_is_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("epiopt: error:") and "lambda_r" in err
     assert main(["simulate"]) == 2
+
+
+# ------------------------------------------------------------------ exit status, outputs
+
+AWAY = """
+[scenario]
+name = "away"
+scene = "circular"
+
+[servo]
+initial = [0.5, -0.8660254037844386, -60.0]
+desired = [1.0, 0.0, 180.0]
+radius = 1.0
+measurement = "contours"
+frame_rate_hz = 2.5
+duration_s = 1.0
+estimator = { symmetric = true }
+"""
+
+
+def test_a_run_whose_every_frame_failed_exits_1(tmp_path):
+    """The camera looks away from the only object: no frame measures anything."""
+    sc = tmp_path / "away.toml"
+    sc.write_text(AWAY)
+    out = run_cli("--scenario", str(sc), "--json")
+    assert out.returncode == 1, out.stderr
+    d = json.loads(out.stdout)
+    assert d["frames"] == 3 and d["failed_frames"] == 3 and d["converged"] is False
+    assert "Traceback" not in out.stderr
+
+
+def test_trajectory_needs_json(capsys):
+    from epiopt.cli import main
+
+    assert main(["simulate", "--scenario", "fig11_rhat0_2", "--trajectory"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("epiopt: error:") and "--trajectory" in err and "--json" in err
+
+
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fail the test if the simulation runs: every refusal must come before it."""
+    import epiopt.simulation
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the simulation ran before the output was checked")
+
+    monkeypatch.setattr(epiopt.simulation, "simulate", refuse)
+
+
+def test_output_files_are_checked_before_the_run(tmp_path, capsys, no_simulation):
+    from epiopt.cli import main
+
+    precious = tmp_path / "precious.txt"
+    precious.write_text("notes")
+    existing = tmp_path / "old.png"
+    existing.write_bytes(b"mine")
+    folder = tmp_path / "adir"
+    folder.mkdir()
+    cases = [
+        ("--plot", str(tmp_path / "nodir" / "x.png"), "does not exist"),
+        ("--plot", str(precious), "extension"),
+        ("--plot", str(tmp_path / "vnoext"), "no file extension"),
+        ("--plot", str(folder), "is a folder"),
+        ("--plot", str(existing), "already exists"),
+        ("--animate", str(tmp_path / "run.png"), ".gif"),
+        ("--animate", str(tmp_path / "nodir" / "run.gif"), "does not exist"),
+    ]
+    for option, path, what in cases:
+        assert main(["simulate", "--scenario", "fig11_rhat0_2", option, path]) == 2, path
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("epiopt: error:"), err
+        assert option in err and what in err, (path, err)
+    assert precious.read_text() == "notes" and existing.read_bytes() == b"mine"
+    assert not (tmp_path / "vnoext.png").exists() and not (tmp_path / "adir.png").exists()
+    assert sorted(p.name for p in folder.iterdir()) == []
+
+
+@pytest.mark.skipif(sys.platform == "win32" or __import__("os").geteuid() == 0,
+                    reason="permission bits do not stop root")
+def test_plot_into_a_read_only_folder_is_refused_before_the_run(tmp_path, capsys,
+                                                                 no_simulation):
+    from epiopt.cli import main
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        assert main(["simulate", "--scenario", "fig11_rhat0_2", "--plot",
+                     str(ro / "x.png")]) == 2
+    finally:
+        ro.chmod(0o700)
+    err = capsys.readouterr().err
+    assert "--plot" in err and "cannot write" in err
+
+
+def test_overwrite_replaces_an_existing_plot(tmp_path):
+    png = tmp_path / "run.png"
+    png.write_bytes(b"old")
+    out = run_cli("--scenario", "fig11_rhat0_2", "--plot", str(png), "--overwrite", "--json")
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["plot"] == str(png)
+    assert png.read_bytes()[:4] == b"\x89PNG"

@@ -44,6 +44,7 @@ import numpy as np
 from ..errors import ContourError, EpioptError, EstimationError
 from ..geometry import baseline_angle_error
 from ..jsonio import to_jsonable
+from .outputs import add_overwrite_argument, check_output_file, plot_suffixes
 
 __all__ = [
     "EXACT_N_CTRL",
@@ -164,7 +165,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     out = parser.add_argument_group("output")
     out.add_argument("--json", action="store_true", help="print one JSON object")
     out.add_argument("--plot", metavar="OUT.png",
-                     help="draw both views with contours, tangents and epipoles")
+                     help="draw both views with contours, tangents and epipoles (the "
+                     "format from the file extension: .png, .pdf, .svg, ...)")
+    add_overwrite_argument(out)
 
 
 # --------------------------------------------------------------------------- compute
@@ -468,6 +471,8 @@ def format_summary(payload: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.plot:
+        check_output_file(args.plot, "--plot", plot_suffixes(), overwrite=args.overwrite)
     result, inputs, payload = estimate(args)
     if args.plot:
         from ..plotting.estimate import estimate_overlay, save_estimate_plot

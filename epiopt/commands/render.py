@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -19,6 +18,7 @@ from ..errors import EpioptError, SceneError
 from ..geometry import PlanarPose
 from ..rendering import render
 from ..scene import default_scene, load_scene
+from .outputs import add_overwrite_argument, check_output_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,6 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="seed of the noise")
     parser.add_argument("--overlay", action="store_true",
                         help="draw the exact apparent contours in red")
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,11 +49,7 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.noise) and 0.0 <= args.noise <= 255.0):
         raise EpioptError(f"--noise must be a grey-level standard deviation in [0, 255] "
                           f"(8-bit levels), got {args.noise:g}")
-    out = Path(args.out)
-    if out.suffix.lower() != ".png":
-        raise EpioptError(f"--out must name a .png file, got {args.out!r}")
-    if not out.parent.is_dir():
-        raise EpioptError(f"the output directory {str(out.parent)!r} does not exist")
+    out = check_output_file(args.out, "--out", (".png",), overwrite=args.overwrite)
     image = render(scene, pose, supersample=args.supersample, shading=args.shading,
                    blur_sigma=args.blur, noise_sigma=args.noise / 255.0, seed=args.seed,
                    dtype=np.uint8)
@@ -66,8 +63,16 @@ def run(args: argparse.Namespace) -> int:
         for view in views:
             pts = np.round(view.conic.sample(360) * 16).astype(np.int32)
             cv2.polylines(image, [pts], True, (0, 0, 255), 1, cv2.LINE_AA, shift=4)
-    if not cv2.imwrite(str(out), image):
-        raise EpioptError(f"could not write {str(out)!r}")
+    # encoded by OpenCV, written by Python: a failure is one epiopt error, never an
+    # OpenCV warning line
+    ok, png = cv2.imencode(".png", image)
+    try:
+        if not ok:
+            raise OSError("the image could not be encoded as PNG")
+        out.write_bytes(png.tobytes())
+    except OSError as exc:
+        raise EpioptError(f"--out: could not write {str(out)!r}: "
+                          f"{getattr(exc, 'strerror', None) or exc}") from None
     print(f"wrote {out} ({scene.camera.width}x{scene.camera.height}, {len(scene.objects)} "
           f"object(s))")
     for problem in problems:

@@ -2,8 +2,11 @@
 
 Prints a summary (or one JSON object with --json); --plot draws the trajectory with
 the camera's heading at the frames, --animate writes a GIF of the robot and both
-camera views. `epiopt simulate --list` names the shipped scenarios
-(epiopt/data/scenarios).
+camera views (an existing file is replaced only with --overwrite). `epiopt simulate
+--list` names the shipped scenarios (epiopt/data/scenarios).
+
+Exit status: 0 when the run converged, 1 when it did not (including a run whose every
+camera frame failed), 2 for bad input, 130 when interrupted.
 """
 
 from __future__ import annotations
@@ -11,10 +14,10 @@ from __future__ import annotations
 import json
 import math
 import sys
-from pathlib import Path
 
 from ..errors import ScenarioError
 from ..scenario import MEASUREMENTS, load_scenario, shipped_scenarios
+from .outputs import add_overwrite_argument, check_output_file, plot_suffixes
 
 
 def add_arguments(parser) -> None:
@@ -29,8 +32,11 @@ def add_arguments(parser) -> None:
                         help="print one JSON object (the result summary)")
     parser.add_argument("--trajectory", action="store_true",
                         help="with --json: include the sampled trajectory")
-    parser.add_argument("--plot", metavar="OUT.png", help="draw the trajectory")
+    parser.add_argument("--plot", metavar="OUT.png",
+                        help="draw the trajectory (the format from the file extension: "
+                        ".png, .pdf, .svg, ...)")
     parser.add_argument("--animate", metavar="OUT.gif", help="write an animated GIF")
+    add_overwrite_argument(parser)
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
 
 
@@ -63,6 +69,9 @@ def run(args) -> int:
         return 0
     if not args.scenario:
         raise ScenarioError("give --scenario FILE (or a shipped name; see --list)")
+    if args.trajectory and not args.json:
+        raise ScenarioError("--trajectory adds the sampled trajectory to the JSON output: "
+                            "it needs --json")
     from ..plotting.servo import animate_result, plot_trajectory
     from ..simulation import simulate
 
@@ -76,24 +85,45 @@ def run(args) -> int:
         overrides["measurement"] = args.measurement
     if overrides:
         scenario = scenario.replace(**overrides)
-    result = simulate(scenario, quiet=not args.progress)
+    plot = animation = None
     if args.plot:
+        plot = check_output_file(args.plot, "--plot", plot_suffixes(),
+                                 overwrite=args.overwrite)
+    if args.animate:
+        animation = check_output_file(args.animate, "--animate", (".gif",),
+                                      overwrite=args.overwrite)
+    result = simulate(scenario, quiet=not args.progress)
+    written = {}
+    if plot is not None:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         ax = plot_trajectory(result, scene=scenario.scene)
-        ax.figure.savefig(Path(args.plot), dpi=120)
+        ax.figure.savefig(plot, dpi=120)
         plt.close(ax.figure)
-    if args.animate:
+        written["plot"] = str(plot)
+    if animation is not None:
         import matplotlib
 
         matplotlib.use("Agg")
-        animate_result(result, Path(args.animate), scenario=scenario)
+        animate_result(result, animation, scenario=scenario)
+        written["animation"] = str(animation)
     if args.json:
-        json.dump(result.to_dict(trajectory=args.trajectory), sys.stdout)
+        json.dump({**result.to_dict(trajectory=args.trajectory), **written}, sys.stdout)
         sys.stdout.write("\n")
     else:
         print(_summary(result))
-    return 0
+        for key, path in written.items():
+            print(f"{key:13s} {path}")
+    return exit_code(result)
+
+
+def exit_code(result) -> int:
+    """The exit status of a run: 0 when it converged, 1 otherwise.
+
+    A run that did not converge (it ended at its duration, was stopped by a rule, or
+    every camera frame failed) is a run that did not succeed, whatever its summary says.
+    """
+    return 0 if result.converged else 1
