@@ -2,8 +2,12 @@
 
 Each subcommand lives in its own module ``epiopt/commands/<name>.py`` with two
 functions, ``add_arguments(parser)`` and ``run(args) -> int``; this module only
-collects them. Errors a user's input can cause (:class:`epiopt.EpioptError`) are
-printed as one line, ``epiopt: error: ...``, with exit status 2.
+collects them. Errors a user's input can cause (:class:`epiopt.EpioptError`, and the
+option errors of argparse) are printed as one line, ``epiopt: error: ...``, with exit
+status 2; the usage is printed only with ``--help``.
+
+Exit status: 0 success (a usable estimate, a converged run, every figure made), 1 a run
+or an estimate that did not succeed, 2 bad input, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -24,8 +28,21 @@ COMMANDS = [
 ]
 
 
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An argument parser whose option errors are one line, ``epiopt: error: ...``.
+
+    The line names the subcommand and points to its ``--help`` (argparse's default
+    prints the whole usage block first). Subparsers are made of the same class.
+    """
+
+    def error(self, message: str):
+        words = self.prog.split()
+        where = f"{' '.join(words[1:])}: " if len(words) > 1 else ""
+        self.exit(2, f"epiopt: error: {where}{message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog="epiopt",
         description="Epipole-based visual servoing for mobile robots from apparent "
         "contours (a reproduction and extension of the paper).",
@@ -47,7 +64,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, option errors: a status, not an exit
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 0

@@ -71,3 +71,27 @@ def test_the_readme_image_example_runs_as_written(tmp_path):
                              capture_output=True, text=True, timeout=120, cwd=tmp_path,
                              env={**__import__("os").environ, "MPLBACKEND": "Agg"})
         assert out.returncode == 0, (line, out.stderr[-500:])
+
+
+def test_option_errors_are_one_line_naming_the_subcommand():
+    """argparse's errors: one line `epiopt: error: ...`, no usage block (issue 12)."""
+    for args, what in ((("render", "--pose", "1", "0"), "--pose"),
+                       (("estimate", "--method", "nope"), "--method"),
+                       (("simulate", "--duration", "abc"), "--duration"),
+                       (("reproduce", "--jobs", "two"), "--jobs"),
+                       (("no-such-command",), "invalid choice")):
+        out = run_cli(*args)
+        assert out.returncode == 2, args
+        assert out.stderr.count("\n") == 1, (args, out.stderr)
+        assert out.stderr.startswith("epiopt: error:") and what in out.stderr, out.stderr
+        assert "usage:" not in out.stderr and out.stdout == ""
+    out = run_cli("render", "--help")
+    assert out.returncode == 0 and out.stdout.startswith("usage: epiopt render")
+
+
+def test_main_returns_the_status_of_option_errors_and_help(capsys):
+    from epiopt.cli import main
+
+    assert main(["render", "--pose", "1"]) == 2
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().err.startswith("epiopt: error: render: argument --pose")

@@ -69,3 +69,17 @@ def test_plot_suffixes_are_matplotlibs_formats(tmp_path):
     p = check_output_file(tmp_path / "x.svg", "--plot", s)
     Figure().savefig(p)  # matplotlib writes what the check accepted
     assert p.read_bytes().lstrip().startswith(b"<?xml")
+
+
+def test_output_folder_is_checked_without_being_made(tmp_path):
+    from epiopt.commands.outputs import check_output_folder
+
+    new = tmp_path / "a" / "b"
+    assert check_output_folder(new, "--out") == new and not (tmp_path / "a").exists()
+    assert check_output_folder(tmp_path, "--out") == tmp_path
+    blocker = tmp_path / "f"
+    blocker.write_text("x")
+    with pytest.raises(EpioptError, match="it is not a folder"):
+        check_output_folder(blocker, "--out")
+    with pytest.raises(EpioptError, match="is a file, not a folder"):
+        check_output_folder(blocker / "sub" / "deeper", "--out")

@@ -90,3 +90,26 @@ def test_bad_jobs_and_scheduler_options(fake, capsys, monkeypatch):
     assert fake.cli("fig11", "--scheduler", "tcp://127.0.0.1:8786") == 2
     assert "pip install 'epiopt[dask]'" in capsys.readouterr().err
     assert fake.runs() == []
+
+
+def test_negative_jobs_is_an_option_error(fake, capsys):
+    for jobs in ("-1", "-3", "1.5"):
+        assert fake.cli("fig11", "--jobs", jobs) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--jobs" in err and jobs in err, err
+    assert fake.cli("fig11", "--timeout", "-5") == 2
+    assert "--timeout" in capsys.readouterr().err
+    assert fake.runs() == []
+
+
+def test_options_are_checked_before_the_progress_bar(fake, tmp_path, capsys):
+    """Without --quiet: a refused --out is one line, no progress bar drawn before it."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    code = main(["reproduce", "--experiments", str(fake.dir), "--out", str(blocker / "sub"),
+                 "fig11"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write to the output folder" in err, err
+    assert "reproduce" not in err.split("error:")[0] and "%" not in err
+    assert fake.runs() == [] and blocker.read_text() == "not a folder"

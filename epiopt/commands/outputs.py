@@ -10,6 +10,10 @@ traceback after minutes of work and never replaces a user's file:
 - it is not an existing folder;
 - its folder exists and is writable;
 - an existing file is replaced only with ``--overwrite``.
+
+:func:`check_output_folder` does the same for an output folder (``epiopt reproduce
+--out``) without creating anything: the folder, or the nearest of its parents that
+exists, is a writable folder.
 """
 
 from __future__ import annotations
@@ -20,7 +24,8 @@ from pathlib import Path
 
 from ..errors import EpioptError
 
-__all__ = ["OVERWRITE_HELP", "add_overwrite_argument", "check_output_file", "plot_suffixes"]
+__all__ = ["OVERWRITE_HELP", "add_overwrite_argument", "check_output_file",
+           "check_output_folder", "plot_suffixes"]
 
 #: Help line of the ``--overwrite`` option of every command that writes files.
 OVERWRITE_HELP = "replace output files that already exist (default: refuse)"
@@ -87,4 +92,38 @@ def check_output_file(path: str | os.PathLike, option: str, suffixes: Iterable[s
                               "replace it, or another file name")
         if not os.access(p, os.W_OK):
             raise EpioptError(f"{option}: cannot replace {str(p)!r} (permission denied)")
+    return p
+
+
+def check_output_folder(path: str | os.PathLike, option: str) -> Path:
+    """An output folder, checked without creating it.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The folder given to the option; it may not exist yet.
+    option : str
+        The option's name in the messages (``"--out"``).
+
+    Returns
+    -------
+    Path
+        ``path``, unchanged.
+
+    Raises
+    ------
+    EpioptError
+        when ``path`` or one of its parents is a file, or when the folder (or the
+        nearest existing parent, where it would be made) cannot be written.
+    """
+    p = Path(path)
+    here = p
+    while not here.exists() and here != here.parent:
+        here = here.parent
+    if not here.is_dir():
+        what = "it is not a folder" if here == p else f"{str(here)!r} is a file, not a folder"
+        raise EpioptError(f"{option}: cannot write to the output folder {str(p)!r}: {what}")
+    if not os.access(here, os.W_OK | os.X_OK):
+        raise EpioptError(f"{option}: cannot write to the output folder {str(p)!r}: "
+                          f"permission denied on {str(here)!r}")
     return p

@@ -23,6 +23,31 @@ import threading
 
 from .. import reproduce as rp
 from ..errors import EpioptError
+from ..parallel import require_dask
+from .outputs import check_output_folder
+
+
+def _jobs(text: str) -> int:
+    """``--jobs``: a whole number, 0 for all cores."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"jobs must be a whole number, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"jobs must be at least 1, or 0 for all cores; "
+                                         f"got {n}")
+    return n
+
+
+def _seconds(text: str) -> float:
+    """``--timeout``: a positive finite number of seconds."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+    return v
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder (default: %(default)s)")
     parser.add_argument("--quick", action="store_true",
                         help="reduced sweeps for a fast check")
-    parser.add_argument("--jobs", "-j", type=int, default=0, metavar="N",
+    parser.add_argument("--jobs", "-j", type=_jobs, default=0, metavar="N",
                         help="N worker processes in all: up to N figure scripts at once, "
                         "the N cores shared among their sweeps (default 0: all cores; "
                         "1: one at a time)")
@@ -53,7 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="folder of the figure scripts (default: experiments/ of the "
                         "source checkout); the figures its scripts declare add to, and "
                         "win over, the checkout's")
-    parser.add_argument("--timeout", type=float, default=1800.0, metavar="SECONDS",
+    parser.add_argument("--timeout", type=_seconds, default=1800.0, metavar="SECONDS",
                         help="stop a figure script after this long and report it "
                         "(default: %(default)g)")
 
@@ -73,6 +98,10 @@ def run(args: argparse.Namespace) -> int:
     registry = rp.registry_for(folder)
     selected = rp.select(args.names, registry)  # unknown names fail before any work
     available = [fs for fs in selected if (folder / fs.script).is_file()]
+    # every option checked before the progress bar is drawn: a refusal is one line
+    if args.scheduler:
+        require_dask()
+    check_output_folder(args.out, "--out")
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(available), desc="reproduce", unit="fig", disable=args.quiet,
