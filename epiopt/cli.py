@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from . import __version__
@@ -33,7 +34,13 @@ class OneLineErrorParser(argparse.ArgumentParser):
 
     The line names the subcommand and points to its ``--help`` (argparse's default
     prints the whole usage block first). Subparsers are made of the same class.
+    Negative numbers in scientific notation (``--pose 0 -1e-3 180``) are values, as in
+    Python 3.13's argparse (before it, ``-1e-3`` was taken for an option).
     """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
 
     def error(self, message: str):
         words = self.prog.split()

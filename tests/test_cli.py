@@ -95,3 +95,11 @@ def test_main_returns_the_status_of_option_errors_and_help(capsys):
     assert main(["render", "--pose", "1"]) == 2
     assert main(["--version"]) == 0
     assert capsys.readouterr().err.startswith("epiopt: error: render: argument --pose")
+
+
+def test_negative_numbers_in_scientific_notation_are_values(tmp_path):
+    """`--pose 1 -1e-3 180`: -1e-3 is the Y coordinate, not an unknown option."""
+    png = tmp_path / "v.png"
+    out = run_cli("render", "--pose", "1", "-1e-3", "180", "--out", str(png))
+    assert out.returncode == 0, out.stderr
+    assert png.read_bytes()[:4] == b"\x89PNG"

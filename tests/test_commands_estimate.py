@@ -276,3 +276,11 @@ def test_plot_file_is_checked_before_the_estimate(tmp_path):
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["plot"] == str(existing)
     assert existing.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_pose_out_of_range_is_one_error_without_numpy_warnings():
+    out = run_cli("--actual", "1e300", "0", "180", "--desired", *DESIRED)
+    assert out.returncode == 2
+    assert out.stderr.count("\n") == 1, out.stderr
+    assert "--actual" in out.stderr and "pose out of range" in out.stderr
+    assert "Warning" not in out.stderr and "conic" not in out.stderr

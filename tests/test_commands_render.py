@@ -55,3 +55,11 @@ def test_a_write_that_fails_after_the_check_is_one_epiopt_line(tmp_path, monkeyp
     err = capfd.readouterr().err
     assert err.startswith("epiopt: error: --out: could not write"), err
     assert err.count("\n") == 1 and "WARN" not in err
+
+
+def test_a_pose_out_of_range_is_refused_before_rendering(tmp_path, capfd):
+    out = tmp_path / "x.png"
+    assert cli_main(["render", "--pose", "0", "-1e300", "180", "--out", str(out)]) == 2
+    err = capfd.readouterr().err
+    assert err.count("\n") == 1 and "--pose: pose out of range: Y" in err, err
+    assert not out.exists()

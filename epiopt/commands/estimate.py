@@ -45,6 +45,7 @@ from ..errors import ContourError, EpioptError, EstimationError
 from ..geometry import baseline_angle_error
 from ..jsonio import to_jsonable
 from .outputs import add_overwrite_argument, check_output_file, plot_suffixes
+from .poses import pose_option
 
 __all__ = [
     "EXACT_N_CTRL",
@@ -218,12 +219,10 @@ class EstimateInputs:
 
 
 def _pose(values, what: str):
-    from ..geometry import PlanarPose
-
     if values is None:
         raise EpioptError(f"estimating from a scene needs --{what} X Y ALPHA_DEG "
                           "(metres, metres, degrees), or give --images")
-    return PlanarPose.from_degrees(*values)
+    return pose_option(values, f"--{what}")
 
 
 def _read_image(path: str) -> np.ndarray:

@@ -15,10 +15,10 @@ import cv2
 import numpy as np
 
 from ..errors import EpioptError, SceneError
-from ..geometry import PlanarPose
 from ..rendering import render
 from ..scene import default_scene, load_scene
 from .outputs import add_overwrite_argument, check_output_file
+from .poses import pose_option
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scene = default_scene() if args.scene is None else load_scene(args.scene)
-    pose = PlanarPose.from_degrees(*args.pose)
+    pose = pose_option(args.pose, "--pose")
     if not (math.isfinite(args.noise) and 0.0 <= args.noise <= 255.0):
         raise EpioptError(f"--noise must be a grey-level standard deviation in [0, 255] "
                           f"(8-bit levels), got {args.noise:g}")
