@@ -284,3 +284,13 @@ def test_a_pose_out_of_range_is_one_error_without_numpy_warnings():
     assert out.stderr.count("\n") == 1, out.stderr
     assert "--actual" in out.stderr and "pose out of range" in out.stderr
     assert "Warning" not in out.stderr and "conic" not in out.stderr
+
+
+@pytest.mark.parametrize("actual, desired, expected", [
+    (ACTUAL, ("0", "0", "0"), "desired image: the image is uniform"),  # looks away
+    (("1000", "0", "180"), DESIRED, "actual image: no object found in the 320x240 image"),
+])
+def test_extraction_errors_name_the_view(actual, desired, expected):
+    out = run_cli("--actual", *actual, "--desired", *desired)
+    assert out.returncode == 2
+    assert out.stderr.count("\n") == 1 and expected in out.stderr, out.stderr

@@ -159,3 +159,17 @@ def test_overwrite_replaces_an_existing_plot(tmp_path):
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["plot"] == str(png)
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_an_unusable_desired_view_and_the_measurement_are_named(tmp_path):
+    sc = tmp_path / "nothing.toml"
+    sc.write_text(AWAY.replace('desired = [1.0, 0.0, 180.0]', 'desired = [1.0, 0.0, 0.0]')
+                  .replace("[servo]", "[servo]\ncheck_visibility = false")
+                  .replace('"contours"', '"image"'))
+    out = run_cli("--scenario", str(sc))
+    assert out.returncode == 2 and out.stderr.count("\n") == 1
+    assert "the desired view cannot be used: the image is uniform" in out.stderr
+    # a scenario without a scene: the measurement asked for is the one named
+    out = run_cli("--scenario", "fig11_rhat0_2", "--measurement", "image")
+    assert out.returncode == 2
+    assert "the image measurement needs a scene with objects" in out.stderr
