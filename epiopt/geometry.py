@@ -68,6 +68,7 @@ __all__ = [
     "baseline_angle_error",
     "baseline_in_camera",
     "camera_rotation",
+    "check_principal_point",
     "circular_pose",
     "epipole_direction_deg",
     "epipole_displacements",
@@ -104,6 +105,39 @@ def wrap_angle(angle):
     return np.where(wrapped <= -np.pi, np.pi, wrapped) if np.ndim(wrapped) else (
         math.pi if wrapped <= -math.pi else float(wrapped)
     )
+
+
+def check_principal_point(principal_point, image_size) -> tuple[float, float]:
+    """A principal point of an image, checked to lie in it.
+
+    A camera whose pixels mean something (a scene file's camera, photographs) has its
+    principal point ``(u0, v0)`` in ``[0, width] x [0, height]``. (The normalised camera
+    of the paper's simulations, ``u0 = v0 = 0``, is not checked: its image size has no
+    pixel meaning, and the :class:`Camera` record itself accepts any finite point.)
+
+    Parameters
+    ----------
+    principal_point : (float, float)
+        ``(u0, v0)``, pixels.
+    image_size : (int, int)
+        ``(width, height)``, pixels.
+
+    Returns
+    -------
+    (float, float)
+
+    Raises
+    ------
+    EpioptError
+        for a point that is not finite or lies outside the image.
+    """
+    u0 = _check_finite("u0", principal_point[0])
+    v0 = _check_finite("v0", principal_point[1])
+    w, h = image_size
+    if not (0.0 <= u0 <= w and 0.0 <= v0 <= h):
+        raise EpioptError(f"the principal point (u0, v0) = ({u0:g}, {v0:g}) px lies outside "
+                          f"the {w}x{h} image: u0 must be in [0, {w}] and v0 in [0, {h}]")
+    return u0, v0
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,7 @@ import numpy as np
 
 from . import tables
 from .errors import SceneError
-from .geometry import Camera, PlanarPose, projection_matrix
+from .geometry import Camera, PlanarPose, check_principal_point, projection_matrix
 
 __all__ = [
     "Conic",
@@ -730,7 +730,9 @@ def camera_from_table(table: tables.Table) -> Camera:
         scenario files both have one).
     """
     table.check_keys(_CAMERA_KEYS)
-    return table.build(Camera, **{k: table.read(k, tables.real()) for k in _CAMERA_KEYS})
+    camera = table.build(Camera, **{k: table.read(k, tables.real()) for k in _CAMERA_KEYS})
+    table.build(check_principal_point, camera.principal_point, (camera.width, camera.height))
+    return camera
 
 
 def _object(table: tables.Table) -> Sphere | Ellipsoid:

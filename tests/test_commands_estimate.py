@@ -294,3 +294,17 @@ def test_extraction_errors_name_the_view(actual, desired, expected):
     out = run_cli("--actual", *actual, "--desired", *desired)
     assert out.returncode == 2
     assert out.stderr.count("\n") == 1 and expected in out.stderr, out.stderr
+
+
+def test_a_principal_point_outside_the_images_is_refused(tmp_path):
+    import cv2
+
+    img = np.full((240, 320), 50, np.uint8)
+    cv2.circle(img, (150, 150), 20, 200, -1)
+    cv2.imwrite(str(tmp_path / "a.png"), img)
+    for pp in (("5000", "-3000"), ("160", "241"), ("-0.5", "120")):
+        out = run_cli("--images", str(tmp_path / "a.png"), str(tmp_path / "a.png"),
+                      "--principal-point", *pp)
+        assert out.returncode == 2, (pp, out.stdout[-300:])
+        assert out.stderr.count("\n") == 1 and "--principal-point" in out.stderr
+        assert "outside the 320x240 image" in out.stderr

@@ -63,3 +63,21 @@ def test_a_pose_out_of_range_is_refused_before_rendering(tmp_path, capfd):
     err = capfd.readouterr().err
     assert err.count("\n") == 1 and "--pose: pose out of range: Y" in err, err
     assert not out.exists()
+
+
+def test_a_scene_camera_with_its_principal_point_outside_the_image_is_refused(tmp_path,
+                                                                               capsys):
+    scene = tmp_path / "cam.toml"
+    text = ("[camera]\nfu = 400.0\nfv = 400.0\nu0 = {u0}\nv0 = {v0}\nwidth = 320\n"
+            "height = 240\n[[objects]]\nkind = \"sphere\"\ncenter = [0.0, 0.25, -0.35]\n"
+            "radius = 0.12\n")
+    out = tmp_path / "x.png"
+    scene.write_text(text.format(u0=5000.0, v0=-3000.0))
+    assert cli_main(["render", "--scene", str(scene), "--pose", "1", "0", "180", "--out",
+                     str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "cam.toml [camera]" in err and "(5000, -3000) px lies outside" in err
+    assert not out.exists()
+    scene.write_text(text.format(u0=320.0, v0=0.0))  # the image's corner: accepted
+    assert cli_main(["render", "--scene", str(scene), "--pose", "1", "0", "180", "--out",
+                     str(out)]) == 0

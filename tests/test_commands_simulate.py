@@ -173,3 +173,25 @@ def test_an_unusable_desired_view_and_the_measurement_are_named(tmp_path):
     out = run_cli("--scenario", "fig11_rhat0_2", "--measurement", "image")
     assert out.returncode == 2
     assert "the image measurement needs a scene with objects" in out.stderr
+
+
+def test_servo_values_are_refused_with_one_prefix(tmp_path, capsys):
+    from epiopt.cli import main
+
+    for change, expected in (
+            (("duration_s = 1.0", "duration_s = -5"),
+             "[servo] duration_s must be positive, got -5"),
+            (("radius = 1.0", "r_hat0 = -2.0"), "[servo] r_hat0 must be non-negative, got -2")):
+        sc = tmp_path / "bad.toml"
+        sc.write_text(AWAY.replace(*change))
+        assert main(["simulate", "--scenario", str(sc)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and expected in err, err
+        assert "ServoParams" not in err and err.count("[servo]") == 1
+
+
+def test_r_hat0_zero_is_a_shipped_grid_value():
+    """r_hat0 = 0 (Fig. 12, the basin map's grid) stays accepted."""
+    from epiopt.scenario import load_scenario
+
+    assert load_scenario("fig12_rhat0_0").params.control.r_hat0 == 0.0

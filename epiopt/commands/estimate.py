@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ContourError, EpioptError, EstimationError
-from ..geometry import baseline_angle_error
+from ..geometry import baseline_angle_error, check_principal_point
 from ..jsonio import to_jsonable
 from .outputs import add_overwrite_argument, check_output_file, plot_suffixes
 from .poses import pose_option
@@ -311,7 +311,11 @@ def prepare_inputs(args: argparse.Namespace) -> EstimateInputs:
             raise EpioptError("--images needs --principal-point U0 V0 (pixels)")
         img_a, img_d = _read_image(args.images[0]), _read_image(args.images[1])
         check_image_shapes((img_a.shape, img_d.shape))
-        pp = tuple(args.principal_point)
+        try:
+            pp = check_principal_point(args.principal_point,
+                                       (int(img_a.shape[1]), int(img_a.shape[0])))
+        except EpioptError as exc:
+            raise EpioptError(f"--principal-point: {exc}") from None
         try:
             pa, pd, more = match_images(img_a, img_d, extract_options=extract)
         except NoContourError as exc:
