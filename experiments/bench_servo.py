@@ -136,7 +136,8 @@ def plot(data: dict, out) -> None:
     ax_bar.set_xticks(x, [n.replace("exp_", "") for n in names])
     ax_bar.set_ylabel("median per-frame cost (ms)")
     ax_bar.set_title("Vision loop cost per frame, by stage (medians)")
-    ax_bar.legend(fontsize=7, ncol=2)
+    ax_bar.set_ylim(0, 1.6 * max(bottom.max(), data["target_median_ms"]))  # legend room
+    ax_bar.legend(fontsize=7, ncol=2, loc="upper left", markerscale=0.4)  # above them all
     for n in names:
         tot = finite(data["frame_costs_ms"][n]["total"])
         ax_hist.hist(tot, bins=np.linspace(0, max(60.0, np.nanpercentile(tot, 99)), 61),

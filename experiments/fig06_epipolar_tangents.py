@@ -186,6 +186,7 @@ def _frame(ax, cam, contours_, title):
     ax.set_ylim(h - 0.5, -0.5)  # v down
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=8)
+    ax.set(xlabel="u (px)", ylabel="v (px)")
     ax.grid(False)
 
 
@@ -232,7 +233,7 @@ def plot_fig06(data, cam, out):
     c = d["configuration"]
     fig.suptitle(f"Fig. 6: symmetric case (theta = {c['theta_deg']:.0f} deg, p = "
                  f"{c['p']:.2g}); wrong guess w = {WRONG_SYMMETRIC:g} x exact (upper), "
-                 "exact (lower); grey: true tangents")
+                 "exact (lower); grey: true tangents", fontsize=9)
     save_figure(fig, out, "fig06")
 
 

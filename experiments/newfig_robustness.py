@@ -175,8 +175,9 @@ def plot(data: dict, out) -> None:
         for i, e in enumerate(pp):
             for j, s in enumerate(noise):
                 c = cs[(s, e)]
-                ax.text(j, i, f"{c['success_rate']:.0%}\n{c['runs']} runs", ha="center",
-                        va="center", fontsize=7)
+                n = c["runs"]
+                ax.text(j, i, f"{c['success_rate']:.0%}\n{n} run{'' if n == 1 else 's'}",
+                        ha="center", va="center", fontsize=7)
         ax.set_xticks(range(len(noise)), [f"{s:g}" for s in noise])
         ax.set_yticks(range(len(pp)), [f"{e:g}" for e in pp])
         ax.set_xlabel("pixel noise sigma (grey levels, contrast 0.6)")

@@ -224,7 +224,9 @@ def _draw_view(ax, fig_data, col, img):
     ax.set_ylim(h - 0.5, -0.5)
     k = fig_data["i" if col == 0 else "j"]
     ax.set_title(f"view {k + 1} ({'actual' if col == 0 else 'desired'})")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.06), fontsize=6, frameon=False)
+    ax.set_xlabel("u (px)", fontsize=7, labelpad=1)
+    ax.set_ylabel("v (px)" if col == 0 else "", fontsize=7, labelpad=1)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=6, frameon=False)
     ax.grid(False)
 
 

@@ -92,3 +92,26 @@ def test_plot_has_both_views_and_is_saved_as_png(tmp_path):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(EstimationError, match="cannot write the plot"):
         save_estimate_plot(ov, tmp_path / "no-such-folder" / "estimate.png", dpi=40)
+
+
+def test_legend_names_the_tangents_and_the_horizon_and_notes_sit_on_a_light_box():
+    from matplotlib.colors import to_rgb
+    from matplotlib.figure import Figure
+
+    from epiopt.plotting.estimate import plot_estimate
+
+    ov, _ = overlay_of_the_truth()
+    ov.actual.notes.append("contour 0: the epipole lies inside the contour")
+    fig = plot_estimate(ov, fig=Figure())
+    for ax in fig.axes:
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert "horizon v = v0" in labels
+        assert "epipolar tangents, tangency points" in labels
+    note = next(t for t in fig.axes[0].texts if "inside the contour" in t.get_text())
+    box = note.get_bbox_patch()
+    assert box is not None and min(to_rgb(box.get_facecolor())) > 0.9  # light box
+    assert max(to_rgb(note.get_color())) < 0.6  # dark text: contrast on the box
+    # the labels of the epipoles outside the image (arrows at the border) too
+    far = [t for ax in fig.axes for t in ax.texts if " at u = " in t.get_text()
+           or " at infinity" in t.get_text()]
+    assert far and all(min(to_rgb(t.get_bbox_patch().get_facecolor())) > 0.9 for t in far)

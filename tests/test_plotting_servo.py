@@ -129,3 +129,27 @@ def test_runs_figure_draws_each_run_and_its_distance_to_the_goal():
         np.testing.assert_allclose(np.hypot(circle[:, 0], circle[:, 1]), 1.5)
     finally:
         plt.close(fig)
+
+
+def test_plot_trajectory_shows_the_time_and_names_the_heading_arrows():
+    scenario = load_scenario("exp_general_motion")
+    res = simulate(scenario, measurement="ideal", duration_s=3.0)
+    ax = plot_trajectory(res, scene=scenario.scene, arrows=5)
+    try:
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        where = "frames" if res.loop == "sampled" else "samples"
+        assert f"camera heading (at the {where})" in labels
+        assert f"end (t = {res.times[-1]:.4g} s)" in labels
+        bars = [a for a in ax.figure.axes if a is not ax]
+        assert len(bars) == 1 and bars[0].get_ylabel().startswith("t (s)")
+        lo, hi = bars[0].get_ylim()
+        assert lo == pytest.approx(res.times[0]) and hi == pytest.approx(res.times[-1])
+        # the arrows' colours change with time: the first and the last differ
+        arrows = [a for a in ax.texts if getattr(a, "arrow_patch", None) is not None]
+        cols = [a.arrow_patch.get_edgecolor() for a in arrows[:5]]
+        assert len(cols) == 5 and not np.allclose(cols[0], cols[-1])
+    finally:
+        plt.close(ax.figure)
+    ax = plot_trajectory(res, arrows=0)  # no arrows (the animation): no colour bar
+    assert len(ax.figure.axes) == 1
+    plt.close(ax.figure)

@@ -59,6 +59,12 @@ CONTOUR_SAMPLES = 256
 #: Size of the figure, inches.
 FIGSIZE = (10.0, 4.2)
 
+#: Colour and text box of a view's notes (problems met while computing): dark red on
+#: an almost opaque white box, readable on the dark background of a camera image.
+NOTE_COLOR = "#8B0000"
+NOTE_BOX = {"boxstyle": "round,pad=0.3", "facecolor": "white", "edgecolor": NOTE_COLOR,
+            "alpha": 0.9}
+
 
 @dataclass
 class ViewOverlay:
@@ -300,7 +306,8 @@ def _border_arrow(ax, v: ViewOverlay, e, rho, color, label, below: bool):
     ax.annotate("", xy=(x_tip, y_arrow), xytext=(x_tail, y_arrow),
                 arrowprops={"arrowstyle": "->", "color": color, "lw": 1.5})
     ax.text(x_tail, y + (dy if below else -dy), f"{label} {where}", color=color,
-            ha="right" if right else "left", va="top" if below else "bottom", fontsize=7)
+            ha="right" if right else "left", va="top" if below else "bottom", fontsize=7,
+            bbox={**NOTE_BOX, "edgecolor": color}, zorder=6)  # readable on a dark image
 
 
 def _draw_view(ax, v: ViewOverlay, letter: str) -> None:
@@ -316,7 +323,8 @@ def _draw_view(ax, v: ViewOverlay, letter: str) -> None:
         ax.imshow(img, cmap="gray", vmin=0.0, vmax=top, extent=(-0.5, w - 0.5, h - 0.5, -0.5),
                   interpolation="nearest", zorder=0)
     ax.add_patch(Rectangle((-0.5, -0.5), w, h, fill=False, ec="0.4", lw=0.8, zorder=1))
-    ax.axhline(v.principal_point[1], color="0.6", lw=0.6, ls=":", zorder=1)
+    ax.axhline(v.principal_point[1], color="0.6", lw=0.6, ls=":", zorder=1,
+               label="horizon v = v0")
     colors = mpl.rcParams["axes.prop_cycle"].by_key().get("color", ["C0", "C1", "C2"])
     for k, c in enumerate(v.contours):
         col = colors[k % len(colors)]
@@ -331,6 +339,9 @@ def _draw_view(ax, v: ViewOverlay, letter: str) -> None:
         ok = np.all(np.isfinite(p), axis=1)
         if np.any(ok):
             ax.plot(p[ok, 0], p[ok, 1], "o", ms=4, mfc="white", mec=col, zorder=4)
+    if np.any(np.isfinite(v.lines)):  # one legend entry for every tangent and its points
+        ax.plot([], [], color="0.35", lw=0.9, ls="--", marker="o", ms=4, mfc="white",
+                mec="0.35", label="epipolar tangents, tangency points")
     sub = "a" if v.view == "a" else "d"
     name = f"e_{sub}"
     if math.isfinite(v.rho):
@@ -354,9 +365,9 @@ def _draw_view(ax, v: ViewOverlay, letter: str) -> None:
     ax.set_xlabel("u (px)")
     ax.set_ylabel("v (px)")
     ax.set_title(f"({letter}) {v.name} view: {_describe_epipole(name, v.epipole, v.rho)}")
-    if v.notes:
+    if v.notes:  # dark text on a light box: readable over a dark image
         ax.text(0.01, 0.01, "\n".join(v.notes), transform=ax.transAxes, fontsize=6,
-                color="#D00000", va="bottom")
+                color=NOTE_COLOR, va="bottom", zorder=6, bbox=NOTE_BOX)
     ax.legend(loc="upper right", fontsize=6, framealpha=0.8)
 
 

@@ -2,8 +2,8 @@ r"""Drawings of a closed-loop run (:class:`epiopt.records.ServoResult`).
 
 :func:`plot_trajectory`
     The run seen from above: the path coloured by phase, the camera heading at the
-    frames, start, goal and end, the scene's objects as outlines
-    (:meth:`epiopt.scene.Sphere.footprint`).
+    frames coloured by time (with a colour bar), start, goal and end (with its time),
+    the scene's objects as outlines (:meth:`epiopt.scene.Sphere.footprint`).
 :func:`animate_result`
     An animated GIF: the robot from above beside both camera views (the exact apparent
     contours, the horizon and the epipole, an arrow when it is outside the image).
@@ -32,6 +32,9 @@ from .lines import draw_footprint
 
 __all__ = ["animate_result", "draw_circle", "draw_distances", "draw_headings", "draw_pose",
            "plot_trajectory", "runs_figure"]
+
+#: Colour map of the time along a run (the heading arrows and their colour bar).
+TIME_CMAP = "viridis"
 
 _PHASE_COLOURS = {"idle": "0.6", "translation": "#0072B2", "circular": "#D55E00",
                   "circular_unknown": "#009E73"}
@@ -127,7 +130,7 @@ def draw_distances(ax, ax_err, runs: list[dict], styles, radius: float,
 
 def plot_trajectory(result: ServoResult, ax=None, *, scene=None, arrows: int = 30,
                     title: str | None = None):
-    """Draw a run seen from above: the path by phase, the camera heading at the frames.
+    """Draw a run seen from above: the path by phase, the heading at the frames by time.
 
     Parameters
     ----------
@@ -169,9 +172,8 @@ def plot_trajectory(result: ServoResult, ax=None, *, scene=None, arrows: int = 3
     idx = sorted(set(idx))
     if len(idx) > arrows:
         idx = [idx[int(k)] for k in np.linspace(0, len(idx) - 1, arrows)]
-    for i in idx:
-        i = min(i, len(P) - 1)
-        _arrow(ax, P[i, 0], P[i, 1], P[i, 2], L, color="0.35", lw=0.8)
+    if idx:  # the heading arrows coloured by time, with their colour bar
+        _time_arrows(ax, result, [min(i, len(P) - 1) for i in idx], L)
     for obj in scene.objects if scene is not None else ():
         draw_footprint(ax, obj.footprint(), obj.name or type(obj).__name__.lower(),
                        color="0.85", ec="0.5")
@@ -180,7 +182,8 @@ def plot_trajectory(result: ServoResult, ax=None, *, scene=None, arrows: int = 3
     d = result.desired
     ax.plot(d[0], d[1], "o", color="#CC79A7", ms=6, label="goal")
     _arrow(ax, d[0], d[1], d[2], 2 * L, color="#CC79A7", lw=1.4)
-    ax.plot(P[-1, 0], P[-1, 1], "x", color="k", ms=6, label="end")
+    ax.plot(P[-1, 0], P[-1, 1], "x", color="k", ms=6,
+            label=f"end (t = {result.times[-1]:.4g} s)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("X (m)")
     ax.set_ylabel("Y (m)")
@@ -190,6 +193,25 @@ def plot_trajectory(result: ServoResult, ax=None, *, scene=None, arrows: int = 3
     ax.set_title(title or f"{result.name or 'run'} ({result.measurement}, {status})",
                  fontsize=10)
     return ax
+
+
+def _time_arrows(ax, result: ServoResult, idx: list[int], length: float) -> None:
+    """Heading arrows at the samples ``idx``, coloured by time, a legend entry and a
+    colour bar of the time (s)."""
+    import matplotlib as mpl
+
+    t = np.asarray(result.times, dtype=float)
+    norm = mpl.colors.Normalize(t[0], max(t[-1], t[0] + 1e-9))
+    cmap = mpl.colormaps[TIME_CMAP]
+    P = result.poses
+    for i in idx:
+        _arrow(ax, P[i, 0], P[i, 1], P[i, 2], length, color=cmap(norm(t[i])), lw=0.8)
+    where = "frames" if result.loop == "sampled" and result.frames else "samples"
+    ax.plot([], [], ls="none", marker=r"$\rightarrow$", ms=9, color=cmap(0.5),
+            label=f"camera heading (at the {where})")
+    bar = ax.figure.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax,
+                             shrink=0.8, pad=0.02)
+    bar.set_label("t (s) of the heading arrows")
 
 
 def _draw_view(ax, camera: Camera, scene, pose: PlanarPose, rho: float, title: str):
