@@ -382,8 +382,9 @@ class ControlParams:
     lambda_i: float = tables.param(
         0.0, doc="integral gain of the angular law (Section 6.1.1), pixel rad/s^2",
         check=tables.real(nonneg=True, hint=_GAIN_HINT))
-    r_hat0: float = tables.param(1.0, doc="initial radius estimate of Eq. (19), m",
-                                 check=tables.real(nonneg=True, hint=" (a radius, metres)"))
+    r_hat0: float = tables.param(  # files: >= 0; a record may start at the spurious rest
+        1.0, doc="initial radius estimate of Eq. (19), m", check=tables.real(),
+        read=tables.real(nonneg=True, hint=" (a radius, metres)"))
     law: str = tables.param("sign", doc=f"sign variant of the laws, one of {LAWS}",
                             check=tables.choice(LAWS))
     sign_eps: float | None = tables.param(
