@@ -11,10 +11,19 @@ A selected script runs as its own process::
     python SCRIPT --out OUT/<key>.partial [--quick] --jobs N [--scheduler ADDR] --quiet
 
 with its output (stdout and stderr) in ``log.txt`` of that folder. When it exits 0
-the folder is moved into place as ``OUT/<key>`` with a cache record
-``.epiopt-cache.json``; when it fails or is interrupted the ``.partial`` folder is
-left for inspection (it never looks cached) and replaced by the next run. Nothing
-outside ``OUT/<key>`` and ``OUT/<key>.partial`` is ever written or removed.
+its files are moved into ``OUT/<key>`` (:func:`epiopt.outputs.install`: only files
+epiopt made are replaced or removed, listed in the folder's manifest
+``.epiopt-manifest.json``; a user's files there are left untouched; a file whose bytes
+did not change is not rewritten) with a cache record ``.epiopt-cache.json``; when it
+fails or is interrupted the ``.partial`` folder is left for inspection (it never looks
+cached) and replaced by the next run. Nothing outside ``OUT/<key>`` and
+``OUT/<key>.partial`` is ever written or removed, and one run at a time writes into
+``OUT`` (:class:`epiopt.outputs.FolderLock`; a second one stops with "folder in use").
+
+Wall-clock targets of the benchmarks are only reported, not checked, unless
+``check_timing=True`` (``epiopt reproduce --check-timing``): the scripts share the
+machine. The choice reaches each script through ``EPIOPT_CHECK_TIMING`` (see
+``experiments/_common.py``).
 
 Cache
 -----
@@ -23,8 +32,8 @@ holds the same key and every output file it lists still exists with the same
 SHA-256. The key is the SHA-256 of: the script file, ``experiments/_common.py``,
 every file of the installed ``epiopt`` package (sources and data), the files of the
 data folders a script reads (:attr:`FigureScript.data`), the options that change
-results (``quick``), and the versions of Python, NumPy, SciPy, CasADi, OpenCV and
-Matplotlib. ``--jobs`` and ``--scheduler`` do not change results and are
+results (``quick``; ``check_timing`` when set), and the versions of Python, NumPy,
+SciPy, CasADi, OpenCV and Matplotlib. ``--jobs`` and ``--scheduler`` do not change results and are
 not part of the key. ``force=True`` recomputes.
 """
 
@@ -48,6 +57,7 @@ from pathlib import Path
 
 from . import registry as _registry
 from .errors import EpioptError
+from .outputs import MANIFEST_FILE, FolderLock, install
 from .parallel import check_jobs, require_dask
 from .registry import (
     DECLARATION,
@@ -91,6 +101,9 @@ PARTIAL_MARKER = ".epiopt-partial"
 LOG_FILE = "log.txt"
 #: Bump when the meaning of the cache key changes.
 CACHE_FORMAT = 1
+#: The environment variable that tells a figure script whether to check its wall-clock
+#: targets ("1") or only report them ("0"); read by ``experiments/_common.py``.
+CHECK_TIMING_ENV = "EPIOPT_CHECK_TIMING"
 
 
 def __getattr__(name: str):
@@ -171,7 +184,7 @@ def _data_inputs(fs: FigureScript | None, experiments_dir: Path) -> dict:
 
 def cache_key(
     script: Path, experiments_dir: Path, *, quick: bool, package_digest: str | None = None,
-    figure: FigureScript | None = None,
+    figure: FigureScript | None = None, check_timing: bool = False,
 ) -> tuple[str, dict]:
     """The cache key of one figure script and the inputs it was made from.
 
@@ -193,6 +206,8 @@ def cache_key(
         "options": {"quick": bool(quick)},
         "versions": library_versions(),
     }
+    if check_timing:  # only when set: the keys of runs without it stay as they were
+        inputs["options"]["check_timing"] = True
     data = _data_inputs(figure, experiments_dir)
     if data:
         inputs["data_sha256"] = data
@@ -226,7 +241,7 @@ def _is_cached(folder: Path, key: str) -> bool:
 def _output_hashes(folder: Path) -> dict[str, str]:
     out = {}
     for path in sorted(folder.rglob("*")):
-        if path.is_file() and path.name not in (CACHE_FILE, PARTIAL_MARKER):
+        if path.is_file() and path.name not in (CACHE_FILE, PARTIAL_MARKER, MANIFEST_FILE):
             out[path.relative_to(folder).as_posix()] = _sha256_file(path)
     return out
 
@@ -260,6 +275,8 @@ class FigureRun:
         Where its output is: ``OUT/<key>``, or ``OUT/<key>.partial`` after a failure.
     returncode : int or None
         The script's exit status (None if it did not run).
+    foreign : tuple of str
+        Files of ``OUT/<key>`` that epiopt did not make (left untouched).
     """
 
     key: str
@@ -270,6 +287,7 @@ class FigureRun:
     message: str = ""
     out_dir: str = ""
     returncode: int | None = None
+    foreign: tuple[str, ...] = ()
 
     @property
     def failed(self) -> bool:
@@ -374,22 +392,24 @@ def _prepare_partial(partial: Path) -> None:
     )
 
 
-def _promote(partial: Path, final: Path, record: dict) -> None:
-    """Move a finished ``partial`` folder into place as ``final`` with its cache record."""
+def _promote(partial: Path, final: Path, record: dict) -> tuple[str, ...]:
+    """Move a finished ``partial`` folder's files into ``final`` with its cache record.
+
+    Returns the files of ``final`` that epiopt did not make (left untouched).
+    """
     (partial / PARTIAL_MARKER).unlink(missing_ok=True)
-    record["outputs"] = _output_hashes(partial)
-    tmp = partial / (CACHE_FILE + ".tmp")
+    outputs = _output_hashes(partial)
+    record["outputs"] = outputs
+    # A cache record of an epiopt from before manifests says which files it made.
+    old = _read_cache_record(final) if final.is_dir() and not final.is_symlink() else None
+    previous = (old or {}).get("outputs")
+    done = install(partial, final, outputs, ours=(CACHE_FILE,),
+                   previous=previous if isinstance(previous, dict) else (),
+                   invalidate=lambda: (final / CACHE_FILE).unlink(missing_ok=True))
+    tmp = final / f"{CACHE_FILE}.tmp-{os.getpid()}"
     tmp.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, partial / CACHE_FILE)
-    if final.is_symlink() or (final.exists() and not final.is_dir()):
-        raise EpioptError(f"{final} exists and is not a folder; move it away")
-    old = None
-    if final.exists():
-        old = final.with_name(f"{final.name}.old-{os.getpid()}-{threading.get_ident()}")
-        os.replace(final, old)
-    os.replace(partial, final)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    os.replace(tmp, final / CACHE_FILE)
+    return done.foreign
 
 
 def _last_line(path: Path, limit: int = 300) -> str:
@@ -425,7 +445,7 @@ class _Runner:
     """Runs figure scripts (threads waiting on subprocesses) and tracks them for Ctrl-C."""
 
     def __init__(self, *, experiments_dir, out, quick, force, flags, env, timeout,
-                 package_digest):
+                 package_digest, check_timing=False):
         self.experiments_dir = experiments_dir
         self.out = out
         self.quick = quick
@@ -434,6 +454,7 @@ class _Runner:
         self.env = env
         self.timeout = timeout
         self.package_digest = package_digest
+        self.check_timing = check_timing
         self.cancel = threading.Event()
         self._procs: set[subprocess.Popen] = set()
         self._lock = threading.Lock()
@@ -470,7 +491,7 @@ class _Runner:
             return
         key, inputs = cache_key(
             script, self.experiments_dir, quick=self.quick,
-            package_digest=self.package_digest, figure=fs,
+            package_digest=self.package_digest, figure=fs, check_timing=self.check_timing,
         )
         if not self.force and _is_cached(final, key):
             result.status = "cached"
@@ -480,7 +501,8 @@ class _Runner:
         cmd = [sys.executable, str(script), "--out", str(partial), *self.flags]
         started = time.perf_counter()
         with open(partial / LOG_FILE, "wb") as log:
-            log.write(("$ " + " ".join(cmd) + "\n").encode())
+            log.write((f"$ {CHECK_TIMING_ENV}={self.env.get(CHECK_TIMING_ENV, '')} "
+                       + " ".join(cmd) + "\n").encode())
             log.flush()
             proc = subprocess.Popen(
                 cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
@@ -521,13 +543,14 @@ class _Runner:
             "command": cmd[1:],
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         }
-        _promote(partial, final, record)
+        result.foreign = _promote(partial, final, record)
         result.status = "ok"
         result.out_dir = str(final)
 
 
-def _child_env(concurrent: int) -> dict[str, str]:
+def _child_env(concurrent: int, check_timing: bool = False) -> dict[str, str]:
     env = dict(os.environ)
+    env[CHECK_TIMING_ENV] = "1" if check_timing else "0"
     env.setdefault("MPLBACKEND", "Agg")
     env["PYTHONUNBUFFERED"] = "1"
     if concurrent > 1:
@@ -550,6 +573,7 @@ def reproduce(
     timeout: float | None = None,
     registry: Sequence[FigureScript] | None = None,
     callback: Callable[[FigureRun], None] | None = None,
+    check_timing: bool = False,
 ) -> ReproduceReport:
     """Regenerate figures by running their scripts, skipping unchanged ones.
 
@@ -579,6 +603,10 @@ def reproduce(
         tests pass a smaller one).
     callback : callable, optional
         Called with each :class:`FigureRun` as it finishes (for a progress bar).
+    check_timing : bool
+        Let the benchmarks fail on a missed wall-clock target (by default they only
+        report it: scripts that share the cores miss them). Part of the cache key when
+        set.
 
     Returns
     -------
@@ -589,7 +617,8 @@ def reproduce(
     ------
     EpioptError
         for an unknown name, a missing experiments folder, an output folder that
-        cannot be written, bad ``jobs``, or a scheduler without Dask installed.
+        cannot be written, bad ``jobs``, or a scheduler without Dask installed;
+        :class:`~epiopt.outputs.FolderInUseError` when another run writes into ``out``.
     ReproduceInterrupted
         (a KeyboardInterrupt) on Ctrl-C, after stopping every running script;
         finished figures stay cached, so a rerun resumes.
@@ -605,7 +634,15 @@ def reproduce(
     if scheduler:
         require_dask()
     out_dir = _check_writable(Path(out))
+    with FolderLock(out_dir):
+        return _run_all(selected, out_dir, experiments_dir, n_jobs, t_start, quick=quick,
+                        scheduler=scheduler, force=force, timeout=timeout,
+                        callback=callback, check_timing=check_timing)
 
+
+def _run_all(selected, out_dir, experiments_dir, n_jobs, t_start, *, quick, scheduler,
+             force, timeout, callback, check_timing) -> ReproduceReport:
+    """The body of :func:`reproduce`, run while the output folder's lock is held."""
     # Parallelism: N scripts at once, and the N cores shared among them (a script run
     # alone gets --jobs N for its own sweeps; several at once get N // running each).
     available = [fs for fs in selected if (experiments_dir / fs.script).is_file()]
@@ -629,8 +666,8 @@ def reproduce(
     order = sorted(selected, key=lambda fs: -previous_duration(fs))
     runner = _Runner(
         experiments_dir=experiments_dir, out=out_dir, quick=quick, force=force,
-        flags=flags, env=_child_env(concurrent), timeout=timeout,
-        package_digest=_package_digest(),
+        flags=flags, env=_child_env(concurrent, check_timing), timeout=timeout,
+        package_digest=_package_digest(), check_timing=check_timing,
     )
     report = ReproduceReport(out=str(out_dir))
     done: dict[str, FigureRun] = {}

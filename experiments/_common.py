@@ -9,6 +9,11 @@ DIR``, ``--quick``, ``--jobs N``, ``--scheduler ADDRESS``, ``--quiet``), calls
 ``plot`` and ``checks``. Exit status: 0 when every check held, 1 when a self-check failed
 (last line ``self-check failed: ...``), 2 for any other error.
 
+Wall-clock targets (:func:`check_timing`) are checked when a script runs as its own
+command, and only reported (exit 0) under ``epiopt reproduce``, where figure scripts
+share the machine; ``--check-timing`` / ``--no-check-timing`` choose explicitly, and
+``epiopt reproduce --check-timing`` passes the choice on (:data:`CHECK_TIMING_ENV`).
+
 Scripts import this module as ``from _common import ...``: Python puts a script's own
 folder first on ``sys.path``, so no path manipulation is needed.
 """
@@ -39,9 +44,12 @@ from epiopt.jsonio import to_jsonable  # noqa: E402
 from epiopt.parallel import get_executor, parallel_map  # noqa: E402
 
 __all__ = [
+    "CHECK_TIMING_ENV",
+    "FIXED_METADATA",
     "STYLE",
     "SelfCheckError",
     "check",
+    "check_timing",
     "check_converged",
     "converged_runs",
     "executor_from",
@@ -82,6 +90,23 @@ STYLE = {
 }
 
 
+#: Environment variable by which ``epiopt reproduce`` tells a script whether to check its
+#: wall-clock targets ("1") or only report them ("0"); unset: check (the script runs as
+#: its own command). ``--check-timing`` / ``--no-check-timing`` override it.
+CHECK_TIMING_ENV = "EPIOPT_CHECK_TIMING"
+
+#: Whether :func:`check_timing` fails (set by :func:`run` from ``--check-timing``), and
+#: the wall-clock targets missed while it only reports.
+_timing: dict[str, Any] = {"enforce": True, "missed": []}
+
+
+#: ``savefig`` metadata of :func:`save_figure`, by file suffix: nothing that changes from
+#: one run to the next (dates) or names the tool (so a library upgrade alone does not
+#: change a picture's bytes).
+FIXED_METADATA = {".png": {"Software": None},
+                  ".pdf": {"CreationDate": None, "Creator": None, "Producer": None}}
+
+
 class SelfCheckError(AssertionError):
     """A figure's key claim does not hold (the script exits 1 with the message)."""
 
@@ -90,6 +115,26 @@ def check(condition: Any, message: str) -> None:
     """Raise :class:`SelfCheckError` with ``message`` unless ``condition`` is true."""
     if not bool(condition):
         raise SelfCheckError(message)
+
+
+def check_timing(condition: Any, message: str) -> None:
+    """A wall-clock target: :func:`check` when timing is checked, else only reported.
+
+    Timing is checked when the script runs as its own command or with
+    ``--check-timing``; under ``epiopt reproduce`` (scripts sharing the cores) a missed
+    target is printed by :func:`run` and the script still exits 0. Call it after the
+    scientific checks of ``checks``: when it fails it stops them.
+    """
+    if bool(condition):
+        return
+    if _timing["enforce"]:
+        raise SelfCheckError(f"{message} (a wall-clock target; --no-check-timing "
+                             "reports it without failing)")
+    _timing["missed"].append(message)
+
+
+def _check_timing_default() -> bool:
+    return os.environ.get(CHECK_TIMING_ENV, "1").strip() not in ("0", "false", "no", "")
 
 
 def make_parser(description: str | None = None, stem: str | None = None):
@@ -109,6 +154,11 @@ def make_parser(description: str | None = None, stem: str | None = None):
                         help="Dask scheduler address for sweeps (pip install 'epiopt[dask]')")
     parser.add_argument("--quiet", "-q", action="store_true",
                         help="no progress bars")
+    parser.add_argument("--check-timing", action=argparse.BooleanOptionalAction,
+                        default=_check_timing_default(),
+                        help="fail on a missed wall-clock target (default: yes when run as "
+                        "its own command; epiopt reproduce only reports them unless given "
+                        "--check-timing)")
     return parser
 
 
@@ -153,9 +203,9 @@ def save_figure(fig, out: Path, stem: str, *, pdf: bool = True) -> list[Path]:
     if pdf:
         paths.append(out / f"{stem}.pdf")
     for path in paths:
-        # No creation date in the PDF: unchanged numbers give an unchanged file.
-        meta = {"CreationDate": None} if path.suffix == ".pdf" else None
-        fig.savefig(path, metadata=meta)
+        # No creation date in the PDF, no Software key in the PNG: unchanged numbers
+        # give byte-identical files (epiopt reproduce then leaves them as they are).
+        fig.savefig(path, metadata=FIXED_METADATA[path.suffix])
     plt.close(fig)
     return paths
 
@@ -208,6 +258,7 @@ def run(
         options(parser)
     args = parser.parse_args(argv)
     matplotlib.rcParams.update(STYLE)
+    _timing.update(enforce=bool(args.check_timing), missed=[])
     t0 = time.perf_counter()
     try:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -237,6 +288,9 @@ def run(
         traceback.print_exc()
         print(f"{stem}: error: unexpected failure (traceback above)", file=sys.stderr)
         sys.exit(2)
+    for message in _timing["missed"]:
+        print(f"{stem}: wall-clock target missed (reported, not checked: "
+              f"--check-timing checks it): {message}")
     files = sorted(p.name for p in args.out.iterdir() if p.is_file()
                    and not p.name.startswith("."))
     print(f"{stem}: self-checks passed; wrote {', '.join(files)} to {args.out} "

@@ -13,7 +13,9 @@ around the timed runs, and the final errors of the P and PI runs go to ``data.js
 
 Self-checks: every frame of the P runs measured and timed; full mode (``--quick`` runs
 20 s of each and checks only that): both P runs converged within 1 cm and 0.5 deg, and
-the median per-frame cost of the whole loop is at most 20 ms.
+the median per-frame cost of the whole loop is at most 20 ms (a wall-clock target:
+checked when the script runs as its own command or with ``--check-timing``, only reported
+under ``epiopt reproduce``).
 
     python experiments/bench_servo.py [--out figures/bench_servo] [--quick] [--jobs 2]
 """
@@ -25,7 +27,7 @@ import platform
 import time
 
 import numpy as np
-from _common import check, executor_from, finite, plt, print_table, run, save_figure
+from _common import check, check_timing, executor_from, finite, plt, print_table, run, save_figure
 
 from epiopt.parallel import parallel_map
 from epiopt.stability import pi_gain
@@ -169,10 +171,10 @@ def checks(data: dict) -> None:
               f"{r['orientation_error_deg']:.3g} deg, not within {tol['position_m']} m and "
               f"{tol['heading_deg']} deg ({r['reason']})")
     med = data["costs"]["all"]["total"]["median"]
-    check(med <= data["target_median_ms"],
-          f"median per-frame cost of the vision loop {med:.1f} ms > "
-          f"{data['target_median_ms']} ms (1, 5, 15 min load averages before the timed "
-          f"runs {data['machine']['load_average_before']})")
+    check_timing(med <= data["target_median_ms"],
+                 f"median per-frame cost of the vision loop {med:.1f} ms > "
+                 f"{data['target_median_ms']} ms (1, 5, 15 min load averages before the "
+                 f"timed runs {data['machine']['load_average_before']})")
 
 
 if __name__ == "__main__":

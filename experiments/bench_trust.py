@@ -13,14 +13,16 @@ half-normal law.
 
 Self-check (full run): the key claim, no confident wrong answer (error > 5 deg with
 success) in the sets near, small and three, both variants (:data:`epiopt.trust.CLAIM_SETS`);
-with ``--check-timing`` also the warm (<= 5 ms) and cold (<= 50 ms) solve medians. Every
+with ``--check-timing`` (the default when the script runs as its own command; ``epiopt
+reproduce`` only reports them unless given ``--check-timing``) also the warm (<= 5 ms)
+and cold (<= 50 ms) solve medians. Every
 target of :data:`epiopt.trust.TARGETS` is computed and reported with met / missed in
 summary.md and data.json (``evaluation``); a missed target does not fail the run.
 ``--quick`` (two configurations per set, 6 frames of the path) checks only that the
 script runs and that its numbers are finite.
 
 Run: ``python experiments/bench_trust.py [--out figures/bench_trust] [--jobs 2]
-[--check-timing] [--quick]`` (writes data.json: settings, per-configuration records by
+[--no-check-timing] [--quick]`` (writes data.json: settings, per-configuration records by
 set, summaries, timing, targets and their evaluation; summary.md: the tables and the
 claim; bench_trust.png / .pdf).
 """
@@ -176,10 +178,5 @@ def checks(data: dict) -> None:
     check(not missed, f"{len(missed)} target(s) missed: " + "; ".join(missed))
 
 
-def _options(parser) -> None:
-    parser.add_argument("--check-timing", action="store_true",
-                        help="also check the warm and cold solve-time targets")
-
-
 if __name__ == "__main__":
-    run(compute, plot, checks, __doc__, options=_options)
+    run(compute, plot, checks, __doc__)

@@ -53,6 +53,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="folder of the figure scripts (default: experiments/ of the "
                         "source checkout); the figures its scripts declare add to, and "
                         "win over, the checkout's")
+    parser.add_argument("--check-timing", action="store_true",
+                        help="fail a benchmark whose wall-clock target is missed (by "
+                        "default they are measured and reported only: scripts running "
+                        "together share the cores)")
     parser.add_argument("--timeout", type=float, default=1800.0, metavar="SECONDS",
                         help="stop a figure script after this long and report it "
                         "(default: %(default)g)")
@@ -92,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
                 args.names, args.out, quick=args.quick, jobs=args.jobs,
                 scheduler=args.scheduler, force=args.force,
                 experiments=folder, timeout=args.timeout, registry=registry,
-                callback=on_done,
+                callback=on_done, check_timing=args.check_timing,
             )
     except rp.ReproduceInterrupted as exc:
         bar.close()
@@ -127,6 +131,11 @@ def _print_report(report: rp.ReproduceReport, *, quiet: bool) -> None:
     if not quiet:
         print(report.table())
         print(f"output: {report.out}")
+    for r in report.runs:
+        if r.foreign:
+            shown = ", ".join(r.foreign[:5]) + (", ..." if len(r.foreign) > 5 else "")
+            print(f"epiopt: note: {r.key}: left {len(r.foreign)} file(s) epiopt did not "
+                  f"make untouched in {r.out_dir}: {shown}", file=sys.stderr)
     if report.missing:
         names = ", ".join(f"{r.key} ({r.script})" for r in report.missing)
         print(f"epiopt: warning: skipped {len(report.missing)} figure scripts that are not "
