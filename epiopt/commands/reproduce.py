@@ -11,17 +11,22 @@ Examples:
   epiopt reproduce                  # everything, into figures/
   epiopt reproduce fig11 fig12 --out /tmp/figs
   epiopt reproduce --quick --jobs 2
+  epiopt reproduce --verify fig11 fig12   # regenerate and compare with figures/
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import signal
 import sys
+import tempfile
 import threading
+from pathlib import Path
 
 from .. import reproduce as rp
+from .. import verify
 from ..errors import EpioptError
 
 
@@ -34,8 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--list", action="store_true",
                         help="list the figures, one per line, and exit")
-    parser.add_argument("--out", default="figures", metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="output folder (default: figures; with --verify a temporary "
+                        "folder)")
     parser.add_argument("--quick", action="store_true",
                         help="reduced sweeps for a fast check")
     parser.add_argument("--jobs", "-j", type=int, default=0, metavar="N",
@@ -57,6 +63,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="fail a benchmark whose wall-clock target is missed (by "
                         "default they are measured and reported only: scripts running "
                         "together share the cores)")
+    parser.add_argument("--verify", action="store_true",
+                        help="regenerate, then compare every number of each data.json with "
+                        "the committed one (--against); print what moved; exit 1 if "
+                        "anything moved beyond --rtol (wall-clock numbers are skipped)")
+    parser.add_argument("--against", metavar="DIR", default=None,
+                        help="with --verify: the folder of the committed figures (default: "
+                        "figures/ next to the experiments folder)")
+    parser.add_argument("--rtol", type=float, default=verify.RTOL, metavar="R",
+                        help="with --verify: relative tolerance of a number (default: "
+                        f"%(default)g; absolute {verify.ATOL:g})")
     parser.add_argument("--timeout", type=float, default=1800.0, metavar="SECONDS",
                         help="stop a figure script after this long and report it "
                         "(default: %(default)g)")
@@ -76,6 +92,53 @@ def run(args: argparse.Namespace) -> int:
     folder = rp.find_experiments_dir(args.experiments)
     registry = rp.registry_for(folder)
     selected = rp.select(args.names, registry)  # unknown names fail before any work
+    against = _against(args, folder) if args.verify else None
+    with contextlib.ExitStack() as stack:
+        out = args.out
+        if out is None:
+            out = (stack.enter_context(tempfile.TemporaryDirectory(prefix="epiopt-verify-"))
+                   if args.verify else "figures")
+        report = _run(args, out, folder, registry, selected)
+        if not args.verify:
+            return report.exit_code
+        keys = [r.key for r in report.runs if r.status in ("ok", "cached")]
+        result = verify.compare_figures(report.out, against, keys, rtol=args.rtol)
+        return max(report.exit_code, _print_verification(result, against, args.rtol))
+
+
+def _against(args: argparse.Namespace, folder: Path) -> Path:
+    """The folder of the committed figures for --verify (checked before any work)."""
+    if not (args.rtol >= 0 and math.isfinite(args.rtol)):
+        raise EpioptError(f"--rtol must be a finite number >= 0, got {args.rtol:g}")
+    against = Path(args.against) if args.against else folder.parent / "figures"
+    if not against.is_dir():
+        why = "is not a folder" if against.exists() else "does not exist"
+        raise EpioptError(f"--against: the folder of the committed figures {against} {why}")
+    if args.out is not None and Path(args.out).resolve() == against.resolve():
+        raise EpioptError(f"--verify regenerates into --out and compares with --against: "
+                          f"both are {against}; leave --out out (a temporary folder)")
+    return against
+
+
+def _print_verification(result, against: Path, rtol: float) -> int:
+    """Print what moved (a table) and a verdict line; 1 if anything moved, else 0."""
+    moved = {k: m for k, m in result.items() if m}
+    compared = [k for k, m in result.items() if m is not None]
+    if moved or any(m is None for m in result.values()):
+        print(verify.moved_table({k: m for k, m in result.items() if m or m is None}))
+    n = sum(len(m) for m in moved.values())
+    if moved:
+        print(f"epiopt: verify: {n} value(s) of {len(moved)} of {len(compared)} figure(s) "
+              f"moved beyond rtol {rtol:g} from {against}: {', '.join(moved)}",
+              file=sys.stderr)
+        return 1
+    print(f"verify: every number of {len(compared)} figure(s) agrees with {against} "
+          f"(rtol {rtol:g}; wall-clock numbers not compared)")
+    return 0
+
+
+def _run(args, out, folder, registry, selected) -> rp.ReproduceReport:
+    """Run the selected figures with a progress bar; print the table; the report."""
     available = [fs for fs in selected if (folder / fs.script).is_file()]
     from tqdm.auto import tqdm
 
@@ -93,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with _sigterm_as_interrupt():
             report = rp.reproduce(
-                args.names, args.out, quick=args.quick, jobs=args.jobs,
+                args.names, out, quick=args.quick, jobs=args.jobs,
                 scheduler=args.scheduler, force=args.force,
                 experiments=folder, timeout=args.timeout, registry=registry,
                 callback=on_done, check_timing=args.check_timing,
@@ -107,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     _print_report(report, quiet=args.quiet)
-    return report.exit_code
+    return report
 
 
 @contextlib.contextmanager
