@@ -247,7 +247,7 @@ def _files(folder: Path) -> set[str]:
 
 def install(
     source: str | os.PathLike, target: str | os.PathLike, outputs: Iterable[str], *,
-    ours: Iterable[str] = (), previous: Iterable[str] = (),
+    ours: Iterable[str] = (), previous: Iterable[str] = (), keep: Iterable[str] = (),
     invalidate: Callable[[], None] | None = None,
 ) -> Installed:
     """Move a run's ``outputs`` from ``source`` into the figure folder ``target``.
@@ -267,6 +267,9 @@ def install(
     previous : iterable of str
         More files to count as made by epiopt (the outputs a cache record of an older
         epiopt lists, from before manifests).
+    keep : iterable of str
+        Outputs whose present version in ``target`` stays even though the bytes differ
+        (the caller found them equivalent: numbers that differ only in wall times).
     invalidate : callable, optional
         Called once nothing can stop the installation any more, before the first file
         changes (the caller removes its cache record there).
@@ -300,9 +303,10 @@ def install(
     if invalidate is not None:
         invalidate()
     written, unchanged = [], []
+    keep = set(keep) & old
     for rel in outputs:
         src, dst = source / rel, target / rel
-        if same_bytes(src, dst):
+        if (rel in keep and dst.is_file()) or same_bytes(src, dst):
             unchanged.append(rel)
             continue
         dst.parent.mkdir(parents=True, exist_ok=True)

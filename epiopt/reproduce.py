@@ -14,7 +14,8 @@ with its output (stdout and stderr) in ``log.txt`` of that folder. When it exits
 its files are moved into ``OUT/<key>`` (:func:`epiopt.outputs.install`: only files
 epiopt made are replaced or removed, listed in the folder's manifest
 ``.epiopt-manifest.json``; a user's files there are left untouched; a file whose bytes
-did not change is not rewritten) with a cache record ``.epiopt-cache.json``; when it
+did not change is not rewritten, nor a ``data.json`` that differs only in wall-clock
+numbers when every other output is unchanged) with a cache record ``.epiopt-cache.json``; when it
 fails or is interrupted the ``.partial`` folder is left for inspection (it never looks
 cached) and replaced by the next run. Nothing outside ``OUT/<key>`` and
 ``OUT/<key>.partial`` is ever written or removed, and one run at a time writes into
@@ -57,7 +58,7 @@ from pathlib import Path
 
 from . import registry as _registry
 from .errors import EpioptError
-from .outputs import MANIFEST_FILE, FolderLock, install
+from .outputs import MANIFEST_FILE, FolderLock, install, same_bytes
 from .parallel import check_jobs, require_dask
 from .registry import (
     DECLARATION,
@@ -71,6 +72,7 @@ from .registry import (
     registry_for,
     select,
 )
+from .verify import compare_data
 
 __all__ = [
     "CACHE_FILE",
@@ -392,20 +394,41 @@ def _prepare_partial(partial: Path) -> None:
     )
 
 
+def _equivalent_data(partial: Path, final: Path, outputs: Iterable[str]) -> bool:
+    """Whether a new run of a figure changed nothing but wall-clock numbers.
+
+    True when its ``data.json`` differs from the one in ``final`` only in the keys of
+    :data:`epiopt.verify.TIMING_KEYS` (every other value exactly equal) and every other
+    output but the log has the same bytes: the old ``data.json`` is then kept.
+    """
+    old, new = final / "data.json", partial / "data.json"
+    if not (old.is_file() and new.is_file()) or same_bytes(old, new):
+        return False
+    if any(not same_bytes(partial / rel, final / rel) for rel in outputs
+           if rel not in ("data.json", LOG_FILE)):
+        return False
+    try:
+        a, b = (json.loads(p.read_text(encoding="utf-8")) for p in (old, new))
+    except (OSError, ValueError):
+        return False
+    return not compare_data(a, b, rtol=0.0, atol=0.0)
+
+
 def _promote(partial: Path, final: Path, record: dict) -> tuple[str, ...]:
     """Move a finished ``partial`` folder's files into ``final`` with its cache record.
 
     Returns the files of ``final`` that epiopt did not make (left untouched).
     """
     (partial / PARTIAL_MARKER).unlink(missing_ok=True)
-    outputs = _output_hashes(partial)
-    record["outputs"] = outputs
+    outputs = sorted(_output_hashes(partial))
     # A cache record of an epiopt from before manifests says which files it made.
     old = _read_cache_record(final) if final.is_dir() and not final.is_symlink() else None
     previous = (old or {}).get("outputs")
-    done = install(partial, final, outputs, ours=(CACHE_FILE,),
+    keep = ("data.json",) if _equivalent_data(partial, final, outputs) else ()
+    done = install(partial, final, outputs, ours=(CACHE_FILE,), keep=keep,
                    previous=previous if isinstance(previous, dict) else (),
                    invalidate=lambda: (final / CACHE_FILE).unlink(missing_ok=True))
+    record["outputs"] = {rel: _sha256_file(final / rel) for rel in outputs}
     tmp = final / f"{CACHE_FILE}.tmp-{os.getpid()}"
     tmp.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     os.replace(tmp, final / CACHE_FILE)

@@ -106,3 +106,56 @@ def test_two_concurrent_runs_into_one_folder(fake, tmp_path):
     assert not (fake.out / "fig11").exists() and fake.runs() == ["fig13_gain_sweep.py"]
     log = (fake.out / "fig13.partial" / rp.LOG_FILE).read_text()
     assert "fig11" not in log
+
+
+TIMED = '''\
+import argparse, json, pathlib, sys, time
+p = argparse.ArgumentParser()
+for flag in ("--out", "--jobs", "--scheduler"):
+    p.add_argument(flag)
+p.add_argument("--quick", action="store_true")
+p.add_argument("--quiet", action="store_true")
+a = p.parse_args()
+out = pathlib.Path(a.out)
+result = float(pathlib.Path(__file__).with_name("result.txt").read_text())
+(out / "data.json").write_text(json.dumps({"x": result, "wall_time_s": time.time()}))
+(out / "figure.png").write_text(str(result))
+'''
+
+
+def test_a_data_json_that_moved_only_in_wall_times_is_not_rewritten(tmp_path):
+    exp = tmp_path / "exp"
+    exp.mkdir()
+    (exp / "fig11_unknown_radius.py").write_text(TIMED)
+    (exp / "result.txt").write_text("1.5")
+    folder = tmp_path / "out" / "fig11"
+
+    def run() -> str:
+        report = rp.reproduce(["fig11"], tmp_path / "out", experiments=exp, force=True)
+        assert report.exit_code == 0, report.runs[0].message
+        return (folder / "data.json").read_text()
+
+    first = run()
+    past = time.time() - 1000
+    os.utime(folder / "data.json", (past, past))
+    assert run() == first and (folder / "data.json").stat().st_mtime == past
+    report = rp.reproduce(["fig11"], tmp_path / "out", experiments=exp)
+    assert report.runs[0].status == "cached", "the record describes the kept file"
+    (exp / "result.txt").write_text("2.5")  # a real change: every file is new
+    assert json.loads(run())["x"] == 2.5 and (folder / "figure.png").read_text() == "2.5"
+
+
+def test_saved_figures_carry_no_date_nor_tool_version(tmp_path):
+    from factories import import_script
+
+    import_script("fig11_unknown_radius")
+    common = sys.modules["_common"]
+    for folder in ("a", "b"):
+        fig, ax = common.plt.subplots()
+        ax.plot([0, 1], [1, 0])
+        common.save_figure(fig, tmp_path / folder, "f")
+    for name in ("f.png", "f.pdf"):
+        data = (tmp_path / "a" / name).read_bytes()
+        assert data == (tmp_path / "b" / name).read_bytes(), name
+        for key in (b"Software", b"CreationDate", b"Producer", b"matplotlib version"):
+            assert key not in data, (name, key)
