@@ -1,7 +1,8 @@
 """The figure registry of ``epiopt reproduce``: which scripts draw which figures.
 
 The figure scripts live in the ``experiments/`` folder of a source checkout (next
-to the installed package, or any folder given as ``experiments``); nothing in
+to the imported package; for a package installed into site-packages, the clone at or
+above the current folder; or any folder given as ``experiments``); nothing in
 ``epiopt`` imports them. Each script declares its own registry entry, a
 module-level literal right after its imports::
 
@@ -282,27 +283,50 @@ def select(
     return [fs for fs in registry if fs.key in chosen]
 
 
+def _is_checkout(folder: Path) -> bool:
+    """Whether ``folder`` is a source checkout of epiopt (its figure scripts inside)."""
+    try:
+        project = (folder / "pyproject.toml").read_text(encoding="utf-8")
+    except OSError:
+        return False
+    return (folder / "experiments" / "_common.py").is_file() and 'name = "epiopt"' in project
+
+
 def default_experiments_dir() -> Path:
-    """``experiments/`` of the source checkout that holds the installed package."""
+    """``experiments/`` of the source checkout that holds the figure scripts.
+
+    The checkout that holds the imported package (an editable install or a source
+    tree); else, for a package installed into site-packages (which ships no figure
+    scripts), the checkout at or above the current folder (a clone the user works
+    in). When neither exists, the folder next to the package (which does not exist).
+    """
     import epiopt
 
-    return Path(epiopt.__file__).resolve().parents[1] / "experiments"
+    beside = Path(epiopt.__file__).resolve().parents[1] / "experiments"
+    if beside.is_dir():
+        return beside
+    here = Path.cwd().resolve()
+    for folder in (here, *here.parents):
+        if _is_checkout(folder):
+            return folder / "experiments"
+    return beside
 
 
 def find_experiments_dir(path: str | os.PathLike | None = None) -> Path:
-    """The folder of the figure scripts: ``path``, or the checkout's ``experiments/``.
+    """The folder of the figure scripts: ``path``, or :func:`default_experiments_dir`.
 
     Raises
     ------
     EpioptError
-        when the folder does not exist (for example with a non-editable install,
-        which ships no figure scripts).
+        when the folder does not exist (for example with a non-editable install
+        used outside a clone of the repository: the wheel ships no figure scripts).
     """
     folder = Path(path) if path is not None else default_experiments_dir()
     if not folder.is_dir():
         how = "" if path is not None else (
-            " (the figure scripts are in the source checkout, next to the epiopt "
-            "package; pass --experiments DIR to point at them)"
+            " (the figure scripts are not installed with the package: run epiopt from a "
+            "clone of the repository, where its experiments/ folder is found from the "
+            "current folder, or pass --experiments DIR)"
         )
         raise EpioptError(f"experiments folder not found: {folder}{how}")
     return folder.resolve()

@@ -123,3 +123,41 @@ def test_experiments_dir_is_found_next_to_the_package():
     assert rg.find_experiments_dir() == EXPERIMENTS.resolve()
     with pytest.raises(EpioptError, match="experiments folder not found"):
         rg.find_experiments_dir(REPO / "no-such-folder")
+
+
+def _installed_elsewhere(tmp_path, monkeypatch):
+    """epiopt as a non-editable install sees it: the package in site-packages, no
+    experiments/ beside it."""
+    import epiopt
+
+    site = tmp_path / "site-packages" / "epiopt"
+    site.mkdir(parents=True)
+    monkeypatch.setattr(epiopt, "__file__", str(site / "__init__.py"))
+
+
+def test_a_non_editable_install_finds_the_scripts_of_the_clone_it_runs_in(
+        tmp_path, monkeypatch, capsys):
+    from epiopt.cli import main
+
+    _installed_elsewhere(tmp_path, monkeypatch)
+    monkeypatch.chdir(REPO / "tests")  # anywhere inside a clone
+    assert rg.find_experiments_dir() == EXPERIMENTS.resolve()
+    assert main(["reproduce", "--list"]) == 0
+    cap = capsys.readouterr()
+    lines = [ln for ln in cap.out.splitlines() if ln != "new figures:"]
+    assert len(lines) == len(rg.figure_names()) and "fig11_unknown_radius.py" in cap.out
+    assert "(not yet available)" not in cap.out and cap.err == ""
+
+
+def test_a_non_editable_install_outside_a_clone_says_where_the_scripts_are(
+        tmp_path, monkeypatch, capsys):
+    from epiopt.cli import main
+
+    _installed_elsewhere(tmp_path, monkeypatch)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(EpioptError, match="not installed with the package: run epiopt from "
+                                          "a clone"):
+        rg.find_experiments_dir()
+    assert main(["reproduce", "fig11", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pass --experiments DIR" in err
