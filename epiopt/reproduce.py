@@ -44,6 +44,7 @@ import concurrent.futures as cf
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -80,6 +81,7 @@ __all__ = [
     "REGISTRY",  # noqa: F822 (module __getattr__: read at each use)
     "FigureRun",
     "FigureScript",
+    "Plan",
     "ReproduceInterrupted",
     "ReproduceReport",
     "cache_key",
@@ -464,11 +466,37 @@ def _kill_group(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
             continue
 
 
+#: A progress-bar update of tqdm: ``desc:  40%|####      | 4/10 [...]``.
+_BAR = re.compile(r"^\s*(?:(?P<desc>.*?):\s*)?\d+%\|.*?\|\s*(?P<n>\d+)/(?P<total>\d+)\b")
+
+
+def _pump(stream, log, key: str, progress: Callable[[str, str, int, int], None]) -> None:
+    """Copy a script's stderr into its log, turning its progress bars into callbacks.
+
+    A piece that looks like a tqdm bar becomes ``progress(key, desc, n, total)``; every
+    line ended by a newline goes to the log (bar updates ended by ``\\r`` do not).
+    """
+    pending = b""
+    for chunk in iter(lambda: stream.read1(65536), b""):
+        pending += chunk
+        *pieces, pending = re.split(rb"(\r|\n)", pending)
+        for text, end in zip(pieces[::2], pieces[1::2]):
+            if end == b"\n":  # a bar left on screen ends with a newline: logged too
+                log.write(text + b"\n")
+            match = _BAR.match(text.decode("utf-8", "replace"))
+            if match:
+                progress(key, match["desc"] or "", int(match["n"]), int(match["total"]))
+        log.flush()
+    if pending:
+        log.write(pending + b"\n")
+        log.flush()
+
+
 class _Runner:
     """Runs figure scripts (threads waiting on subprocesses) and tracks them for Ctrl-C."""
 
     def __init__(self, *, experiments_dir, out, quick, force, flags, env, timeout,
-                 package_digest, check_timing=False):
+                 package_digest, check_timing=False, progress=None):
         self.experiments_dir = experiments_dir
         self.out = out
         self.quick = quick
@@ -478,6 +506,7 @@ class _Runner:
         self.timeout = timeout
         self.package_digest = package_digest
         self.check_timing = check_timing
+        self.progress = progress
         self.cancel = threading.Event()
         self._procs: set[subprocess.Popen] = set()
         self._lock = threading.Lock()
@@ -523,14 +552,22 @@ class _Runner:
         result.out_dir = str(partial)
         cmd = [sys.executable, str(script), "--out", str(partial), *self.flags]
         started = time.perf_counter()
-        with open(partial / LOG_FILE, "wb") as log:
+        with open(partial / LOG_FILE, "ab") as log:
             log.write((f"$ {CHECK_TIMING_ENV}={self.env.get(CHECK_TIMING_ENV, '')} "
                        + " ".join(cmd) + "\n").encode())
             log.flush()
+            # With a progress callback, the script's stderr (its progress bars) is read
+            # here: bar updates go to the callback, everything else to the log.
             proc = subprocess.Popen(
-                cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                cmd, stdout=log, stdin=subprocess.DEVNULL,
+                stderr=subprocess.PIPE if self.progress else subprocess.STDOUT,
                 cwd=str(self.experiments_dir), env=self.env, start_new_session=True,
             )
+            pump = None
+            if self.progress is not None:
+                pump = threading.Thread(target=_pump, daemon=True,
+                                        args=(proc.stderr, log, fs.key, self.progress))
+                pump.start()
             with self._lock:
                 self._procs.add(proc)
             try:
@@ -547,6 +584,9 @@ class _Runner:
             finally:
                 with self._lock:
                     self._procs.discard(proc)
+                if pump is not None:
+                    pump.join(timeout=10)
+                    proc.stderr.close()
         result.returncode = rc
         if rc != 0:
             if self.cancel.is_set():
@@ -597,6 +637,8 @@ def reproduce(
     registry: Sequence[FigureScript] | None = None,
     callback: Callable[[FigureRun], None] | None = None,
     check_timing: bool = False,
+    progress: Callable[[str, str, int, int], None] | None = None,
+    plan: Callable[[Plan], None] | None = None,
 ) -> ReproduceReport:
     """Regenerate figures by running their scripts, skipping unchanged ones.
 
@@ -630,6 +672,12 @@ def reproduce(
         Let the benchmarks fail on a missed wall-clock target (by default they only
         report it: scripts that share the cores miss them). Part of the cache key when
         set.
+    progress : callable, optional
+        ``progress(key, desc, n, total)`` for each progress-bar update of a running
+        script (its sweeps); without it the scripts run with ``--quiet``.
+    plan : callable, optional
+        Called once with the :class:`Plan` (what will run, what is cached, the time
+        estimate) after the options are checked and before any script starts.
 
     Returns
     -------
@@ -660,11 +708,12 @@ def reproduce(
     with FolderLock(out_dir):
         return _run_all(selected, out_dir, experiments_dir, n_jobs, t_start, quick=quick,
                         scheduler=scheduler, force=force, timeout=timeout,
-                        callback=callback, check_timing=check_timing)
+                        callback=callback, check_timing=check_timing, progress=progress,
+                        plan=plan)
 
 
 def _run_all(selected, out_dir, experiments_dir, n_jobs, t_start, *, quick, scheduler,
-             force, timeout, callback, check_timing) -> ReproduceReport:
+             force, timeout, callback, check_timing, progress, plan) -> ReproduceReport:
     """The body of :func:`reproduce`, run while the output folder's lock is held."""
     # Parallelism: N scripts at once, and the N cores shared among them (a script run
     # alone gets --jobs N for its own sweeps; several at once get N // running each).
@@ -676,8 +725,8 @@ def _run_all(selected, out_dir, experiments_dir, n_jobs, t_start, *, quick, sche
     flags += ["--jobs", str(max(1, n_jobs // concurrent))]
     if scheduler:
         flags += ["--scheduler", str(scheduler)]
-    # The scripts' output goes to their log.txt: no progress bars in there.
-    flags.append("--quiet")
+    if progress is None:  # their output goes to log.txt: no progress bars in there
+        flags.append("--quiet")
 
     # Longest first (by the duration recorded last time), so that parallel runs end
     # together; scripts never run before go first, in registry order.
@@ -687,10 +736,14 @@ def _run_all(selected, out_dir, experiments_dir, n_jobs, t_start, *, quick, sche
         return float(value) if isinstance(value, (int, float)) else float("inf")
 
     order = sorted(selected, key=lambda fs: -previous_duration(fs))
+    digest = _package_digest()
+    if plan is not None:
+        plan(_plan(available, out_dir, experiments_dir, concurrent, digest, quick=quick,
+                   force=force, check_timing=check_timing))
     runner = _Runner(
         experiments_dir=experiments_dir, out=out_dir, quick=quick, force=force,
         flags=flags, env=_child_env(concurrent, check_timing), timeout=timeout,
-        package_digest=_package_digest(), check_timing=check_timing,
+        package_digest=digest, check_timing=check_timing, progress=progress,
     )
     report = ReproduceReport(out=str(out_dir))
     done: dict[str, FigureRun] = {}
@@ -717,6 +770,51 @@ def _run_all(selected, out_dir, experiments_dir, n_jobs, t_start, *, quick, sche
         pool.shutdown(wait=True)
     _finish(report, selected, done, t_start)
     return report
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a reproduce run will do, known before it starts.
+
+    Attributes
+    ----------
+    to_run : tuple of str
+        Keys of the figures that will be computed.
+    cached : tuple of str
+        Keys of the figures that are unchanged (skipped).
+    estimate_s : float or None
+        Expected wall time of the run, seconds, from the durations recorded by the last
+        run of each figure to compute (in this output folder, same ``quick``), with
+        ``concurrent`` scripts at once; None when no figure to compute has one.
+    unknown : tuple of str
+        Figures to compute without a recorded duration (not in ``estimate_s``).
+    """
+
+    to_run: tuple[str, ...]
+    cached: tuple[str, ...]
+    estimate_s: float | None
+    unknown: tuple[str, ...]
+
+
+def _plan(available, out_dir, experiments_dir, concurrent, digest, *, quick, force,
+          check_timing) -> Plan:
+    to_run, cached, durations, unknown = [], [], [], []
+    for fs in available:
+        key, _ = cache_key(experiments_dir / fs.script, experiments_dir, quick=quick,
+                           package_digest=digest, figure=fs, check_timing=check_timing)
+        if not force and _is_cached(out_dir / fs.key, key):
+            cached.append(fs.key)
+            continue
+        to_run.append(fs.key)
+        record = _read_cache_record(out_dir / fs.key) or {}
+        options = (record.get("inputs") or {}).get("options") or {}
+        value = record.get("duration_s")
+        if isinstance(value, (int, float)) and options.get("quick") == bool(quick):
+            durations.append(float(value))
+        else:
+            unknown.append(fs.key)
+    estimate = (max(max(durations), sum(durations) / concurrent) if durations else None)
+    return Plan(tuple(to_run), tuple(cached), estimate, tuple(unknown))
 
 
 def _finish(report, selected, done, t_start) -> None:

@@ -137,38 +137,101 @@ def _print_verification(result, against: Path, rtol: float) -> int:
     return 0
 
 
-def _run(args, out, folder, registry, selected) -> rp.ReproduceReport:
-    """Run the selected figures with a progress bar; print the table; the report."""
-    available = [fs for fs in selected if (folder / fs.script).is_file()]
-    from tqdm.auto import tqdm
+def _duration(seconds: float) -> str:
+    """``"about 5 min 30 s"`` style."""
+    seconds = round(seconds)
+    m, sec = divmod(seconds, 60)
+    h, m = divmod(m, 60)
+    if h:
+        return f"{h} h {m} min"
+    return f"{m} min {sec} s" if m else f"{sec} s"
 
-    bar = tqdm(total=len(available), desc="reproduce", unit="fig", disable=args.quiet,
-               file=sys.stderr)
 
-    def on_done(r: rp.FigureRun) -> None:
-        if r.status == "missing":
+def estimate_line(plan: rp.Plan) -> str:
+    """The up-front line of a run: what runs, what is cached, the time estimate."""
+    head = f"epiopt: {len(plan.to_run)} figure script(s) to run, {len(plan.cached)} cached"
+    if not plan.to_run:
+        return head
+    if plan.estimate_s is None:
+        return f"{head}; estimated time: unknown (no recorded duration in this folder)"
+    rest = (f"; {len(plan.unknown)} never timed here ({', '.join(plan.unknown)}) not "
+            "counted" if plan.unknown else "")
+    return (f"{head}; estimated time: about {_duration(plan.estimate_s)} (the last "
+            f"recorded durations{rest})")
+
+
+class _Bars:
+    """The progress display: one bar for the figures, one per running script's sweep."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.main = None
+        self.sweeps: dict[str, object] = {}
+        self.lock = threading.Lock()
+
+    def plan(self, plan: rp.Plan) -> None:
+        from tqdm.auto import tqdm
+
+        if self.quiet:
             return
-        bar.update(1)
-        bar.set_postfix_str(f"{r.key}: {r.status}")
-        if r.failed and not args.quiet:
-            bar.write(f"epiopt: {r.key} {r.status}: {r.message}", file=sys.stderr)
+        print(estimate_line(plan), file=sys.stderr)
+        self.main = tqdm(total=len(plan.to_run) + len(plan.cached), desc="reproduce",
+                         unit="fig", file=sys.stderr)
 
+    def sweep(self, key: str, desc: str, n: int, total: int) -> None:
+        from tqdm.auto import tqdm
+
+        with self.lock:
+            bar = self.sweeps.get(key)
+            if bar is None:
+                bar = self.sweeps[key] = tqdm(total=total, file=sys.stderr, leave=False,
+                                              unit="run")
+            bar.total = total
+            bar.n = n
+            label = f"  {key}: {desc}" if desc and desc != key else f"  {key}"
+            bar.set_description_str(label, refresh=False)
+            bar.refresh()
+
+    def done(self, r: rp.FigureRun) -> None:
+        with self.lock:
+            bar = self.sweeps.pop(r.key, None)
+            if bar is not None:
+                bar.close()
+            if self.main is None or r.status == "missing":
+                return
+            self.main.update(1)
+            self.main.set_postfix_str(f"{r.key}: {r.status}")
+            if r.failed:
+                self.main.write(f"epiopt: {r.key} {r.status}: {r.message}", file=sys.stderr)
+
+    def close(self) -> None:
+        with self.lock:
+            for bar in [*self.sweeps.values(), self.main]:
+                if bar is not None:
+                    bar.close()
+            self.sweeps.clear()
+
+
+def _run(args, out, folder, registry, selected) -> rp.ReproduceReport:
+    """Run the selected figures with progress bars; print the table; the report."""
+    bars = _Bars(args.quiet)
     try:
         with _sigterm_as_interrupt():
             report = rp.reproduce(
                 args.names, out, quick=args.quick, jobs=args.jobs,
                 scheduler=args.scheduler, force=args.force,
                 experiments=folder, timeout=args.timeout, registry=registry,
-                callback=on_done, check_timing=args.check_timing,
+                callback=bars.done, check_timing=args.check_timing, plan=bars.plan,
+                progress=None if args.quiet else bars.sweep,
             )
     except rp.ReproduceInterrupted as exc:
-        bar.close()
+        bars.close()
         _print_report(exc.report, quiet=args.quiet)
         print("epiopt: interrupted; finished figures are cached, a rerun resumes",
               file=sys.stderr)
         raise
     finally:
-        bar.close()
+        bars.close()
     _print_report(report, quiet=args.quiet)
     return report
 
