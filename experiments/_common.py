@@ -10,9 +10,7 @@ DIR``, ``--quick``, ``--jobs N``, ``--scheduler ADDRESS``, ``--quiet``), calls
 (last line ``self-check failed: ...``), 2 for any other error.
 
 Wall-clock targets (:func:`check_timing`) are checked when a script runs as its own
-command, and only reported (exit 0) under ``epiopt reproduce``, where figure scripts
-share the machine; ``--check-timing`` / ``--no-check-timing`` choose explicitly, and
-``epiopt reproduce --check-timing`` passes the choice on (:data:`CHECK_TIMING_ENV`).
+command, only reported under ``epiopt reproduce`` (unless ``--check-timing``).
 
 Scripts import this module as ``from _common import ...``: Python puts a script's own
 folder first on ``sys.path``, so no path manipulation is needed.
@@ -90,19 +88,12 @@ STYLE = {
 }
 
 
-#: Environment variable by which ``epiopt reproduce`` tells a script whether to check its
-#: wall-clock targets ("1") or only report them ("0"); unset: check (the script runs as
-#: its own command). ``--check-timing`` / ``--no-check-timing`` override it.
+#: Set by ``epiopt reproduce`` to "0" (report wall-clock targets) or "1" (check them);
+#: unset: check. ``--check-timing`` / ``--no-check-timing`` override it.
 CHECK_TIMING_ENV = "EPIOPT_CHECK_TIMING"
-
-#: Whether :func:`check_timing` fails (set by :func:`run` from ``--check-timing``), and
-#: the wall-clock targets missed while it only reports.
+#: Whether :func:`check_timing` fails (set by :func:`run`), and the targets it reported.
 _timing: dict[str, Any] = {"enforce": True, "missed": []}
-
-
-#: ``savefig`` metadata of :func:`save_figure`, by file suffix: nothing that changes from
-#: one run to the next (dates) or names the tool (so a library upgrade alone does not
-#: change a picture's bytes).
+#: ``savefig`` metadata of :func:`save_figure` by suffix: no dates, no tool versions.
 FIXED_METADATA = {".png": {"Software": None},
                   ".pdf": {"CreationDate": None, "Creator": None, "Producer": None}}
 
@@ -118,23 +109,14 @@ def check(condition: Any, message: str) -> None:
 
 
 def check_timing(condition: Any, message: str) -> None:
-    """A wall-clock target: :func:`check` when timing is checked, else only reported.
-
-    Timing is checked when the script runs as its own command or with
-    ``--check-timing``; under ``epiopt reproduce`` (scripts sharing the cores) a missed
-    target is printed by :func:`run` and the script still exits 0. Call it after the
-    scientific checks of ``checks``: when it fails it stops them.
-    """
+    """A wall-clock target: :func:`check` when timing is checked, else reported by
+    :func:`run` (exit 0). Call it after the scientific checks: a failure stops them."""
     if bool(condition):
         return
     if _timing["enforce"]:
         raise SelfCheckError(f"{message} (a wall-clock target; --no-check-timing "
                              "reports it without failing)")
     _timing["missed"].append(message)
-
-
-def _check_timing_default() -> bool:
-    return os.environ.get(CHECK_TIMING_ENV, "1").strip() not in ("0", "false", "no", "")
 
 
 def make_parser(description: str | None = None, stem: str | None = None):
@@ -155,7 +137,7 @@ def make_parser(description: str | None = None, stem: str | None = None):
     parser.add_argument("--quiet", "-q", action="store_true",
                         help="no progress bars")
     parser.add_argument("--check-timing", action=argparse.BooleanOptionalAction,
-                        default=_check_timing_default(),
+                        default=os.environ.get(CHECK_TIMING_ENV, "1").strip() != "0",
                         help="fail on a missed wall-clock target (default: yes when run as "
                         "its own command; epiopt reproduce only reports them unless given "
                         "--check-timing)")
@@ -203,8 +185,7 @@ def save_figure(fig, out: Path, stem: str, *, pdf: bool = True) -> list[Path]:
     if pdf:
         paths.append(out / f"{stem}.pdf")
     for path in paths:
-        # No creation date in the PDF, no Software key in the PNG: unchanged numbers
-        # give byte-identical files (epiopt reproduce then leaves them as they are).
+        # unchanged numbers give byte-identical files (left as they are by reproduce)
         fig.savefig(path, metadata=FIXED_METADATA[path.suffix])
     plt.close(fig)
     return paths

@@ -16,9 +16,8 @@ Self-checks (:data:`epiopt.accuracy.ESTIMATION_TARGETS`; summary.md is written b
 :func:`epiopt.accuracy.summary_table`): on ``near``, exact median <= 0.01 deg and gross
 <= 1 %; image median <= 0.3 deg, P95 <= 2 deg, gross <= 2 %; on ``general``, the grid's
 error at the NLP's time >= 10x the NLP's and its time to the NLP's error >= 30x; warm
-solve median <= 5 ms, cold <= 50 ms (wall-clock targets, :data:`WALL_CLOCK_TARGETS`:
-checked when the script runs as its own command or with ``--check-timing``, only
-reported under ``epiopt reproduce``). ``--quick`` checks only the exact median.
+solve median <= 5 ms, cold <= 50 ms (wall-clock: reported only under epiopt reproduce,
+see _common.check_timing). ``--quick`` checks only the exact median.
 
     python experiments/bench_estimation.py [--out figures/bench_estimation]   (~6.5 min)
 """
@@ -380,21 +379,17 @@ def plot(data: dict, out: Path) -> None:
 
 
 # ----------------------------------------------------------------------------- checks
-#: The targets of ESTIMATION_TARGETS that are absolute wall-clock times (machine load
-#: moves them: see _common.check_timing); the grid/NLP ratios are measured in one process
-#: and checked as the others.
+#: Targets in wall-clock time (machine load moves them); the grid/NLP ratios are checked.
 WALL_CLOCK_TARGETS = ("warm_median_ms", "cold_median_ms")
 
 
 def checks(data: dict) -> None:
-    method = data["settings"]["target_method"]
+    method, wall = data["settings"]["target_method"], WALL_CLOCK_TARGETS
     checked = data["checked"]
-    failed = missed_targets(
-        {**data, "checked": [k for k in checked if k not in WALL_CLOCK_TARGETS]})
+    failed = missed_targets({**data, "checked": [k for k in checked if k not in wall]})
     check(not failed, "targets not met for method " + method + ": " + "; ".join(failed))
-    slow = missed_targets({**data, "checked": [k for k in checked if k in WALL_CLOCK_TARGETS]})
-    check_timing(not slow, "solve-time targets not met for method " + method + ": "
-                 + "; ".join(slow))
+    slow = missed_targets({**data, "checked": [k for k in checked if k in wall]})
+    check_timing(not slow, f"solve-time targets not met for method {method}: " + "; ".join(slow))
 
 
 if __name__ == "__main__":

@@ -13,9 +13,8 @@ around the timed runs, and the final errors of the P and PI runs go to ``data.js
 
 Self-checks: every frame of the P runs measured and timed; full mode (``--quick`` runs
 20 s of each and checks only that): both P runs converged within 1 cm and 0.5 deg, and
-the median per-frame cost of the whole loop is at most 20 ms (a wall-clock target:
-checked when the script runs as its own command or with ``--check-timing``, only reported
-under ``epiopt reproduce``).
+the median per-frame cost of the whole loop is at most 20 ms (wall-clock: only reported
+under ``epiopt reproduce``, see _common.check_timing).
 
     python experiments/bench_servo.py [--out figures/bench_servo] [--quick] [--jobs 2]
 """

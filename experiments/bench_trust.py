@@ -13,8 +13,7 @@ half-normal law.
 
 Self-check (full run): the key claim, no confident wrong answer (error > 5 deg with
 success) in the sets near, small and three, both variants (:data:`epiopt.trust.CLAIM_SETS`);
-with ``--check-timing`` (the default when the script runs as its own command; ``epiopt
-reproduce`` only reports them unless given ``--check-timing``) also the warm (<= 5 ms)
+with ``--check-timing`` (the default, not under epiopt reproduce) also the warm (<= 5 ms)
 and cold (<= 50 ms) solve medians. Every
 target of :data:`epiopt.trust.TARGETS` is computed and reported with met / missed in
 summary.md and data.json (``evaluation``); a missed target does not fail the run.
