@@ -11,10 +11,20 @@ A selected script runs as its own process::
     python SCRIPT --out OUT/<key>.partial [--quick] --jobs N [--scheduler ADDR] --quiet
 
 with its output (stdout and stderr) in ``log.txt`` of that folder. When it exits 0
-the folder is moved into place as ``OUT/<key>`` with a cache record
-``.epiopt-cache.json``; when it fails or is interrupted the ``.partial`` folder is
-left for inspection (it never looks cached) and replaced by the next run. Nothing
-outside ``OUT/<key>`` and ``OUT/<key>.partial`` is ever written or removed.
+its files are moved into ``OUT/<key>`` (:func:`epiopt.outputs.install`: only files
+epiopt made are replaced or removed, listed in the folder's manifest
+``.epiopt-manifest.json``; a user's files there are left untouched; a file whose bytes
+did not change is not rewritten, nor a ``data.json`` that differs only in wall-clock
+numbers when every other output is unchanged) with a cache record ``.epiopt-cache.json``; when it
+fails or is interrupted the ``.partial`` folder is left for inspection (it never looks
+cached) and replaced by the next run. Nothing outside ``OUT/<key>`` and
+``OUT/<key>.partial`` is ever written or removed, and one run at a time writes into
+``OUT`` (:class:`epiopt.outputs.FolderLock`; a second one stops with "folder in use").
+
+Wall-clock targets of the benchmarks are only reported, not checked, unless
+``check_timing=True`` (``epiopt reproduce --check-timing``): the scripts share the
+machine. The choice reaches each script through ``EPIOPT_CHECK_TIMING`` (see
+``experiments/_common.py``).
 
 Cache
 -----
@@ -23,8 +33,8 @@ holds the same key and every output file it lists still exists with the same
 SHA-256. The key is the SHA-256 of: the script file, ``experiments/_common.py``,
 every file of the installed ``epiopt`` package (sources and data), the files of the
 data folders a script reads (:attr:`FigureScript.data`), the options that change
-results (``quick``), and the versions of Python, NumPy, SciPy, CasADi, OpenCV and
-Matplotlib. ``--jobs`` and ``--scheduler`` do not change results and are
+results (``quick``; ``check_timing`` when set), and the versions of Python, NumPy,
+SciPy, CasADi, OpenCV and Matplotlib. ``--jobs`` and ``--scheduler`` do not change results and are
 not part of the key. ``force=True`` recomputes.
 """
 
@@ -34,6 +44,7 @@ import concurrent.futures as cf
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -48,6 +59,7 @@ from pathlib import Path
 
 from . import registry as _registry
 from .errors import EpioptError
+from .outputs import MANIFEST_FILE, FolderLock, install, same_bytes
 from .parallel import check_jobs, require_dask
 from .registry import (
     DECLARATION,
@@ -61,6 +73,7 @@ from .registry import (
     registry_for,
     select,
 )
+from .verify import compare_data
 
 __all__ = [
     "CACHE_FILE",
@@ -68,6 +81,7 @@ __all__ = [
     "REGISTRY",  # noqa: F822 (module __getattr__: read at each use)
     "FigureRun",
     "FigureScript",
+    "Plan",
     "ReproduceInterrupted",
     "ReproduceReport",
     "cache_key",
@@ -91,6 +105,9 @@ PARTIAL_MARKER = ".epiopt-partial"
 LOG_FILE = "log.txt"
 #: Bump when the meaning of the cache key changes.
 CACHE_FORMAT = 1
+#: The environment variable that tells a figure script whether to check its wall-clock
+#: targets ("1") or only report them ("0"); read by ``experiments/_common.py``.
+CHECK_TIMING_ENV = "EPIOPT_CHECK_TIMING"
 
 
 def __getattr__(name: str):
@@ -171,7 +188,7 @@ def _data_inputs(fs: FigureScript | None, experiments_dir: Path) -> dict:
 
 def cache_key(
     script: Path, experiments_dir: Path, *, quick: bool, package_digest: str | None = None,
-    figure: FigureScript | None = None,
+    figure: FigureScript | None = None, check_timing: bool = False,
 ) -> tuple[str, dict]:
     """The cache key of one figure script and the inputs it was made from.
 
@@ -193,6 +210,8 @@ def cache_key(
         "options": {"quick": bool(quick)},
         "versions": library_versions(),
     }
+    if check_timing:  # only when set: the keys of runs without it stay as they were
+        inputs["options"]["check_timing"] = True
     data = _data_inputs(figure, experiments_dir)
     if data:
         inputs["data_sha256"] = data
@@ -226,7 +245,7 @@ def _is_cached(folder: Path, key: str) -> bool:
 def _output_hashes(folder: Path) -> dict[str, str]:
     out = {}
     for path in sorted(folder.rglob("*")):
-        if path.is_file() and path.name not in (CACHE_FILE, PARTIAL_MARKER):
+        if path.is_file() and path.name not in (CACHE_FILE, PARTIAL_MARKER, MANIFEST_FILE):
             out[path.relative_to(folder).as_posix()] = _sha256_file(path)
     return out
 
@@ -260,6 +279,8 @@ class FigureRun:
         Where its output is: ``OUT/<key>``, or ``OUT/<key>.partial`` after a failure.
     returncode : int or None
         The script's exit status (None if it did not run).
+    foreign : tuple of str
+        Files of ``OUT/<key>`` that epiopt did not make (left untouched).
     """
 
     key: str
@@ -270,6 +291,7 @@ class FigureRun:
     message: str = ""
     out_dir: str = ""
     returncode: int | None = None
+    foreign: tuple[str, ...] = ()
 
     @property
     def failed(self) -> bool:
@@ -374,22 +396,45 @@ def _prepare_partial(partial: Path) -> None:
     )
 
 
-def _promote(partial: Path, final: Path, record: dict) -> None:
-    """Move a finished ``partial`` folder into place as ``final`` with its cache record."""
+def _equivalent_data(partial: Path, final: Path, outputs: Iterable[str]) -> bool:
+    """Whether a new run of a figure changed nothing but wall-clock numbers.
+
+    True when its ``data.json`` differs from the one in ``final`` only in the keys of
+    :data:`epiopt.verify.TIMING_KEYS` (every other value exactly equal) and every other
+    output but the log has the same bytes: the old ``data.json`` is then kept.
+    """
+    old, new = final / "data.json", partial / "data.json"
+    if not (old.is_file() and new.is_file()) or same_bytes(old, new):
+        return False
+    if any(not same_bytes(partial / rel, final / rel) for rel in outputs
+           if rel not in ("data.json", LOG_FILE)):
+        return False
+    try:
+        a, b = (json.loads(p.read_text(encoding="utf-8")) for p in (old, new))
+    except (OSError, ValueError):
+        return False
+    return not compare_data(a, b, rtol=0.0, atol=0.0)
+
+
+def _promote(partial: Path, final: Path, record: dict) -> tuple[str, ...]:
+    """Move a finished ``partial`` folder's files into ``final`` with its cache record.
+
+    Returns the files of ``final`` that epiopt did not make (left untouched).
+    """
     (partial / PARTIAL_MARKER).unlink(missing_ok=True)
-    record["outputs"] = _output_hashes(partial)
-    tmp = partial / (CACHE_FILE + ".tmp")
+    outputs = sorted(_output_hashes(partial))
+    # A cache record of an epiopt from before manifests says which files it made.
+    old = _read_cache_record(final) if final.is_dir() and not final.is_symlink() else None
+    previous = (old or {}).get("outputs")
+    keep = ("data.json",) if _equivalent_data(partial, final, outputs) else ()
+    done = install(partial, final, outputs, ours=(CACHE_FILE,), keep=keep,
+                   previous=previous if isinstance(previous, dict) else (),
+                   invalidate=lambda: (final / CACHE_FILE).unlink(missing_ok=True))
+    record["outputs"] = {rel: _sha256_file(final / rel) for rel in outputs}
+    tmp = final / f"{CACHE_FILE}.tmp-{os.getpid()}"
     tmp.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, partial / CACHE_FILE)
-    if final.is_symlink() or (final.exists() and not final.is_dir()):
-        raise EpioptError(f"{final} exists and is not a folder; move it away")
-    old = None
-    if final.exists():
-        old = final.with_name(f"{final.name}.old-{os.getpid()}-{threading.get_ident()}")
-        os.replace(final, old)
-    os.replace(partial, final)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    os.replace(tmp, final / CACHE_FILE)
+    return done.foreign
 
 
 def _last_line(path: Path, limit: int = 300) -> str:
@@ -421,11 +466,37 @@ def _kill_group(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
             continue
 
 
+#: A progress-bar update of tqdm: ``desc:  40%|####      | 4/10 [...]``.
+_BAR = re.compile(r"^\s*(?:(?P<desc>.*?):\s*)?\d+%\|.*?\|\s*(?P<n>\d+)/(?P<total>\d+)\b")
+
+
+def _pump(stream, log, key: str, progress: Callable[[str, str, int, int], None]) -> None:
+    """Copy a script's stderr into its log, turning its progress bars into callbacks.
+
+    A piece that looks like a tqdm bar becomes ``progress(key, desc, n, total)``; every
+    line ended by a newline goes to the log (bar updates ended by ``\\r`` do not).
+    """
+    pending = b""
+    for chunk in iter(lambda: stream.read1(65536), b""):
+        pending += chunk
+        *pieces, pending = re.split(rb"(\r|\n)", pending)
+        for text, end in zip(pieces[::2], pieces[1::2]):
+            if end == b"\n":  # a bar left on screen ends with a newline: logged too
+                log.write(text + b"\n")
+            match = _BAR.match(text.decode("utf-8", "replace"))
+            if match:
+                progress(key, match["desc"] or "", int(match["n"]), int(match["total"]))
+        log.flush()
+    if pending:
+        log.write(pending + b"\n")
+        log.flush()
+
+
 class _Runner:
     """Runs figure scripts (threads waiting on subprocesses) and tracks them for Ctrl-C."""
 
     def __init__(self, *, experiments_dir, out, quick, force, flags, env, timeout,
-                 package_digest):
+                 package_digest, check_timing=False, progress=None):
         self.experiments_dir = experiments_dir
         self.out = out
         self.quick = quick
@@ -434,6 +505,8 @@ class _Runner:
         self.env = env
         self.timeout = timeout
         self.package_digest = package_digest
+        self.check_timing = check_timing
+        self.progress = progress
         self.cancel = threading.Event()
         self._procs: set[subprocess.Popen] = set()
         self._lock = threading.Lock()
@@ -470,7 +543,7 @@ class _Runner:
             return
         key, inputs = cache_key(
             script, self.experiments_dir, quick=self.quick,
-            package_digest=self.package_digest, figure=fs,
+            package_digest=self.package_digest, figure=fs, check_timing=self.check_timing,
         )
         if not self.force and _is_cached(final, key):
             result.status = "cached"
@@ -479,13 +552,22 @@ class _Runner:
         result.out_dir = str(partial)
         cmd = [sys.executable, str(script), "--out", str(partial), *self.flags]
         started = time.perf_counter()
-        with open(partial / LOG_FILE, "wb") as log:
-            log.write(("$ " + " ".join(cmd) + "\n").encode())
+        with open(partial / LOG_FILE, "ab") as log:
+            log.write((f"$ {CHECK_TIMING_ENV}={self.env.get(CHECK_TIMING_ENV, '')} "
+                       + " ".join(cmd) + "\n").encode())
             log.flush()
+            # With a progress callback, the script's stderr (its progress bars) is read
+            # here: bar updates go to the callback, everything else to the log.
             proc = subprocess.Popen(
-                cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                cmd, stdout=log, stdin=subprocess.DEVNULL,
+                stderr=subprocess.PIPE if self.progress else subprocess.STDOUT,
                 cwd=str(self.experiments_dir), env=self.env, start_new_session=True,
             )
+            pump = None
+            if self.progress is not None:
+                pump = threading.Thread(target=_pump, daemon=True,
+                                        args=(proc.stderr, log, fs.key, self.progress))
+                pump.start()
             with self._lock:
                 self._procs.add(proc)
             try:
@@ -502,6 +584,9 @@ class _Runner:
             finally:
                 with self._lock:
                     self._procs.discard(proc)
+                if pump is not None:
+                    pump.join(timeout=10)
+                    proc.stderr.close()
         result.returncode = rc
         if rc != 0:
             if self.cancel.is_set():
@@ -521,13 +606,14 @@ class _Runner:
             "command": cmd[1:],
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         }
-        _promote(partial, final, record)
+        result.foreign = _promote(partial, final, record)
         result.status = "ok"
         result.out_dir = str(final)
 
 
-def _child_env(concurrent: int) -> dict[str, str]:
+def _child_env(concurrent: int, check_timing: bool = False) -> dict[str, str]:
     env = dict(os.environ)
+    env[CHECK_TIMING_ENV] = "1" if check_timing else "0"
     env.setdefault("MPLBACKEND", "Agg")
     env["PYTHONUNBUFFERED"] = "1"
     if concurrent > 1:
@@ -550,6 +636,9 @@ def reproduce(
     timeout: float | None = None,
     registry: Sequence[FigureScript] | None = None,
     callback: Callable[[FigureRun], None] | None = None,
+    check_timing: bool = False,
+    progress: Callable[[str, str, int, int], None] | None = None,
+    plan: Callable[[Plan], None] | None = None,
 ) -> ReproduceReport:
     """Regenerate figures by running their scripts, skipping unchanged ones.
 
@@ -579,6 +668,16 @@ def reproduce(
         tests pass a smaller one).
     callback : callable, optional
         Called with each :class:`FigureRun` as it finishes (for a progress bar).
+    check_timing : bool
+        Let the benchmarks fail on a missed wall-clock target (by default they only
+        report it: scripts that share the cores miss them). Part of the cache key when
+        set.
+    progress : callable, optional
+        ``progress(key, desc, n, total)`` for each progress-bar update of a running
+        script (its sweeps); without it the scripts run with ``--quiet``.
+    plan : callable, optional
+        Called once with the :class:`Plan` (what will run, what is cached, the time
+        estimate) after the options are checked and before any script starts.
 
     Returns
     -------
@@ -589,7 +688,8 @@ def reproduce(
     ------
     EpioptError
         for an unknown name, a missing experiments folder, an output folder that
-        cannot be written, bad ``jobs``, or a scheduler without Dask installed.
+        cannot be written, bad ``jobs``, or a scheduler without Dask installed;
+        :class:`~epiopt.outputs.FolderInUseError` when another run writes into ``out``.
     ReproduceInterrupted
         (a KeyboardInterrupt) on Ctrl-C, after stopping every running script;
         finished figures stay cached, so a rerun resumes.
@@ -605,7 +705,16 @@ def reproduce(
     if scheduler:
         require_dask()
     out_dir = _check_writable(Path(out))
+    with FolderLock(out_dir):
+        return _run_all(selected, out_dir, experiments_dir, n_jobs, t_start, quick=quick,
+                        scheduler=scheduler, force=force, timeout=timeout,
+                        callback=callback, check_timing=check_timing, progress=progress,
+                        plan=plan)
 
+
+def _run_all(selected, out_dir, experiments_dir, n_jobs, t_start, *, quick, scheduler,
+             force, timeout, callback, check_timing, progress, plan) -> ReproduceReport:
+    """The body of :func:`reproduce`, run while the output folder's lock is held."""
     # Parallelism: N scripts at once, and the N cores shared among them (a script run
     # alone gets --jobs N for its own sweeps; several at once get N // running each).
     available = [fs for fs in selected if (experiments_dir / fs.script).is_file()]
@@ -616,8 +725,8 @@ def reproduce(
     flags += ["--jobs", str(max(1, n_jobs // concurrent))]
     if scheduler:
         flags += ["--scheduler", str(scheduler)]
-    # The scripts' output goes to their log.txt: no progress bars in there.
-    flags.append("--quiet")
+    if progress is None:  # their output goes to log.txt: no progress bars in there
+        flags.append("--quiet")
 
     # Longest first (by the duration recorded last time), so that parallel runs end
     # together; scripts never run before go first, in registry order.
@@ -627,10 +736,14 @@ def reproduce(
         return float(value) if isinstance(value, (int, float)) else float("inf")
 
     order = sorted(selected, key=lambda fs: -previous_duration(fs))
+    digest = _package_digest()
+    if plan is not None:
+        plan(_plan(available, out_dir, experiments_dir, concurrent, digest, quick=quick,
+                   force=force, check_timing=check_timing))
     runner = _Runner(
         experiments_dir=experiments_dir, out=out_dir, quick=quick, force=force,
-        flags=flags, env=_child_env(concurrent), timeout=timeout,
-        package_digest=_package_digest(),
+        flags=flags, env=_child_env(concurrent, check_timing), timeout=timeout,
+        package_digest=digest, check_timing=check_timing, progress=progress,
     )
     report = ReproduceReport(out=str(out_dir))
     done: dict[str, FigureRun] = {}
@@ -657,6 +770,51 @@ def reproduce(
         pool.shutdown(wait=True)
     _finish(report, selected, done, t_start)
     return report
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a reproduce run will do, known before it starts.
+
+    Attributes
+    ----------
+    to_run : tuple of str
+        Keys of the figures that will be computed.
+    cached : tuple of str
+        Keys of the figures that are unchanged (skipped).
+    estimate_s : float or None
+        Expected wall time of the run, seconds, from the durations recorded by the last
+        run of each figure to compute (in this output folder, same ``quick``), with
+        ``concurrent`` scripts at once; None when no figure to compute has one.
+    unknown : tuple of str
+        Figures to compute without a recorded duration (not in ``estimate_s``).
+    """
+
+    to_run: tuple[str, ...]
+    cached: tuple[str, ...]
+    estimate_s: float | None
+    unknown: tuple[str, ...]
+
+
+def _plan(available, out_dir, experiments_dir, concurrent, digest, *, quick, force,
+          check_timing) -> Plan:
+    to_run, cached, durations, unknown = [], [], [], []
+    for fs in available:
+        key, _ = cache_key(experiments_dir / fs.script, experiments_dir, quick=quick,
+                           package_digest=digest, figure=fs, check_timing=check_timing)
+        if not force and _is_cached(out_dir / fs.key, key):
+            cached.append(fs.key)
+            continue
+        to_run.append(fs.key)
+        record = _read_cache_record(out_dir / fs.key) or {}
+        options = (record.get("inputs") or {}).get("options") or {}
+        value = record.get("duration_s")
+        if isinstance(value, (int, float)) and options.get("quick") == bool(quick):
+            durations.append(float(value))
+        else:
+            unknown.append(fs.key)
+    estimate = (max(max(durations), sum(durations) / concurrent) if durations else None)
+    return Plan(tuple(to_run), tuple(cached), estimate, tuple(unknown))
 
 
 def _finish(report, selected, done, t_start) -> None:

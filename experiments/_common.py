@@ -9,6 +9,9 @@ DIR``, ``--quick``, ``--jobs N``, ``--scheduler ADDRESS``, ``--quiet``), calls
 ``plot`` and ``checks``. Exit status: 0 when every check held, 1 when a self-check failed
 (last line ``self-check failed: ...``), 2 for any other error.
 
+Wall-clock targets (:func:`check_timing`) are checked when a script runs as its own
+command, only reported under ``epiopt reproduce`` (unless ``--check-timing``).
+
 Scripts import this module as ``from _common import ...``: Python puts a script's own
 folder first on ``sys.path``, so no path manipulation is needed.
 """
@@ -39,9 +42,12 @@ from epiopt.jsonio import to_jsonable  # noqa: E402
 from epiopt.parallel import get_executor, parallel_map  # noqa: E402
 
 __all__ = [
+    "CHECK_TIMING_ENV",
+    "FIXED_METADATA",
     "STYLE",
     "SelfCheckError",
     "check",
+    "check_timing",
     "check_converged",
     "converged_runs",
     "executor_from",
@@ -82,6 +88,16 @@ STYLE = {
 }
 
 
+#: Set by ``epiopt reproduce`` to "0" (report wall-clock targets) or "1" (check them);
+#: unset: check. ``--check-timing`` / ``--no-check-timing`` override it.
+CHECK_TIMING_ENV = "EPIOPT_CHECK_TIMING"
+#: Whether :func:`check_timing` fails (set by :func:`run`), and the targets it reported.
+_timing: dict[str, Any] = {"enforce": True, "missed": []}
+#: ``savefig`` metadata of :func:`save_figure` by suffix: no dates, no tool versions.
+FIXED_METADATA = {".png": {"Software": None},
+                  ".pdf": {"CreationDate": None, "Creator": None, "Producer": None}}
+
+
 class SelfCheckError(AssertionError):
     """A figure's key claim does not hold (the script exits 1 with the message)."""
 
@@ -90,6 +106,17 @@ def check(condition: Any, message: str) -> None:
     """Raise :class:`SelfCheckError` with ``message`` unless ``condition`` is true."""
     if not bool(condition):
         raise SelfCheckError(message)
+
+
+def check_timing(condition: Any, message: str) -> None:
+    """A wall-clock target: :func:`check` when timing is checked, else reported by
+    :func:`run` (exit 0). Call it after the scientific checks: a failure stops them."""
+    if bool(condition):
+        return
+    if _timing["enforce"]:
+        raise SelfCheckError(f"{message} (a wall-clock target; --no-check-timing "
+                             "reports it without failing)")
+    _timing["missed"].append(message)
 
 
 def make_parser(description: str | None = None, stem: str | None = None):
@@ -109,6 +136,11 @@ def make_parser(description: str | None = None, stem: str | None = None):
                         help="Dask scheduler address for sweeps (pip install 'epiopt[dask]')")
     parser.add_argument("--quiet", "-q", action="store_true",
                         help="no progress bars")
+    parser.add_argument("--check-timing", action=argparse.BooleanOptionalAction,
+                        default=os.environ.get(CHECK_TIMING_ENV, "1").strip() != "0",
+                        help="fail on a missed wall-clock target (default: yes when run as "
+                        "its own command; epiopt reproduce only reports them unless given "
+                        "--check-timing)")
     return parser
 
 
@@ -153,9 +185,8 @@ def save_figure(fig, out: Path, stem: str, *, pdf: bool = True) -> list[Path]:
     if pdf:
         paths.append(out / f"{stem}.pdf")
     for path in paths:
-        # No creation date in the PDF: unchanged numbers give an unchanged file.
-        meta = {"CreationDate": None} if path.suffix == ".pdf" else None
-        fig.savefig(path, metadata=meta)
+        # unchanged numbers give byte-identical files (left as they are by reproduce)
+        fig.savefig(path, metadata=FIXED_METADATA[path.suffix])
     plt.close(fig)
     return paths
 
@@ -208,6 +239,7 @@ def run(
         options(parser)
     args = parser.parse_args(argv)
     matplotlib.rcParams.update(STYLE)
+    _timing.update(enforce=bool(args.check_timing), missed=[])
     t0 = time.perf_counter()
     try:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -237,6 +269,9 @@ def run(
         traceback.print_exc()
         print(f"{stem}: error: unexpected failure (traceback above)", file=sys.stderr)
         sys.exit(2)
+    for message in _timing["missed"]:
+        print(f"{stem}: wall-clock target missed (reported, not checked: "
+              f"--check-timing checks it): {message}")
     files = sorted(p.name for p in args.out.iterdir() if p.is_file()
                    and not p.name.startswith("."))
     print(f"{stem}: self-checks passed; wrote {', '.join(files)} to {args.out} "

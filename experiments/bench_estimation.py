@@ -16,7 +16,8 @@ Self-checks (:data:`epiopt.accuracy.ESTIMATION_TARGETS`; summary.md is written b
 :func:`epiopt.accuracy.summary_table`): on ``near``, exact median <= 0.01 deg and gross
 <= 1 %; image median <= 0.3 deg, P95 <= 2 deg, gross <= 2 %; on ``general``, the grid's
 error at the NLP's time >= 10x the NLP's and its time to the NLP's error >= 30x; warm
-solve median <= 5 ms, cold <= 50 ms. ``--quick`` checks only the exact median.
+solve median <= 5 ms, cold <= 50 ms (wall-clock: reported only under epiopt reproduce,
+see _common.check_timing). ``--quick`` checks only the exact median.
 
     python experiments/bench_estimation.py [--out figures/bench_estimation]   (~6.5 min)
 """
@@ -29,7 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import check, finite, plt, run, save_figure
+from _common import check, check_timing, finite, plt, run, save_figure
 
 from epiopt.accuracy import (
     APPROACH_METHODS,
@@ -378,10 +379,17 @@ def plot(data: dict, out: Path) -> None:
 
 
 # ----------------------------------------------------------------------------- checks
+#: Targets in wall-clock time (machine load moves them); the grid/NLP ratios are checked.
+WALL_CLOCK_TARGETS = ("warm_median_ms", "cold_median_ms")
+
+
 def checks(data: dict) -> None:
-    failed = missed_targets(data)
-    check(not failed, "targets not met for method " + data["settings"]["target_method"]
-          + ": " + "; ".join(failed))
+    method, wall = data["settings"]["target_method"], WALL_CLOCK_TARGETS
+    checked = data["checked"]
+    failed = missed_targets({**data, "checked": [k for k in checked if k not in wall]})
+    check(not failed, "targets not met for method " + method + ": " + "; ".join(failed))
+    slow = missed_targets({**data, "checked": [k for k in checked if k in wall]})
+    check_timing(not slow, f"solve-time targets not met for method {method}: " + "; ".join(slow))
 
 
 if __name__ == "__main__":
