@@ -189,6 +189,31 @@ def _coefficients(img: np.ndarray, order: int) -> np.ndarray:
     return ndimage.spline_filter(img, order=order, mode="nearest") if order > 1 else img
 
 
+#: Pixels of image kept around the interpolation support of an object's samples when its
+#: sub-pixel refinement works on its region of interest: the cubic prefilter
+#: (``scipy.ndimage.spline_filter``) is recursive, and what lies beyond the region's edge
+#: changes a coefficient by at most ``(2 - sqrt(3))^d`` of the grey-level step there at
+#: a distance ``d``, 1.4e-7 at 12 px (about 1e-7 px on the refined points).
+ROI_MARGIN = 12
+
+
+def _blur_radius(sigma: float) -> int:
+    """Half-width (pixels) of the kernel of :func:`_smoothed` (OpenCV's size for floats)."""
+    return (int(round(8.0 * float(sigma) + 1.0)) | 1) // 2 if sigma > 0 else 0
+
+
+def _roi(contour: np.ndarray, margin: int, shape: tuple) -> tuple[tuple, np.ndarray]:
+    """The region of interest of a pixel contour: its bounding box grown by ``margin``.
+
+    Returns the ``(rows, columns)`` slices, clipped to the image of ``shape``, and their
+    origin ``(u, v)`` in pixels.
+    """
+    x, y, w, h = cv2.boundingRect(contour)
+    r0, c0 = max(0, y - margin), max(0, x - margin)
+    r1, c1 = min(shape[0], y + h + margin), min(shape[1], x + w + margin)
+    return (slice(r0, r1), slice(c0, c1)), np.array([c0, r0], dtype=float)
+
+
 def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: float,
             bg: float, level_mode, reach: float, step: float, coeffs_mid=None):
     """Move boundary pixels along the outward normal to the mid-level crossing.
@@ -358,7 +383,8 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
                      min_area: float = 20.0, subpixel: bool = True, smooth_sigma: float = 1.0,
                      level="auto", border: str = "raise", expected: int | None = None,
                      interpolation: int = 3, curvature_correction: bool = True,
-                     close_radius: int = 0, refine_sigma: float | None = None) -> Contours:
+                     close_radius: int = 0, refine_sigma: float | None = None,
+                     roi: bool = True) -> Contours:
     """Closed outer contours of the objects in a grey-level image, with sub-pixel edges.
 
     Parameters
@@ -419,6 +445,12 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
         joins the parts of an object split by dark shadows in a photograph (as the
         Middlebury recipe's dilate-then-erode); the refinement keeps the grey-level
         edge where there is one.
+    roi : bool
+        Refine each object on its region of interest: its bounding box grown by the
+        reach of its samples, their cubic support, the prefilter's margin
+        (:data:`ROI_MARGIN`) and the refinement smoothing's kernel (a tenth of the
+        pixels of a 320 x 240 image of the default scene). ``False``: on the whole
+        image, the reference; the points agree to about 1e-7 px.
 
     Returns
     -------
@@ -448,6 +480,8 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
     if isinstance(close_radius, bool) or not isinstance(close_radius, (int, np.integer)) or not (
             0 <= close_radius <= 100):
         raise ContourError(f"close_radius must be an integer in [0, 100], got {close_radius!r}")
+    if not isinstance(roi, (bool, np.bool_)):
+        raise ContourError(f"roi must be True or False, got {roi!r}")
     if interpolation not in (1, 3):
         raise ContourError(f"interpolation must be 1 or 3, got {interpolation!r}")
     if not (isinstance(level, (int, float))
@@ -481,11 +515,17 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
                                 borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
     found, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
                                 cv2.CHAIN_APPROX_NONE)
-    coeffs = _coefficients(img_s, interpolation)
-    coeffs_mid = (coeffs if refine_sigma == smooth_sigma
-                  else _coefficients(_smoothed(img, refine_sigma), interpolation))
     reach = max(3.0, 3.0 * float(max(smooth_sigma, refine_sigma)))
     r_px = int(math.ceil(reach)) + 1
+    # an object's samples lie within r_px of its boundary pixels, their cubic support 2 px
+    # further; then the prefilter's margin and, for the refinement image, its blur
+    separate_mid = refine_sigma != smooth_sigma
+    margin = r_px + 2 + ROI_MARGIN + (_blur_radius(refine_sigma) + 1 if separate_mid else 0)
+    whole = (slice(None), slice(None)), np.zeros(2)
+    if subpixel and not roi:
+        coeffs_image = _coefficients(img_s, interpolation)
+        mid_image = (_coefficients(_smoothed(img, refine_sigma), interpolation)
+                     if separate_mid else coeffs_image)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_px + 1, 2 * r_px + 1))
     far = ~cv2.dilate(mask.astype(np.uint8), kernel).astype(bool)
     # background level: median of the pixels away from every object (signed: object high)
@@ -506,12 +546,22 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
         mode = "pixel"
         pts = pix
         if subpixel:
-            filled_mask = np.zeros(mask.shape, np.uint8)
-            cv2.drawContours(filled_mask, [c], 0, 1, thickness=cv2.FILLED)
+            box, origin = _roi(c, margin, mask.shape) if roi else whole
+            if roi:
+                coeffs = _coefficients(img_s[box], interpolation)
+                coeffs_mid = (_coefficients(_smoothed(np.ascontiguousarray(img[box]),
+                                                      refine_sigma), interpolation)
+                              if separate_mid else coeffs)
+            else:
+                coeffs, coeffs_mid = coeffs_image, mid_image
+            filled_mask = np.zeros(coeffs.shape, np.uint8)
+            cv2.drawContours(filled_mask, [c], 0, 1, thickness=cv2.FILLED,
+                             offset=(-int(origin[0]), -int(origin[1])))
             core = cv2.erode(filled_mask, kernel).astype(bool)
-            fg = sign * float(np.median(img_s[core])) if core.any() else None
-            ref, ok, lev, width, mode = _refine(coeffs, interpolation, pix, sign, fg, bg, level,
-                                                reach, 0.25, coeffs_mid)
+            fg = sign * float(np.median(img_s[box][core])) if core.any() else None
+            ref, ok, lev, width, mode = _refine(coeffs, interpolation, pix - origin, sign, fg,
+                                                bg, level, reach, 0.25, coeffs_mid)
+            ref = ref + origin
             frac = float(np.mean(ok))
             pts = _drop_backtracks(_orient(ref))
             if curvature_correction:

@@ -251,3 +251,87 @@ def test_real_photograph_gives_one_closed_non_convex_contour():
     assert shoelace(main) > 0 and np.all(np.isfinite(main))
     with pytest.raises(ContourError, match="close_radius"):
         extract_contours(img, close_radius=-1)
+
+
+# ------------------------------------------------------------------ region of interest
+def _two_close_spheres():
+    """Two spheres a few pixels apart in the desired view: each in the other's region."""
+    scene = Scene(paper_camera(), (Sphere((-0.6, 0.115, -0.2), 0.1),
+                                   Sphere((-0.6, -0.115, -0.2), 0.1)))
+    return render(scene, desired_pose())
+
+
+def _roi_cases():
+    scene = paper_scene()
+    cut = PlanarPose(1.0, 0.05, math.radians(186.0))  # the right object is cut off
+    return {
+        "default": (render(scene, general_initial_pose()), {}),
+        "noise and blur": (render(scene, circular_initial_pose(), noise_sigma=5 / 255,
+                                  blur_sigma=1.0, seed=4), {}),
+        "8-bit, refine 2 px": (render(scene, desired_pose(), dtype=np.uint8),
+                               {"refine_sigma": 2.0}),
+        "shaded (gradient)": (render(scene, desired_pose(), shading=0.5), {}),
+        "local level, bilinear": (render(scene, circular_initial_pose()),
+                                  {"level": "local", "interpolation": 1}),
+        "no smoothing": (render(scene, desired_pose(), noise_sigma=2 / 255, seed=0),
+                         {"smooth_sigma": 0.0, "refine_sigma": 0.0}),
+        "cut by the border": (render(scene, cut), {"border": "keep"}),
+        "close objects": (_two_close_spheres(), {}),
+    }
+
+
+@pytest.mark.parametrize("case", list(_roi_cases()))
+def test_region_of_interest_refinement_agrees_with_the_whole_image(case):
+    """Each object refined on its region of interest, against the whole image.
+
+    Reference: the refinement on the whole image (``roi=False``, the computation of
+    epiopt before regions of interest). The region's margin bounds the change of the
+    prefilter's coefficients beyond it: the points agree to 1e-6 px.
+    """
+    image, kw = _roi_cases()[case]
+    fast = extract_contours(image, **kw)
+    ref = extract_contours(image, roi=False, **kw)
+    assert len(fast) == len(ref) >= 1
+    assert fast.level_modes == ref.level_modes
+    assert fast.cut_by_border == ref.cut_by_border
+    np.testing.assert_allclose(fast.levels, ref.levels, atol=1e-9)
+    np.testing.assert_allclose(fast.refined_fraction, ref.refined_fraction, atol=0)
+    for a, b, pa, pb in zip(fast, ref, fast.pixel_contours, ref.pixel_contours, strict=True):
+        np.testing.assert_array_equal(pa, pb)
+        assert a.shape == b.shape
+        assert np.max(np.abs(a - b)) < 1e-6
+
+
+def test_close_objects_lie_in_each_others_region_of_interest():
+    """The hard case of the test above: each region holds the other object's edge."""
+    image = _two_close_spheres()
+    contours = extract_contours(image, expected=2)
+    gap = np.min(np.linalg.norm(contours[0][:, None, :] - contours[1][None, :, :], axis=2))
+    assert 0 < gap < 10  # px: well within the region's margin
+
+
+def test_the_prefilter_runs_on_regions_much_smaller_than_the_image(monkeypatch):
+    """The cubic prefilter of the refinement runs on each object's region, not the image."""
+    from scipy import ndimage
+
+    import epiopt.imaging as imaging
+
+    shapes = []
+    real = ndimage.spline_filter
+
+    def recording(img, *args, **kwargs):
+        shapes.append(np.shape(img))
+        return real(img, *args, **kwargs)
+
+    monkeypatch.setattr(imaging.ndimage, "spline_filter", recording)
+    image = render(paper_scene(), general_initial_pose())
+    contours = extract_contours(image)
+    assert len(contours) == 2
+    # one call per object for the segmentation image, one for the refinement image
+    assert len(shapes) == 4
+    assert all(h * w < 0.15 * image.size for h, w in shapes)
+
+
+def test_roi_option_is_checked():
+    with pytest.raises(ContourError, match="roi must be True or False"):
+        extract_contours(render(paper_scene(), desired_pose()), roi="yes")
