@@ -153,21 +153,27 @@ def _otsu(img: np.ndarray) -> float:
     return lo + (float(t) + 0.5) / 255.0 * (hi - lo)
 
 
+def _roll(a: np.ndarray, k: int) -> np.ndarray:
+    """``numpy.roll(a, k, axis=0)`` (a new array), without its per-call overhead."""
+    k %= len(a)
+    return np.concatenate((a[-k:], a[:-k])) if k else a.copy()
+
+
 def _orient(p: np.ndarray) -> np.ndarray:
     """Positive shoelace area, start at the leftmost (then topmost) point."""
     if signed_area(p) < 0.0:
         p = p[::-1]
     start = np.lexsort((p[:, 1], p[:, 0]))[0]
-    return np.roll(p, -start, axis=0)
+    return _roll(p, -start)
 
 
 def _normals(p: np.ndarray, k: int) -> np.ndarray:
     """Outward unit normals of a closed polygon with positive shoelace area."""
     n = len(p)
     k = max(1, min(k, (n - 1) // 2))
-    t = np.roll(p, -k, axis=0) - np.roll(p, k, axis=0)
+    t = _roll(p, -k) - _roll(p, k)
     # smooth the tangent a little more for the staircase of pixel chains
-    t = (np.roll(t, 1, axis=0) + 2.0 * t + np.roll(t, -1, axis=0)) / 4.0
+    t = (_roll(t, 1) + 2.0 * t + _roll(t, -1)) / 4.0
     nrm = np.stack([t[:, 1], -t[:, 0]], axis=1)
     length = np.linalg.norm(nrm, axis=1, keepdims=True)
     return nrm / np.where(length > 0.0, length, 1.0)
@@ -220,7 +226,7 @@ def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: fl
 
     ``coeffs``: interpolation coefficients of the image of the gradient peak and of the
     ``"auto"`` decision; ``coeffs_mid`` (default: the same) those of the image on which
-    level crossings are found.
+    level crossings are found (and, for points without a crossing, the gradient peak).
 
     ``fg`` and ``bg`` are the object and background levels (sign-adjusted so that the
     object is brighter). Returns the refined points, a mask of the points kept, the
@@ -231,8 +237,17 @@ def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: fl
     s = np.arange(-reach, reach + 0.5 * step, step) + 0.5  # boundary pixel ~0.5 px inside
     uu = pts[:, 0, None] + s[None, :] * nrm[:, 0, None]
     vv = pts[:, 1, None] + s[None, :] * nrm[:, 1, None]
-    prof = sign * _sample(coeffs, uu, vv, order)  # foreground high
-    inside, outside = prof[:, 0], prof[:, -1]
+    # the profile on ``coeffs`` is sampled whole only where it is used (the gradient
+    # peak; the crossing when ``coeffs_mid`` is the same image): its ends first
+    coeffs_s = coeffs
+    inside, outside = sign * _sample(coeffs_s, uu[:, [0, -1]], vv[:, [0, -1]], order).T
+    full: list = []
+
+    def profile() -> np.ndarray:  # foreground high
+        if not full:
+            full.append(sign * _sample(coeffs_s, uu, vv, order))
+        return full[0]
+
     # levels from the interior / surroundings when available, else from the profile ends
     fg = float(np.median(inside)) if fg is None else fg
     bg = float(np.median(outside)) if bg is None else bg
@@ -240,7 +255,8 @@ def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: fl
         # a shaded object (inside level varying along the contour) gets the level-free
         # gradient peak; a flat one the mid-level of object and background
         inner = ndimage.median_filter(inside, size=min(9, len(inside) | 1), mode="wrap")
-        spread = (np.percentile(inner, 90) - np.percentile(inner, 10)) / max(fg - bg, 1e-12)
+        p90, p10 = np.percentile(inner, [90, 10])
+        spread = (p90 - p10) / max(fg - bg, 1e-12)
         level_mode = "gradient" if spread > AUTO_SPREAD else "contour"
     if isinstance(level_mode, (int, float)):
         level = np.full(len(pts), sign * float(level_mode))
@@ -255,12 +271,14 @@ def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: fl
         level = np.full(len(pts), 0.5 * (fg + bg))
         contrast = np.full(len(pts), fg - bg)
     if level_mode == "gradient":
-        out, ok, _, width = _gradient_peak(prof, s, step, pts, nrm, inside - outside)
+        out, ok, _, width = _gradient_peak(profile(), s, step, pts, nrm, inside - outside)
         out = np.where(ok[:, None], out, pts + 0.5 * nrm)
         return out, ok, float("nan"), width, "gradient"
     if coeffs_mid is not None and coeffs_mid is not coeffs:
         coeffs = coeffs_mid
         prof = sign * _sample(coeffs, uu, vv, order)
+    else:
+        prof = profile()
     above = prof - level[:, None] >= 0.0
     # the crossing nearest to s = 0.5 (the expected edge): last 'above' before a 'below'
     change = above[:, :-1] & ~above[:, 1:]
@@ -303,8 +321,9 @@ def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: fl
     # edge width from the slope of the profile at the crossing (a Gaussian edge of
     # standard deviation w has slope contrast / (w sqrt(2 pi)))
     h = 0.05
-    f1 = sign * _sample(coeffs, out[:, 0] - h * nrm[:, 0], out[:, 1] - h * nrm[:, 1], order)
-    f2 = sign * _sample(coeffs, out[:, 0] + h * nrm[:, 0], out[:, 1] + h * nrm[:, 1], order)
+    du, dv = h * nrm[:, 0], h * nrm[:, 1]
+    f1, f2 = sign * _sample(coeffs, np.stack([out[:, 0] - du, out[:, 0] + du]),
+                            np.stack([out[:, 1] - dv, out[:, 1] + dv]), order)
     slope = (f1 - f2) / (2.0 * h)
     good = ok & (slope > 0.0)
     width = (float(np.median(contrast[good] / slope[good])) / math.sqrt(2.0 * math.pi)
@@ -353,8 +372,8 @@ def _curvature_shift(p: np.ndarray, variance: float) -> np.ndarray:
         return p
     # smooth the coordinates along the contour (circular Gaussian over ~3 points)
     ps = ndimage.gaussian_filter1d(p, sigma=3.0, axis=0, mode="wrap")
-    d1 = (np.roll(ps, -1, axis=0) - np.roll(ps, 1, axis=0)) / 2.0
-    d2 = np.roll(ps, -1, axis=0) - 2.0 * ps + np.roll(ps, 1, axis=0)
+    d1 = (_roll(ps, -1) - _roll(ps, 1)) / 2.0
+    d2 = _roll(ps, -1) - 2.0 * ps + _roll(ps, 1)
     speed = np.linalg.norm(d1, axis=1)
     speed = np.where(speed > 1e-9, speed, 1e-9)
     kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed ** 3
@@ -369,12 +388,12 @@ def _drop_backtracks(p: np.ndarray) -> np.ndarray:
         n = len(p)
         if n < 8:
             break
-        tang = np.roll(p, -2, axis=0) - np.roll(p, 2, axis=0)
-        step = np.roll(p, -1, axis=0) - p
+        tang = _roll(p, -2) - _roll(p, 2)
+        step = _roll(p, -1) - p
         back = np.einsum("ij,ij->i", tang, step) <= 1e-9
         if not back.any():
             break
-        keep = ~np.roll(back, 1)  # drop the point reached by a backward step
+        keep = ~_roll(back, 1)  # drop the point reached by a backward step
         p = p[keep]
     return p
 
