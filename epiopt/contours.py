@@ -362,8 +362,22 @@ def _lsq_fit(p: np.ndarray, u: np.ndarray, n_ctrl: int) -> tuple[np.ndarray, flo
         raise ContourError(f"least-squares fit with {n_ctrl} control points failed: {msg}")
     c = np.array(tck[1], dtype=float).T  # (N + 3, 2), the last three wrap the first
     ctrl = c[1 : n_ctrl + 1]
-    res = ClosedBSpline(ctrl).evaluate(u[:-1]) - p
+    res = _curve_points(ctrl, u[:-1]) - p
     return ctrl, float(np.sum(res**2))
+
+
+def _curve_points(ctrl: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Points ``(M, 2)`` of the closed spline of ``ctrl`` at ``s`` in ``[0, 1]`` (pixels).
+
+    The span sum of :func:`bspline_basis`, vectorised over the points; the value of
+    :meth:`ClosedBSpline.evaluate` (to rounding) without building the spline.
+    """
+    n = len(ctrl)
+    t = n * s
+    i = np.floor(t)
+    w = bspline_basis(t - i)
+    idx = i.astype(int) - 1
+    return sum(wk[:, None] * ctrl[(idx + k) % n] for k, wk in enumerate(w))
 
 
 def _smooth_fit(p: np.ndarray, u: np.ndarray, n_ctrl: int, ssr: float) -> np.ndarray:
@@ -435,7 +449,12 @@ def choose_n_ctrl(points, *, ladder: Sequence[int] = N_CTRL_LADDER,
     return _choose(p, _chord_parameters(p), ladder, rms_target, noise_factor)[:2]
 
 
-def _choose(p, u, ladder, rms_target, noise_factor):
+def _choose(p, u, ladder, rms_target, noise_factor, every: bool = True):
+    """The rule of :func:`choose_n_ctrl`: the choice, its record and the fits made.
+
+    With ``every=False`` only the fits the choice needs are made (the richest, then the
+    ladder upwards until one is accepted); ``info["rms"]`` then holds those.
+    """
     m = p.shape[0]
     ladder = sorted(int(n) for n in ladder)
     cand = _admissible(m, ladder)
@@ -444,12 +463,21 @@ def _choose(p, u, ladder, rms_target, noise_factor):
             f"too few contour points ({m}) to choose the number of control points: the "
             f"smallest ladder value {ladder[0]} needs {MIN_POINTS_PER_CTRL * ladder[0]}"
         )
-    fits = {n: _lsq_fit(p, u, n) for n in cand}
-    rms = {n: math.sqrt(ssr / m) for n, (_, ssr) in fits.items()}
     n_max = cand[-1]
+    fits = {n_max: _lsq_fit(p, u, n_max)}
+    rms = {n_max: math.sqrt(fits[n_max][1] / m)}
     noise = rms[n_max] * math.sqrt(m / (m - n_max))
     threshold = max(float(rms_target), float(noise_factor) * noise)
-    chosen = next((n for n in cand if rms[n] <= threshold), n_max)
+    chosen = None
+    for n in cand[:-1]:
+        fits[n] = _lsq_fit(p, u, n)
+        rms[n] = math.sqrt(fits[n][1] / m)
+        if chosen is None and rms[n] <= threshold:
+            chosen = n
+            if not every:
+                break
+    chosen = n_max if chosen is None else chosen
+    fits, rms = {n: fits[n] for n in sorted(fits)}, {n: rms[n] for n in sorted(rms)}
     info = {"rms": rms, "noise": noise, "threshold": threshold, "admissible": cand}
     return chosen, info, fits
 
@@ -504,7 +532,8 @@ def fit_closed_bspline(points, n_ctrl: int | None = None,
 
     if smoothing is None:
         if n_ctrl is None:
-            n_ctrl, _, fits = _choose(p, u, N_CTRL_LADDER, RMS_TARGET, NOISE_FACTOR)
+            n_ctrl, _, fits = _choose(p, u, N_CTRL_LADDER, RMS_TARGET, NOISE_FACTOR,
+                                      every=False)
             ctrl, ssr = fits[n_ctrl]
         else:
             ctrl, ssr = _lsq_fit(p, u, n_ctrl)
@@ -512,7 +541,8 @@ def fit_closed_bspline(points, n_ctrl: int | None = None,
         if isinstance(smoothing, str):
             if smoothing != "auto":
                 raise ContourError(f"smoothing must be a number or 'auto', got {smoothing!r}")
-            sigma = _choose(p, u, N_CTRL_LADDER, RMS_TARGET, NOISE_FACTOR)[1]["noise"]
+            sigma = _choose(p, u, N_CTRL_LADDER, RMS_TARGET, NOISE_FACTOR,
+                            every=False)[1]["noise"]
         else:
             sigma = float(smoothing)
             if not math.isfinite(sigma) or sigma < 0:

@@ -148,6 +148,34 @@ def test_automatic_choice_on_exact_samples():
     assert ellipse_distance(sp.sample(2000), *ELL).max() < 3 * RMS_TARGET
 
 
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_automatic_fit_makes_only_the_fits_its_choice_needs(monkeypatch, noise):
+    """The fit of a frame: the richest admissible fit (the noise level), then the ladder
+    upwards until one is accepted; the same spline as fitting that value directly, and the
+    same choice as :func:`choose_n_ctrl`, which reports every fit."""
+    import epiopt.contours as contours
+
+    pts = ellipse_points(*ELL, 400) + np.random.default_rng(3).normal(0.0, noise, (400, 2))
+    n, info = choose_n_ctrl(pts)
+    assert len(info["rms"]) == len(N_CTRL_LADDER)  # every admissible value: 400 >= 2 * 64
+    calls = []
+    real = contours._lsq_fit
+
+    def counting(p, u, n_ctrl):
+        calls.append(n_ctrl)
+        return real(p, u, n_ctrl)
+
+    monkeypatch.setattr(contours, "_lsq_fit", counting)
+    sp = fit_closed_bspline(pts)
+    assert sp.n_ctrl == n
+    assert n < N_CTRL_LADDER[-1]  # a choice below the richest, so that fits are spared
+    assert calls == [N_CTRL_LADDER[-1]] + [m for m in N_CTRL_LADDER[:-1] if m <= n]
+    monkeypatch.setattr(contours, "_lsq_fit", real)
+    direct = fit_closed_bspline(pts, n_ctrl=n)
+    np.testing.assert_allclose(sp.ctrl, direct.ctrl, atol=1e-12)
+    assert sp.rms_residual == pytest.approx(direct.rms_residual, rel=1e-12)
+
+
 def test_automatic_choice_on_noisy_samples_denoises():
     rng = np.random.default_rng(7)
     sigma = 0.2
