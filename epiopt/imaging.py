@@ -548,7 +548,7 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_px + 1, 2 * r_px + 1))
     far = ~cv2.dilate(mask.astype(np.uint8), kernel).astype(bool)
     # background level: median of the pixels away from every object (signed: object high)
-    bg = sign * float(np.median(img_s[far])) if far.any() else None
+    bg = sign * float(np.median(img_s[far], overwrite_input=True)) if far.any() else None
     items, n_rejected = [], 0
     for c in found:
         pix = c[:, 0, :].astype(float)
