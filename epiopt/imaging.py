@@ -220,115 +220,160 @@ def _roi(contour: np.ndarray, margin: int, shape: tuple) -> tuple[tuple, np.ndar
     return (slice(r0, r1), slice(c0, c1)), np.array([c0, r0], dtype=float)
 
 
-def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: float,
-            bg: float, level_mode, reach: float, step: float, coeffs_mid=None):
+class _Canvas:
+    """Interpolation coefficients of several regions side by side, sampled in one call.
+
+    Each region is padded by ``pad`` pixels of its edge values (what :func:`_sample`'s
+    ``mode="nearest"`` reads beyond an array's edge), so that a sample within ``pad - 2``
+    pixels outside its region reads what it would read in the region alone.
+    """
+
+    def __init__(self, tiles: list, pad: int) -> None:
+        widths = [t.shape[1] + 2 * pad for t in tiles]
+        self.data = np.zeros((max(t.shape[0] for t in tiles) + 2 * pad, sum(widths)))
+        x0 = np.concatenate([[0], np.cumsum(widths)[:-1]]).astype(int)
+        for t, x in zip(tiles, x0, strict=True):
+            self.data[:t.shape[0] + 2 * pad, x:x + t.shape[1] + 2 * pad] = np.pad(t, pad,
+                                                                                mode="edge")
+        #: The canvas position ``(u, v)`` of each region's origin, pixels.
+        self.origins = np.stack([x0 + pad, np.full(len(tiles), pad)], axis=1).astype(float)
+
+    def sample(self, u: np.ndarray, v: np.ndarray, order: int) -> np.ndarray:
+        return _sample(self.data, u, v, order)
+
+
+def _refine(regions: list, order: int, sign: float, bg: float, level_mode, reach: float,
+            step: float) -> list:
     """Move boundary pixels along the outward normal to the mid-level crossing.
 
-    ``coeffs``: interpolation coefficients of the image of the gradient peak and of the
-    ``"auto"`` decision; ``coeffs_mid`` (default: the same) those of the image on which
-    level crossings are found (and, for points without a crossing, the gradient peak).
+    ``regions``: per contour ``(coeffs, coeffs_mid, pts, fg)``: the interpolation
+    coefficients of its region of the image of the gradient peak and of the ``"auto"``
+    decision, those of the image on which level crossings are found (and, for points
+    without a crossing, the gradient peak; the same array when the images are the
+    same), its boundary pixels in the region's pixel frame and its object level. The
+    points of every contour are refined together, each contour keeping its own levels,
+    level mode and Illinois steps.
 
     ``fg`` and ``bg`` are the object and background levels (sign-adjusted so that the
-    object is brighter). Returns the refined points, a mask of the points kept, the
-    (median) level used (NaN for the gradient peak), the estimated edge width (standard
-    deviation, pixels) and the level mode used.
+    object is brighter; None: the median of the profiles' ends). Returns per contour
+    the refined points, a mask of the points kept, the (median) level used (NaN for the
+    gradient peak), the estimated edge width (standard deviation, pixels) and the level
+    mode used.
     """
-    nrm = _normals(pts, 3)
+    pad = int(math.ceil(reach)) + 4
+    canvas = _Canvas([r[0] for r in regions], pad)
+    separate = any(r[1] is not r[0] for r in regions)
+    canvas_mid = _Canvas([r[1] for r in regions], pad) if separate else canvas
+    counts = [len(r[2]) for r in regions]
+    bounds = np.concatenate([[0], np.cumsum(counts)]).astype(int)
+    parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    pts = np.concatenate([r[2] + o for r, o in zip(regions, canvas.origins, strict=True)])
+    nrm = np.concatenate([_normals(r[2], 3) for r in regions])
     s = np.arange(-reach, reach + 0.5 * step, step) + 0.5  # boundary pixel ~0.5 px inside
     uu = pts[:, 0, None] + s[None, :] * nrm[:, 0, None]
     vv = pts[:, 1, None] + s[None, :] * nrm[:, 1, None]
-    # the profile on ``coeffs`` is sampled whole only where it is used (the gradient
-    # peak; the crossing when ``coeffs_mid`` is the same image): its ends first
-    coeffs_s = coeffs
-    inside, outside = sign * _sample(coeffs_s, uu[:, [0, -1]], vv[:, [0, -1]], order).T
-    full: list = []
-
-    def profile() -> np.ndarray:  # foreground high
-        if not full:
-            full.append(sign * _sample(coeffs_s, uu, vv, order))
-        return full[0]
-
-    # levels from the interior / surroundings when available, else from the profile ends
-    fg = float(np.median(inside)) if fg is None else fg
-    bg = float(np.median(outside)) if bg is None else bg
-    if level_mode == "auto":
-        # a shaded object (inside level varying along the contour) gets the level-free
-        # gradient peak; a flat one the mid-level of object and background
-        inner = ndimage.median_filter(inside, size=min(9, len(inside) | 1), mode="wrap")
-        p90, p10 = np.percentile(inner, [90, 10])
-        spread = (p90 - p10) / max(fg - bg, 1e-12)
-        level_mode = "gradient" if spread > AUTO_SPREAD else "contour"
-    if isinstance(level_mode, (int, float)):
-        level = np.full(len(pts), sign * float(level_mode))
-        contrast = np.full(len(pts), fg - bg)
-        level_mode = "fixed"
-    elif level_mode in ("local", "gradient"):
-        mid = 0.5 * (inside + outside)
-        level = ndimage.median_filter(mid, size=min(21, len(mid) | 1), mode="wrap")
-        contrast = ndimage.median_filter(inside - outside, size=min(21, len(mid) | 1),
-                                         mode="wrap")
-    else:  # "contour"
-        level = np.full(len(pts), 0.5 * (fg + bg))
-        contrast = np.full(len(pts), fg - bg)
-    if level_mode == "gradient":
-        out, ok, _, width = _gradient_peak(profile(), s, step, pts, nrm, inside - outside)
-        out = np.where(ok[:, None], out, pts + 0.5 * nrm)
-        return out, ok, float("nan"), width, "gradient"
-    if coeffs_mid is not None and coeffs_mid is not coeffs:
-        coeffs = coeffs_mid
-        prof = sign * _sample(coeffs, uu, vv, order)
-    else:
-        prof = profile()
+    # the profile on the segmentation image is sampled whole only for the gradient peak
+    # (or as the crossing's when the images are the same): its ends first
+    inside, outside = sign * canvas.sample(uu[:, [0, -1]], vv[:, [0, -1]], order).T
+    n_pts = len(pts)
+    level, contrast = np.empty(n_pts), np.empty(n_pts)
+    modes, out = [], [None] * len(regions)
+    for part, region in zip(parts, regions, strict=True):
+        ins, outs = inside[part], outside[part]
+        # levels from the interior / surroundings when available, else the profile ends
+        fg = float(np.median(ins)) if region[3] is None else region[3]
+        bg_k = float(np.median(outs)) if bg is None else bg
+        mode = level_mode
+        if mode == "auto":
+            # a shaded object (inside level varying along the contour) gets the level-free
+            # gradient peak; a flat one the mid-level of object and background
+            inner = ndimage.median_filter(ins, size=min(9, len(ins) | 1), mode="wrap")
+            p90, p10 = np.percentile(inner, [90, 10])
+            spread = (p90 - p10) / max(fg - bg_k, 1e-12)
+            mode = "gradient" if spread > AUTO_SPREAD else "contour"
+        if isinstance(mode, (int, float)):
+            level[part], contrast[part] = sign * float(mode), fg - bg_k
+            mode = "fixed"
+        elif mode in ("local", "gradient"):
+            size = min(21, len(ins) | 1)
+            level[part] = ndimage.median_filter(0.5 * (ins + outs), size=size, mode="wrap")
+            contrast[part] = ndimage.median_filter(ins - outs, size=size, mode="wrap")
+        else:  # "contour"
+            level[part], contrast[part] = 0.5 * (fg + bg_k), fg - bg_k
+        modes.append(mode)
+    grad = [k for k, m in enumerate(modes) if m == "gradient"]
+    if grad:  # the level-free peak on the segmentation image's profiles
+        rows = np.concatenate([np.arange(n_pts)[parts[k]] for k in grad])
+        g_out, g_ok, peak = _gradient_peak(sign * canvas.sample(uu[rows], vv[rows], order),
+                                           s, step, pts[rows], nrm[rows],
+                                           inside[rows] - outside[rows])
+        g_out = np.where(g_ok[:, None], g_out, pts[rows] + 0.5 * nrm[rows])
+        start = 0
+        for k in grad:
+            mine = slice(start, start + counts[k])
+            start += counts[k]
+            width = _edge_width(inside[parts[k]] - outside[parts[k]], peak[mine], g_ok[mine])
+            out[k] = (g_out[mine] - canvas.origins[k], g_ok[mine], float("nan"), width,
+                      "gradient")
+    cross = [k for k, m in enumerate(modes) if m != "gradient"]
+    if not cross:
+        return out
+    rows = np.concatenate([np.arange(n_pts)[parts[k]] for k in cross])
+    seg = np.concatenate([np.full(counts[k], i) for i, k in enumerate(cross)])
+    n_seg = np.bincount(seg)
+    pts, nrm, level, contrast = pts[rows], nrm[rows], level[rows], contrast[rows]
+    prof = sign * canvas_mid.sample(uu[rows], vv[rows], order)
     above = prof - level[:, None] >= 0.0
     # the crossing nearest to s = 0.5 (the expected edge): last 'above' before a 'below'
     change = above[:, :-1] & ~above[:, 1:]
     centre = np.abs(s[:-1] + 0.5 * step - 0.5)
     score = np.where(change, centre[None, :], np.inf)
     j = np.argmin(score, axis=1)
-    ok = np.isfinite(score[np.arange(len(pts)), j])
+    idx = np.arange(len(rows))
+    ok = np.isfinite(score[idx, j])
     ok &= (prof.max(axis=1) - level > 0.25 * contrast) & (level - prof.min(axis=1) > 0.25
                                                            * contrast) & (contrast > 0.0)
     # bracket [s_j, s_j + step]: regula falsi (Illinois) on the interpolated profile
     a = s[j]
     b = s[j] + step
-    fa = prof[np.arange(len(pts)), j] - level
-    fb = prof[np.arange(len(pts)), j + 1] - level
-    side = 0
+    fa = prof[idx, j] - level
+    fb = prof[idx, j + 1] - level
+    side = np.zeros(len(rows))  # per point, the side of its contour
     for _ in range(8):
         denom = np.where(fa - fb != 0.0, fa - fb, 1.0)
         c = a + fa * (b - a) / denom
-        fc = sign * _sample(coeffs, pts[:, 0] + c * nrm[:, 0], pts[:, 1] + c * nrm[:, 1],
-                            order) - level
+        fc = sign * canvas_mid.sample(pts[:, 0] + c * nrm[:, 0], pts[:, 1] + c * nrm[:, 1],
+                                      order) - level
         pos = fc >= 0.0
         a_new = np.where(pos, c, a)
         fa_new = np.where(pos, fc, fa)
         b_new = np.where(pos, b, c)
         fb_new = np.where(pos, fb, fc)
-        # Illinois: halve the value kept at the stale end
-        if side == 1:
-            fb_new = np.where(pos, 0.5 * fb_new, fb_new)
-        elif side == -1:
-            fa_new = np.where(~pos, 0.5 * fa_new, fa_new)
-        side = 1 if np.mean(pos) >= 0.5 else -1
+        # Illinois: halve the value kept at the stale end (the side most of the contour's
+        # points moved last)
+        fb_new = np.where(pos & (side == 1), 0.5 * fb_new, fb_new)
+        fa_new = np.where(~pos & (side == -1), 0.5 * fa_new, fa_new)
+        side = np.where(np.bincount(seg, pos, len(cross)) / n_seg >= 0.5, 1.0, -1.0)[seg]
         a, fa, b, fb = a_new, fa_new, b_new, fb_new
     denom = np.where(fa - fb != 0.0, fa - fb, 1.0)
     c = a + fa * (b - a) / denom
-    out = pts + c[:, None] * nrm
+    res = pts + c[:, None] * nrm
     if not ok.all():  # no clean crossing (e.g. a shaded part): the gradient peak, else
         # the pixel edge half a pixel out, so that the contour keeps no gap
-        g_out, g_ok, _, _ = _gradient_peak(prof, s, step, pts, nrm, inside - outside)
-        out = np.where(ok[:, None], out, np.where(g_ok[:, None], g_out, pts + 0.5 * nrm))
-    # edge width from the slope of the profile at the crossing (a Gaussian edge of
-    # standard deviation w has slope contrast / (w sqrt(2 pi)))
+        g_out, g_ok, _ = _gradient_peak(prof, s, step, pts, nrm, inside[rows] - outside[rows])
+        res = np.where(ok[:, None], res, np.where(g_ok[:, None], g_out, pts + 0.5 * nrm))
+    # edge width from the slope of the profile at the crossing
     h = 0.05
     du, dv = h * nrm[:, 0], h * nrm[:, 1]
-    f1, f2 = sign * _sample(coeffs, np.stack([out[:, 0] - du, out[:, 0] + du]),
-                            np.stack([out[:, 1] - dv, out[:, 1] + dv]), order)
+    f1, f2 = sign * canvas_mid.sample(np.stack([res[:, 0] - du, res[:, 0] + du]),
+                                      np.stack([res[:, 1] - dv, res[:, 1] + dv]), order)
     slope = (f1 - f2) / (2.0 * h)
-    good = ok & (slope > 0.0)
-    width = (float(np.median(contrast[good] / slope[good])) / math.sqrt(2.0 * math.pi)
-             if good.sum() >= 5 else float("nan"))
-    return out, ok, sign * float(np.median(level)), width, level_mode
+    ends = np.concatenate([[0], np.cumsum(n_seg)]).astype(int)
+    for i, k in enumerate(cross):
+        mine = slice(int(ends[i]), int(ends[i + 1]))
+        out[k] = (res[mine] - canvas.origins[k], ok[mine], sign * float(np.median(level[mine])),
+                  _edge_width(contrast[mine], slope[mine], ok[mine]), modes[k])
+    return out
 
 
 #: With ``level="auto"``, a contour whose object level (3 px inside the edge) varies by
@@ -338,7 +383,11 @@ AUTO_SPREAD = 0.1
 
 
 def _gradient_peak(prof, s, step, pts, nrm, contrast):
-    """Edge at the maximum of the grey-level derivative along the normal (level-free)."""
+    """Edge at the maximum of the grey-level derivative along the normal (level-free).
+
+    Returns the edge points, a mask of the points with a clean peak and the peak
+    derivatives (grey levels per pixel).
+    """
     n = len(pts)
     deriv = (prof[:, :-1] - prof[:, 1:]) / step  # at s + step / 2, positive across the edge
     sm = s[:-1] + 0.5 * step
@@ -354,10 +403,18 @@ def _gradient_peak(prof, s, step, pts, nrm, contrast):
     ok &= window[j - 1] & window[j + 1]
     c = sm[j] + np.clip(delta, -1.0, 1.0) * step
     peak = d1 - 0.25 * (d0 - d2) * delta  # parabola value at its vertex
-    good = ok & (peak > 0.0)
-    width = (float(np.median(contrast[good] / peak[good])) / math.sqrt(2.0 * math.pi)
-             if good.sum() >= 5 else float("nan"))
-    return pts + c[:, None] * nrm, ok, float("nan"), width
+    return pts + c[:, None] * nrm, ok, peak
+
+
+def _edge_width(contrast: np.ndarray, slope: np.ndarray, ok: np.ndarray) -> float:
+    """Edge width (standard deviation, pixels) from the slopes of a contour's profiles.
+
+    A Gaussian edge of standard deviation ``w`` has slope ``contrast / (w sqrt(2 pi))``;
+    the median over the points kept with a positive slope (NaN with fewer than 5).
+    """
+    good = ok & (slope > 0.0)
+    return (float(np.median(contrast[good] / slope[good])) / math.sqrt(2.0 * math.pi)
+            if good.sum() >= 5 else float("nan"))
 
 
 def _curvature_shift(p: np.ndarray, variance: float) -> np.ndarray:
@@ -560,10 +617,7 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
         cut = bool(np.any((pix[:, 0] <= 0) | (pix[:, 0] >= W - 1) | (pix[:, 1] <= 0)
                           | (pix[:, 1] >= H - 1)))
         pix = _orient(pix)
-        lev = t
-        frac = 1.0
-        mode = "pixel"
-        pts = pix
+        region = None
         if subpixel:
             box, origin = _roi(c, margin, mask.shape) if roi else whole
             if roi:
@@ -578,22 +632,27 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
                              offset=(-int(origin[0]), -int(origin[1])))
             core = cv2.erode(filled_mask, kernel).astype(bool)
             fg = sign * float(np.median(img_s[box][core])) if core.any() else None
-            ref, ok, lev, width, mode = _refine(coeffs, interpolation, pix - origin, sign, fg,
-                                                bg, level, reach, 0.25, coeffs_mid)
-            ref = ref + origin
-            frac = float(np.mean(ok))
-            pts = _drop_backtracks(_orient(ref))
+            region = (coeffs, coeffs_mid, pix - origin, fg), origin
+        items.append(dict(pixel=pix, cut=cut, region=region, level=t, frac=1.0, mode="pixel",
+                          points=pix))
+    if subpixel and items:
+        refined = _refine([d["region"][0] for d in items], interpolation, sign, bg, level,
+                          reach, 0.25)
+        for d, (ref, ok, lev, width, mode) in zip(items, refined, strict=True):
+            pts = _drop_backtracks(_orient(ref + d["region"][1]))
             if curvature_correction:
                 pts = _curvature_shift(pts, width * width)
+            d.update(points=pts, level=lev, frac=float(np.mean(ok)), mode=mode)
+    for d in items:
+        pts = d["points"]
         area = abs(signed_area(pts))
         m = cv2.moments(pts.astype(np.float32))
         centroid = (np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]]) if m["m00"] != 0
                     else pts.mean(axis=0))
         hull = cv2.convexHull(pts.astype(np.float32))
         hull_area = float(cv2.contourArea(hull))
-        items.append(dict(points=_orient(pts), pixel=pix, cut=cut, area=area,
-                          centroid=centroid, level=lev, frac=frac, mode=mode,
-                          solidity=area / hull_area if hull_area > 0 else 1.0))
+        d.update(points=_orient(pts), area=area, centroid=centroid,
+                 solidity=area / hull_area if hull_area > 0 else 1.0)
     items.sort(key=lambda d: (d["centroid"][0], d["centroid"][1]))
     cut_items = [k for k, d in enumerate(items) if d["cut"]]
     if cut_items and border == "raise":

@@ -335,3 +335,53 @@ def test_the_prefilter_runs_on_regions_much_smaller_than_the_image(monkeypatch):
 def test_roi_option_is_checked():
     with pytest.raises(ContourError, match="roi must be True or False"):
         extract_contours(render(paper_scene(), desired_pose()), roi="yes")
+
+
+# ------------------------------------------------------------------ all contours at once
+def _spheres(n):
+    """``n`` spheres in a row in the desired view, well apart in the image (44 px or more)."""
+    ys = np.linspace(-0.35, 0.35, n) if n > 1 else np.zeros(1)
+    return [Sphere((-0.6, float(y), -0.2), 0.05) for y in ys]
+
+
+def test_each_contour_is_refined_as_if_alone():
+    """Reference: each object rendered alone and extracted alone (the same threshold).
+
+    The contours are refined together; each keeps its own levels, mode and root-finding
+    steps, so that a contour does not depend on the other objects of the image.
+    """
+    cam, pose = paper_camera(), desired_pose()
+    spheres = _spheres(3)
+    for kw in ({}, {"shading": 0.5}):
+        together = extract_contours(render(Scene(cam, tuple(spheres)), pose, **kw),
+                                    threshold=0.35, expected=3)
+        assert len(set(together.level_modes)) == 1
+        for sphere in spheres:
+            alone = extract_contours(render(Scene(cam, (sphere,)), pose, **kw),
+                                     threshold=0.35, expected=1)
+            k = int(np.argmin([np.linalg.norm(c - alone.centroids[0])
+                               for c in together.centroids]))
+            assert alone.level_modes[0] == together.level_modes[k]
+            assert alone[0].shape == together[k].shape
+            assert np.max(np.abs(alone[0] - together[k])) < 1e-9
+
+
+def test_the_refinement_samples_every_contour_in_the_same_calls(monkeypatch):
+    """The interpolation calls of the refinement do not grow with the number of objects."""
+    import epiopt.imaging as imaging
+
+    calls = []
+    real = imaging.ndimage.map_coordinates
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(imaging.ndimage, "map_coordinates", counting)
+    cam, pose = paper_camera(), desired_pose()
+    counts = []
+    for n in (1, 2, 5):
+        calls.clear()
+        assert len(extract_contours(render(Scene(cam, tuple(_spheres(n))), pose))) == n
+        counts.append(len(calls))
+    assert counts[0] == counts[1] == counts[2]
