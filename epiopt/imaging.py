@@ -25,7 +25,9 @@ Contour extraction (:func:`extract_contours`)
    crossing is found on an image smoothed by ``refine_sigma`` (1.5 px by default), smooth
    enough for its cubic interpolation between pixels. Measured on the default scene
    (``experiments/bench_contours.py``): about 0.005 px RMS and 0.024 px max against the
-   exact conic without noise, 0.01 px RMS with a camera blur of 2 px.
+   exact conic without noise, 0.01 px RMS with a camera blur of 2 px. The interpolated
+   images are those of each object's region of interest (``roi``), and the points of
+   every contour are refined together, in one vectorised pass.
 4. Contours cut by the image border are reported (:attr:`Contours.cut_by_border`) and by
    default rejected with a :class:`~epiopt.errors.ContourError` naming them.
 
@@ -524,9 +526,9 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
     roi : bool
         Refine each object on its region of interest: its bounding box grown by the
         reach of its samples, their cubic support, the prefilter's margin
-        (:data:`ROI_MARGIN`) and the refinement smoothing's kernel (a tenth of the
-        pixels of a 320 x 240 image of the default scene). ``False``: on the whole
-        image, the reference; the points agree to about 1e-7 px.
+        (:data:`ROI_MARGIN`) and the refinement smoothing's kernel (8 to 12 % of the
+        pixels of a 320 x 240 image of the default scene each). ``False``: on the whole
+        image, the reference; the points agree to about 1e-8 px.
 
     Returns
     -------
