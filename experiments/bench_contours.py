@@ -5,7 +5,6 @@
    with the ellipsoid in the object's frame: no quadrics, no conics), at poses along the
    paper's trajectories.
 2. Timing of :func:`epiopt.rendering.render`, :func:`~epiopt.imaging.extract_contours`
-   (each object refined on its region of interest, and on the whole image: ``roi=False``)
    and :func:`epiopt.contours.fit_closed_bspline` (medians).
 3. Rendered image -> contour -> B-spline against the exact conic (RMS and max distance,
    pixels): for each refinement method of :data:`METHODS`, then with the default one
@@ -132,7 +131,6 @@ def compute(args) -> dict:
              for s in (1, 2, 4)}
     image = render(scene, pose)
     times["extract_ms"] = timing(lambda: extract_contours(image), rep)
-    times["extract_whole_image_ms"] = timing(lambda: extract_contours(image, roi=False), rep)
     contours = extract_contours(image)
     times["fit_ms"] = timing(lambda: [fit_closed_bspline(c) for c in contours], rep)
     # 3. accuracy
@@ -181,9 +179,7 @@ def report(data: dict) -> None:
     t = data["timing"]
     print("\n2. time per call (median, ms): render supersample 1 / 2 / 4: "
           f"{t['render_ss1_ms']:.2f} / {t['render_ss2_ms']:.2f} / {t['render_ss4_ms']:.2f}; "
-          f"extract_contours {t['extract_ms']:.2f} (refined on the whole image: "
-          f"{t.get('extract_whole_image_ms', math.nan):.2f}); fit_closed_bspline x2 "
-          f"{t['fit_ms']:.2f}")
+          f"extract_contours {t['extract_ms']:.2f}; fit_closed_bspline x2 {t['fit_ms']:.2f}")
     c = data["contrast_grey_levels"]
     _table("3a. refinement methods, no noise, no blur (px)", data["methods"])
     _table(f"3b. pixel noise, 8-bit grey levels (contrast {c:.0f}; {len(data['seeds'])} "
