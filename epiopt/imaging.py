@@ -150,7 +150,10 @@ def _as_grey(image) -> np.ndarray:
 
 def _otsu(img: np.ndarray) -> float:
     lo, hi = float(img.min()), float(img.max())
-    q = np.round((img - lo) / (hi - lo) * 255.0).astype(np.uint8)
+    q = img - lo  # the grey levels on 0 .. 255, rounded (in place, one copy)
+    q /= hi - lo
+    q *= 255.0
+    q = np.round(q, out=q).astype(np.uint8)
     t, _ = cv2.threshold(q, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     return lo + (float(t) + 0.5) / 255.0 * (hi - lo)
 
@@ -235,8 +238,8 @@ class _Canvas:
         self.data = np.zeros((max(t.shape[0] for t in tiles) + 2 * pad, sum(widths)))
         x0 = np.concatenate([[0], np.cumsum(widths)[:-1]]).astype(int)
         for t, x in zip(tiles, x0, strict=True):
-            self.data[:t.shape[0] + 2 * pad, x:x + t.shape[1] + 2 * pad] = np.pad(t, pad,
-                                                                                mode="edge")
+            self.data[:t.shape[0] + 2 * pad, x:x + t.shape[1] + 2 * pad] = cv2.copyMakeBorder(
+                np.ascontiguousarray(t, dtype=float), pad, pad, pad, pad, cv2.BORDER_REPLICATE)
         #: The canvas position ``(u, v)`` of each region's origin, pixels.
         self.origins = np.stack([x0 + pad, np.full(len(tiles), pad)], axis=1).astype(float)
 
