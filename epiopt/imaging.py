@@ -25,7 +25,9 @@ Contour extraction (:func:`extract_contours`)
    crossing is found on an image smoothed by ``refine_sigma`` (1.5 px by default), smooth
    enough for its cubic interpolation between pixels. Measured on the default scene
    (``experiments/bench_contours.py``): about 0.005 px RMS and 0.024 px max against the
-   exact conic without noise, 0.01 px RMS with a camera blur of 2 px.
+   exact conic without noise, 0.01 px RMS with a camera blur of 2 px. The interpolated
+   images are those of each object's region of interest (``roi``), and the points of
+   every contour are refined together, in one vectorised pass.
 4. Contours cut by the image border are reported (:attr:`Contours.cut_by_border`) and by
    default rejected with a :class:`~epiopt.errors.ContourError` naming them.
 
@@ -148,9 +150,18 @@ def _as_grey(image) -> np.ndarray:
 
 def _otsu(img: np.ndarray) -> float:
     lo, hi = float(img.min()), float(img.max())
-    q = np.round((img - lo) / (hi - lo) * 255.0).astype(np.uint8)
+    q = img - lo  # the grey levels on 0 .. 255, rounded (in place, one copy)
+    q /= hi - lo
+    q *= 255.0
+    q = np.round(q, out=q).astype(np.uint8)
     t, _ = cv2.threshold(q, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     return lo + (float(t) + 0.5) / 255.0 * (hi - lo)
+
+
+def _roll(a: np.ndarray, k: int) -> np.ndarray:
+    """``numpy.roll(a, k, axis=0)`` (a new array), without its per-call overhead."""
+    k %= len(a)
+    return np.concatenate((a[-k:], a[:-k])) if k else a.copy()
 
 
 def _orient(p: np.ndarray) -> np.ndarray:
@@ -158,16 +169,16 @@ def _orient(p: np.ndarray) -> np.ndarray:
     if signed_area(p) < 0.0:
         p = p[::-1]
     start = np.lexsort((p[:, 1], p[:, 0]))[0]
-    return np.roll(p, -start, axis=0)
+    return _roll(p, -start)
 
 
 def _normals(p: np.ndarray, k: int) -> np.ndarray:
     """Outward unit normals of a closed polygon with positive shoelace area."""
     n = len(p)
     k = max(1, min(k, (n - 1) // 2))
-    t = np.roll(p, -k, axis=0) - np.roll(p, k, axis=0)
+    t = _roll(p, -k) - _roll(p, k)
     # smooth the tangent a little more for the staircase of pixel chains
-    t = (np.roll(t, 1, axis=0) + 2.0 * t + np.roll(t, -1, axis=0)) / 4.0
+    t = (_roll(t, 1) + 2.0 * t + _roll(t, -1)) / 4.0
     nrm = np.stack([t[:, 1], -t[:, 0]], axis=1)
     length = np.linalg.norm(nrm, axis=1, keepdims=True)
     return nrm / np.where(length > 0.0, length, 1.0)
@@ -189,102 +200,185 @@ def _coefficients(img: np.ndarray, order: int) -> np.ndarray:
     return ndimage.spline_filter(img, order=order, mode="nearest") if order > 1 else img
 
 
-def _refine(coeffs: np.ndarray, order: int, pts: np.ndarray, sign: float, fg: float,
-            bg: float, level_mode, reach: float, step: float, coeffs_mid=None):
+#: Pixels of image kept around the interpolation support of an object's samples when its
+#: sub-pixel refinement works on its region of interest: the cubic prefilter
+#: (``scipy.ndimage.spline_filter``) is recursive, and what lies beyond the region's edge
+#: changes a coefficient by at most ``(2 - sqrt(3))^d`` of the grey-level step there at
+#: a distance ``d``, 1.4e-7 at 12 px (about 1e-7 px on the refined points).
+ROI_MARGIN = 12
+
+
+def _blur_radius(sigma: float) -> int:
+    """Half-width (pixels) of the kernel of :func:`_smoothed` (OpenCV's size for floats)."""
+    return (int(round(8.0 * float(sigma) + 1.0)) | 1) // 2 if sigma > 0 else 0
+
+
+def _roi(contour: np.ndarray, margin: int, shape: tuple) -> tuple[tuple, np.ndarray]:
+    """The region of interest of a pixel contour: its bounding box grown by ``margin``.
+
+    Returns the ``(rows, columns)`` slices, clipped to the image of ``shape``, and their
+    origin ``(u, v)`` in pixels.
+    """
+    x, y, w, h = cv2.boundingRect(contour)
+    r0, c0 = max(0, y - margin), max(0, x - margin)
+    r1, c1 = min(shape[0], y + h + margin), min(shape[1], x + w + margin)
+    return (slice(r0, r1), slice(c0, c1)), np.array([c0, r0], dtype=float)
+
+
+class _Canvas:
+    """Interpolation coefficients of several regions side by side, sampled in one call.
+
+    Each region is padded by ``pad`` pixels of its edge values (what :func:`_sample`'s
+    ``mode="nearest"`` reads beyond an array's edge), so that a sample within ``pad - 2``
+    pixels outside its region reads what it would read in the region alone.
+    """
+
+    def __init__(self, tiles: list, pad: int) -> None:
+        widths = [t.shape[1] + 2 * pad for t in tiles]
+        self.data = np.zeros((max(t.shape[0] for t in tiles) + 2 * pad, sum(widths)))
+        x0 = np.concatenate([[0], np.cumsum(widths)[:-1]]).astype(int)
+        for t, x in zip(tiles, x0, strict=True):
+            self.data[:t.shape[0] + 2 * pad, x:x + t.shape[1] + 2 * pad] = cv2.copyMakeBorder(
+                np.ascontiguousarray(t, dtype=float), pad, pad, pad, pad, cv2.BORDER_REPLICATE)
+        #: The canvas position ``(u, v)`` of each region's origin, pixels.
+        self.origins = np.stack([x0 + pad, np.full(len(tiles), pad)], axis=1).astype(float)
+
+    def sample(self, u: np.ndarray, v: np.ndarray, order: int) -> np.ndarray:
+        return _sample(self.data, u, v, order)
+
+
+def _refine(regions: list, order: int, sign: float, bg: float, level_mode, reach: float,
+            step: float) -> list:
     """Move boundary pixels along the outward normal to the mid-level crossing.
 
-    ``coeffs``: interpolation coefficients of the image of the gradient peak and of the
-    ``"auto"`` decision; ``coeffs_mid`` (default: the same) those of the image on which
-    level crossings are found.
+    ``regions``: per contour ``(coeffs, coeffs_mid, pts, fg)``: the interpolation
+    coefficients of its region of the image of the gradient peak and of the ``"auto"``
+    decision, those of the image on which level crossings are found (and, for points
+    without a crossing, the gradient peak; the same array when the images are the
+    same), its boundary pixels in the region's pixel frame and its object level. The
+    points of every contour are refined together, each contour keeping its own levels,
+    level mode and Illinois steps.
 
     ``fg`` and ``bg`` are the object and background levels (sign-adjusted so that the
-    object is brighter). Returns the refined points, a mask of the points kept, the
-    (median) level used (NaN for the gradient peak), the estimated edge width (standard
-    deviation, pixels) and the level mode used.
+    object is brighter; None: the median of the profiles' ends). Returns per contour
+    the refined points, a mask of the points kept, the (median) level used (NaN for the
+    gradient peak), the estimated edge width (standard deviation, pixels) and the level
+    mode used.
     """
-    nrm = _normals(pts, 3)
+    pad = int(math.ceil(reach)) + 4
+    canvas = _Canvas([r[0] for r in regions], pad)
+    separate = any(r[1] is not r[0] for r in regions)
+    canvas_mid = _Canvas([r[1] for r in regions], pad) if separate else canvas
+    counts = [len(r[2]) for r in regions]
+    bounds = np.concatenate([[0], np.cumsum(counts)]).astype(int)
+    parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    pts = np.concatenate([r[2] + o for r, o in zip(regions, canvas.origins, strict=True)])
+    nrm = np.concatenate([_normals(r[2], 3) for r in regions])
     s = np.arange(-reach, reach + 0.5 * step, step) + 0.5  # boundary pixel ~0.5 px inside
     uu = pts[:, 0, None] + s[None, :] * nrm[:, 0, None]
     vv = pts[:, 1, None] + s[None, :] * nrm[:, 1, None]
-    prof = sign * _sample(coeffs, uu, vv, order)  # foreground high
-    inside, outside = prof[:, 0], prof[:, -1]
-    # levels from the interior / surroundings when available, else from the profile ends
-    fg = float(np.median(inside)) if fg is None else fg
-    bg = float(np.median(outside)) if bg is None else bg
-    if level_mode == "auto":
-        # a shaded object (inside level varying along the contour) gets the level-free
-        # gradient peak; a flat one the mid-level of object and background
-        inner = ndimage.median_filter(inside, size=min(9, len(inside) | 1), mode="wrap")
-        spread = (np.percentile(inner, 90) - np.percentile(inner, 10)) / max(fg - bg, 1e-12)
-        level_mode = "gradient" if spread > AUTO_SPREAD else "contour"
-    if isinstance(level_mode, (int, float)):
-        level = np.full(len(pts), sign * float(level_mode))
-        contrast = np.full(len(pts), fg - bg)
-        level_mode = "fixed"
-    elif level_mode in ("local", "gradient"):
-        mid = 0.5 * (inside + outside)
-        level = ndimage.median_filter(mid, size=min(21, len(mid) | 1), mode="wrap")
-        contrast = ndimage.median_filter(inside - outside, size=min(21, len(mid) | 1),
-                                         mode="wrap")
-    else:  # "contour"
-        level = np.full(len(pts), 0.5 * (fg + bg))
-        contrast = np.full(len(pts), fg - bg)
-    if level_mode == "gradient":
-        out, ok, _, width = _gradient_peak(prof, s, step, pts, nrm, inside - outside)
-        out = np.where(ok[:, None], out, pts + 0.5 * nrm)
-        return out, ok, float("nan"), width, "gradient"
-    if coeffs_mid is not None and coeffs_mid is not coeffs:
-        coeffs = coeffs_mid
-        prof = sign * _sample(coeffs, uu, vv, order)
+    # the profile on the segmentation image is sampled whole only for the gradient peak
+    # (or as the crossing's when the images are the same): its ends first
+    inside, outside = sign * canvas.sample(uu[:, [0, -1]], vv[:, [0, -1]], order).T
+    n_pts = len(pts)
+    level, contrast = np.empty(n_pts), np.empty(n_pts)
+    modes, out = [], [None] * len(regions)
+    for part, region in zip(parts, regions, strict=True):
+        ins, outs = inside[part], outside[part]
+        # levels from the interior / surroundings when available, else the profile ends
+        fg = float(np.median(ins)) if region[3] is None else region[3]
+        bg_k = float(np.median(outs)) if bg is None else bg
+        mode = level_mode
+        if mode == "auto":
+            # a shaded object (inside level varying along the contour) gets the level-free
+            # gradient peak; a flat one the mid-level of object and background
+            inner = ndimage.median_filter(ins, size=min(9, len(ins) | 1), mode="wrap")
+            p90, p10 = np.percentile(inner, [90, 10])
+            spread = (p90 - p10) / max(fg - bg_k, 1e-12)
+            mode = "gradient" if spread > AUTO_SPREAD else "contour"
+        if isinstance(mode, (int, float)):
+            level[part], contrast[part] = sign * float(mode), fg - bg_k
+            mode = "fixed"
+        elif mode in ("local", "gradient"):
+            size = min(21, len(ins) | 1)
+            level[part] = ndimage.median_filter(0.5 * (ins + outs), size=size, mode="wrap")
+            contrast[part] = ndimage.median_filter(ins - outs, size=size, mode="wrap")
+        else:  # "contour"
+            level[part], contrast[part] = 0.5 * (fg + bg_k), fg - bg_k
+        modes.append(mode)
+    grad = [k for k, m in enumerate(modes) if m == "gradient"]
+    if grad:  # the level-free peak on the segmentation image's profiles
+        rows = np.concatenate([np.arange(n_pts)[parts[k]] for k in grad])
+        g_out, g_ok, peak = _gradient_peak(sign * canvas.sample(uu[rows], vv[rows], order),
+                                           s, step, pts[rows], nrm[rows],
+                                           inside[rows] - outside[rows])
+        g_out = np.where(g_ok[:, None], g_out, pts[rows] + 0.5 * nrm[rows])
+        start = 0
+        for k in grad:
+            mine = slice(start, start + counts[k])
+            start += counts[k]
+            width = _edge_width(inside[parts[k]] - outside[parts[k]], peak[mine], g_ok[mine])
+            out[k] = (g_out[mine] - canvas.origins[k], g_ok[mine], float("nan"), width,
+                      "gradient")
+    cross = [k for k, m in enumerate(modes) if m != "gradient"]
+    if not cross:
+        return out
+    rows = np.concatenate([np.arange(n_pts)[parts[k]] for k in cross])
+    seg = np.concatenate([np.full(counts[k], i) for i, k in enumerate(cross)])
+    n_seg = np.bincount(seg)
+    pts, nrm, level, contrast = pts[rows], nrm[rows], level[rows], contrast[rows]
+    prof = sign * canvas_mid.sample(uu[rows], vv[rows], order)
     above = prof - level[:, None] >= 0.0
     # the crossing nearest to s = 0.5 (the expected edge): last 'above' before a 'below'
     change = above[:, :-1] & ~above[:, 1:]
     centre = np.abs(s[:-1] + 0.5 * step - 0.5)
     score = np.where(change, centre[None, :], np.inf)
     j = np.argmin(score, axis=1)
-    ok = np.isfinite(score[np.arange(len(pts)), j])
+    idx = np.arange(len(rows))
+    ok = np.isfinite(score[idx, j])
     ok &= (prof.max(axis=1) - level > 0.25 * contrast) & (level - prof.min(axis=1) > 0.25
                                                            * contrast) & (contrast > 0.0)
     # bracket [s_j, s_j + step]: regula falsi (Illinois) on the interpolated profile
     a = s[j]
     b = s[j] + step
-    fa = prof[np.arange(len(pts)), j] - level
-    fb = prof[np.arange(len(pts)), j + 1] - level
-    side = 0
+    fa = prof[idx, j] - level
+    fb = prof[idx, j + 1] - level
+    side = np.zeros(len(rows))  # per point, the side of its contour
     for _ in range(8):
         denom = np.where(fa - fb != 0.0, fa - fb, 1.0)
         c = a + fa * (b - a) / denom
-        fc = sign * _sample(coeffs, pts[:, 0] + c * nrm[:, 0], pts[:, 1] + c * nrm[:, 1],
-                            order) - level
+        fc = sign * canvas_mid.sample(pts[:, 0] + c * nrm[:, 0], pts[:, 1] + c * nrm[:, 1],
+                                      order) - level
         pos = fc >= 0.0
         a_new = np.where(pos, c, a)
         fa_new = np.where(pos, fc, fa)
         b_new = np.where(pos, b, c)
         fb_new = np.where(pos, fb, fc)
-        # Illinois: halve the value kept at the stale end
-        if side == 1:
-            fb_new = np.where(pos, 0.5 * fb_new, fb_new)
-        elif side == -1:
-            fa_new = np.where(~pos, 0.5 * fa_new, fa_new)
-        side = 1 if np.mean(pos) >= 0.5 else -1
+        # Illinois: halve the value kept at the stale end (the side most of the contour's
+        # points moved last)
+        fb_new = np.where(pos & (side == 1), 0.5 * fb_new, fb_new)
+        fa_new = np.where(~pos & (side == -1), 0.5 * fa_new, fa_new)
+        side = np.where(np.bincount(seg, pos, len(cross)) / n_seg >= 0.5, 1.0, -1.0)[seg]
         a, fa, b, fb = a_new, fa_new, b_new, fb_new
     denom = np.where(fa - fb != 0.0, fa - fb, 1.0)
     c = a + fa * (b - a) / denom
-    out = pts + c[:, None] * nrm
+    res = pts + c[:, None] * nrm
     if not ok.all():  # no clean crossing (e.g. a shaded part): the gradient peak, else
         # the pixel edge half a pixel out, so that the contour keeps no gap
-        g_out, g_ok, _, _ = _gradient_peak(prof, s, step, pts, nrm, inside - outside)
-        out = np.where(ok[:, None], out, np.where(g_ok[:, None], g_out, pts + 0.5 * nrm))
-    # edge width from the slope of the profile at the crossing (a Gaussian edge of
-    # standard deviation w has slope contrast / (w sqrt(2 pi)))
+        g_out, g_ok, _ = _gradient_peak(prof, s, step, pts, nrm, inside[rows] - outside[rows])
+        res = np.where(ok[:, None], res, np.where(g_ok[:, None], g_out, pts + 0.5 * nrm))
+    # edge width from the slope of the profile at the crossing
     h = 0.05
-    f1 = sign * _sample(coeffs, out[:, 0] - h * nrm[:, 0], out[:, 1] - h * nrm[:, 1], order)
-    f2 = sign * _sample(coeffs, out[:, 0] + h * nrm[:, 0], out[:, 1] + h * nrm[:, 1], order)
+    du, dv = h * nrm[:, 0], h * nrm[:, 1]
+    f1, f2 = sign * canvas_mid.sample(np.stack([res[:, 0] - du, res[:, 0] + du]),
+                                      np.stack([res[:, 1] - dv, res[:, 1] + dv]), order)
     slope = (f1 - f2) / (2.0 * h)
-    good = ok & (slope > 0.0)
-    width = (float(np.median(contrast[good] / slope[good])) / math.sqrt(2.0 * math.pi)
-             if good.sum() >= 5 else float("nan"))
-    return out, ok, sign * float(np.median(level)), width, level_mode
+    ends = np.concatenate([[0], np.cumsum(n_seg)]).astype(int)
+    for i, k in enumerate(cross):
+        mine = slice(int(ends[i]), int(ends[i + 1]))
+        out[k] = (res[mine] - canvas.origins[k], ok[mine], sign * float(np.median(level[mine])),
+                  _edge_width(contrast[mine], slope[mine], ok[mine]), modes[k])
+    return out
 
 
 #: With ``level="auto"``, a contour whose object level (3 px inside the edge) varies by
@@ -294,7 +388,11 @@ AUTO_SPREAD = 0.1
 
 
 def _gradient_peak(prof, s, step, pts, nrm, contrast):
-    """Edge at the maximum of the grey-level derivative along the normal (level-free)."""
+    """Edge at the maximum of the grey-level derivative along the normal (level-free).
+
+    Returns the edge points, a mask of the points with a clean peak and the peak
+    derivatives (grey levels per pixel).
+    """
     n = len(pts)
     deriv = (prof[:, :-1] - prof[:, 1:]) / step  # at s + step / 2, positive across the edge
     sm = s[:-1] + 0.5 * step
@@ -310,10 +408,18 @@ def _gradient_peak(prof, s, step, pts, nrm, contrast):
     ok &= window[j - 1] & window[j + 1]
     c = sm[j] + np.clip(delta, -1.0, 1.0) * step
     peak = d1 - 0.25 * (d0 - d2) * delta  # parabola value at its vertex
-    good = ok & (peak > 0.0)
-    width = (float(np.median(contrast[good] / peak[good])) / math.sqrt(2.0 * math.pi)
-             if good.sum() >= 5 else float("nan"))
-    return pts + c[:, None] * nrm, ok, float("nan"), width
+    return pts + c[:, None] * nrm, ok, peak
+
+
+def _edge_width(contrast: np.ndarray, slope: np.ndarray, ok: np.ndarray) -> float:
+    """Edge width (standard deviation, pixels) from the slopes of a contour's profiles.
+
+    A Gaussian edge of standard deviation ``w`` has slope ``contrast / (w sqrt(2 pi))``;
+    the median over the points kept with a positive slope (NaN with fewer than 5).
+    """
+    good = ok & (slope > 0.0)
+    return (float(np.median(contrast[good] / slope[good])) / math.sqrt(2.0 * math.pi)
+            if good.sum() >= 5 else float("nan"))
 
 
 def _curvature_shift(p: np.ndarray, variance: float) -> np.ndarray:
@@ -328,8 +434,8 @@ def _curvature_shift(p: np.ndarray, variance: float) -> np.ndarray:
         return p
     # smooth the coordinates along the contour (circular Gaussian over ~3 points)
     ps = ndimage.gaussian_filter1d(p, sigma=3.0, axis=0, mode="wrap")
-    d1 = (np.roll(ps, -1, axis=0) - np.roll(ps, 1, axis=0)) / 2.0
-    d2 = np.roll(ps, -1, axis=0) - 2.0 * ps + np.roll(ps, 1, axis=0)
+    d1 = (_roll(ps, -1) - _roll(ps, 1)) / 2.0
+    d2 = _roll(ps, -1) - 2.0 * ps + _roll(ps, 1)
     speed = np.linalg.norm(d1, axis=1)
     speed = np.where(speed > 1e-9, speed, 1e-9)
     kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed ** 3
@@ -344,12 +450,12 @@ def _drop_backtracks(p: np.ndarray) -> np.ndarray:
         n = len(p)
         if n < 8:
             break
-        tang = np.roll(p, -2, axis=0) - np.roll(p, 2, axis=0)
-        step = np.roll(p, -1, axis=0) - p
+        tang = _roll(p, -2) - _roll(p, 2)
+        step = _roll(p, -1) - p
         back = np.einsum("ij,ij->i", tang, step) <= 1e-9
         if not back.any():
             break
-        keep = ~np.roll(back, 1)  # drop the point reached by a backward step
+        keep = ~_roll(back, 1)  # drop the point reached by a backward step
         p = p[keep]
     return p
 
@@ -358,7 +464,8 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
                      min_area: float = 20.0, subpixel: bool = True, smooth_sigma: float = 1.0,
                      level="auto", border: str = "raise", expected: int | None = None,
                      interpolation: int = 3, curvature_correction: bool = True,
-                     close_radius: int = 0, refine_sigma: float | None = None) -> Contours:
+                     close_radius: int = 0, refine_sigma: float | None = None,
+                     roi: bool = True) -> Contours:
     """Closed outer contours of the objects in a grey-level image, with sub-pixel edges.
 
     Parameters
@@ -419,6 +526,12 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
         joins the parts of an object split by dark shadows in a photograph (as the
         Middlebury recipe's dilate-then-erode); the refinement keeps the grey-level
         edge where there is one.
+    roi : bool
+        Refine each object on its region of interest: its bounding box grown by the
+        reach of its samples, their cubic support, the prefilter's margin
+        (:data:`ROI_MARGIN`) and the refinement smoothing's kernel (8 to 12 % of the
+        pixels of a 320 x 240 image of the default scene each). ``False``: on the whole
+        image, the reference; the points agree to about 1e-8 px.
 
     Returns
     -------
@@ -448,6 +561,8 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
     if isinstance(close_radius, bool) or not isinstance(close_radius, (int, np.integer)) or not (
             0 <= close_radius <= 100):
         raise ContourError(f"close_radius must be an integer in [0, 100], got {close_radius!r}")
+    if not isinstance(roi, (bool, np.bool_)):
+        raise ContourError(f"roi must be True or False, got {roi!r}")
     if interpolation not in (1, 3):
         raise ContourError(f"interpolation must be 1 or 3, got {interpolation!r}")
     if not (isinstance(level, (int, float))
@@ -481,15 +596,21 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
                                 borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
     found, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
                                 cv2.CHAIN_APPROX_NONE)
-    coeffs = _coefficients(img_s, interpolation)
-    coeffs_mid = (coeffs if refine_sigma == smooth_sigma
-                  else _coefficients(_smoothed(img, refine_sigma), interpolation))
     reach = max(3.0, 3.0 * float(max(smooth_sigma, refine_sigma)))
     r_px = int(math.ceil(reach)) + 1
+    # an object's samples lie within r_px of its boundary pixels, their cubic support 2 px
+    # further; then the prefilter's margin and, for the refinement image, its blur
+    separate_mid = refine_sigma != smooth_sigma
+    margin = r_px + 2 + ROI_MARGIN + (_blur_radius(refine_sigma) + 1 if separate_mid else 0)
+    whole = (slice(None), slice(None)), np.zeros(2)
+    if subpixel and not roi:
+        coeffs_image = _coefficients(img_s, interpolation)
+        mid_image = (_coefficients(_smoothed(img, refine_sigma), interpolation)
+                     if separate_mid else coeffs_image)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_px + 1, 2 * r_px + 1))
     far = ~cv2.dilate(mask.astype(np.uint8), kernel).astype(bool)
     # background level: median of the pixels away from every object (signed: object high)
-    bg = sign * float(np.median(img_s[far])) if far.any() else None
+    bg = sign * float(np.median(img_s[far], overwrite_input=True)) if far.any() else None
     items, n_rejected = [], 0
     for c in found:
         pix = c[:, 0, :].astype(float)
@@ -501,30 +622,42 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
         cut = bool(np.any((pix[:, 0] <= 0) | (pix[:, 0] >= W - 1) | (pix[:, 1] <= 0)
                           | (pix[:, 1] >= H - 1)))
         pix = _orient(pix)
-        lev = t
-        frac = 1.0
-        mode = "pixel"
-        pts = pix
+        region = None
         if subpixel:
-            filled_mask = np.zeros(mask.shape, np.uint8)
-            cv2.drawContours(filled_mask, [c], 0, 1, thickness=cv2.FILLED)
+            box, origin = _roi(c, margin, mask.shape) if roi else whole
+            if roi:
+                coeffs = _coefficients(img_s[box], interpolation)
+                coeffs_mid = (_coefficients(_smoothed(np.ascontiguousarray(img[box]),
+                                                      refine_sigma), interpolation)
+                              if separate_mid else coeffs)
+            else:
+                coeffs, coeffs_mid = coeffs_image, mid_image
+            filled_mask = np.zeros(coeffs.shape, np.uint8)
+            cv2.drawContours(filled_mask, [c], 0, 1, thickness=cv2.FILLED,
+                             offset=(-int(origin[0]), -int(origin[1])))
             core = cv2.erode(filled_mask, kernel).astype(bool)
-            fg = sign * float(np.median(img_s[core])) if core.any() else None
-            ref, ok, lev, width, mode = _refine(coeffs, interpolation, pix, sign, fg, bg, level,
-                                                reach, 0.25, coeffs_mid)
-            frac = float(np.mean(ok))
-            pts = _drop_backtracks(_orient(ref))
+            fg = sign * float(np.median(img_s[box][core])) if core.any() else None
+            region = (coeffs, coeffs_mid, pix - origin, fg), origin
+        items.append(dict(pixel=pix, cut=cut, region=region, level=t, frac=1.0, mode="pixel",
+                          points=pix))
+    if subpixel and items:
+        refined = _refine([d["region"][0] for d in items], interpolation, sign, bg, level,
+                          reach, 0.25)
+        for d, (ref, ok, lev, width, mode) in zip(items, refined, strict=True):
+            pts = _drop_backtracks(_orient(ref + d["region"][1]))
             if curvature_correction:
                 pts = _curvature_shift(pts, width * width)
+            d.update(points=pts, level=lev, frac=float(np.mean(ok)), mode=mode)
+    for d in items:
+        pts = d["points"]
         area = abs(signed_area(pts))
         m = cv2.moments(pts.astype(np.float32))
         centroid = (np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]]) if m["m00"] != 0
                     else pts.mean(axis=0))
         hull = cv2.convexHull(pts.astype(np.float32))
         hull_area = float(cv2.contourArea(hull))
-        items.append(dict(points=_orient(pts), pixel=pix, cut=cut, area=area,
-                          centroid=centroid, level=lev, frac=frac, mode=mode,
-                          solidity=area / hull_area if hull_area > 0 else 1.0))
+        d.update(points=_orient(pts), area=area, centroid=centroid,
+                 solidity=area / hull_area if hull_area > 0 else 1.0)
     items.sort(key=lambda d: (d["centroid"][0], d["centroid"][1]))
     cut_items = [k for k, d in enumerate(items) if d["cut"]]
     if cut_items and border == "raise":
