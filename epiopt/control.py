@@ -96,6 +96,7 @@ from .errors import ScenarioError
 __all__ = [
     "LAWS",
     "PHASES",
+    "SAMPLED_LIMITS",
     "ControlParams",
     "Supervisor",
     "circular_rate",
@@ -318,6 +319,23 @@ _GAIN = tables.real(positive=True, hint=_GAIN_HINT)
 _OPTIONAL_POSITIVE = tables.optional(tables.real(positive=True))
 
 
+def _limit(value):
+    """A velocity limit: None (the loop's default), a positive number, or inf (none)."""
+    if value is None or (isinstance(value, float) and value == math.inf):
+        return value
+    return tables.real(positive=True)(value)
+
+
+_LIMIT_READ = tables.word_or("none", math.inf, _limit, 'a positive number (or "none")')
+
+#: Velocity limits of the sampled loops when a scenario sets none (``v_max``, m/s, and
+#: ``omega_max``, rad/s): a small indoor holonomic base. At 2.5 frames/s they are 0.1 m and
+#: 11.5 deg between frames, a tenth of the 1 m scenes and a quarter of the 320 px / 400 px
+#: camera's 44 deg field of view, so one wrong frame cannot carry the robot far or turn
+#: the objects out of the image before the next frame is seen.
+SAMPLED_LIMITS = (0.25, 0.5)
+
+
 @dataclass(frozen=True)
 class ControlParams:
     """Gains and options of the two-phase controller (Section 5).
@@ -364,7 +382,12 @@ class ControlParams:
     skip_translation : bool
         Start directly with the circular phase.
     v_max, omega_max : float or None
-        Velocity limits of the robot, m/s and rad/s (:func:`saturation_scale`).
+        Velocity limits of the robot, m/s and rad/s (:func:`saturation_scale`); ``inf``
+        (``"none"`` in a file) for no limit; ``None`` lets the simulator choose: no
+        limit in the continuous loop, :data:`SAMPLED_LIMITS` in the sampled loops.
+    approach_gain : float
+        Gain of the final approach (``tracking = "predict"``, :mod:`epiopt.simulation`):
+        the robot's pose tends to the tracked goal as ``exp(-approach_gain t)``, 1/s.
     aligned_tol_px : float or None
         The aligned case is declared when both ``|de_a|`` and ``|de_d|`` are at most
         this many pixels (``None``: ``1e-3 fu``, chosen by the simulator).
@@ -394,11 +417,14 @@ class ControlParams:
         check=tables.real(positive=True))
     skip_translation: bool = tables.param(False, doc="start with the circular phase",
                                           check=tables.boolean())
-    v_max: float | None = tables.param(None, doc="linear velocity limit, m/s (none if absent)",
-                                       check=_OPTIONAL_POSITIVE)
+    v_max: float | None = tables.param(
+        None, doc='linear velocity limit, m/s ("none": no limit; default: none in the '
+        'continuous loop, 0.25 in the sampled loops)', check=_limit, read=_LIMIT_READ)
     omega_max: float | None = tables.param(
-        None, doc="angular velocity limit, rad/s (none if absent)",
-        check=_OPTIONAL_POSITIVE)
+        None, doc='angular velocity limit, rad/s ("none": no limit; default: none in the '
+        'continuous loop, 0.5 in the sampled loops)', check=_limit, read=_LIMIT_READ)
+    approach_gain: float = tables.param(
+        0.5, doc="gain of the final approach to the tracked goal, 1/s", check=_GAIN)
     aligned_tol_px: float | None = tables.param(
         None, doc="aligned case when both |de| <= this, px (default 1e-3 fu)",
         check=_OPTIONAL_POSITIVE)

@@ -55,7 +55,9 @@ class StopKind(str, Enum):
     * ``FAILED_FRAMES``: ``max_failed_frames`` consecutive failed frames (other causes);
     * ``DIVERGED``: farther than ``max_distance_m`` from the goal;
     * ``NON_FINITE``: the state became NaN or infinite;
-    * ``INTEGRATOR_FAILED``: CVODES failed (no epipole at the principal point found).
+    * ``INTEGRATOR_FAILED``: CVODES failed (no epipole at the principal point found);
+    * ``AMBIGUOUS``: the first frame's candidates could not be told apart, not even by the
+      probing motion (sampled loop with tracking).
     """
 
     COMPLETED = "completed"
@@ -71,6 +73,7 @@ class StopKind(str, Enum):
     DIVERGED = "diverged"
     NON_FINITE = "non_finite"
     INTEGRATOR_FAILED = "integrator_failed"
+    AMBIGUOUS = "ambiguous"
 
     @property
     def ended_normally(self) -> bool:
@@ -122,7 +125,13 @@ class Frame:
         view, degrees (NaN for the ideal measurements, which have none, and for a failed
         frame).
     ambiguous : bool
-        The estimate had several candidates (the loop acted on the best one).
+        The estimate had several candidates.
+    track : str
+        What the loop's track made of the frame (:class:`epiopt.tracking.Decision`
+        ``status``: ``"tracked"``, ``"gated"``, ...); empty without tracking.
+    chi2 : float
+        The chosen candidate's innovation against the track's prediction (2 dof; NaN
+        when not tested).
     """
 
     index: int
@@ -138,6 +147,8 @@ class Frame:
     measure_time_s: float = 0.0
     std_deg: tuple[float, float] = (math.nan, math.nan)
     ambiguous: bool = False
+    track: str = ""
+    chi2: float = math.nan
 
     @property
     def rho(self) -> tuple[float, float]:
@@ -153,7 +164,8 @@ class Frame:
             "rho_a": self.rho_a, "rho_d": self.rho_d, "success": self.success,
             "reason": self.reason, "phase": self.phase, "used": self.used,
             "rho_exact": list(self.rho_exact), "measure_time_s": self.measure_time_s,
-            "std_deg": list(self.std_deg), "ambiguous": self.ambiguous})
+            "std_deg": list(self.std_deg), "ambiguous": self.ambiguous,
+            "track": self.track, "chi2": self.chi2})
 
 
 @dataclass
@@ -184,6 +196,10 @@ class ServoResult:
     phase_switch_s : float or None, when the circular phase started.
     position_error_m, orientation_error_deg : final errors.
     desired : ``[x, y, alpha rad]``; name : scenario name; wall_time_s : float.
+    tracked_goal : dict or None
+        The track's last estimate of the goal in the odometry frame
+        (:meth:`epiopt.tracking.TrackedGoal.to_dict`: ``goal = [X m, Y m, A deg]``, its
+        standard deviations, frames used); None without tracking.
     """
 
     times: np.ndarray
@@ -210,6 +226,7 @@ class ServoResult:
     name: str = ""
     measurement: str = ""
     wall_time_s: float = 0.0
+    tracked_goal: dict | None = None
 
     @property
     def final_pose(self) -> np.ndarray:
@@ -250,6 +267,7 @@ class ServoResult:
             "tolerances": self.tolerances,
             "duration_s": float(self.times[-1]) if len(self.times) else 0.0,
             "wall_time_s": self.wall_time_s,
+            "tracked_goal": self.tracked_goal,
         }
         if trajectory:
             d["trajectory"] = {

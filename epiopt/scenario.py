@@ -40,7 +40,10 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
 * the run: ``measurement``, ``frame_rate_hz``, ``duration_s``, ``output_rate_hz``,
   ``tol_position_m``, ``tol_heading_deg``, ``max_distance_m``, ``stop_on_converged``;
 * the sampled loop: ``latency_s``, ``pixel_noise_px``, ``principal_point_error_px``,
-  ``seed``, ``on_failure``, ``max_failed_frames``, ``check_visibility``;
+  ``seed``, ``on_failure``, ``max_failed_frames``, ``check_visibility``,
+  ``max_excursion_m``;
+* tracking (sampled loops): ``tracking``, ``tracker``, ``max_gated_frames``,
+  ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``);
 * the vision pipeline: ``n_ctrl``, ``estimator`` (options of
   :class:`~epiopt.estimation.EpipoleEstimator`), ``render_supersample``,
   ``render_noise_sigma``.
@@ -75,6 +78,7 @@ from .geometry import Camera, PlanarPose
 
 __all__ = [
     "MEASUREMENTS",
+    "TRACKING",
     "NORMALISED_CAMERA",
     "SERVO_KEYS",
     "Scenario",
@@ -87,6 +91,9 @@ __all__ = [
 
 #: Measurement models a scenario can name.
 MEASUREMENTS = ("ideal", "ideal-sampled", "contours", "image")
+
+#: Tracking modes of the sampled loops (:mod:`epiopt.simulation`).
+TRACKING = ("predict", "gate", "off")
 
 #: The camera of the paper's Section 6 simulations: K = I (normalised units, fu = 1).
 NORMALISED_CAMERA = Camera(1.0, 1.0, 0.0, 0.0, 320, 240)
@@ -137,8 +144,8 @@ class ServoParams:
     tol_heading_deg: float = tables.param(0.1, doc="convergence tolerance on the heading, deg",
                                           check=_POSITIVE)
     on_failure: str = tables.param(
-        "hold", doc='"hold" the last control or "stop" the robot on a failed frame',
-        check=tables.choice(("hold", "stop")))
+        "stop", doc='"stop" the robot on a failed, ambiguous or gated frame, or "hold" the '
+        'last control', check=tables.choice(("hold", "stop")))
     max_failed_frames: int = tables.param(
         5, doc="consecutive failed frames after which the run stops", check=tables.integer(1))
     max_distance_m: float = tables.param(
@@ -147,6 +154,24 @@ class ServoParams:
     check_visibility: bool = tables.param(
         True, doc="a frame fails when an object leaves the image (needs a scene)",
         check=tables.boolean())
+    tracking: str = tables.param(
+        "predict", doc=f"sampled loops: one of {TRACKING} (epiopt.simulation)",
+        check=tables.choice(TRACKING))
+    tracker: dict = tables.param(
+        doc="options of epiopt.tracking.TrackerOptions (prior_distance_m, ...)",
+        default_factory=dict, check=tables.mapping("a table of options"))
+    max_gated_frames: int = tables.param(
+        3, doc="consecutive frames rejected by the innovation gate after which the track "
+        "is lost (and restarted)", check=tables.integer(1))
+    probe_distance_m: float = tables.param(
+        0.15, doc="longest probing motion along the optical axis that resolves an ambiguous "
+        "first frame, m (0: none)", check=_NONNEG)
+    final_approach_m: float = tables.param(
+        0.02, doc="tracking = predict: drive straight to the tracked goal within this "
+        "distance of it, m (0: never)", check=_NONNEG)
+    max_excursion_m: float = tables.param(
+        0.2, doc="sampled loops stop when the robot is farther from the goal than its start "
+        "plus this, m", check=_POSITIVE)
     stop_on_converged: bool = tables.param(False, doc="end the run once converged",
                                            check=tables.boolean())
     n_ctrl: int | None = tables.param(

@@ -67,12 +67,14 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
 from . import geometry as geo
 from .control import (
+    SAMPLED_LIMITS,
     ControlParams,
     Supervisor,
     circular_rate,
@@ -92,6 +94,7 @@ from .geometry import PlanarPose
 from .measurement import Measurement, MeasurementModel, make_measurement
 from .records import Frame, ServoResult, StopKind
 from .scenario import NORMALISED_CAMERA, Scenario, ServoParams, load_scenario
+from .tracking import Track, TrackerOptions
 
 __all__ = [
     "STATE_NAMES",
@@ -107,7 +110,8 @@ __all__ = [
 STATE_NAMES = ("x", "y", "alpha", "r_hat", "psi", "integral")
 
 _P_NAMES = ("h", "xd", "yd", "ad", "fu", "rho_a", "rho_d", "lambda_t", "lambda_", "lambda_r",
-            "lambda_a", "lambda_i", "radius", "phi_i", "side", "v_max", "omega_max", "sign_eps")
+            "lambda_a", "lambda_i", "radius", "phi_i", "side", "v_max", "omega_max", "sign_eps",
+            "probe_v", "approach_gain")
 _P = {n: i for i, n in enumerate(_P_NAMES)}
 
 #: Length (metres) below which the continuous loop's ideal measurement is regularised:
@@ -195,6 +199,14 @@ def _closed_loop(phase: str, law: str, continuous: bool, sat_v: bool, sat_w: boo
                                               eps)  # Eq. (19)
         ux, uy, w = unknown_radius_velocity(P["phi_i"], r_hat, psi, r_dot, psi_dot)  # (18)
         rates = (r_dot, psi_dot, m_s)
+    elif phase == "probe":  # a bounded motion along the optical axis (tracking)
+        ux, uy, w = translation_velocity(a, P["probe_v"])
+        rates = (zero, zero, zero)
+    elif phase == "approach":  # the final approach: straight to the (tracked) goal
+        k_p = P["approach_gain"]
+        ux, uy = -k_p * (x - P["xd"]), -k_p * (y - P["yd"])
+        w = -k_p * ca.atan2(ca.sin(a - P["ad"]), ca.cos(a - P["ad"]))
+        rates = (zero, zero, zero)
     else:  # "idle": the robot stands still (before the first command, or halted)
         ux = uy = w = zero
         rates = (zero, zero, zero)
@@ -275,11 +287,25 @@ class _Run:
         self.options = options
         self.aligned_tol = (self.c.aligned_tol_px if self.c.aligned_tol_px is not None
                             else 1e-3 * self.camera.fu)
-        self.sat_v = self.c.v_max is not None
-        self.sat_w = self.c.omega_max is not None
+        self.tracking = self.p.tracking if sampled else "off"
+        v_max, w_max = (lim if lim is not None else (default if sampled else math.inf)
+                        for lim, default in zip((self.c.v_max, self.c.omega_max),
+                                                SAMPLED_LIMITS))
+        self.v_max, self.omega_max = v_max, w_max
+        self.sat_v, self.sat_w = math.isfinite(v_max), math.isfinite(w_max)
         self.sign_eps = self.c.sign_eps
-        if self.sign_eps is None:
-            self.sign_eps = SAMPLED_SIGN_EPS / self.camera.fu if sampled else 0.0
+        if self.sign_eps is None:  # the held measurement needs the smoothed sign
+            self.sign_eps = (SAMPLED_SIGN_EPS / self.camera.fu
+                             if sampled and self.tracking != "predict" else 0.0)
+        self.track = (Track(self.camera.fu, TrackerOptions(**self.p.tracker),
+                            max_gated=self.p.max_gated_frames,
+                            probe=self.p.probe_distance_m > 0)
+                      if self.tracking != "off" else None)
+        self.approach = None  # the final approach's command, once it has started
+        self.probe_travelled = 0.0
+        start = math.hypot(self.p.initial.x - self.p.desired.x,
+                           self.p.initial.y - self.p.desired.y)
+        self.leash = start + self.p.max_excursion_m if sampled else math.inf
         self.smooth = self.c.law == "sign" and self.sign_eps > 0
         self.supervisor = Supervisor(self.c)
         self.rec = _Recorder()
@@ -290,9 +316,10 @@ class _Run:
                             ("lambda_", self.c.lambda_), ("lambda_r", self.c.lambda_r),
                             ("lambda_a", self.c.lambda_a), ("lambda_i", self.c.lambda_i),
                             ("radius", self.c.radius or 0.0), ("side", 1.0),
-                            ("v_max", self.c.v_max or 0.0),
-                            ("omega_max", self.c.omega_max or 0.0),
-                            ("sign_eps", self.sign_eps)):
+                            ("v_max", v_max if self.sat_v else 0.0),
+                            ("omega_max", w_max if self.sat_w else 0.0),
+                            ("sign_eps", self.sign_eps),
+                            ("approach_gain", self.c.approach_gain)):
             self.pvec[_P[name]] = value
         i = self.p.initial
         self.s0 = np.array([i.x, i.y, i.alpha, self.c.r_hat0, 0.0, 0.0])
@@ -346,6 +373,10 @@ class _Run:
         if dist > self.p.max_distance_m:
             raise _Stop(t, StopKind.DIVERGED, f"diverged: {dist:.3g} m from the goal at "
                         f"t = {t:.4g} s (max_distance_m = {self.p.max_distance_m})")
+        if dist > self.leash:
+            raise _Stop(t, StopKind.DIVERGED, f"moved away: {dist:.3g} m from the goal at "
+                        f"t = {t:.4g} s, farther than the start plus max_excursion_m = "
+                        f"{self.p.max_excursion_m:g} m ({self.leash:.3g} m)")
 
     def ideal_measure(self, s: np.ndarray) -> tuple[float, float] | None:
         """Exact ``(rho_a, rho_d)`` at a state (None at the goal itself)."""
@@ -526,7 +557,8 @@ def _locate_switch(run: _Run, t0: float, s0: np.ndarray, dt: float) -> tuple[flo
 
 
 def _frame(k: int, t: float, s: np.ndarray, meas: Measurement,
-           exact: tuple[float, float] | None, phase: str, used: bool) -> Frame:
+           exact: tuple[float, float] | None, phase: str, used: bool,
+           decision=None) -> Frame:
     """The record of frame ``k`` (``exact``: the true rho pair, None at the goal)."""
     return Frame(index=k, t=float(t), pose=PlanarPose(*(float(v) for v in s[:3])),
                  rho_a=float(meas.rho_a), rho_d=float(meas.rho_d), success=bool(meas.success),
@@ -535,7 +567,9 @@ def _frame(k: int, t: float, s: np.ndarray, meas: Measurement,
                  else (float(exact[0]), float(exact[1])),
                  measure_time_s=float(meas.time_s),
                  std_deg=_std(meas.details.get("std_deg")),
-                 ambiguous=bool(meas.details.get("ambiguous", False)))
+                 ambiguous=bool(meas.details.get("ambiguous", False)),
+                 track="" if decision is None else decision.status,
+                 chi2=math.nan if decision is None else float(decision.chi2))
 
 
 def _std(values) -> tuple[float, float]:
@@ -545,8 +579,77 @@ def _std(values) -> tuple[float, float]:
     return tuple(math.nan if v is None else float(v) for v in values)
 
 
+class _Command(NamedTuple):
+    """A command decided at a frame: the phase, the held measurement, and (tracking =
+    "predict") the tracked goal the laws' epipoles are predicted from, or the probing
+    speed."""
+
+    phase: str
+    rho_a: float = 0.0
+    rho_d: float = 0.0
+    goal: tuple | None = None
+    probe_v: float = 0.0
+
+
+_IDLE = _Command("idle")
+
+
+def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
+    """The command of a frame: ``(command or None, decision or None)``.
+
+    ``None`` for the command means the frame is unusable (failed, gated, ambiguous
+    without probing, track lost); raises :class:`_Stop` for a stop rule.
+    """
+    if run.track is None:
+        ok = meas.success and not (math.isnan(meas.rho_a) or math.isnan(meas.rho_d))
+        if not ok:
+            return None, None
+        run.check_measures(t, meas.rho_a, meas.rho_d)
+        phase = run.supervisor.update(t, meas.m_a, meas.m_s)
+        return _Command(phase, meas.rho_a, meas.rho_d), None
+    if meas.details.get("coincident_centres"):
+        kind = StopKind.GOAL_AT_START if t == 0.0 else StopKind.GOAL_REACHED
+        raise _Stop(t, kind, "the camera is at the goal's position (no baseline)")
+    if run.approach:  # dead reckoning to the tracked goal: the frames are not used
+        return run.approach, None
+    dec = run.track.step(s[:3], meas)
+    if dec.message and dec.status != "failed":
+        run.rec.event(t, f"track_{dec.status}", dec.message)
+    if dec.use:
+        tracker = run.track.tracker
+        if run.tracking == "predict":
+            goal = tuple(float(v) for v in tracker.goal().goal)
+            rho_a, rho_d = tracker.predict(s[:3])
+        else:
+            goal, rho_a, rho_d = None, dec.rho_a, dec.rho_d
+        run.check_measures(t, rho_a, rho_d)
+        m = geo.symmetry_measures(rho_a, rho_d)
+        phase = run.supervisor.update(t, m[0], m[1])
+        command = _Command(phase, rho_a, rho_d, goal)
+        near = run.p.final_approach_m
+        if goal is not None and near > 0 and math.hypot(s[0] - goal[0], s[1] - goal[1]) \
+                <= near and tracker.goal().position_std_m <= near / 20:
+            run.rec.event(t, "phase", "final approach to the tracked goal starts (on "
+                          "odometry; the frames are no longer used)")
+            command = run.approach = _Command("approach", rho_a, rho_d, goal)
+        return command, dec
+    if dec.status in ("ambiguous", "probing") and run.track.probing:
+        left = run.p.probe_distance_m - run.probe_travelled
+        if left <= 1e-9:
+            raise _Stop(t, StopKind.AMBIGUOUS, "the first frame's candidates could not be "
+                        f"told apart after probing {run.p.probe_distance_m:g} m along the "
+                        "optical axis")
+        period = 1.0 / run.p.frame_rate_hz
+        speed = min(0.5 * run.v_max, run.p.probe_distance_m / (4 * period), left / period)
+        run.probe_travelled += speed * period
+        return _Command("probe", probe_v=run.track.probe_direction(s[:3]) * speed), dec
+    return None, dec
+
+
 def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
-    """Measurements at the frames, commands held (zero-order hold), optional latency.
+    """Measurements at the frames, commands held (zero-order hold) or, with tracking =
+    "predict", the laws on the epipoles predicted from the tracked goal between frames;
+    optional latency.
 
     Returns ``StopKind.CONVERGED`` when ``stop_on_converged`` ended the run, None at the
     end of the duration; raises :class:`_Stop` for a stop rule.
@@ -565,28 +668,31 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
     events.append((T, 3, "end", -1))
     events.sort()
     s = run.s0.copy()
-    active = ("idle", 0.0, 0.0)  # (phase, rho_a, rho_d) of the command in force
-    commands: dict[int, tuple[str, float, float] | None] = {}
+    active = _IDLE  # the command in force
+    commands: dict[int, _Command | None] = {}
     last_good = None
     failures = 0
-    phase_now = "idle"
     t = 0.0
     rec.sample(0.0, s, "idle", (0.0, 0.0, 0.0))
     for te, _, kind, k in events:
         if te > t + 1e-12:  # integrate [t, te] under the active command
-            phase_now = active[0]
+            phase_now = active.phase
             pv = run.pvec.copy()
-            pv[_P["rho_a"]], pv[_P["rho_d"]] = active[1], active[2]
+            pv[_P["rho_a"]], pv[_P["rho_d"]] = active.rho_a, active.rho_d
+            pv[_P["probe_v"]] = active.probe_v
+            predicted = active.goal is not None
+            if predicted:
+                pv[_P["xd"]], pv[_P["yd"]], pv[_P["ad"]] = active.goal
             if phase_now == "idle":
                 for j in range(1, opt.substeps + 1):
                     rec.sample(t + (te - t) * j / opt.substeps, s, "idle", (0.0, 0.0, 0.0))
             else:
-                out = run.integrate(phase_now, False, s, pv, te - t, opt.substeps, t)
+                out = run.integrate(phase_now, predicted, s, pv, te - t, opt.substeps, t)
                 for j in range(opt.substeps):
                     tj = t + (te - t) * (j + 1) / opt.substeps
                     run.check_state(tj, out[:, j])
-                    rec.sample(tj, out[:, j], phase_now, run.outputs(phase_now, False,
-                                                                      out[:, j], pv)[:3])
+                    rec.sample(tj, out[:, j], phase_now,
+                               run.outputs(phase_now, predicted, out[:, j], pv)[:3])
                 s = out[:, -1]
             t = te
             bar.update(min(bar.total, round(t, 6)) - bar.n)
@@ -600,31 +706,31 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
                 meas = Measurement.failure(f"{type(exc).__name__}: {exc}")
             rec.measurement(t, meas.rho_a, meas.rho_d)
             exact = run.ideal_measure(s)  # the truth at the frame, for the record
-            ok = meas.success and not (math.isnan(meas.rho_a) or math.isnan(meas.rho_d))
-            if ok:
-                try:
-                    run.check_measures(t, meas.rho_a, meas.rho_d)
-                except _Stop:
-                    rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
-                    raise
+            try:
+                command, dec = _decide(run, t, s, meas)
+            except _Stop:
+                rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
+                raise
+            used = command is not None and command.phase != "probe"
+            if command is not None:
                 failures = 0
-                new_phase = run.supervisor.update(t, meas.m_a, meas.m_s)
-                command = (new_phase, meas.rho_a, meas.rho_d)
-                last_good = command
+                if used:
+                    last_good = command
             else:
                 failures += 1
-                reason = meas.reason or "measurement failed"
+                reason = (meas.reason or "measurement failed") if dec is None or \
+                    dec.status == "failed" else f"{dec.status}: {dec.message}"
                 rec.event(t, "frame_failed", f"frame {k}: {reason}")
                 if failures >= p.max_failed_frames:
-                    rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
+                    rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase,
+                                             False, dec))
                     why = StopKind.NOT_VISIBLE if meas.not_visible else StopKind.FAILED_FRAMES
+                    if dec is not None and dec.status == "ambiguous":
+                        why = StopKind.AMBIGUOUS
                     raise _Stop(t, why, f"{failures} consecutive failed frames (last at "
                                 f"t = {t:.4g} s: {reason})")
-                if p.on_failure == "hold":
-                    command = last_good if last_good is not None else ("idle", 0.0, 0.0)
-                else:
-                    command = ("idle", 0.0, 0.0)
-            rec.frames.append(_frame(k, t, s, meas, exact, command[0], ok))
+                command = last_good if p.on_failure == "hold" and last_good else _IDLE
+            rec.frames.append(_frame(k, t, s, meas, exact, command.phase, used, dec))
             commands[k] = command
             if L == 0.0:
                 kind = "apply"
@@ -632,14 +738,14 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
             command = commands.pop(k, None)
             if command is None:
                 continue
-            new_phase = command[0]
+            new_phase = command.phase
             if new_phase in ("circular", "circular_unknown") and run.phase_switch is None:
                 s = run.start_phase(new_phase, s, t, run.supervisor.side)
             elif new_phase == "translation":
                 run.pvec[_P["side"]] = run.supervisor.side
             active = command
             if rec.t and rec.t[-1] == t and rec.phase[-1] == "idle":
-                rec.phase[-1] = active[0]  # the sample at this instant starts the command
+                rec.phase[-1] = active.phase  # the sample at this instant starts the command
             if p.stop_on_converged and run.within_tolerance(s):
                 return StopKind.CONVERGED
     return None
@@ -814,4 +920,6 @@ def _finish(run: _Run, stop: _Stop | None, early: StopKind | None, loop: str,
         time_to_converge_s=t_conv, phase_switch_s=run.phase_switch,
         position_error_m=float(pos_err[-1]), orientation_error_deg=float(head_err[-1]),
         desired=desired, tolerances=tol, name=run.scenario.name, measurement=measurement,
-        wall_time_s=wall)
+        wall_time_s=wall,
+        tracked_goal=run.track.tracker.goal().to_dict()
+        if run.track is not None and run.track.started else None)

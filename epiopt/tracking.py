@@ -1,0 +1,495 @@
+r"""Tracking the goal from the epipoles and the robot's own motion.
+
+The sampled loop knows the velocities it commands, hence (for a robot that does what it
+is told) its own pose in the odometry frame, ``P_k = (x_k, y_k, alpha_k)`` at frame
+``k``. The goal, the pose where the desired image was taken, is one fixed unknown pose
+``g = (X, Y, A)`` in that frame. Each frame's epipoles are two measured line directions:
+
+* the actual epipole: the line from ``P_k`` to the goal's centre, in the actual camera
+  frame, at the angle ``beta_a = atan(fu rho_a)`` from image right
+  (:func:`epiopt.geometry.baseline_angle`);
+* the desired epipole: the line from the goal to ``P_k``, in the desired camera frame,
+  ``beta_d = atan(fu rho_d)``.
+
+Both are lines, not rays (an unoriented epipole does not say in front or behind), and
+both are independent of scale: one frame fixes the relative rotation (up to the half
+turn, which no epipole can tell: the goal's heading is taken within 90 degrees of the
+robot's when the track starts, the two views seeing the same objects) and the baseline
+direction, not its length. The motion between frames gives the length (parallax:
+bearing-only triangulation), so after the robot has moved across the baseline the goal
+is fixed in the odometry frame.
+
+:class:`GoalTracker` estimates ``g`` by weighted least squares over the frames it was
+given (Gauss-Newton with scipy's ``least_squares``, warm-started from the last
+estimate, both signs of the baseline tried while the length is loosely known), with a
+weak prior on the length (``prior_distance_m``, in log scale) that only matters before
+there is parallax. The residuals are the angles between measured and predicted lines
+(each divided by its standard deviation: the estimator's ``std_deg``, floored). The
+covariance of ``g`` is the Gauss-Newton one. What the loop uses:
+
+* :meth:`GoalTracker.predict`: the epipoles ``(rho_a, rho_d)`` the tracked goal implies
+  at any pose, so that the laws can act between frames on the epipoles predicted from
+  the commanded motion (:mod:`epiopt.simulation`, ``tracking = "predict"``);
+* :meth:`GoalTracker.innovation`: the chi-square of a measurement against the
+  prediction (2 degrees of freedom), to choose among an ambiguous estimate's candidates
+  and to reject a frame inconsistent with the track (the innovation gate);
+* :meth:`GoalTracker.goal`: the tracked goal and its covariance (an output of a run).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+
+from . import tables
+from .errors import ScenarioError
+
+__all__ = ["Decision", "GoalTracker", "Track", "TrackedGoal", "TrackerOptions", "candidates_of",
+           "line_residual", "predicted_angles"]
+
+
+def line_residual(a, b):
+    """Signed angle from line ``b`` to line ``a`` (radians), wrapped to [-pi/2, pi/2).
+
+    Lines are directions modulo pi (an epipole gives a line, not a ray). Vectorised.
+    """
+    return np.mod(np.asarray(a) - np.asarray(b) + 0.5 * math.pi, math.pi) - 0.5 * math.pi
+
+
+def predicted_angles(goal, poses):
+    """Line angles ``(beta_a, beta_d)`` (radians) of the epipoles at ``poses``.
+
+    Parameters
+    ----------
+    goal : (3,) array
+        ``(X, Y, A)``: the goal's position (metres) and heading (radians).
+    poses : (n, 3) array
+        Robot poses ``(x, y, alpha)``.
+
+    Returns
+    -------
+    beta_a, beta_d : (n,) arrays
+        ``atan2(z, x)`` of the baseline in each camera's frame (image right ``x``,
+        optical axis ``z``; :func:`epiopt.geometry.baseline_in_camera`), so that
+        ``tan(beta) = fu rho``. NaN where the centres coincide.
+    """
+    P = np.atleast_2d(np.asarray(poses, dtype=float))
+    X, Y, A = (float(v) for v in goal)
+    dx, dy = X - P[:, 0], Y - P[:, 1]
+    ca, sa = np.cos(P[:, 2]), np.sin(P[:, 2])
+    xa, za = dx * sa - dy * ca, dx * ca + dy * sa  # the goal in the actual camera
+    cd, sd = math.cos(A), math.sin(A)
+    xd, zd = -dx * sd + dy * cd, -dx * cd - dy * sd  # the robot in the desired camera
+    with np.errstate(invalid="ignore"):
+        ba = np.where((xa == 0) & (za == 0), np.nan, np.arctan2(za, xa))
+        bd = np.where((xd == 0) & (zd == 0), np.nan, np.arctan2(zd, xd))
+    return ba, bd
+
+
+def _rho(beta, fu: float) -> float:
+    """``rho = tan(beta) / fu`` (1/pixel); infinite at beta = +-90 deg."""
+    c = math.cos(beta)
+    if abs(c) < 1e-300:
+        return math.copysign(math.inf, math.sin(beta))
+    return math.tan(beta) / fu
+
+
+@dataclass(frozen=True)
+class TrackerOptions:
+    """Settings of :class:`GoalTracker`.
+
+    Attributes
+    ----------
+    prior_distance_m : float
+        Distance to the goal assumed before the motion gives parallax, metres. It sets
+        only the scale of the first predictions.
+    prior_log_std : float
+        Standard deviation of ``log(distance)`` in that prior (1: a factor of e).
+    std_floor_deg : float
+        Smallest standard deviation of a measured epipole direction, degrees (an exact
+        measurement gets this one).
+    gate_probability : float
+        A measurement whose chi-square against the prediction (2 dof) is above this
+        quantile is rejected by the gate.
+    window : int
+        Frames kept in the least-squares fit (the most recent ones).
+    """
+
+    prior_distance_m: float = tables.param(
+        1.0, doc="distance to the goal assumed before there is parallax, m",
+        check=tables.real(positive=True))
+    prior_log_std: float = tables.param(
+        1.0, doc="std of log(distance) in the prior", check=tables.real(positive=True))
+    std_floor_deg: float = tables.param(
+        0.01, doc="smallest std of a measured epipole direction, deg",
+        check=tables.real(positive=True))
+    gate_probability: float = tables.param(
+        0.9999, doc="gate quantile of the chi-square (2 dof) of a frame's innovation",
+        check=tables.real(positive=True, hint=" (a probability in (0, 1))"))
+    window: int = tables.param(400, doc="frames kept in the fit", check=tables.integer(2))
+
+    def __post_init__(self) -> None:
+        tables.check_fields(self, ScenarioError)
+        if not 0.0 < self.gate_probability < 1.0:
+            raise ScenarioError(f"gate_probability must be in (0, 1), got "
+                                f"{self.gate_probability}")
+
+    @property
+    def gate_chi2(self) -> float:
+        """The gate's threshold on the innovation's chi-square (2 dof)."""
+        return float(stats.chi2.ppf(self.gate_probability, 2))
+
+
+@dataclass
+class TrackedGoal:
+    """The tracked goal: pose in the odometry frame and its covariance.
+
+    ``goal = (X m, Y m, A rad)``; ``cov`` (3, 3) in those units; ``frames`` used;
+    ``distance_std_m``: the standard deviation of the goal's position along the line of
+    sight from the last pose (the part parallax must fix).
+    """
+
+    goal: np.ndarray
+    cov: np.ndarray
+    frames: int
+    distance_std_m: float
+
+    @property
+    def position_std_m(self) -> float:
+        """The largest standard deviation of the goal's position, metres."""
+        return float(math.sqrt(max(0.0, float(np.linalg.eigvalsh(self.cov[:2, :2])[-1]))))
+
+    def to_dict(self) -> dict:
+        X, Y, A = (float(v) for v in self.goal)
+        std = np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+        return {"goal": [X, Y, math.degrees(A)],
+                "std": [float(std[0]), float(std[1]), math.degrees(float(std[2]))],
+                "frames": self.frames, "distance_std_m": float(self.distance_std_m)}
+
+
+@dataclass
+class GoalTracker:
+    """Weighted least squares of the goal pose over the frames (module docstring).
+
+    Parameters
+    ----------
+    fu : float
+        The camera's horizontal focal length, pixels (``tan(beta) = fu rho``).
+    options : TrackerOptions
+    """
+
+    fu: float
+    options: TrackerOptions = field(default_factory=TrackerOptions)
+    _poses: list = field(default_factory=list, repr=False)
+    _beta: list = field(default_factory=list, repr=False)
+    _std: list = field(default_factory=list, repr=False)
+    _g: np.ndarray | None = field(default=None, repr=False)
+    _cov: np.ndarray | None = field(default=None, repr=False)
+    _anchor: np.ndarray | None = field(default=None, repr=False)
+
+    # ---------------------------------------------------------------- state
+    @property
+    def started(self) -> bool:
+        return self._g is not None
+
+    @property
+    def established(self) -> bool:
+        """The motion has fixed the distance to the goal (its std below a quarter of it):
+        only then is the prediction good enough to gate on."""
+        return self._g is not None and self._distance_std() <= 0.25 * self._distance()
+
+    def goal(self) -> TrackedGoal:
+        """The current estimate (raises before the first frame)."""
+        if self._g is None:
+            raise RuntimeError("the tracker has no frame yet")
+        return TrackedGoal(self._g.copy(), self._cov.copy(), len(self._poses),
+                           self._distance_std())
+
+    def _distance_std(self) -> float:
+        if self._g is None or not self._poses:
+            return math.inf
+        d = self._g[:2] - np.asarray(self._poses[-1][:2])
+        n = float(np.hypot(*d))
+        if n == 0.0:
+            return 0.0
+        u = d / n
+        return float(math.sqrt(max(0.0, u @ self._cov[:2, :2] @ u)))
+
+    def reset(self) -> None:
+        """Forget every frame (track lost)."""
+        self._poses.clear()
+        self._beta.clear()
+        self._std.clear()
+        self._g = self._cov = self._anchor = None
+
+    # ---------------------------------------------------------------- measurements
+    def angles(self, rho_a: float, rho_d: float) -> tuple[float, float]:
+        """The measured line angles ``atan(fu rho)`` (radians)."""
+        return math.atan(self.fu * rho_a), math.atan(self.fu * rho_d)
+
+    def _sigma(self, std_deg) -> tuple[float, float]:
+        floor = self.options.std_floor_deg
+        out = []
+        for v in (std_deg if std_deg is not None else (None, None)):
+            v = floor if v is None or not math.isfinite(v) else max(float(v), floor)
+            out.append(math.radians(v))
+        return out[0], out[1]
+
+    def predict(self, pose) -> tuple[float, float]:
+        """The epipoles ``(rho_a, rho_d)`` (1/pixel) the tracked goal implies at ``pose``."""
+        ba, bd = predicted_angles(self._g, np.array([pose], dtype=float))
+        return _rho(float(ba[0]), self.fu), _rho(float(bd[0]), self.fu)
+
+    def innovation(self, pose, rho_a: float, rho_d: float, std_deg=None) -> float:
+        """Chi-square (2 dof) of a measurement at ``pose`` against the prediction."""
+        pose = np.asarray(pose, dtype=float)
+        beta = np.array(self.angles(rho_a, rho_d))
+        pred = np.array(predicted_angles(self._g, pose[None, :])).ravel()
+        if not np.all(np.isfinite(pred)):
+            return math.inf
+        nu = line_residual(beta, pred)
+        H = np.zeros((2, 3))
+        for j in range(3):
+            step = 1e-6 * max(1.0, abs(self._g[j]))
+            g2 = self._g.copy()
+            g2[j] += step
+            p2 = np.array(predicted_angles(g2, pose[None, :])).ravel()
+            H[:, j] = line_residual(p2, pred) / step
+        sa, sd = self._sigma(std_deg)
+        S = H @ self._cov @ H.T + np.diag([sa * sa, sd * sd])
+        try:
+            return float(nu @ np.linalg.solve(S, nu))
+        except np.linalg.LinAlgError:
+            return math.inf
+
+    def gate(self, pose, rho_a: float, rho_d: float, std_deg=None) -> bool:
+        """True when the measurement passes the innovation gate."""
+        return self.innovation(pose, rho_a, rho_d, std_deg) <= self.options.gate_chi2
+
+    # ---------------------------------------------------------------- the fit
+    def update(self, pose, rho_a: float, rho_d: float, std_deg=None) -> TrackedGoal:
+        """Add a frame (pose in the odometry frame, measured epipoles) and re-fit."""
+        pose = tuple(float(v) for v in pose)
+        beta = self.angles(rho_a, rho_d)
+        if not all(math.isfinite(v) for v in beta + pose):
+            raise ScenarioError("a tracked frame needs a finite pose and finite epipoles")
+        self._poses.append(pose)
+        self._beta.append(beta)
+        self._std.append(self._sigma(std_deg))
+        if len(self._poses) > self.options.window:
+            del self._poses[0], self._beta[0], self._std[0]
+        if self._g is None:
+            self._anchor = np.array(pose)
+            starts = [self._initial(pose, beta, s) for s in (1.0, -1.0)]
+        else:
+            starts = [self._g]
+            if self._distance_std() > 0.25 * self._distance():
+                starts.append(self._mirrored())
+        best = None
+        for g0 in starts:
+            sol = optimize.least_squares(self._residuals, g0, method="lm", xtol=1e-14,
+                                         ftol=1e-14, gtol=1e-14, max_nfev=200)
+            if best is None or sol.cost < best.cost - 1e-12:
+                best = sol
+        self._g = best.x.copy()
+        # the half turn of the goal's heading is not observable (the epipoles are lines):
+        # keep the heading within 90 deg of the robot's, which the laws bring to the goal's
+        self._g[2] = math.remainder(pose[2] + math.remainder(self._g[2] - pose[2], math.pi),
+                                    2.0 * math.pi)
+        J = best.jac
+        try:
+            self._cov = np.linalg.inv(J.T @ J)
+        except np.linalg.LinAlgError:
+            self._cov = np.linalg.pinv(J.T @ J)
+        return self.goal()
+
+    def _distance(self) -> float:
+        return float(np.hypot(*(self._g[:2] - np.asarray(self._poses[-1][:2]))))
+
+    def _initial(self, pose, beta, sign: float, distance: float | None = None) -> np.ndarray:
+        """The goal on the measured line at ``distance`` (the prior's by default) on the
+        side ``sign`` of the robot, its heading from the desired epipole."""
+        x, y, a = pose
+        ba, bd = beta
+        xc, zc = np.array([math.sin(a), -math.cos(a)]), np.array([math.cos(a), math.sin(a)])
+        u = xc * math.cos(ba) + zc * math.sin(ba)
+        d = self.options.prior_distance_m if distance is None else distance
+        g = np.array([x, y]) + sign * d * u
+        phi = math.atan2(-sign * u[1], -sign * u[0])  # from the goal to the robot
+        A = phi + 0.5 * math.pi - bd
+        # the half turn is not observable: the goal's heading within 90 deg of the robot's
+        A = a + math.remainder(A - a, math.pi)
+        return np.array([g[0], g[1], A])
+
+    def _mirrored(self) -> np.ndarray:
+        """The start on the other side of the last pose (the other sign of the baseline)."""
+        p = self._poses[-1]
+        ba = self._beta[-1][0]
+        u = (np.array([math.sin(p[2]), -math.cos(p[2])]) * math.cos(ba)
+             + np.array([math.cos(p[2]), math.sin(p[2])]) * math.sin(ba))
+        side = 1.0 if float((self._g[:2] - np.asarray(p[:2])) @ u) >= 0 else -1.0
+        return self._initial(p, self._beta[-1], -side, self._distance())
+
+    def _residuals(self, g: np.ndarray) -> np.ndarray:
+        P = np.asarray(self._poses)
+        beta = np.asarray(self._beta)
+        std = np.asarray(self._std)
+        pa, pd = predicted_angles(g, P)
+        ra = line_residual(pa, beta[:, 0]) / std[:, 0]
+        rd = line_residual(pd, beta[:, 1]) / std[:, 1]
+        d = math.hypot(g[0] - self._anchor[0], g[1] - self._anchor[1])
+        prior = (math.log(max(d, 1e-12)) - math.log(self.options.prior_distance_m)) \
+            / self.options.prior_log_std
+        out = np.concatenate([ra, rd, [prior]])
+        return np.nan_to_num(out, nan=1e6)
+
+
+# ---------------------------------------------------------------- the loop's track
+
+def candidates_of(measurement) -> list[tuple[float, float, tuple]]:
+    """``(rho_a, rho_d, std_deg)`` of each candidate a measurement offers.
+
+    An estimate that could not decide between minima lists them in
+    ``details["candidates"]`` (:class:`epiopt.measurement.ContourMeasurement`); any other
+    measurement offers itself.
+    """
+    listed = measurement.details.get("candidates") if measurement.details else None
+    if listed:
+        return [(float(c[0]), float(c[1]), (c[2], c[3]) if len(c) >= 4 else (None, None))
+                for c in listed]
+    std = measurement.details.get("std_deg") if measurement.details else None
+    return [(float(measurement.rho_a), float(measurement.rho_d),
+             tuple(std) if std else (None, None))]
+
+
+@dataclass
+class Decision:
+    """What the track makes of one frame.
+
+    ``status``: ``"initialised"``, ``"tracked"``, ``"gated"`` (rejected by the innovation
+    gate), ``"lost"`` (too many gated frames: the track restarts), ``"ambiguous"`` (a
+    first frame with several candidates; probing starts when enabled), ``"probing"``
+    (several hypotheses still consistent), ``"resolved"`` (probing left one), ``"failed"``
+    (the measurement failed). ``use``: the loop may act on it; ``rho_a``, ``rho_d``: the
+    chosen candidate (NaN when none); ``chi2``: its innovation (NaN when not gated).
+    """
+
+    status: str
+    use: bool
+    rho_a: float = math.nan
+    rho_d: float = math.nan
+    std_deg: tuple = (None, None)
+    chi2: float = math.nan
+    message: str = ""
+
+
+class Track:
+    """The sampled loop's use of :class:`GoalTracker`: choose, gate, probe, lose.
+
+    Parameters
+    ----------
+    fu : float
+        The camera's focal length, pixels.
+    options : TrackerOptions
+    max_gated : int
+        Consecutive gated frames after which the track is lost.
+    probe : bool
+        An ambiguous first frame starts one hypothesis per candidate (probing); without
+        it the frame is only reported ambiguous.
+    """
+
+    def __init__(self, fu: float, options: TrackerOptions | None = None, *,
+                 max_gated: int = 3, probe: bool = True) -> None:
+        self.fu = float(fu)
+        self.options = options or TrackerOptions()
+        self.max_gated = int(max_gated)
+        self.probe = bool(probe)
+        self.tracker: GoalTracker | None = None
+        self.hypotheses: list[GoalTracker] = []
+        self.gated = 0
+
+    @property
+    def started(self) -> bool:
+        return self.tracker is not None
+
+    @property
+    def probing(self) -> bool:
+        return bool(self.hypotheses)
+
+    def _new(self) -> GoalTracker:
+        return GoalTracker(self.fu, self.options)
+
+    def _best(self, tracker: GoalTracker, pose, cands) -> tuple[int, float]:
+        chi = [tracker.innovation(pose, ra, rd, std) for ra, rd, std in cands]
+        i = int(np.argmin(chi))
+        return i, float(chi[i])
+
+    def step(self, pose, measurement) -> Decision:
+        """Use one frame (``pose``: the odometry pose ``(x, y, alpha)`` at the frame)."""
+        pose = tuple(float(v) for v in pose)
+        ok = measurement.success and math.isfinite(measurement.rho_a) \
+            and math.isfinite(measurement.rho_d)
+        if not ok:
+            return Decision("failed", False, message=measurement.reason or "failed")
+        cands = [c for c in candidates_of(measurement)
+                 if math.isfinite(c[0]) and math.isfinite(c[1])]
+        if not cands:
+            return Decision("failed", False, message="no finite candidate")
+        gate = self.options.gate_chi2
+        if self.hypotheses:
+            kept = []
+            for h in self.hypotheses:
+                i, chi = self._best(h, pose, cands)
+                if chi <= gate:
+                    h.update(pose, cands[i][0], cands[i][1], cands[i][2])
+                    kept.append((h, i, chi))
+            n_before = len(self.hypotheses)
+            self.hypotheses = [h for h, _, _ in kept]
+            if not kept:
+                return Decision("lost", False, message=f"none of the {n_before} hypotheses "
+                                "of the first frame is consistent with the probing motion")
+            if len(kept) == 1:
+                h, i, chi = kept[0]
+                self.tracker, self.hypotheses, self.gated = h, [], 0
+                return Decision("resolved", True, *cands[i][:3], chi,
+                                f"probing left one of {n_before} hypotheses")
+            return Decision("probing", False, message=f"{len(kept)} hypotheses consistent")
+        if self.tracker is None:
+            if len(cands) == 1:
+                self.tracker = self._new()
+                self.tracker.update(pose, *cands[0])
+                self.gated = 0
+                return Decision("initialised", True, *cands[0][:3])
+            if self.probe:
+                self.hypotheses = []
+                for c in cands:
+                    h = self._new()
+                    h.update(pose, *c)
+                    self.hypotheses.append(h)
+            return Decision("ambiguous", False,
+                            message=f"{len(cands)} candidates on the first frame"
+                            + ("; probing" if self.probe else ""))
+        i, chi = self._best(self.tracker, pose, cands)
+        if chi <= gate or not self.tracker.established:
+            self.tracker.update(pose, *cands[i])
+            self.gated = 0
+            msg = f"candidate {i + 1} of {len(cands)} chosen" if len(cands) > 1 else ""
+            return Decision("tracked", True, *cands[i][:3], chi, msg)
+        self.gated += 1
+        if self.gated >= self.max_gated:
+            self.tracker, self.gated = None, 0
+            return Decision("lost", False, *cands[i][:3], chi,
+                            f"{self.max_gated} consecutive frames inconsistent with the track")
+        return Decision("gated", False, *cands[i][:3], chi,
+                        f"innovation chi2 {chi:.3g} above the gate {gate:.3g}")
+
+    def probe_direction(self, pose) -> float:
+        """+1 (forward) or -1: along the optical axis towards the hypotheses' goals."""
+        if not self.hypotheses:
+            return 1.0
+        zc = np.array([math.cos(pose[2]), math.sin(pose[2])])
+        z = [float((h.goal().goal[:2] - np.asarray(pose[:2])) @ zc) for h in self.hypotheses]
+        return 1.0 if float(np.mean(z)) >= 0 else -1.0
