@@ -78,6 +78,7 @@ from .geometry import Camera, PlanarPose
 
 __all__ = [
     "MEASUREMENTS",
+    "PAPER_LOOP",
     "TRACKING",
     "NORMALISED_CAMERA",
     "SERVO_KEYS",
@@ -94,6 +95,12 @@ MEASUREMENTS = ("ideal", "ideal-sampled", "contours", "image")
 
 #: Tracking modes of the sampled loops (:mod:`epiopt.simulation`).
 TRACKING = ("predict", "gate", "off")
+
+#: The sampled loop as the paper ran it, for ``Scenario.replace(**PAPER_LOOP)``: the
+#: measurement held between frames (no tracking), the last command held on a failed frame,
+#: no velocity limit and no leash. The defaults are safer (README, "The sampled loop").
+PAPER_LOOP = {"tracking": "off", "on_failure": "hold", "v_max": math.inf,
+              "omega_max": math.inf, "max_excursion_m": None}
 
 #: The camera of the paper's Section 6 simulations: K = I (normalised units, fu = 1).
 NORMALISED_CAMERA = Camera(1.0, 1.0, 0.0, 0.0, 320, 240)
@@ -169,9 +176,10 @@ class ServoParams:
     final_approach_m: float = tables.param(
         0.02, doc="tracking = predict: drive straight to the tracked goal within this "
         "distance of it, m (0: never)", check=_NONNEG)
-    max_excursion_m: float = tables.param(
-        0.2, doc="sampled loops stop when the robot is farther from the goal than its start "
-        "plus this, m", check=_POSITIVE)
+    max_excursion_m: float | None = tables.param(
+        0.2, doc='sampled loops stop when the robot is farther from the goal than its start '
+        'plus this, m ("none": no such stop)', check=tables.optional(_POSITIVE),
+        read=tables.word_or("none", None, _POSITIVE, "metres"))
     stop_on_converged: bool = tables.param(False, doc="end the run once converged",
                                            check=tables.boolean())
     n_ctrl: int | None = tables.param(

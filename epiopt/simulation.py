@@ -294,9 +294,8 @@ class _Run:
         self.v_max, self.omega_max = v_max, w_max
         self.sat_v, self.sat_w = math.isfinite(v_max), math.isfinite(w_max)
         self.sign_eps = self.c.sign_eps
-        if self.sign_eps is None:  # the held measurement needs the smoothed sign
-            self.sign_eps = (SAMPLED_SIGN_EPS / self.camera.fu
-                             if sampled and self.tracking != "predict" else 0.0)
+        if self.sign_eps is None:  # a held measurement needs the smoothed sign
+            self.sign_eps = SAMPLED_SIGN_EPS / self.camera.fu if sampled else 0.0
         self.track = (Track(self.camera.fu, TrackerOptions(**self.p.tracker),
                             max_gated=self.p.max_gated_frames,
                             probe=self.p.probe_distance_m > 0)
@@ -305,8 +304,12 @@ class _Run:
         self.probe_travelled = 0.0
         start = math.hypot(self.p.initial.x - self.p.desired.x,
                            self.p.initial.y - self.p.desired.y)
-        self.leash = start + self.p.max_excursion_m if sampled else math.inf
+        self.leash = (start + self.p.max_excursion_m
+                      if sampled and self.p.max_excursion_m is not None else math.inf)
         self.smooth = self.c.law == "sign" and self.sign_eps > 0
+        # the epipoles predicted between frames vary continuously: the exact sign, as in
+        # the continuous loop, unless a sign_eps is given
+        self.smooth_predicted = self.smooth and self.c.sign_eps is not None
         self.supervisor = Supervisor(self.c)
         self.rec = _Recorder()
         self.pvec = np.zeros(len(_P_NAMES))
@@ -326,13 +329,17 @@ class _Run:
         self.phase_switch: float | None = None
 
     # integrators and outputs ----------------------------------------
+    def _smooth(self, continuous: bool) -> bool:
+        return self.smooth_predicted if continuous and self.tracking == "predict" \
+            else self.smooth
+
     def integrator(self, phase: str, continuous: bool, n_out: int) -> ca.Function:
         return _integrator(phase, self.c.law, continuous, self.sat_v, self.sat_w,
-                           self.smooth, n_out, self.options)
+                           self._smooth(continuous), n_out, self.options)
 
     def outputs(self, phase: str, continuous: bool, s, pvec) -> np.ndarray:
         f = _outputs_function(phase, self.c.law, continuous, self.sat_v, self.sat_w,
-                              self.smooth)
+                              self._smooth(continuous))
         return np.array(f(s, pvec)).ravel()
 
     def integrate(self, phase: str, continuous: bool, s, pvec, h: float, n_out: int,
@@ -617,7 +624,7 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         run.rec.event(t, f"track_{dec.status}", dec.message)
     if dec.use:
         tracker = run.track.tracker
-        if run.tracking == "predict":
+        if run.tracking == "predict" and tracker.established:
             goal = tuple(float(v) for v in tracker.goal().goal)
             rho_a, rho_d = tracker.predict(s[:3])
         else:

@@ -422,13 +422,15 @@ class BasinMap:
 
 def _basin_run(item: dict) -> dict:
     """One run of a basin map (module level: picklable for process pools)."""
-    from .scenario import Scenario, ServoParams, load_scenario
+    from .scenario import PAPER_LOOP, Scenario, ServoParams, load_scenario
     from .simulation import simulate
 
     r, delta = item["r"], math.radians(item["angle_deg"])
     run_opts = {k: item[k] for k in ("measurement", "frame_rate_hz", "duration_s",
                                      "output_rate_hz", "tol_position_m", "tol_heading_deg",
                                      "max_distance_m")}
+    # the law's basin, not the safety rules: no velocity limit, no leash, held commands
+    run_opts.update(PAPER_LOOP, tracking=item.get("tracking", "off"))
     if item.get("scenario"):
         # the scenario's camera, scene and gains; the start on the circle of radius r
         # about the point r ahead of its goal, Delta before the goal
@@ -441,7 +443,7 @@ def _basin_run(item: dict) -> dict:
     else:
         ctrl = ControlParams(**item["control"], r_hat0=item["r_hat0"], skip_translation=True)
         params = ServoParams(initial=geo.circular_pose(-delta, r),
-                             desired=geo.circular_pose(0.0, r), control=ctrl, **run_opts)
+                             desired=geo.circular_pose(0.0, r), control=ctrl).replace(**run_opts)
         scenario = Scenario(params, Camera(item["fu"], item["fu"], 0.0, 0.0))
     res = simulate(scenario, stop_on_converged=item["stop_on_converged"])
     outcome = "converged" if res.converged else ("stopped" if not res.success
@@ -458,7 +460,7 @@ def basin_map(angles_deg, r_hat0, *, r: float = 1.0, lambda_r: float = 1.0,
               duration_s: float = 150.0, fu: float = 1.0, tol_position_m: float = 1e-3,
               tol_heading_deg: float = 0.1, stop_on_converged: bool = True,
               max_distance_m: float = 50.0, scenario: str | None = None, executor=None,
-              quiet: bool = True) -> BasinMap:
+              quiet: bool = True, tracking: str = "off") -> BasinMap:
     """Basin of attraction of the unknown-radius loop over ``(Delta, r_hat0)``.
 
     Each run starts on the circle of radius ``r`` at ``Delta = phi_d - phi_i`` before
@@ -481,6 +483,11 @@ def basin_map(angles_deg, r_hat0, *, r: float = 1.0, lambda_r: float = 1.0,
         ignored); each run starts on the circle of radius ``r`` about the point ``r``
         ahead of the scenario's goal, ``Delta`` before it.
     duration_s, tol_position_m, tol_heading_deg : run length and convergence test.
+    tracking : str
+        The sampled loops' tracking (:data:`epiopt.scenario.TRACKING`): ``"off"`` (the
+        paper's loop, measurements held between frames) or ``"predict"`` (the laws on the
+        epipoles predicted from the tracked goal). Either way the map has no velocity
+        limit and no leash (:data:`epiopt.scenario.PAPER_LOOP`): it maps the laws.
     stop_on_converged : bool
         End each run once within the tolerances (faster maps).
     executor : concurrent.futures.Executor, optional
@@ -504,7 +511,7 @@ def basin_map(angles_deg, r_hat0, *, r: float = 1.0, lambda_r: float = 1.0,
               "frame_rate_hz": frame_rate_hz, "duration_s": duration_s, "fu": fu,
               "output_rate_hz": 5.0, "tol_position_m": tol_position_m,
               "tol_heading_deg": tol_heading_deg, "stop_on_converged": stop_on_converged,
-              "max_distance_m": max_distance_m}
+              "max_distance_m": max_distance_m, "tracking": tracking}
     items = [dict(shared, angle_deg=float(a), r_hat0=float(r0)) for r0 in r0s for a in angles]
     out = parallel_map(_basin_run, items, executor=executor, progress=not quiet,
                        desc=f"basin ({measurement})")
