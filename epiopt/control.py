@@ -418,11 +418,11 @@ class ControlParams:
     skip_translation: bool = tables.param(False, doc="start with the circular phase",
                                           check=tables.boolean())
     v_max: float | None = tables.param(
-        None, doc='linear velocity limit, m/s ("none": no limit; default: none in the '
-        'continuous loop, 0.25 in the sampled loops)', check=_limit, read=_LIMIT_READ)
+        None, doc='linear velocity limit, m/s ("none"; default: none continuous, 0.25 '
+        'sampled)', check=_limit, read=_LIMIT_READ)
     omega_max: float | None = tables.param(
-        None, doc='angular velocity limit, rad/s ("none": no limit; default: none in the '
-        'continuous loop, 0.5 in the sampled loops)', check=_limit, read=_LIMIT_READ)
+        None, doc='angular velocity limit, rad/s ("none"; default: none continuous, 0.5 '
+        'sampled)', check=_limit, read=_LIMIT_READ)
     approach_gain: float = tables.param(
         0.5, doc="gain of the final approach to the tracked goal, 1/s", check=_GAIN)
     aligned_tol_px: float | None = tables.param(

@@ -177,8 +177,8 @@ class ServoParams:
         0.02, doc="tracking = predict: drive straight to the tracked goal within this "
         "distance of it, m (0: never)", check=_NONNEG)
     max_excursion_m: float | None = tables.param(
-        0.2, doc='sampled loops stop when the robot is farther from the goal than its start '
-        'plus this, m ("none": no such stop)', check=tables.optional(_POSITIVE),
+        0.2, doc='sampled loops stop farther from the goal than the start plus this, m '
+        '("none": never)', check=tables.optional(_POSITIVE),
         read=tables.word_or("none", None, _POSITIVE, "metres"))
     stop_on_converged: bool = tables.param(False, doc="end the run once converged",
                                            check=tables.boolean())

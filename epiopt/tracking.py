@@ -189,6 +189,8 @@ class GoalTracker:
     _g: np.ndarray | None = field(default=None, repr=False)
     _cov: np.ndarray | None = field(default=None, repr=False)
     _anchor: np.ndarray | None = field(default=None, repr=False)
+    #: Chi-square of the last fit (the weighted squared residuals and the prior's).
+    chi2: float = field(default=math.nan, repr=False)
 
     # ---------------------------------------------------------------- state
     @property
@@ -275,7 +277,8 @@ class GoalTracker:
         pose = tuple(float(v) for v in pose)
         beta = self.angles(rho_a, rho_d)
         if not all(math.isfinite(v) for v in beta + pose):
-            raise ScenarioError("a tracked frame needs a finite pose and finite epipoles")
+            raise ScenarioError("a tracked frame needs a finite pose and epipoles that are "
+                                "numbers")
         self._poses.append(pose)
         self._beta.append(beta)
         self._std.append(self._sigma(std_deg))
@@ -295,6 +298,7 @@ class GoalTracker:
             if best is None or sol.cost < best.cost - 1e-12:
                 best = sol
         self._g = best.x.copy()
+        self.chi2 = 2.0 * float(best.cost)
         # the half turn of the goal's heading is not observable (the epipoles are lines):
         # keep the heading within 90 deg of the robot's, which the laws bring to the goal's
         self._g[2] = math.remainder(pose[2] + math.remainder(self._g[2] - pose[2], math.pi),
@@ -430,14 +434,15 @@ class Track:
     def step(self, pose, measurement) -> Decision:
         """Use one frame (``pose``: the odometry pose ``(x, y, alpha)`` at the frame)."""
         pose = tuple(float(v) for v in pose)
-        ok = measurement.success and math.isfinite(measurement.rho_a) \
-            and math.isfinite(measurement.rho_d)
+        # an infinite rho is a line like any other (the epipole at the principal point)
+        ok = measurement.success and not (math.isnan(measurement.rho_a)
+                                          or math.isnan(measurement.rho_d))
         if not ok:
             return Decision("failed", False, message=measurement.reason or "failed")
         cands = [c for c in candidates_of(measurement)
-                 if math.isfinite(c[0]) and math.isfinite(c[1])]
+                 if not (math.isnan(c[0]) or math.isnan(c[1]))]
         if not cands:
-            return Decision("failed", False, message="no finite candidate")
+            return Decision("failed", False, message="no candidate that is a number")
         gate = self.options.gate_chi2
         if self.hypotheses:
             kept = []
@@ -447,6 +452,9 @@ class Track:
                     h.update(pose, cands[i][0], cands[i][1], cands[i][2])
                     kept.append((h, i, chi))
             n_before = len(self.hypotheses)
+            if kept:  # a hypothesis that explains the motion far worse than another goes
+                best = min(h.chi2 for h, _, _ in kept)
+                kept = [k for k in kept if k[0].chi2 <= best + gate]
             self.hypotheses = [h for h, _, _ in kept]
             if not kept:
                 return Decision("lost", False, message=f"none of the {n_before} hypotheses "

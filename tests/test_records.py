@@ -53,7 +53,7 @@ def test_every_stop_kind_is_a_normal_end_or_a_stop_rule():
     assert {k for k in StopKind if k.ended_normally} == normal
     assert {k for k in StopKind if k.at_goal} == {StopKind.GOAL_AT_START,
                                                   StopKind.GOAL_REACHED}
-    assert len(StopKind) == len(normal) + 8  # the eight stop rules of the docstring
+    assert len(StopKind) == len(normal) + 9  # the nine stop rules of the docstring
     # a str enum: its value is its JSON form and compares equal to the string
     assert StopKind("not_visible") is StopKind.NOT_VISIBLE
     assert StopKind.DIVERGED == "diverged" and json.dumps(StopKind.ALIGNED) == '"aligned"'

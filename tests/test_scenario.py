@@ -130,7 +130,9 @@ def test_every_key_reaches_its_field():
         "tol_heading_deg": 0.3, "on_failure": "stop", "max_failed_frames": 2,
         "max_distance_m": 20.0, "check_visibility": False, "stop_on_converged": True,
         "n_ctrl": 9, "estimator": {"symmetric": True}, "render_supersample": 2,
-        "render_noise_sigma": 0.01,
+        "render_noise_sigma": 0.01, "tracking": "gate", "tracker": {"window": 50},
+        "max_gated_frames": 4, "probe_distance_m": 0.05, "final_approach_m": 0.01,
+        "max_excursion_m": 0.5, "approach_gain": 0.8,
     }
     assert set(values) == set(SERVO_KEYS)
     p = scenario_from_dict({"servo": values}).params
@@ -141,12 +143,13 @@ def test_every_key_reaches_its_field():
         0.75, 2.0, 3.0, 4.0, 5.0, 0.5)
     assert (c.r_hat0, c.law, c.sign_eps, c.switch_tol, c.skip_translation) == (
         1.5, "side", 0.25, 0.01, True)
-    assert (c.v_max, c.omega_max, c.aligned_tol_px) == (0.3, 0.2, 0.05)
+    assert (c.v_max, c.omega_max, c.aligned_tol_px, c.approach_gain) == (0.3, 0.2, 0.05, 0.8)
     for key in ("measurement", "frame_rate_hz", "output_rate_hz", "latency_s",
                 "pixel_noise_px", "principal_point_error_px", "seed", "tol_position_m",
                 "tol_heading_deg", "on_failure", "max_failed_frames", "max_distance_m",
                 "check_visibility", "stop_on_converged", "n_ctrl", "estimator",
-                "render_supersample", "render_noise_sigma"):
+                "render_supersample", "render_noise_sigma", "tracking", "tracker",
+                "max_gated_frames", "probe_distance_m", "final_approach_m", "max_excursion_m"):
         assert getattr(p, key) == values[key], key
     assert p.duration_s == 12.0 and isinstance(p.duration_s, float)
     assert scenario_from_dict({"servo": {**GOOD, "radius": "unknown"}}).params.control.radius \

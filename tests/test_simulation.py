@@ -34,7 +34,7 @@ from epiopt import Camera, PlanarPose, ScenarioError
 from epiopt import geometry as g
 from epiopt import simulation as sim
 from epiopt.control import ControlParams
-from epiopt.scenario import Scenario, ServoParams, load_scenario, scenario_from_dict
+from epiopt.scenario import PAPER_LOOP, Scenario, ServoParams, load_scenario, scenario_from_dict
 from epiopt.simulation import Frame, StopKind, simulate
 
 DESIRED = g.circular_pose(0.0)  # (1, 0) looking at the origin
@@ -87,7 +87,7 @@ def test_zero_order_hold_matches_the_exact_recursion():
     params = ServoParams(initial=g.circular_pose(-1.0), desired=DESIRED, duration_s=8.0,
                          control=ControlParams(radius=1.0, lambda_=lam),
                          measurement="ideal-sampled", frame_rate_hz=1 / T)
-    res = simulate(Scenario(params, PIXEL_CAMERA))
+    res = simulate(Scenario(params, PIXEL_CAMERA), **PAPER_LOOP)
     phi, ref = -1.0, []
     for _ in res.frames:
         ref.append(phi)
@@ -178,13 +178,15 @@ def test_sampled_loop_approaches_the_continuous_loop_as_the_frame_rate_grows():
 
 
 def test_sampled_loop_at_the_paper_frame_rate_converges():
-    res = simulate(unknown_radius(60.0, 3.0, measurement="ideal-sampled", frame_rate_hz=2.5))
+    res = simulate(unknown_radius(60.0, 3.0, measurement="ideal-sampled", frame_rate_hz=2.5),
+                   **PAPER_LOOP)
     assert res.converged, res.reason
     assert len(res.frames) == 376 and res.to_dict()["frames"] == 376
 
 
 def test_exact_sign_under_a_zero_order_hold_is_reported_not_hidden():
-    res = simulate(unknown_radius(60.0, 2.0, measurement="ideal-sampled"), sign_eps=0.0)
+    res = simulate(unknown_radius(60.0, 2.0, measurement="ideal-sampled"), sign_eps=0.0,
+                   **PAPER_LOOP)
     assert not res.converged
     assert_finite(res)
     assert res.reason
@@ -206,11 +208,11 @@ def test_noise_and_principal_point_error():
                                                skip_translation=True),
                          measurement="ideal-sampled", principal_point_error_px=5.0,
                          tol_position_m=2e-3, tol_heading_deg=0.2)
-    res = simulate(Scenario(params, PIXEL_CAMERA))
+    res = simulate(Scenario(params, PIXEL_CAMERA), **PAPER_LOOP)
     assert res.converged, res.reason  # the error does not move the goal (rho = 0 there)
     noisy = Scenario(params.replace(principal_point_error_px=0.0, pixel_noise_px=0.5, seed=3),
                      PIXEL_CAMERA)
-    a, b = simulate(noisy), simulate(noisy)
+    a, b = simulate(noisy, **PAPER_LOOP), simulate(noisy, **PAPER_LOOP)
     np.testing.assert_array_equal(a.poses, b.poses)  # seeded
     assert a.position_error_m < 0.02
 
@@ -231,7 +233,7 @@ def test_saturation_limits_the_commanded_velocity():
 def test_one_failed_frame_holds_the_command_and_is_reported():
     params = unknown_radius(60.0, 2.0, measurement="ideal-sampled")
     unit = Camera(1.0, 1.0, 0.0, 0.0)
-    res = simulate(params, measurement=FlakyMeasurement(unit, DESIRED, [3]))
+    res = simulate(params, measurement=FlakyMeasurement(unit, DESIRED, [3]), **PAPER_LOOP)
     assert res.success and res.converged, res.reason
     assert res.to_dict()["failed_frames"] == 1
     (event,) = [e for e in res.events if e["kind"] == "frame_failed"]
@@ -287,7 +289,7 @@ def test_goal_not_reached_within_the_duration():
 def test_aligned_case_stops_clearly():
     params = ServoParams(initial=PlanarPose.from_degrees(2.0, 0.0, 180.0), desired=DESIRED)
     for measurement in ("ideal", "ideal-sampled"):
-        res = simulate(params, measurement=measurement)
+        res = simulate(params, measurement=measurement, **PAPER_LOOP)
         assert not res.success and "aligned case" in res.reason
         assert res.stop_time_s == 0.0
         assert_finite(res)
@@ -313,7 +315,7 @@ def test_integrator_failure_is_reported_with_its_time():
 
 def test_divergence_bound():
     res = simulate(unknown_radius(60.0, 2.0, measurement="ideal-sampled", max_distance_m=1.2),
-                   sign_eps=0.0)
+                   sign_eps=0.0, **PAPER_LOOP)
     assert not res.success and "diverged" in res.reason
     assert res.stop_kind is StopKind.DIVERGED
 
@@ -326,7 +328,7 @@ def test_start_at_the_goal_ends_normally():
     cont = simulate(at_goal)  # no epipoles at the goal: the continuous loop ends at once
     assert cont.stop_kind is StopKind.GOAL_AT_START and cont.stop_kind.at_goal
     assert cont.success and cont.converged and cont.stop_kind.ended_normally
-    samp = simulate(at_goal, measurement="ideal-sampled")  # rho = 0 at the frames
+    samp = simulate(at_goal, measurement="ideal-sampled", **PAPER_LOOP)  # rho = 0 at the frames
     assert samp.stop_kind is StopKind.COMPLETED and samp.success and samp.converged
     assert all(math.isnan(v) for f in samp.frames for v in f.rho_exact)  # no baseline
 
@@ -345,10 +347,11 @@ def test_every_frame_failing_stops_the_run_where_the_rule_says():
 
 def test_an_epipole_measured_at_the_principal_point_stops_the_run():
     params = unknown_radius(60.0, 2.0, measurement="ideal-sampled", duration_s=2.0)
-    one = simulate(params, measurement=ConstantMeasurement(math.inf, 0.1))
+    one = simulate(params, measurement=ConstantMeasurement(math.inf, 0.1), **PAPER_LOOP)
     assert one.stop_kind is StopKind.EPIPOLE_AT_PRINCIPAL_POINT and one.stop_time_s == 0.0
     assert "an epipole is at the principal point" in one.reason
-    both = simulate(params, measurement=ConstantMeasurement(math.inf, -math.inf))
+    both = simulate(params, measurement=ConstantMeasurement(math.inf, -math.inf),
+                    **PAPER_LOOP)
     assert both.stop_kind is StopKind.ALIGNED and "aligned case" in both.reason
     assert len(both.frames) == 1 and not both.frames[0].used
 
@@ -370,7 +373,7 @@ def test_a_robot_at_rest_away_from_the_goal_is_stalled():
     # m_s = 0 and m_a != 0 at every frame: the translation law commands nothing
     params = ServoParams(initial=g.circular_pose(-1.0, 2.0), desired=DESIRED, duration_s=2.0,
                          measurement="ideal-sampled")
-    res = simulate(params, measurement=ConstantMeasurement(0.01, 0.01))
+    res = simulate(params, measurement=ConstantMeasurement(0.01, 0.01), **PAPER_LOOP)
     assert res.stop_kind is StopKind.STALLED and res.success and not res.converged
     assert "has stopped" in res.reason and np.all(res.controls == 0)
 
