@@ -120,7 +120,9 @@ def compute(args) -> dict:
     with executor_from(args) as ex:
         specs = {"ideal": {"law": "sign"}, "paper": {"law": "paper"},
                  "sampled": {"law": "sign", "measurement": "ideal-sampled",
-                             "frame_rate_hz": FRAME_RATE_HZ}}
+                             "frame_rate_hz": FRAME_RATE_HZ},
+                 "tracked": {"law": "sign", "measurement": "ideal-sampled",
+                             "frame_rate_hz": FRAME_RATE_HZ, "tracking": "predict"}}
         for key, kw in specs.items():
             t = time.perf_counter()
             maps[key] = basin_map(angles, r0, executor=ex, **common, **kw).to_dict()
@@ -195,10 +197,12 @@ def plot(data: dict, out) -> None:
               ("paper", "(b) ideal loop, printed signs ('paper')"),
               ("sampled", f"(c) sampled, {data['setting']['frame_rate_hz']:g} frames/s, "
                           "exact epipoles")]
+    if "tracked" in basins:
+        panels.append(("tracked", "(d) the same, tracked (laws on predicted epipoles)"))
     if "vision" in basins:
-        panels += [("vision", f"(d) vision in the loop ('contours'), "
+        panels += [("vision", f"(e) vision in the loop ('contours'), "
                               f"{data['setting']['vision_scenario']}"),
-                   ("vision_exact", "(e) same scenario, exact epipoles at the frames")]
+                   ("vision_exact", "(f) same scenario, exact epipoles at the frames")]
     ncol = 3
     nrow = math.ceil(len(panels) / ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(13, 4.1 * nrow), constrained_layout=True,
@@ -386,6 +390,12 @@ def checks(data: dict) -> None:
             asym = cls != cls[:, ::-1]
             check(not asym.any(), f"{key} loop: the map is not symmetric in Delta -> "
                   f"-Delta at {where(asym, A, R0)}")
+    # (d) tracked: the sampled loop converges wherever the continuous one does
+    if "tracked" in b:
+        miss = np.array(b["ideal"]["converged"], bool) & ~np.array(b["tracked"]["converged"],
+                                                                    bool)
+        check(miss.mean() <= 0.02, f"tracked sampled loop: {int(miss.sum())} cells that "
+              f"converge in continuous time do not: {where(miss, *cells(b['ideal'])[:2])}")
     # (b) the printed signs: no cell converges
     paper = np.array(b["paper"]["converged"], dtype=bool)
     check(not paper.any(), f"the printed signs converged in {int(paper.sum())} cells; the "
