@@ -256,6 +256,10 @@ class ContourMeasurement:
         details = {"objective": json_float(getattr(res, "objective", math.nan)),
                    "ambiguous": bool(getattr(res, "ambiguous", False)),
                    "std_deg": [json_float(v) for v in res.std_deg]}
+        if details["ambiguous"]:  # for the loop's track to choose (epiopt.tracking)
+            details["candidates"] = [
+                [float(m.rho_a), float(m.rho_d), *(json_float(v) for v in m.std_deg)]
+                for m in res.candidates]
         return Measurement(float(res.rho_a), float(res.rho_d), True, "", dt, details)
 
     def measure(self, pose: PlanarPose) -> Measurement:

@@ -151,8 +151,8 @@ class ServoParams:
     tol_heading_deg: float = tables.param(0.1, doc="convergence tolerance on the heading, deg",
                                           check=_POSITIVE)
     on_failure: str = tables.param(
-        "stop", doc='"stop" the robot on a failed, ambiguous or gated frame, or "hold" the '
-        'last control', check=tables.choice(("hold", "stop")))
+        "stop", doc='on a failed, ambiguous or gated frame: "stop", "hold" the last '
+        'control, or "coast" on the track', check=tables.choice(("stop", "hold", "coast")))
     max_failed_frames: int = tables.param(
         5, doc="consecutive failed frames after which the run stops", check=tables.integer(1))
     max_distance_m: float = tables.param(
@@ -174,7 +174,7 @@ class ServoParams:
         0.15, doc="longest probing motion along the optical axis that resolves an ambiguous "
         "first frame, m (0: none)", check=_NONNEG)
     final_approach_m: float = tables.param(
-        0.02, doc="tracking = predict: drive straight to the tracked goal within this "
+        0.05, doc="tracking = predict: drive straight to the tracked goal within this "
         "distance of it, m (0: never)", check=_NONNEG)
     max_excursion_m: float | None = tables.param(
         0.2, doc='sampled loops stop farther from the goal than the start plus this, m '

@@ -249,6 +249,11 @@ def _std(values) -> tuple[float, float]:
     return tuple(math.nan if v is None else float(v) for v in values)
 
 
+#: The final approach starts within ``final_approach_m`` of the tracked goal once the
+#: goal's position is known to this fraction of that distance (its largest std).
+APPROACH_STD = 0.2
+
+
 class _Command(NamedTuple):
     """A command decided at a frame: the phase, the held measurement, and (tracking =
     "predict") the tracked goal the laws' epipoles are predicted from, or the probing
@@ -298,7 +303,7 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         command = _Command(phase, rho_a, rho_d, goal)
         near = run.p.final_approach_m
         if goal is not None and near > 0 and math.hypot(s[0] - goal[0], s[1] - goal[1]) \
-                <= near and tracker.goal().position_std_m <= near / 20:
+                <= near and tracker.goal().position_std_m <= APPROACH_STD * near:
             run.rec.event(t, "phase", "final approach to the tracked goal starts (on "
                           "odometry; the frames are no longer used)")
             command = run.approach = _Command("approach", rho_a, rho_d, goal)
@@ -399,7 +404,10 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
                         why = StopKind.AMBIGUOUS
                     raise _Stop(t, why, f"{failures} consecutive failed frames (last at "
                                 f"t = {t:.4g} s: {reason})")
-                command = last_good if p.on_failure == "hold" and last_good else _IDLE
+                if p.on_failure == "coast" and active.goal is not None:
+                    command = active  # the epipoles predicted from the track carry on
+                else:
+                    command = last_good if p.on_failure == "hold" and last_good else _IDLE
             rec.frames.append(_frame(k, t, s, meas, exact, command.phase, used, dec))
             commands[k] = command
             if L == 0.0:

@@ -116,6 +116,11 @@ class TrackerOptions:
         quantile is rejected by the gate.
     window : int
         Frames kept in the least-squares fit (the most recent ones).
+    correlation_frames : int
+        The errors of consecutive estimates are not independent (the contours change
+        little from frame to frame, and so does the estimator's bias): the covariance
+        of the fit, which assumes independent frames, is multiplied by
+        ``min(frames, correlation_frames)`` and by ``chi2 / dof`` when above 1.
     """
 
     prior_distance_m: float = tables.param(
@@ -130,6 +135,9 @@ class TrackerOptions:
         0.9999, doc="gate quantile of the chi-square (2 dof) of a frame's innovation",
         check=tables.real(positive=True, hint=" (a probability in (0, 1))"))
     window: int = tables.param(400, doc="frames kept in the fit", check=tables.integer(2))
+    correlation_frames: int = tables.param(
+        10, doc="frames over which estimation errors are taken as correlated (the "
+        "covariance is inflated by up to this factor)", check=tables.integer(1))
 
     def __post_init__(self) -> None:
         tables.check_fields(self, ScenarioError)
@@ -293,8 +301,8 @@ class GoalTracker:
                 starts.append(self._mirrored())
         best = None
         for g0 in starts:
-            sol = optimize.least_squares(self._residuals, g0, method="lm", xtol=1e-14,
-                                         ftol=1e-14, gtol=1e-14, max_nfev=200)
+            sol = optimize.least_squares(self._residuals, g0, jac=self._jacobian, method="lm",
+                                         xtol=1e-13, ftol=1e-13, gtol=1e-13, max_nfev=100)
             if best is None or sol.cost < best.cost - 1e-12:
                 best = sol
         self._g = best.x.copy()
@@ -305,9 +313,12 @@ class GoalTracker:
                                     2.0 * math.pi)
         J = best.jac
         try:
-            self._cov = np.linalg.inv(J.T @ J)
+            cov = np.linalg.inv(J.T @ J)
         except np.linalg.LinAlgError:
-            self._cov = np.linalg.pinv(J.T @ J)
+            cov = np.linalg.pinv(J.T @ J)
+        n = len(self._poses)
+        dof = max(1, 2 * n + 1 - 3)
+        self._cov = cov * min(n, self.options.correlation_frames) * max(1.0, self.chi2 / dof)
         return self.goal()
 
     def _distance(self) -> float:
@@ -336,6 +347,27 @@ class GoalTracker:
              + np.array([math.cos(p[2]), math.sin(p[2])]) * math.sin(ba))
         side = 1.0 if float((self._g[:2] - np.asarray(p[:2])) @ u) >= 0 else -1.0
         return self._initial(p, self._beta[-1], -side, self._distance())
+
+    def _jacobian(self, g: np.ndarray) -> np.ndarray:
+        """Derivatives of :meth:`_residuals` with respect to ``(X, Y, A)``."""
+        P = np.asarray(self._poses)
+        std = np.asarray(self._std)
+        dx, dy = g[0] - P[:, 0], g[1] - P[:, 1]
+        ca, sa = np.cos(P[:, 2]), np.sin(P[:, 2])
+        xa, za = dx * sa - dy * ca, dx * ca + dy * sa
+        cd, sd = math.cos(g[2]), math.sin(g[2])
+        xd, zd = -dx * sd + dy * cd, -dx * cd - dy * sd
+        na = np.maximum(xa * xa + za * za, 1e-300)
+        nd = np.maximum(xd * xd + zd * zd, 1e-300)
+        # d atan2(z, x) = (x dz - z dx) / (x^2 + z^2)
+        Ja = np.stack([(xa * ca - za * sa) / na, (xa * sa + za * ca) / na,
+                       np.zeros_like(xa)], axis=1) / std[:, :1]
+        Jd = np.stack([(xd * -cd - zd * -sd) / nd, (xd * -sd - zd * cd) / nd,
+                       (xd * -xd - zd * zd) / nd], axis=1) / std[:, 1:]
+        ex, ey = g[0] - self._anchor[0], g[1] - self._anchor[1]
+        d2 = max(ex * ex + ey * ey, 1e-24)
+        prior = np.array([[ex / d2, ey / d2, 0.0]]) / self.options.prior_log_std
+        return np.vstack([Ja, Jd, prior])
 
     def _residuals(self, g: np.ndarray) -> np.ndarray:
         P = np.asarray(self._poses)
