@@ -62,30 +62,26 @@ The measurement models are in :mod:`epiopt.measurement`, the records
 
 from __future__ import annotations
 
-import functools
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
-import casadi as ca
 import numpy as np
 
 from . import geometry as geo
-from .control import (
-    ControlParams,
-    Supervisor,
-    circular_rate,
-    circular_velocity,
-    is_aligned,
-    saturation_scale,
-    translation_speed,
-    translation_velocity,
-    unknown_radius_rates,
-    unknown_radius_velocity,
-)
-from .errors import DegenerateGeometryError, EpioptError, ScenarioError, SceneError
+from .errors import EpioptError, ScenarioError
 from .geometry import PlanarPose
+from .loop import (  # noqa: F401  (STATE_NAMES, _integrator: importable from here)
+    _P,
+    GOAL_REGULARISATION_M,
+    SAMPLED_SIGN_EPS,
+    STATE_NAMES,
+    IntegratorOptions,
+    _integrator,
+    _Run,
+    _Stop,
+)
 
 # the measurement models (epiopt.measurement) and the run's records (epiopt.records) live
 # in their own modules; the records stay importable from here
@@ -102,301 +98,6 @@ __all__ = [
     "simulate",
     "simulate_scenario",
 ]
-
-#: Names of the ODE state components.
-STATE_NAMES = ("x", "y", "alpha", "r_hat", "psi", "integral")
-
-_P_NAMES = ("h", "xd", "yd", "ad", "fu", "rho_a", "rho_d", "lambda_t", "lambda_", "lambda_r",
-            "lambda_a", "lambda_i", "radius", "phi_i", "side", "v_max", "omega_max", "sign_eps")
-_P = {n: i for i, n in enumerate(_P_NAMES)}
-
-#: Length (metres) below which the continuous loop's ideal measurement is regularised:
-#: ``rho = z x / (fu (x^2 + eps^2))`` instead of ``z / (fu x)``; it only matters within
-#: nanometres of the goal or of the singular line ``x = 0``.
-GOAL_REGULARISATION_M = 1e-9
-
-#: Default smoothing of ``sign(m_s)`` in the sampled loop, in units of 1/fu (see
-#: :class:`~epiopt.control.ControlParams`, ``sign_eps``).
-SAMPLED_SIGN_EPS = 0.5
-
-
-@dataclass(frozen=True)
-class IntegratorOptions:
-    """Settings of the CVODES integrators.
-
-    Attributes
-    ----------
-    plugin : str
-        CasADi integrator plugin (``"cvodes"``: variable-order BDF, suited to the
-        stiff dynamics near the goal).
-    abstol, reltol : float
-        Absolute and relative tolerances of the integrator.
-    max_num_steps : int
-        Step limit per call; a call that needs more fails (reported, not hidden).
-    chunk : int
-        Output samples per integrator call in the continuous loop.
-    substeps : int
-        Recorded samples per frame interval in the sampled loop.
-    """
-
-    plugin: str = "cvodes"
-    abstol: float = 1e-11
-    reltol: float = 1e-10
-    max_num_steps: int = 5000
-    chunk: int = 25
-    substeps: int = 4
-
-    def casadi_options(self) -> dict:
-        opts = {"abstol": self.abstol, "reltol": self.reltol,
-                "max_num_steps": self.max_num_steps}
-        if self.plugin in ("cvodes", "idas"):
-            # failures are reported through the result; SUNDIALS would print to stdout
-            opts["disable_internal_warnings"] = True
-        return opts
-
-
-# ---------------------------------------------------------------- the ODE
-
-def _closed_loop(phase: str, law: str, continuous: bool, sat_v: bool, sat_w: bool,
-                 smooth: bool = False):
-    """Symbolic state, parameters, scaled ODE and recorded outputs of one phase.
-
-    ``smooth``: the smoothed sign of ``law="sign"`` (parameter ``sign_eps``).
-    """
-    s = ca.SX.sym("s", len(STATE_NAMES))
-    p = ca.SX.sym("p", len(_P_NAMES))
-    x, y, a, r_hat, psi, integral = ca.vertsplit(s)
-    P = {n: p[i] for n, i in _P.items()}
-    eps = P["sign_eps"] if smooth else 0.0
-    if continuous:
-        # ideal measurement inside the ODE: rho = z / (fu x), Eq. (8), with the baseline
-        # components (x, z) of epiopt.geometry; regularised as z x / (fu (x^2 + eps^2)) so
-        # that a path through the goal itself (x = z = 0, where z / x is 0/0) stays defined
-        (xa, za), (xd, zd) = geo.baseline_in_camera(
-            PlanarPose(x, y, a), PlanarPose(P["xd"], P["yd"], P["ad"]))
-        reg = GOAL_REGULARISATION_M
-        rho_a = geo.inverse_displacement(xa, za, P["fu"], regularisation=reg)
-        rho_d = geo.inverse_displacement(xd, zd, P["fu"], regularisation=reg)
-    else:
-        rho_a, rho_d = P["rho_a"], P["rho_d"]  # held since the last frame
-    m_a, m_s = geo.symmetry_measures(rho_a, rho_d)
-    zero = ca.SX(0)
-    if phase == "translation":
-        v = translation_speed(m_a, m_s, P["lambda_t"], law, P["side"], eps)  # Eq. (13)
-        ux, uy, w = translation_velocity(a, v)
-        rates = (zero, zero, zero)
-    elif phase == "circular":
-        phi_dot = circular_rate(rho_a, P["lambda_"], integral, P["lambda_i"])  # Eq. (16)
-        ux, uy, w = circular_velocity(a, P["radius"], phi_dot)  # Eq. (15)
-        rates = (zero, phi_dot, rho_a)
-    elif phase == "circular_unknown":
-        r_dot, psi_dot = unknown_radius_rates(m_a, m_s, P["lambda_r"], P["lambda_a"], law,
-                                              P["side"], integral, P["lambda_i"],
-                                              eps)  # Eq. (19)
-        ux, uy, w = unknown_radius_velocity(P["phi_i"], r_hat, psi, r_dot, psi_dot)  # (18)
-        rates = (r_dot, psi_dot, m_s)
-    else:  # "idle": the robot stands still (before the first command, or halted)
-        ux = uy = w = zero
-        rates = (zero, zero, zero)
-    k = saturation_scale(ux, uy, w, P["v_max"] if sat_v else None,
-                         P["omega_max"] if sat_w else None)
-    rhs = ca.vertcat(k * ux, k * uy, k * w, k * rates[0], k * rates[1], rates[2])
-    outputs = ca.vertcat(k * ux, k * uy, k * w, rho_a, rho_d)
-    return s, p, P["h"] * rhs, outputs
-
-
-@functools.cache
-def _integrator(phase: str, law: str, continuous: bool, sat_v: bool, sat_w: bool,
-                smooth: bool, n_out: int, options: IntegratorOptions) -> ca.Function:
-    """One integrator per (phase, structure, output grid); built once per process."""
-    s, p, ode, _ = _closed_loop(phase, law, continuous, sat_v, sat_w, smooth)
-    tgrid = np.linspace(0.0, 1.0, n_out + 1)[1:]
-    name = f"servo_{phase}_{law}_{'c' if continuous else 's'}_{n_out}"
-    return ca.integrator(name, options.plugin, {"x": s, "p": p, "ode": ode}, 0.0,
-                         list(tgrid), options.casadi_options())
-
-
-@functools.cache
-def _outputs_function(phase: str, law: str, continuous: bool, sat_v: bool,
-                      sat_w: bool, smooth: bool) -> ca.Function:
-    """``(s, p) -> (u_x, u_y, omega, rho_a, rho_d)`` of one phase (for the record)."""
-    s, p, _, out = _closed_loop(phase, law, continuous, sat_v, sat_w, smooth)
-    return ca.Function(f"servo_out_{phase}_{law}_{int(continuous)}", [s, p], [out],
-                       ["s", "p"], ["out"])
-
-
-# ---------------------------------------------------------------- the runner
-
-class _Recorder:
-    def __init__(self) -> None:
-        self.t: list[float] = []
-        self.s: list[np.ndarray] = []
-        self.phase: list[str] = []
-        self.u: list[np.ndarray] = []
-        self.mt: list[float] = []
-        self.m: list[tuple[float, float]] = []
-        self.frames: list[Frame] = []
-        self.events: list[dict] = []
-
-    def sample(self, t: float, s: np.ndarray, phase: str, u) -> None:
-        self.t.append(float(t))
-        self.s.append(np.array(s, dtype=float))
-        self.phase.append(phase)
-        self.u.append(np.array(u, dtype=float))
-
-    def measurement(self, t: float, rho_a: float, rho_d: float) -> None:
-        self.mt.append(float(t))
-        self.m.append((float(rho_a), float(rho_d)))
-
-    def event(self, t: float, kind: str, message: str) -> None:
-        self.events.append({"t": float(t), "kind": kind, "message": message})
-
-
-class _Stop(Exception):
-    """Internal: a run ended early (``state``: the last good state, if known)."""
-
-    def __init__(self, t: float, kind: StopKind, message: str,
-                 state: np.ndarray | None = None) -> None:
-        super().__init__(message)
-        self.t = t
-        self.kind = kind
-        self.message = message
-        self.state = state
-
-
-class _Run:
-    """State shared by the two loops of one run."""
-
-    def __init__(self, scenario: Scenario, options: IntegratorOptions, sampled: bool) -> None:
-        self.scenario = scenario
-        self.p: ServoParams = scenario.params
-        self.c: ControlParams = scenario.params.control
-        self.camera = scenario.camera
-        self.options = options
-        self.aligned_tol = (self.c.aligned_tol_px if self.c.aligned_tol_px is not None
-                            else 1e-3 * self.camera.fu)
-        self.sat_v = self.c.v_max is not None
-        self.sat_w = self.c.omega_max is not None
-        self.sign_eps = self.c.sign_eps
-        if self.sign_eps is None:
-            self.sign_eps = SAMPLED_SIGN_EPS / self.camera.fu if sampled else 0.0
-        self.smooth = self.c.law == "sign" and self.sign_eps > 0
-        self.supervisor = Supervisor(self.c)
-        self.rec = _Recorder()
-        self.pvec = np.zeros(len(_P_NAMES))
-        d = self.p.desired
-        for name, value in (("xd", d.x), ("yd", d.y), ("ad", d.alpha),
-                            ("fu", self.camera.fu), ("lambda_t", self.c.lambda_t),
-                            ("lambda_", self.c.lambda_), ("lambda_r", self.c.lambda_r),
-                            ("lambda_a", self.c.lambda_a), ("lambda_i", self.c.lambda_i),
-                            ("radius", self.c.radius or 0.0), ("side", 1.0),
-                            ("v_max", self.c.v_max or 0.0),
-                            ("omega_max", self.c.omega_max or 0.0),
-                            ("sign_eps", self.sign_eps)):
-            self.pvec[_P[name]] = value
-        i = self.p.initial
-        self.s0 = np.array([i.x, i.y, i.alpha, self.c.r_hat0, 0.0, 0.0])
-        self.phase_switch: float | None = None
-
-    # integrators and outputs ----------------------------------------
-    def integrator(self, phase: str, continuous: bool, n_out: int) -> ca.Function:
-        return _integrator(phase, self.c.law, continuous, self.sat_v, self.sat_w,
-                           self.smooth, n_out, self.options)
-
-    def outputs(self, phase: str, continuous: bool, s, pvec) -> np.ndarray:
-        f = _outputs_function(phase, self.c.law, continuous, self.sat_v, self.sat_w,
-                              self.smooth)
-        return np.array(f(s, pvec)).ravel()
-
-    def integrate(self, phase: str, continuous: bool, s, pvec, h: float, n_out: int,
-                  t0: float) -> np.ndarray:
-        """States at ``t0 + h k / n_out``, k = 1..n_out (columns); raises _Stop on failure."""
-        pv = np.array(pvec, dtype=float)
-        pv[_P["h"]] = h
-        F = self.integrator(phase, continuous, n_out)
-        try:
-            out = np.array(F(x0=s, p=pv)["xf"])
-        except RuntimeError as exc:
-            first = str(exc).strip().splitlines()
-            msg = next((ln for ln in first if "CV_" in ln or "failed" in ln.lower()),
-                       first[-1] if first else "")
-            raise _Stop(t0, StopKind.INTEGRATOR_FAILED,
-                        f"the integrator failed between t = {t0:.4g} s and {t0 + h:.4g} s "
-                        f"({phase} phase): {msg.strip()[:160]}") from None
-        return out.reshape(len(STATE_NAMES), n_out)
-
-    # phase changes -----------------------------------------------------
-    def start_phase(self, phase: str, s: np.ndarray, t: float, side: float) -> np.ndarray:
-        """Initialise the controller states when ``phase`` starts at time ``t``."""
-        s = np.array(s, dtype=float)
-        self.pvec[_P["side"]] = side
-        if phase in ("circular", "circular_unknown"):
-            self.pvec[_P["phi_i"]] = s[2] - math.pi  # c_i: the phase's first pose
-            s[3], s[4], s[5] = self.c.r_hat0, 0.0, 0.0
-            if self.phase_switch is None:
-                self.phase_switch = t
-                self.rec.event(t, "phase", f"{phase} phase starts (m_a condition met)")
-        return s
-
-    # checks --------------------------------------------------------------
-    def check_state(self, t: float, s: np.ndarray) -> None:
-        if not np.all(np.isfinite(s)):
-            raise _Stop(t, StopKind.NON_FINITE, f"the state became non-finite at t = {t:.4g} s")
-        dist = math.hypot(s[0] - self.p.desired.x, s[1] - self.p.desired.y)
-        if dist > self.p.max_distance_m:
-            raise _Stop(t, StopKind.DIVERGED, f"diverged: {dist:.3g} m from the goal at "
-                        f"t = {t:.4g} s (max_distance_m = {self.p.max_distance_m})")
-
-    def ideal_measure(self, s: np.ndarray) -> tuple[float, float] | None:
-        """Exact ``(rho_a, rho_d)`` at a state (None at the goal itself)."""
-        try:
-            return geo.inverse_displacements(self.camera, PlanarPose(*s[:3]), self.p.desired)
-        except DegenerateGeometryError:
-            return None
-
-    def check_measures(self, t: float, rho_a: float, rho_d: float) -> None:
-        if not (math.isfinite(rho_a) and math.isfinite(rho_d)):
-            if math.isnan(rho_a) or math.isnan(rho_d):
-                raise _Stop(t, StopKind.NAN_MEASUREMENT,
-                            f"the measurement is NaN at t = {t:.4g} s")
-            if is_aligned(rho_a, rho_d, self.aligned_tol):
-                raise _Stop(t, StopKind.ALIGNED, self._aligned_message(t))
-            raise _Stop(t, StopKind.EPIPOLE_AT_PRINCIPAL_POINT,
-                        f"an epipole is at the principal point at t = {t:.4g} s (the other "
-                        "centre on this camera's optical axis): m_a and m_s are infinite "
-                        "and the laws undefined")
-        if is_aligned(rho_a, rho_d, self.aligned_tol):
-            raise _Stop(t, StopKind.ALIGNED, self._aligned_message(t))
-
-    def _aligned_message(self, t: float) -> str:
-        return (f"aligned case at t = {t:.4g} s: both epipoles within {self.aligned_tol:.3g} px "
-                "of the principal point (m_a -> infinity, Section 5); the epipole laws are "
-                "undefined and the paper's fallback (contour areas, epipolar bi-tangents) "
-                "is not part of this package: stopped")
-
-    def check_visible(self, t: float, s: np.ndarray) -> None:
-        scene = self.scenario.scene
-        if scene is None or not self.p.check_visibility:
-            return
-        try:
-            vis = scene.visibility(PlanarPose(*s[:3]))
-        except SceneError as exc:
-            raise _Stop(t, StopKind.NOT_VISIBLE,
-                        f"objects left the field of view at t = {t:.4g} s: {exc}") from None
-        if not vis.ok:
-            raise _Stop(t, StopKind.NOT_VISIBLE, f"objects left the field of view at "
-                        f"t = {t:.4g} s: " + "; ".join(vis.problems))
-
-    def errors(self, s) -> tuple[float, float]:
-        d = self.p.desired
-        pos = math.hypot(s[0] - d.x, s[1] - d.y)
-        head = abs(math.degrees(geo.wrap_angle(s[2] - d.alpha)))
-        return pos, head
-
-    def within_tolerance(self, s) -> bool:
-        pos, head = self.errors(s)
-        return pos <= self.p.tol_position_m and head <= self.p.tol_heading_deg
-
 
 def _continuous_loop(run: _Run, bar) -> StopKind | None:
     """Ideal measurements inside the ODE; switch located by bisection (returns as
@@ -526,7 +227,8 @@ def _locate_switch(run: _Run, t0: float, s0: np.ndarray, dt: float) -> tuple[flo
 
 
 def _frame(k: int, t: float, s: np.ndarray, meas: Measurement,
-           exact: tuple[float, float] | None, phase: str, used: bool) -> Frame:
+           exact: tuple[float, float] | None, phase: str, used: bool,
+           decision=None) -> Frame:
     """The record of frame ``k`` (``exact``: the true rho pair, None at the goal)."""
     return Frame(index=k, t=float(t), pose=PlanarPose(*(float(v) for v in s[:3])),
                  rho_a=float(meas.rho_a), rho_d=float(meas.rho_d), success=bool(meas.success),
@@ -535,7 +237,9 @@ def _frame(k: int, t: float, s: np.ndarray, meas: Measurement,
                  else (float(exact[0]), float(exact[1])),
                  measure_time_s=float(meas.time_s),
                  std_deg=_std(meas.details.get("std_deg")),
-                 ambiguous=bool(meas.details.get("ambiguous", False)))
+                 ambiguous=bool(meas.details.get("ambiguous", False)),
+                 track="" if decision is None else decision.status,
+                 chi2=math.nan if decision is None else float(decision.chi2))
 
 
 def _std(values) -> tuple[float, float]:
@@ -545,8 +249,82 @@ def _std(values) -> tuple[float, float]:
     return tuple(math.nan if v is None else float(v) for v in values)
 
 
+#: The final approach starts within ``final_approach_m`` of the tracked goal once the
+#: goal's position is known to this fraction of that distance (its largest std).
+APPROACH_STD = 0.2
+
+
+class _Command(NamedTuple):
+    """A command decided at a frame: the phase, the held measurement, and (tracking =
+    "predict") the tracked goal the laws' epipoles are predicted from, or the probing
+    speed."""
+
+    phase: str
+    rho_a: float = 0.0
+    rho_d: float = 0.0
+    goal: tuple | None = None
+    probe_v: float = 0.0
+
+
+_IDLE = _Command("idle")
+
+
+def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
+    """The command of a frame: ``(command or None, decision or None)``.
+
+    ``None`` for the command means the frame is unusable (failed, gated, ambiguous
+    without probing, track lost); raises :class:`_Stop` for a stop rule.
+    """
+    if run.track is None:
+        ok = meas.success and not (math.isnan(meas.rho_a) or math.isnan(meas.rho_d))
+        if not ok:
+            return None, None
+        run.check_measures(t, meas.rho_a, meas.rho_d)
+        phase = run.supervisor.update(t, meas.m_a, meas.m_s)
+        return _Command(phase, meas.rho_a, meas.rho_d), None
+    if meas.details.get("coincident_centres"):
+        kind = StopKind.GOAL_AT_START if t == 0.0 else StopKind.GOAL_REACHED
+        raise _Stop(t, kind, "the camera is at the goal's position (no baseline)")
+    if run.approach:  # dead reckoning to the tracked goal: the frames are not used
+        return run.approach, None
+    dec = run.track.step(s[:3], meas)
+    if dec.message and dec.status != "failed":
+        run.rec.event(t, f"track_{dec.status}", dec.message)
+    if dec.use:
+        tracker = run.track.tracker
+        if run.tracking == "predict" and tracker.established:
+            goal = tuple(float(v) for v in tracker.goal().goal)
+            rho_a, rho_d = tracker.predict(s[:3])
+        else:
+            goal, rho_a, rho_d = None, dec.rho_a, dec.rho_d
+        run.check_measures(t, rho_a, rho_d)
+        m = geo.symmetry_measures(rho_a, rho_d)
+        phase = run.supervisor.update(t, m[0], m[1])
+        command = _Command(phase, rho_a, rho_d, goal)
+        near = run.p.final_approach_m
+        if goal is not None and near > 0 and math.hypot(s[0] - goal[0], s[1] - goal[1]) \
+                <= near and tracker.goal().position_std_m <= APPROACH_STD * near:
+            run.rec.event(t, "phase", "final approach to the tracked goal starts (on "
+                          "odometry; the frames are no longer used)")
+            command = run.approach = _Command("approach", rho_a, rho_d, goal)
+        return command, dec
+    if dec.status in ("ambiguous", "probing") and run.track.probing:
+        left = run.p.probe_distance_m - run.probe_travelled
+        if left <= 1e-9:
+            raise _Stop(t, StopKind.AMBIGUOUS, "the first frame's candidates could not be "
+                        f"told apart after probing {run.p.probe_distance_m:g} m along the "
+                        "optical axis")
+        period = 1.0 / run.p.frame_rate_hz
+        speed = min(0.5 * run.v_max, run.p.probe_distance_m / (4 * period), left / period)
+        run.probe_travelled += speed * period
+        return _Command("probe", probe_v=run.track.probe_direction(s[:3]) * speed), dec
+    return None, dec
+
+
 def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
-    """Measurements at the frames, commands held (zero-order hold), optional latency.
+    """Measurements at the frames, commands held (zero-order hold) or, with tracking =
+    "predict", the laws on the epipoles predicted from the tracked goal between frames;
+    optional latency.
 
     Returns ``StopKind.CONVERGED`` when ``stop_on_converged`` ended the run, None at the
     end of the duration; raises :class:`_Stop` for a stop rule.
@@ -565,28 +343,31 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
     events.append((T, 3, "end", -1))
     events.sort()
     s = run.s0.copy()
-    active = ("idle", 0.0, 0.0)  # (phase, rho_a, rho_d) of the command in force
-    commands: dict[int, tuple[str, float, float] | None] = {}
+    active = _IDLE  # the command in force
+    commands: dict[int, _Command | None] = {}
     last_good = None
     failures = 0
-    phase_now = "idle"
     t = 0.0
     rec.sample(0.0, s, "idle", (0.0, 0.0, 0.0))
     for te, _, kind, k in events:
         if te > t + 1e-12:  # integrate [t, te] under the active command
-            phase_now = active[0]
+            phase_now = active.phase
             pv = run.pvec.copy()
-            pv[_P["rho_a"]], pv[_P["rho_d"]] = active[1], active[2]
+            pv[_P["rho_a"]], pv[_P["rho_d"]] = active.rho_a, active.rho_d
+            pv[_P["probe_v"]] = active.probe_v
+            predicted = active.goal is not None
+            if predicted:
+                pv[_P["xd"]], pv[_P["yd"]], pv[_P["ad"]] = active.goal
             if phase_now == "idle":
                 for j in range(1, opt.substeps + 1):
                     rec.sample(t + (te - t) * j / opt.substeps, s, "idle", (0.0, 0.0, 0.0))
             else:
-                out = run.integrate(phase_now, False, s, pv, te - t, opt.substeps, t)
+                out = run.integrate(phase_now, predicted, s, pv, te - t, opt.substeps, t)
                 for j in range(opt.substeps):
                     tj = t + (te - t) * (j + 1) / opt.substeps
                     run.check_state(tj, out[:, j])
-                    rec.sample(tj, out[:, j], phase_now, run.outputs(phase_now, False,
-                                                                      out[:, j], pv)[:3])
+                    rec.sample(tj, out[:, j], phase_now,
+                               run.outputs(phase_now, predicted, out[:, j], pv)[:3])
                 s = out[:, -1]
             t = te
             bar.update(min(bar.total, round(t, 6)) - bar.n)
@@ -600,31 +381,34 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
                 meas = Measurement.failure(f"{type(exc).__name__}: {exc}")
             rec.measurement(t, meas.rho_a, meas.rho_d)
             exact = run.ideal_measure(s)  # the truth at the frame, for the record
-            ok = meas.success and not (math.isnan(meas.rho_a) or math.isnan(meas.rho_d))
-            if ok:
-                try:
-                    run.check_measures(t, meas.rho_a, meas.rho_d)
-                except _Stop:
-                    rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
-                    raise
+            try:
+                command, dec = _decide(run, t, s, meas)
+            except _Stop:
+                rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
+                raise
+            used = command is not None and command.phase != "probe"
+            if command is not None:
                 failures = 0
-                new_phase = run.supervisor.update(t, meas.m_a, meas.m_s)
-                command = (new_phase, meas.rho_a, meas.rho_d)
-                last_good = command
+                if used:
+                    last_good = command
             else:
                 failures += 1
-                reason = meas.reason or "measurement failed"
+                reason = (meas.reason or "measurement failed") if dec is None or \
+                    dec.status == "failed" else f"{dec.status}: {dec.message}"
                 rec.event(t, "frame_failed", f"frame {k}: {reason}")
                 if failures >= p.max_failed_frames:
-                    rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
+                    rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase,
+                                             False, dec))
                     why = StopKind.NOT_VISIBLE if meas.not_visible else StopKind.FAILED_FRAMES
+                    if dec is not None and dec.status == "ambiguous":
+                        why = StopKind.AMBIGUOUS
                     raise _Stop(t, why, f"{failures} consecutive failed frames (last at "
                                 f"t = {t:.4g} s: {reason})")
-                if p.on_failure == "hold":
-                    command = last_good if last_good is not None else ("idle", 0.0, 0.0)
+                if p.on_failure == "coast" and active.goal is not None:
+                    command = active  # the epipoles predicted from the track carry on
                 else:
-                    command = ("idle", 0.0, 0.0)
-            rec.frames.append(_frame(k, t, s, meas, exact, command[0], ok))
+                    command = last_good if p.on_failure == "hold" and last_good else _IDLE
+            rec.frames.append(_frame(k, t, s, meas, exact, command.phase, used, dec))
             commands[k] = command
             if L == 0.0:
                 kind = "apply"
@@ -632,14 +416,14 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
             command = commands.pop(k, None)
             if command is None:
                 continue
-            new_phase = command[0]
+            new_phase = command.phase
             if new_phase in ("circular", "circular_unknown") and run.phase_switch is None:
                 s = run.start_phase(new_phase, s, t, run.supervisor.side)
             elif new_phase == "translation":
                 run.pvec[_P["side"]] = run.supervisor.side
             active = command
             if rec.t and rec.t[-1] == t and rec.phase[-1] == "idle":
-                rec.phase[-1] = active[0]  # the sample at this instant starts the command
+                rec.phase[-1] = active.phase  # the sample at this instant starts the command
             if p.stop_on_converged and run.within_tolerance(s):
                 return StopKind.CONVERGED
     return None
@@ -814,4 +598,6 @@ def _finish(run: _Run, stop: _Stop | None, early: StopKind | None, loop: str,
         time_to_converge_s=t_conv, phase_switch_s=run.phase_switch,
         position_error_m=float(pos_err[-1]), orientation_error_deg=float(head_err[-1]),
         desired=desired, tolerances=tol, name=run.scenario.name, measurement=measurement,
-        wall_time_s=wall)
+        wall_time_s=wall,
+        tracked_goal=run.track.tracker.goal().to_dict()
+        if run.track is not None and run.track.started else None)
