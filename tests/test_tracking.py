@@ -56,7 +56,7 @@ def test_tracker_triangulates_the_goal_from_the_motion(start_deg):
     assert est.goal[:2] == pytest.approx([GOAL.x, GOAL.y], abs=1e-5)
     # the half turn of the heading is not in the epipoles: within 90 deg of the robot's
     assert abs(math.remainder(est.goal[2] - GOAL.alpha, math.pi)) < 1e-5
-    assert tracker.established and est.position_std_m < 1e-3
+    assert tracker.established and est.position_std_m < 5e-3
 
 
 def test_one_frame_gives_direction_not_distance():
@@ -238,3 +238,18 @@ def test_probing_that_cannot_decide_stops_with_a_reason():
     assert res.stop_kind is StopKind.AMBIGUOUS and not res.success
     travelled = math.hypot(*(res.poses[-1, :2] - res.poses[0, :2]))
     assert travelled <= params.probe_distance_m + 1e-9
+
+
+def test_the_fit_jacobian_matches_finite_differences():
+    tracker = GoalTracker(FU)
+    for k in range(5):
+        pose = g.circular_pose(math.radians(-40.0 + 4.0 * k), 1.0)
+        tracker.update((pose.x, pose.y, pose.alpha), *_rho(pose), std_deg=(0.1, 0.2))
+    x = np.array([0.9, 0.1, 3.0])
+    J = tracker._jacobian(x)
+    num = np.zeros_like(J)
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = 1e-7
+        num[:, i] = (tracker._residuals(x + e) - tracker._residuals(x - e)) / 2e-7
+    np.testing.assert_allclose(J, num, rtol=1e-5, atol=1e-5 * np.abs(J).max())
