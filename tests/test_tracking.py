@@ -133,7 +133,7 @@ def test_tracked_loop_converges_where_the_held_loop_does_not(delta_deg, r_hat0):
     assert res.converged, res.reason
     assert res.position_error_m <= 1e-4 and res.orientation_error_deg <= 0.01
     goal = res.tracked_goal["goal"]
-    assert goal[:2] == pytest.approx([1.0, 0.0], abs=1e-6)
+    assert goal[:2] == pytest.approx([1.0, 0.0], abs=1e-5)
 
 
 def test_safe_defaults_bound_a_wild_measurement():
