@@ -233,7 +233,8 @@ class _Run:
                             max_gated=self.p.max_gated_frames,
                             probe=self.p.probe_distance_m > 0)
                       if self.tracking != "off" else None)
-        self.approach = None  # the final approach's command, once it has started
+        self.approach = None  # the final approach's command, once it is on odometry
+        self.approaching = False  # the final approach has started
         self.probe_travelled = 0.0
         start = math.hypot(self.p.initial.x - self.p.desired.x,
                            self.p.initial.y - self.p.desired.y)

@@ -253,6 +253,10 @@ def _std(values) -> tuple[float, float]:
 #: goal's position is known to this fraction of that distance (its largest std).
 APPROACH_STD = 0.2
 
+#: ... or earlier, once the laws have brought the heading within this of the tracked
+#: goal's (degrees), where the radius law no longer corrects a translation.
+STALL_DEG = 0.5
+
 
 class _Command(NamedTuple):
     """A command decided at a frame: the phase, the held measurement, and (tracking =
@@ -302,11 +306,21 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         phase = run.supervisor.update(t, m[0], m[1])
         command = _Command(phase, rho_a, rho_d, goal)
         near = run.p.final_approach_m
-        if goal is not None and near > 0 and math.hypot(s[0] - goal[0], s[1] - goal[1]) \
-                <= near and tracker.goal().position_std_m <= APPROACH_STD * near:
-            run.rec.event(t, "phase", "final approach to the tracked goal starts (on "
-                          "odometry; the frames are no longer used)")
-            command = run.approach = _Command("approach", rho_a, rho_d, goal)
+        if goal is not None and near > 0:
+            d = math.hypot(s[0] - goal[0], s[1] - goal[1])
+            std = tracker.goal().position_std_m
+            # the laws leave a translation at the goal's heading uncorrected (Section 5
+            # notes of epiopt.control): once the heading is the tracked goal's, drive to it
+            stalled = phase != "translation" and std <= APPROACH_STD * d and abs(
+                math.remainder(s[2] - goal[2], 2 * math.pi)) <= math.radians(STALL_DEG)
+            if run.approaching or stalled or (d <= near and std <= APPROACH_STD * near):
+                if not run.approaching:
+                    run.rec.event(t, "phase", "final approach to the tracked goal starts "
+                                  f"{d:.3g} m from it")
+                run.approaching = True
+                command = _Command("approach", rho_a, rho_d, goal)
+                if d <= near and std <= APPROACH_STD * near:  # on odometry from here
+                    run.approach = command
         return command, dec
     if dec.status in ("ambiguous", "probing") and run.track.probing:
         left = run.p.probe_distance_m - run.probe_travelled

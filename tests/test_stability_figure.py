@@ -31,7 +31,7 @@ from scipy.integrate import solve_ivp
 from epiopt import Camera, PlanarPose
 from epiopt import geometry as g
 from epiopt.control import ControlParams, unknown_radius_pose, unknown_radius_rates
-from epiopt.scenario import Scenario, ServoParams
+from epiopt.scenario import PAPER_LOOP, Scenario, ServoParams
 from epiopt.simulation import simulate
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
@@ -66,7 +66,7 @@ def numeric_field(delta, z, law, side, r=1.0, lambda_r=1.0, lambda_a=0.1):
 
 def test_self_checks_hold_on_the_saved_numbers(script, data):
     script.checks(data)
-    assert set(data["basins"]) == {"ideal", "paper", "sampled"}
+    assert set(data["basins"]) == {"ideal", "paper", "sampled", "tracked"}
 
 
 def test_spurious_equilibria_match_the_hand_derivation(data):
@@ -129,10 +129,12 @@ def resimulate(basin: dict, i: int, j: int):
                          tol_position_m=s["tol_position_m"],
                          tol_heading_deg=s["tol_heading_deg"],
                          max_distance_m=s["max_distance_m"], stop_on_converged=True)
-    return simulate(Scenario(params, Camera(s["fu"], s["fu"], 0.0, 0.0)))
+    # the map's loop: its tracking, no velocity limit and no leash (PAPER_LOOP)
+    return simulate(Scenario(params, Camera(s["fu"], s["fu"], 0.0, 0.0)),
+                    **dict(PAPER_LOOP, tracking=s.get("tracking", "off")))
 
 
-@pytest.mark.parametrize("key", ["ideal", "paper", "sampled"])
+@pytest.mark.parametrize("key", ["ideal", "paper", "sampled", "tracked"])
 def test_cells_agree_with_direct_simulation(data, key):
     basin = data["basins"][key]
     conv = np.array(basin["converged"], dtype=bool)
