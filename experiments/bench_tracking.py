@@ -4,6 +4,9 @@ The general-motion experiment's gains (scenario ``exp_general_motion``) at 2.5 f
 300 s per run, on the default scene and on a three-object scene (``three``), from seeded
 random starts 0.4-1 m from the goal that see every object (``epiopt.servo_study``):
 
+* ``continuous``: the paper's laws in continuous time with exact epipoles (the reference:
+  the targets below count the starts from which it converges, to 1 cm and 0.5 deg, with
+  every object in view throughout; the law's own basin);
 * ``paper``: the paper's loop (measurements held, no limits, ``PAPER_LOOP``), exact
   epipoles at the frames, to 1 cm and 0.5 deg;
 * ``ideal``: the tracked loop with its safe defaults, exact epipoles, to 1e-4 m and
@@ -11,13 +14,15 @@ random starts 0.4-1 m from the goal that see every object (``epiopt.servo_study`
 * ``image``: the tracked loop, rendered images in the loop, to 1 cm and 0.5 deg.
 
 Targets (fixed before the first run; reported, not asserted): ``ideal`` >= 98 % and
-``image`` >= 95 % converged; every other run stops with a reason; every tracked run
-within its start distance + 0.2 m of the goal and within the velocity limits (these two
-are self-checks, with every run's reason non-empty). Full mode: 100 starts per scene for
-``paper`` and ``ideal``, ``IMAGE_STARTS`` for ``image`` (``--image-starts 100`` for the
-issue's full study); ``--quick``: 4 and 2.
+``image`` >= 95 % converged, of all starts and of the starts where ``continuous``
+converges (what a sampled-data design can promise); every other run stops with a reason;
+every tracked run within its start distance + 0.2 m of the goal and within the velocity
+limits (these two are self-checks, with every run's reason non-empty). Full mode:
+``STARTS`` starts per scene (``IMAGE_STARTS`` with images); ``--starts 100
+--image-starts 100`` for the issue's full study (hours on 2 cores); ``--quick``: 4 and 2.
 
-    python experiments/bench_tracking.py [--out DIR] [--quick] [--jobs 2] [--image-starts N]
+    python experiments/bench_tracking.py [--out DIR] [--quick] [--jobs 2] [--starts N]
+                                         [--image-starts N]
 """
 
 from __future__ import annotations
@@ -39,7 +44,8 @@ SCENARIO, SCENES, SEED = "exp_general_motion", ("default", "three"), 41001
 STARTS, IMAGE_STARTS, LEASH_M = 30, 10, 0.2
 TRACKED = {"tracking": "predict", "on_failure": "stop", "v_max": None, "omega_max": None,
            "max_excursion_m": LEASH_M, "stop_on_converged": True}
-MODES = {"paper": dict(PAPER_LOOP, measurement="ideal-sampled", stop_on_converged=True),
+MODES = {"continuous": dict(PAPER_LOOP, measurement="ideal", stop_on_converged=True),
+         "paper": dict(PAPER_LOOP, measurement="ideal-sampled", stop_on_converged=True),
          "ideal": dict(TRACKED, measurement="ideal-sampled", tol_position_m=1e-4,
                        tol_heading_deg=0.01),
          "image": dict(TRACKED, measurement="image")}
@@ -47,7 +53,7 @@ TARGETS = {"ideal": 0.98, "image": 0.95}
 
 
 def compute(args) -> dict:
-    n = 4 if args.quick else STARTS
+    n = 4 if args.quick else args.starts
     n_img = 2 if args.quick else args.image_starts
     desired = load_scenario(SCENARIO).params.desired
     out = {"scenes": {}, "targets": TARGETS, "leash_m": LEASH_M, "limits": SAMPLED_LIMITS,
@@ -60,28 +66,35 @@ def compute(args) -> dict:
                 k = n_img if mode == "image" else n
                 runs = start_study(SCENARIO, starts[:k], scene=scene, overrides=over,
                                    executor=ex, quiet=args.quiet, desc=f"{scene} {mode}")
+                free = mode in ("paper", "continuous")
                 res[mode] = {"runs": runs, "summary": summarise_starts(
-                    runs, leash_m=None if mode == "paper" else LEASH_M,
-                    limits=(np.inf, np.inf) if mode == "paper" else SAMPLED_LIMITS)}
+                    runs, leash_m=None if free else LEASH_M,
+                    limits=(np.inf, np.inf) if free else SAMPLED_LIMITS)}
+            basin = [r["converged"] for r in res["continuous"]["runs"]]
+            for r in res.values():
+                inside = [x["converged"] for x, b in zip(r["runs"], basin) if b]
+                r["summary"]["in_continuous_basin"] = {
+                    "runs": len(inside), "converged": sum(inside),
+                    "fraction_converged": sum(inside) / max(len(inside), 1)}
             out["scenes"][scene] = res
     rows = []
     for scene, res in out["scenes"].items():
         for mode, r in res.items():
-            s = r["summary"]
-            rows.append({"scene": scene, "mode": mode, "n": s["runs"],
-                         "conv": f"{100 * s['fraction_converged']:.0f} %",
-                         "target": f"{100 * TARGETS[mode]:.0f} %" if mode in TARGETS else "",
-                         "kinds": ", ".join(f"{k} {v}" for k, v in s["stop_kinds"].items()),
-                         "excursion": f"{s['max_excursion_m']:.3f}"})
-    print_table({"scene": "scene", "mode": "loop", "n": "runs", "conv": "converged",
-                 "target": "target", "kinds": "how the runs ended",
-                 "excursion": "max excursion (m)"}, rows, "random starts")
+            s, b = r["summary"], r["summary"]["in_continuous_basin"]
+            rows.append((scene, mode, s["runs"], 100 * s["fraction_converged"],
+                         f"{b['converged']}/{b['runs']}",
+                         f"{100 * TARGETS[mode]:.0f} %" if mode in TARGETS else "-",
+                         ", ".join(f"{k} {v}" for k, v in s["stop_kinds"].items()),
+                         s["max_excursion_m"]))
+    print_table({"scene": "{}", "loop": "{}", "runs": "{}", "converged %": "{:.0f}",
+                 "in basin": "{}", "target": "{}", "how the runs ended": "{}",
+                 "max excursion (m)": "{:.3f}"}, rows, "random starts")
     return out
 
 
 def plot(data: dict, out) -> None:
     scenes = data["scenes"]
-    fig, axes = plt.subplots(len(scenes), 3, figsize=(13, 4.2 * len(scenes)),
+    fig, axes = plt.subplots(len(scenes), 4, figsize=(16, 4.2 * len(scenes)),
                              constrained_layout=True, squeeze=False)
     for row, (scene, res) in zip(axes, scenes.items(), strict=True):
         for ax, (mode, r) in zip(row, res.items(), strict=True):
@@ -107,13 +120,15 @@ def checks(data: dict) -> None:
             s = r["summary"]
             check(all(x["converged"] or x["reason"] for x in r["runs"]),
                   f"{scene} {mode}: a run ended without a reason")
-            if mode != "paper":
+            if mode not in ("paper", "continuous"):
                 check(s["within_leash"], f"{scene} {mode}: a run went beyond its start "
                       f"distance + {data['leash_m']} m ({s['max_excursion_m']:.3g} m)")
                 check(s["within_limits"], f"{scene} {mode}: a command beyond the limits")
 
 
 def options(parser) -> None:
+    parser.add_argument("--starts", type=int, default=STARTS, metavar="N",
+                        help="starts per scene with exact epipoles (default: %(default)s)")
     parser.add_argument("--image-starts", type=int, default=IMAGE_STARTS, metavar="N",
                         help="starts per scene with images in the loop (default: %(default)s)")
 
