@@ -243,6 +243,19 @@ class ContourMeasurement:
         kwargs["options"] = _loop_options(kwargs.get("options"))
         self.estimator = EpipoleEstimator(len(scene.objects), **kwargs)
         self.previous = None
+        # the rendering stands in for the camera: its time is kept apart from the
+        # pipeline's (``details["frame_time_s"]``: extraction, fit, estimate)
+        self._render_s = 0.0
+        render = self.views.render
+
+        def timed_render(*args, **kw):
+            t = time.perf_counter()
+            try:
+                return render(*args, **kw)
+            finally:
+                self._render_s += time.perf_counter() - t
+
+        self.views.render = timed_render
 
     def _estimate(self, splines_a) -> Measurement:
         t0 = time.perf_counter()
@@ -263,6 +276,13 @@ class ContourMeasurement:
         return Measurement(float(res.rho_a), float(res.rho_d), True, "", dt, details)
 
     def measure(self, pose: PlanarPose) -> Measurement:
+        t0 = time.perf_counter()
+        self._render_s = 0.0
+        meas = self._measure(pose)
+        meas.details["frame_time_s"] = time.perf_counter() - t0 - self._render_s
+        return meas
+
+    def _measure(self, pose: PlanarPose) -> Measurement:
         try:
             splines_a = self.views.splines(pose)
         except SceneError as exc:  # an object out of view, behind the camera, or hidden

@@ -132,6 +132,10 @@ class Frame:
     chi2 : float
         The chosen candidate's innovation against the track's prediction (2 dof; NaN
         when not tested).
+    frame_time_s : float
+        Wall time of the vision pipeline on this frame, seconds: extraction, fit,
+        estimate and the control's decision (the rendering, which stands in for the
+        camera, excluded); for the ideal measurements their computation and the decision.
     """
 
     index: int
@@ -149,6 +153,7 @@ class Frame:
     ambiguous: bool = False
     track: str = ""
     chi2: float = math.nan
+    frame_time_s: float = math.nan
 
     @property
     def rho(self) -> tuple[float, float]:
@@ -165,7 +170,7 @@ class Frame:
             "reason": self.reason, "phase": self.phase, "used": self.used,
             "rho_exact": list(self.rho_exact), "measure_time_s": self.measure_time_s,
             "std_deg": list(self.std_deg), "ambiguous": self.ambiguous,
-            "track": self.track, "chi2": self.chi2})
+            "track": self.track, "chi2": self.chi2, "frame_time_s": self.frame_time_s})
 
 
 @dataclass

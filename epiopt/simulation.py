@@ -228,7 +228,7 @@ def _locate_switch(run: _Run, t0: float, s0: np.ndarray, dt: float) -> tuple[flo
 
 def _frame(k: int, t: float, s: np.ndarray, meas: Measurement,
            exact: tuple[float, float] | None, phase: str, used: bool,
-           decision=None) -> Frame:
+           decision=None, frame_time_s: float = math.nan) -> Frame:
     """The record of frame ``k`` (``exact``: the true rho pair, None at the goal)."""
     return Frame(index=k, t=float(t), pose=PlanarPose(*(float(v) for v in s[:3])),
                  rho_a=float(meas.rho_a), rho_d=float(meas.rho_d), success=bool(meas.success),
@@ -239,7 +239,8 @@ def _frame(k: int, t: float, s: np.ndarray, meas: Measurement,
                  std_deg=_std(meas.details.get("std_deg")),
                  ambiguous=bool(meas.details.get("ambiguous", False)),
                  track="" if decision is None else decision.status,
-                 chi2=math.nan if decision is None else float(decision.chi2))
+                 chi2=math.nan if decision is None else float(decision.chi2),
+                 frame_time_s=float(frame_time_s))
 
 
 def _std(values) -> tuple[float, float]:
@@ -395,11 +396,15 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
                 meas = Measurement.failure(f"{type(exc).__name__}: {exc}")
             rec.measurement(t, meas.rho_a, meas.rho_d)
             exact = run.ideal_measure(s)  # the truth at the frame, for the record
+            t_dec = time.perf_counter()
             try:
                 command, dec = _decide(run, t, s, meas)
             except _Stop:
                 rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
                 raise
+            # the vision pipeline's time on this frame (the rendering excluded) + the control's
+            frame_s = float(meas.details.get("frame_time_s", meas.time_s)) \
+                + time.perf_counter() - t_dec
             used = command is not None and command.phase != "probe"
             if command is not None:
                 failures = 0
@@ -412,7 +417,7 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
                 rec.event(t, "frame_failed", f"frame {k}: {reason}")
                 if failures >= p.max_failed_frames:
                     rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase,
-                                             False, dec))
+                                             False, dec, frame_s))
                     why = StopKind.NOT_VISIBLE if meas.not_visible else StopKind.FAILED_FRAMES
                     if dec is not None and dec.status == "ambiguous":
                         why = StopKind.AMBIGUOUS
@@ -422,7 +427,7 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
                     command = active  # the epipoles predicted from the track carry on
                 else:
                     command = last_good if p.on_failure == "hold" and last_good else _IDLE
-            rec.frames.append(_frame(k, t, s, meas, exact, command.phase, used, dec))
+            rec.frames.append(_frame(k, t, s, meas, exact, command.phase, used, dec, frame_s))
             commands[k] = command
             if L == 0.0:
                 kind = "apply"

@@ -112,3 +112,28 @@ def test_frames_failing_for_visibility_stop_as_not_visible():
     assert res.stop_kind is StopKind.NOT_VISIBLE and not res.success
     assert "2 consecutive failed frames" in res.reason
     assert [f.success for f in res.frames] == [False, False]
+
+
+def test_frame_time_leaves_out_the_rendering(monkeypatch):
+    import time
+
+    import epiopt.pipeline as pipeline
+
+    real = pipeline.render
+
+    def slow_render(*args, **kw):  # a camera that takes 0.2 s to deliver an image
+        time.sleep(0.2)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(pipeline, "render", slow_render)
+    scenario = load_scenario("exp_general_motion").replace(duration_s=0.8)
+    model = make_measurement("image", scenario)
+    t0 = time.perf_counter()
+    res = simulate(scenario, measurement=model)
+    wall = time.perf_counter() - t0
+    times = [f.frame_time_s for f in res.frames]
+    assert len(times) == 3 and all(0.0 < v < 0.2 for v in times)
+    assert sum(times) < wall - 3 * 0.2  # the three renderings are not in it
+    log = res.to_dict(trajectory=True)["frame_log"]
+    assert [e["frame_time_s"] for e in log] == pytest.approx(times)
+    assert all(f.frame_time_s >= f.measure_time_s for f in res.frames)  # the estimate in it
