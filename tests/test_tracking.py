@@ -253,3 +253,24 @@ def test_the_fit_jacobian_matches_finite_differences():
         e[i] = 1e-7
         num[:, i] = (tracker._residuals(x + e) - tracker._residuals(x - e)) / 2e-7
     np.testing.assert_allclose(J, num, rtol=1e-5, atol=1e-5 * np.abs(J).max())
+
+
+@pytest.mark.parametrize("key, value", [("v_max", 0.0), ("v_max", -1.0), ("omega_max", 0.0),
+                                        ("max_excursion_m", -0.1), ("probe_distance_m", -1.0),
+                                        ("tracking", "kalman"), ("on_failure", "pray")])
+def test_bad_safety_settings_are_refused_by_name(key, value):
+    from epiopt.errors import ScenarioError
+    from epiopt.scenario import scenario_from_dict
+
+    servo = {"initial": [0.5, -0.866, 120.0], "desired": [1.0, 0.0, 180.0],
+             "measurement": "ideal-sampled", key: value}
+    with pytest.raises(ScenarioError, match=key):
+        scenario_from_dict({"servo": servo})
+
+
+def test_a_start_at_the_goal_ends_at_once_with_tracking():
+    params = ServoParams(initial=g.circular_pose(0.0), desired=g.circular_pose(0.0),
+                         measurement="ideal-sampled", duration_s=5.0)
+    res = simulate(Scenario(params, UNIT))
+    assert res.stop_kind is StopKind.GOAL_AT_START and res.converged
+    assert np.all(res.controls == 0.0)
