@@ -196,6 +196,12 @@ class ServoParams:
 
     def __post_init__(self) -> None:
         tables.check_fields(self, ScenarioError)
+        if self.estimator.get("symmetric") and self.tracking != "off" and \
+                self.measurement in ("contours", "image"):
+            raise ScenarioError(
+                "[servo] tracking must be \"off\" with estimator = { symmetric = true }: the "
+                "symmetric estimator (Eq. (9)) assumes the camera on the circle through the "
+                "goal (p = 1), which the tracked loop's probing and final approach leave")
         dist = math.hypot(self.initial.x - self.desired.x, self.initial.y - self.desired.y)
         if dist >= self.max_distance_m:
             raise ScenarioError(

@@ -274,3 +274,13 @@ def test_a_start_at_the_goal_ends_at_once_with_tracking():
     res = simulate(Scenario(params, UNIT))
     assert res.stop_kind is StopKind.GOAL_AT_START and res.converged
     assert np.all(res.controls == 0.0)
+
+
+def test_the_symmetric_estimator_needs_the_paper_loop():
+    from epiopt.errors import ScenarioError
+    from epiopt.scenario import load_scenario
+
+    sc = load_scenario("exp_circular_known")
+    assert sc.params.tracking == "off"
+    with pytest.raises(ScenarioError, match="symmetric"):
+        sc.replace(tracking="predict")
