@@ -22,6 +22,7 @@ run)::
     lambda_a = 10.0                  # Eq. (19), pixel rad/s
     r_hat0 = 2.0                     # m
     estimator = { symmetric = true }
+    tracking = "off"                 # the paper's loop (the symmetric estimator needs it)
 
 Without scene tables the camera is the normalised one of the paper's Section 6
 simulations (``K = I``: ``fu = fv = 1``, principal point 0), unless a ``[camera]``
