@@ -73,6 +73,7 @@ measurement = "contours"
 frame_rate_hz = 2.5
 duration_s = 1.0
 estimator = { symmetric = true }
+tracking = "off"
 """
 
 
