@@ -100,8 +100,13 @@ def data_target(fig) -> float:
 def test_realphotos_pixel_axes_are_labelled(tmp_path, monkeypatch):
     import pytest
 
-    if not os.environ.get("EPIOPT_MIDDLEBURY"):
-        pytest.skip("the photographs are not available (EPIOPT_MIDDLEBURY)")
+    from epiopt.datasets import find_middlebury_ring
+    from epiopt.errors import EpioptError
+
+    try:
+        find_middlebury_ring()
+    except EpioptError:
+        pytest.skip("the photographs are not available (EPIOPT_MIDDLEBURY or ../shared/data)")
     figs = _drawn("realphotos", "realphotos", tmp_path, monkeypatch)
     axes = figs["realphotos_pair"].axes
     assert [ax.get_xlabel() for ax in axes] == ["u (px)", "u (px)"]
