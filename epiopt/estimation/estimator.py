@@ -64,6 +64,7 @@ from .paper import build_paper
 from .problem import Problem, RunOutcome, get_problem, ipopt_options, sqp_options
 from .result import EstimationResult, Prior, StartOutcome, implied_focal
 from .selection import Candidate, choose, cluster
+from .solvers import compile_requested
 from .starts import GridStart, grid_starts
 from .tangency import ContourSet
 from .uncertainty import contour_noise, statistics
@@ -193,7 +194,8 @@ class EpipoleEstimator:
                 def builder():
                     return build_default(self.variant, n_ctrl_a, n_ctrl_d)
             sqp = sqp_options(o.warm_max_iter, o.tol) if o.warm_sqp else None
-            prob = get_problem(key, builder, cold, warm, sqp)
+            prob = get_problem(key, builder, cold, warm, sqp,
+                               compiled=compile_requested(o.compiled))
             self._problems[sig] = prob
         return prob
 

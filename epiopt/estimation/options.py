@@ -42,6 +42,14 @@ class EstimatorOptions:
     """Warm starts of the default form run CasADi's exact-Hessian SQP method first (no
     IPOPT set-up per call: about four times faster), then IPOPT's warm start if it
     does not converge (:mod:`epiopt.estimation.problem`)."""
+    compiled: bool | None = None
+    """Solvers with compiled NLP functions (:mod:`epiopt.estimation.solvers`): C code
+    generated once per NLP structure, compiled with the system's C compiler (seconds, the
+    first time) and cached on disk (``$EPIOPT_CACHE``, else ``~/.cache/epiopt``); the
+    same iterates, about twice as fast a warm solve. Falls back to the uncompiled solvers,
+    with one warning, where there is no compiler. None (the default): on when the
+    environment variable ``EPIOPT_COMPILE`` is ``1`` (``true``, ``yes``, ``on``), else
+    off."""
     tol: float = 1e-10
     """IPOPT convergence tolerance."""
     ipopt: dict = field(default_factory=dict)
@@ -147,6 +155,9 @@ class EstimatorOptions:
             if not (isinstance(v, (int, float)) and 0 < v < 1):
                 raise EstimationError(f"EstimatorOptions.{name} must be a probability in "
                                       f"(0, 1), got {v!r}")
+        if self.compiled is not None and not isinstance(self.compiled, bool):
+            raise EstimationError(f"EstimatorOptions.compiled must be a bool or None, got "
+                                  f"{self.compiled!r}")
         for name in ("accept_ambiguous", "check_fit", "refuse_identical_views"):
             if not isinstance(getattr(self, name), bool):
                 raise EstimationError(f"EstimatorOptions.{name} must be a bool")

@@ -11,7 +11,10 @@ start when the SQP run does not converge. Problems are cached at module level by
 estimator of the same structure shares them and a solve never rebuilds anything: the
 contour coefficients, the principal point and the pixel scale enter as the NLP
 parameter ``p``. :data:`BUILD_COUNTS` counts constructions (tests check that a
-structure is built once).
+structure is built once). A problem built with ``compiled=True`` loads its solvers with
+compiled NLP functions (:mod:`epiopt.estimation.solvers`: C generated, compiled and
+cached on disk once per structure; the same iterates, in less time), or the uncompiled
+ones where that is not possible.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+
+from . import solvers as compiled_solvers
 
 __all__ = ["BUILD_COUNTS", "Problem", "RunOutcome", "clear_cache", "get_problem", "sqp_options"]
 
@@ -87,7 +92,12 @@ class Problem:
     warm_options: dict
     sqp_options: dict | None = None
     """Options of the SQP warm solver; None: warm starts use IPOPT only."""
+    compiled: bool = False
+    """Load the solvers with compiled NLP functions (:mod:`epiopt.estimation.solvers`)."""
+    compiled_solvers: set = field(default_factory=set)
+    """Which solvers (``"cold"``, ``"warm"``, ``"sqp"``) do run compiled code."""
     _solvers: dict = field(default_factory=dict, repr=False)
+    _digest: str | None = field(default=None, repr=False)
 
     @property
     def form(self) -> str:
@@ -115,8 +125,17 @@ class Problem:
                 plugin, opts = "sqpmethod", self.sqp_options
             else:
                 plugin, opts = "ipopt", self.warm_options if warm else self.cold_options
-            self._solvers[which] = ca.nlpsol(f"epiopt_{self.form}_{which}", plugin,
-                                             self.nlp, opts)
+            name = f"epiopt_{self.form}_{which}"
+            if self.compiled:
+                if self._digest is None:
+                    self._digest = compiled_solvers.nlp_digest(self.nlp)
+                solver, done = compiled_solvers.compiled_nlpsol(name, plugin, self.nlp, opts,
+                                                                digest=self._digest)
+                if done:
+                    self.compiled_solvers.add(which)
+            else:
+                solver = ca.nlpsol(name, plugin, self.nlp, opts)
+            self._solvers[which] = solver
             SOLVER_COUNTS[(self.form, which)] += 1
         return self._solvers[which]
 
@@ -213,25 +232,31 @@ def sqp_options(max_iter: int, tol: float) -> dict:
 
 
 def get_problem(key: tuple, builder: Callable[[], tuple], cold_options: dict,
-                warm_options: dict, sqp: dict | None = None) -> Problem:
+                warm_options: dict, sqp: dict | None = None, *,
+                compiled: bool = False) -> Problem:
     """The cached problem of ``key``, built by ``builder()`` on first request.
 
     ``builder`` returns ``(nlp, lbx, ubx, lbg, ubg, layout)``. ``sqp``: options of the
     SQP warm solver (:func:`sqp_options`), used only when the problem has no finite
-    variable bounds.
+    variable bounds. ``compiled``: solvers with compiled NLP functions
+    (:mod:`epiopt.estimation.solvers`), another problem than the uncompiled one.
     """
     full_key = (*key, _freeze(cold_options), _freeze(warm_options),
                 _freeze(sqp) if sqp else None)
-    prob = _CACHE.get(full_key)
+    # the compiled and the uncompiled problem are two entries of one key: a warm start
+    # may come from either
+    cache_key = (full_key, bool(compiled))
+    prob = _CACHE.get(cache_key)
     if prob is None:
         nlp, lbx, ubx, lbg, ubg, layout = builder()
         unbounded = not (np.any(np.isfinite(lbx)) or np.any(np.isfinite(ubx)))
         prob = Problem(full_key, nlp, np.asarray(lbx, float), np.asarray(ubx, float),
                        np.asarray(lbg, float), np.asarray(ubg, float), layout,
-                       cold_options, warm_options, sqp if unbounded else None)
+                       cold_options, warm_options, sqp if unbounded else None,
+                       compiled=bool(compiled))
         prob.solver(warm=False)
         BUILD_COUNTS[key[0]] += 1
-        _CACHE[full_key] = prob
+        _CACHE[cache_key] = prob
     return prob
 
 

@@ -1,0 +1,152 @@
+"""Compiled CasADi solvers (epiopt.estimation.solvers).
+
+References: the uncompiled solvers themselves (the compiled NLP functions must give the
+same iterates, to rounding), the closed-form projection of a point on a line (the small
+problem of tests/test_estimation_problem.py), and the cache folder's contents (a library
+compiled once is loaded, not rebuilt, by a fresh problem).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from factories import paper_camera
+from test_estimation_problem import options, projection, quadratic
+
+from epiopt.contours import fit_closed_bspline
+from epiopt.errors import EstimationError
+from epiopt.estimation import EpipoleEstimator, EstimatorOptions, problem, solvers
+
+PP = paper_camera().principal_point
+
+needs_compiler = pytest.mark.skipif(solvers.find_compiler() is None,
+                                    reason="no C compiler on this machine")
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    """An empty cache folder, no problem built yet, no warning given yet."""
+    monkeypatch.setenv(solvers.ENV_CACHE, str(tmp_path / "cache"))
+    monkeypatch.setattr(problem, "_CACHE", {})
+    monkeypatch.setattr(solvers, "_WARNED", set())
+    return tmp_path / "cache"
+
+
+def quadratic_problem(compiled: bool):
+    cold, warm, sqp = options()
+    return problem.get_problem(("quadratic", 2), quadratic, cold, warm, sqp, compiled=compiled)
+
+
+@needs_compiler
+def test_the_compiled_solvers_solve_to_the_closed_form_and_are_cached_on_disk(cache):
+    before = dict(solvers.COMPILE_COUNTS)
+    prob = quadratic_problem(compiled=True)
+    plain = quadratic_problem(compiled=False)
+    assert prob is not plain and prob.key == plain.key  # a warm start may come from either
+    for p in ([0.0, 0.0], [3.0, -1.0], [0.2, 0.9]):
+        out, ref = prob.run([0.0, 0.0], p), plain.run([0.0, 0.0], p)
+        assert out.converged and out.iterations == ref.iterations
+        np.testing.assert_allclose(out.x, projection(p), atol=1e-8)
+        np.testing.assert_allclose(out.x, ref.x, rtol=0, atol=1e-12)
+        warm = prob.run(out.x, p, warm=True, lam_x0=out.lam_x, lam_g0=out.lam_g)
+        assert warm.converged and warm.iterations <= 1
+        np.testing.assert_allclose(warm.x, projection(p), atol=1e-8)
+    assert prob.compiled_solvers == {"cold", "sqp"} and plain.compiled_solvers == set()
+    libs = sorted(p.name for p in cache.rglob("*.so"))
+    assert [n.split("-")[0] for n in libs] == ["ipopt", "sqpmethod"]
+    assert solvers.COMPILE_COUNTS["ipopt"] == before.get("ipopt", 0) + 1
+    # a fresh problem (as in a new process) loads the libraries: nothing is compiled
+    problem.clear_cache()
+    again = quadratic_problem(compiled=True)
+    again.run([1.0, 1.0], [0.5, 0.5], warm=True)
+    assert again.compiled_solvers == {"cold", "sqp"}
+    assert solvers.COMPILE_COUNTS["ipopt"] == before.get("ipopt", 0) + 1
+    assert solvers.COMPILE_COUNTS["sqpmethod"] == before.get("sqpmethod", 0) + 1
+    # the warm IPOPT solver (a bounded problem's) shares the cold one's library
+    prob.solver(warm=True)
+    assert "warm" in prob.compiled_solvers and len(list(cache.rglob("*.so"))) == 2
+
+
+@pytest.mark.parametrize("cc, why", [("no-such-compiler-epiopt", "no C compiler found"),
+                                     ("false", "failed")])
+def test_without_a_working_compiler_the_uncompiled_solvers_are_used_with_one_warning(
+        cache, monkeypatch, cc, why):
+    monkeypatch.setenv("CC", cc)
+    with pytest.warns(solvers.CompileWarning, match=why) as record:
+        prob = quadratic_problem(compiled=True)
+        out = prob.run([0.0, 0.0], [3.0, -1.0], warm=True)
+    assert len(record) == 1 and "uncompiled" in str(record[0].message)
+    assert out.converged and prob.compiled_solvers == set()
+    np.testing.assert_allclose(out.x, projection([3.0, -1.0]), atol=1e-8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # said once: no second warning
+        problem.clear_cache()
+        quadratic_problem(compiled=True).run([0.0, 0.0], [1.0, 1.0], warm=True)
+    assert not list(cache.rglob("*.so"))
+
+
+@needs_compiler
+def test_a_damaged_cached_library_falls_back_with_a_warning(cache):
+    cold, _, sqp = options()
+    digest = solvers.nlp_digest(quadratic()[0])
+    for plugin, opts in (("ipopt", cold), ("sqpmethod", sqp)):
+        lib = solvers.library_path(plugin, digest, opts, solvers.find_compiler())
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        lib.write_bytes(b"not a shared library")
+    with pytest.warns(solvers.CompileWarning, match="did not load"):
+        prob = quadratic_problem(compiled=True)
+        out = prob.run([0.0, 0.0], [0.2, 0.9], warm=True)
+    assert prob.compiled_solvers == set() and out.converged
+    np.testing.assert_allclose(out.x, projection([0.2, 0.9]), atol=1e-8)
+
+
+def test_the_switch_and_the_cache_folder_follow_the_environment(monkeypatch, tmp_path):
+    monkeypatch.delenv(solvers.ENV_COMPILE, raising=False)
+    assert solvers.compile_requested() is False
+    for value, expected in (("1", True), ("Yes", True), ("on", True), ("0", False),
+                            ("", False)):
+        monkeypatch.setenv(solvers.ENV_COMPILE, value)
+        assert solvers.compile_requested() is expected
+    monkeypatch.setenv(solvers.ENV_COMPILE, "1")
+    assert solvers.compile_requested(False) is False  # the option wins
+    monkeypatch.setenv(solvers.ENV_CACHE, str(tmp_path / "c"))
+    assert solvers.cache_dir() == tmp_path / "c"
+    monkeypatch.delenv(solvers.ENV_CACHE)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert solvers.cache_dir() == tmp_path / "xdg" / "epiopt"
+    lib = solvers.library_path("ipopt", "d" * 64, {"ipopt.tol": 1e-8}, ["gcc"])
+    assert lib.parent.name.startswith("casadi-") and lib.name.startswith("ipopt-")
+    # runtime settings do not change the library; what shapes the functions does
+    assert lib == solvers.library_path("ipopt", "d" * 64, {"ipopt.tol": 1e-3}, ["gcc"])
+    assert lib != solvers.library_path("ipopt", "e" * 64, {"ipopt.tol": 1e-8}, ["gcc"])
+    assert lib != solvers.library_path(
+        "ipopt", "d" * 64, {"ipopt.hessian_approximation": "limited-memory"}, ["gcc"])
+
+
+def test_the_compiled_option_is_a_bool_or_none():
+    assert EstimatorOptions().compiled is None
+    with pytest.raises(EstimationError, match="compiled must be a bool"):
+        EstimatorOptions(compiled="yes")
+
+
+@needs_compiler
+def test_the_compiled_estimator_gives_the_uncompiled_estimates(cache, ellipsoid_views):
+    n = 10  # a small structure: a few seconds to compile
+    sa, sd = ([fit_closed_bspline(s.sample(400), n_ctrl=n) for s in view]
+              for view in ellipsoid_views)
+    results = {}
+    for compiled in (False, True):
+        est = EpipoleEstimator(2, options=EstimatorOptions(compiled=compiled))
+        cold = est.solve(sa, sd, PP)
+        warm = est.solve(sa, sd, PP, warm_start=cold)
+        results[compiled] = (cold, warm)
+        assert est._problems[((n, n), (n, n))].compiled_solvers == (
+            {"cold", "sqp"} if compiled else set())
+    for ref, res in zip(results[False], results[True], strict=True):
+        assert ref.success and res.success and res.warm == ref.warm
+        assert [s.iterations for s in res.starts] == [s.iterations for s in ref.starts]
+        for name in ("rho_a", "rho_d", "kappa", "chi2"):
+            assert getattr(res, name) == pytest.approx(getattr(ref, name), rel=1e-10, abs=1e-14)
+        assert res.objective == pytest.approx(ref.objective, rel=1e-8, abs=1e-16)
