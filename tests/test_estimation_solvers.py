@@ -8,16 +8,18 @@ compiled once is loaded, not rebuilt, by a fresh problem).
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
 import pytest
-from factories import paper_camera
+from factories import desired_pose, estimation_scene, exact_splines, paper_camera
 from test_estimation_problem import options, projection, quadratic
 
 from epiopt.contours import fit_closed_bspline
 from epiopt.errors import EstimationError
 from epiopt.estimation import EpipoleEstimator, EstimatorOptions, problem, solvers
+from epiopt.geometry import baseline_angle_error, circular_pose, inverse_displacements
 
 PP = paper_camera().principal_point
 
@@ -150,3 +152,32 @@ def test_the_compiled_estimator_gives_the_uncompiled_estimates(cache, ellipsoid_
         for name in ("rho_a", "rho_d", "kappa", "chi2"):
             assert getattr(res, name) == pytest.approx(getattr(ref, name), rel=1e-10, abs=1e-14)
         assert res.objective == pytest.approx(ref.objective, rel=1e-8, abs=1e-16)
+
+
+def test_the_solver_table_replays_the_estimators_nlps_and_scores_them_against_the_truth():
+    scene, desired = estimation_scene(), desired_pose()
+    poses = [circular_pose(math.radians(a), 1.3) for a in (-30.0, -29.0, -28.0)]
+    frames = [exact_splines(scene, p) for p in poses]
+    est = EpipoleEstimator(2)
+    recorded = solvers.record_path(est, frames, exact_splines(scene, desired), PP)
+    assert len(recorded["warm"]) == len(recorded["cold"]) == 3
+    assert recorded["warm"][0] is None  # the first frame has no previous estimate
+    assert all(c is not None and c["lam_x0"] is not None for c in recorded["warm"][1:])
+    assert all(len(c) >= 1 and all(n["lam_x0"] is None for n in c) for c in recorded["cold"])
+    # the estimator's own cold solve of a frame: its starts' iterations and its estimate
+    ref = est.solve(frames[1], exact_splines(scene, desired), PP)
+    specs = [s for s in solvers.SOLVER_SPECS if s.name in ("ipopt", "sqp")]
+    truths = [inverse_displacements(scene.camera, p, desired) for p in poses]
+    table = solvers.solver_table(recorded, truths, scene.camera.fu, specs=specs, repeats=1)
+    cold = table["ipopt"]["cold"]
+    assert cold["iterations"][1] == sum(s.iterations for s in ref.starts)
+    truth_err = max(baseline_angle_error(e, t, scene.camera.fu)
+                    for e, t in zip((ref.rho_a, ref.rho_d), truths[1], strict=True))
+    assert cold["err_deg"][1] == pytest.approx(truth_err, abs=1e-6)
+    assert max(cold["err_deg"]) < 0.05 and max(table["sqp"]["warm"]["err_deg"]) < 0.05
+    assert len(table["sqp"]["warm"]["time_s"]) == 2 and table["sqp"]["warm"]["failures"] == [0, 0]
+    rows = solvers.table_summary(table)
+    assert [(r["solver"], r["kind"]) for r in rows] == [
+        ("ipopt", "warm"), ("ipopt", "cold"), ("sqp", "warm"), ("sqp", "cold")]
+    for r in rows:
+        assert 0 < r["overhead_us"] < r["per_nlp_us"] <= r["time_us"]

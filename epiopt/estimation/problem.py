@@ -96,6 +96,10 @@ class Problem:
     """Load the solvers with compiled NLP functions (:mod:`epiopt.estimation.solvers`)."""
     compiled_solvers: set = field(default_factory=set)
     """Which solvers (``"cold"``, ``"warm"``, ``"sqp"``) do run compiled code."""
+    record: list | None = None
+    """When a list, every :meth:`run` appends its arguments to it (a dict of ``x0``,
+    ``p``, ``lbx``, ``ubx``, ``lam_x0``, ``lam_g0``, ``warm``): the solver table
+    (:func:`epiopt.estimation.solvers.record_path`) replays them."""
     _solvers: dict = field(default_factory=dict, repr=False)
     _digest: str | None = field(default=None, repr=False)
 
@@ -147,6 +151,14 @@ class Problem:
         IPOPT's warm start if it did not converge (the outcome's time and iterations
         are the sum of both runs then).
         """
+        if self.record is not None:
+            self.record.append({
+                "x0": np.array(x0, dtype=float), "p": np.array(p, dtype=float),
+                "lbx": np.array(self.lbx if lbx is None else lbx, dtype=float),
+                "ubx": np.array(self.ubx if ubx is None else ubx, dtype=float),
+                "lam_x0": None if lam_x0 is None else np.array(lam_x0, dtype=float),
+                "lam_g0": None if lam_g0 is None else np.array(lam_g0, dtype=float),
+                "warm": bool(warm)})
         if warm and self.sqp_options is not None:
             first = self._run(self.solver(sqp=True), x0, p, lbx, ubx, lam_x0, lam_g0)
             if first.converged:

@@ -28,20 +28,28 @@ or ``EPIOPT_COMPILE=1`` in the environment: :func:`compile_requested`).
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import shlex
 import shutil
 import subprocess
 import tempfile
+import time
 import warnings
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
-__all__ = ["COMPILE_COUNTS", "COMPILE_FLAGS", "ENV_CACHE", "ENV_COMPILE", "CompileWarning",
-           "cache_dir", "compile_requested", "compiled_nlpsol", "find_compiler", "library_path",
-           "nlp_digest"]
+from ..geometry import baseline_angle_error
+from .charts import rho_from_t
+
+__all__ = ["COMPILE_COUNTS", "COMPILE_FLAGS", "ENV_CACHE", "ENV_COMPILE", "FAILURE_DEG",
+           "SOLVER_SPECS", "CompileWarning", "SolverSpec", "cache_dir", "compile_requested",
+           "compiled_nlpsol", "find_compiler", "library_path", "nlp_digest", "record_path",
+           "solver_table", "spec_options", "table_summary"]
 
 #: Environment variable that switches the compiled solvers on ("1", "true", "yes", "on").
 ENV_COMPILE = "EPIOPT_COMPILE"
@@ -58,6 +66,9 @@ _RUNTIME_OPTIONS = ("expand", "print_time", "record_time", "error_on_fail", "pri
                     "print_iteration", "print_status", "max_iter", "tol_pr", "tol_du",
                     "qpsol_options", "min_step_size", "max_iter_ls")
 _WARNED: set[str] = set()
+
+#: The error of a solve that found no solution, degrees (as in :mod:`epiopt.accuracy`).
+FAILURE_DEG = 90.0
 
 
 class CompileWarning(UserWarning):
@@ -186,3 +197,251 @@ def compiled_nlpsol(name: str, plugin: str, nlp: dict, opts: dict, *,
         _warn_once("load", f"the compiled library {path} did not load "
                            f"({str(exc).strip().splitlines()[-1] if str(exc) else exc})")
         return (plain if plain is not None else ca.nlpsol(name, plugin, nlp, opts)), False
+
+
+# ----------------------------------------------------------------------------- solver table
+@dataclass(frozen=True)
+class SolverSpec:
+    """One solver of the table (:func:`solver_table`).
+
+    Attributes
+    ----------
+    name : str
+        Short key (``"ipopt"``, ``"sqp-c"``...).
+    plugin : str
+        The CasADi ``nlpsol`` plugin.
+    compiled : bool
+        Compiled NLP functions (:func:`compiled_nlpsol`).
+    label : str
+        For tables and figures.
+    """
+
+    name: str
+    plugin: str
+    compiled: bool
+    label: str
+
+
+#: The solvers of the table: IPOPT (the estimator's cold solver), CasADi's SQP method with
+#: the ``qrqp`` QP solver (its warm solver), FATROP (shipped with CasADi; the estimator's
+#: NLP has no stage structure, so it runs as one stage), each uncompiled and compiled.
+SOLVER_SPECS = (
+    SolverSpec("ipopt", "ipopt", False, "IPOPT"),
+    SolverSpec("ipopt-c", "ipopt", True, "IPOPT, compiled"),
+    SolverSpec("sqp", "sqpmethod", False, "SQP + qrqp"),
+    SolverSpec("sqp-c", "sqpmethod", True, "SQP + qrqp, compiled"),
+    SolverSpec("fatrop", "fatrop", False, "FATROP"),
+    SolverSpec("fatrop-c", "fatrop", True, "FATROP, compiled"),
+)
+
+
+def spec_options(spec: SolverSpec, prob, warm: bool) -> dict:
+    """nlpsol options of ``spec`` on a problem's warm or cold solves: the estimator's own
+    for IPOPT and SQP (the SQP's iteration limit is IPOPT's on cold solves), the same
+    tolerance and limits for FATROP; timing recorded, nothing printed."""
+    max_iter = int((prob.warm_options if warm else prob.cold_options)["ipopt.max_iter"])
+    tol = float(prob.cold_options["ipopt.tol"])
+    if spec.plugin == "ipopt":
+        opts = dict(prob.warm_options if warm else prob.cold_options)
+    elif spec.plugin == "sqpmethod":
+        opts = dict(prob.sqp_options or {})
+        if not opts:
+            raise ValueError("this problem has no SQP solver (it has bounds)")
+        opts["max_iter"] = max_iter
+    else:
+        opts = {"expand": True, "print_time": False, "error_on_fail": False,
+                "structure_detection": "none", "fatrop.print_level": 0, "fatrop.tol": tol,
+                "fatrop.max_iter": max_iter}
+    opts["record_time"] = True
+    return opts
+
+
+def record_path(estimator, frames, splines_d, principal_point) -> dict:
+    """Solve along a path of views, warm-started and cold, and record every NLP solved.
+
+    Parameters
+    ----------
+    estimator : EpipoleEstimator
+        Of the default form (``method="nlp"``).
+    frames : list of list of ClosedBSpline
+        The actual view's contours at every frame (one structure for all).
+    splines_d : list of ClosedBSpline
+        The desired view's contours.
+    principal_point : (u0, v0)
+        Pixels.
+
+    Returns
+    -------
+    dict
+        ``problem`` (the :class:`~epiopt.estimation.problem.Problem`), ``scale`` (the
+        pixel scale ``L`` of every frame), ``warm`` (per frame: the one warm NLP solved,
+        or None where the frame was solved cold) and ``cold`` (per frame: the NLPs of
+        its multi-start cold solve), each NLP a dict of the arguments of
+        :meth:`Problem.run`; ``warm_time_s``, ``warm_nlp_time_s``, ``cold_time_s`` and
+        ``cold_nlp_time_s`` per frame (the estimator's whole solve, and the part spent in
+        its NLP solves).
+    """
+    if estimator.form != "nlp":
+        raise ValueError("the solver table is made on the default form's NLPs")
+    sig = (tuple(s.n_ctrl for s in frames[0]), tuple(s.n_ctrl for s in splines_d))
+    prob = estimator._problem(*sig)
+    first = estimator.solve(frames[0], splines_d, principal_point)  # builds every solver
+    estimator.solve(frames[0], splines_d, principal_point, warm_start=first)
+    out: dict = {"problem": prob, "scale": [], "warm": [], "cold": [], "warm_time_s": [],
+                 "warm_nlp_time_s": [], "cold_time_s": [], "cold_nlp_time_s": []}
+    prev = None
+    for sa in frames:
+        for kind in ("warm", "cold"):
+            prob.record = []
+            warm = kind == "warm" and prev is not None and prev.success
+            res = estimator.solve(sa, splines_d, principal_point,
+                                  warm_start=prev if warm else None)
+            calls, prob.record = prob.record, None
+            if kind == "warm":
+                prev = res
+                out["warm"].append(calls[0] if warm and res.warm else None)
+                out["scale"].append(res.scale)
+            else:
+                out["cold"].append(calls)
+            out[f"{kind}_time_s"].append(res.time_s)
+            out[f"{kind}_nlp_time_s"].append(sum(s.time_s for s in res.starts))
+    return out
+
+
+def _call(solver: ca.Function, prob, call: dict):
+    args = {"x0": call["x0"], "p": call["p"], "lbx": call["lbx"], "ubx": call["ubx"],
+            "lbg": prob.lbg, "ubg": prob.ubg}
+    if call.get("lam_x0") is not None:
+        args["lam_x0"], args["lam_g0"] = call["lam_x0"], call["lam_g0"]
+    t0 = time.perf_counter()
+    try:
+        sol = solver(**args)
+    except RuntimeError:
+        return time.perf_counter() - t0, math.nan, 0, False, None, math.inf
+    wall = time.perf_counter() - t0
+    st = solver.stats()
+    inner = float(st.get("t_wall_total", math.nan))
+    return (wall, inner, int(st.get("iter_count", 0)), bool(st.get("success", False)),
+            np.array(sol["x"], dtype=float).ravel(), float(sol["f"]))
+
+
+def _rho(x: np.ndarray, L: float, symmetric: bool) -> tuple[float, float]:
+    t_a = x[0]
+    t_d = -x[0] if symmetric else x[1]
+    return float(rho_from_t(t_a, L)), float(rho_from_t(t_d, L))
+
+
+def solver_table(recorded: dict, truths, fu: float, *, specs=SOLVER_SPECS, repeats: int = 3,
+                 symmetric: bool = False) -> dict:
+    """Every solver of ``specs`` on the NLPs of :func:`record_path`, timed and scored.
+
+    Each NLP is solved ``repeats`` times from the same start and the fastest run is kept
+    (the least disturbed by other processes). The Python call overhead is the wall time
+    of the call minus CasADi's own time of the solve (``t_wall_total``): argument
+    conversion, the output records and ``stats()``.
+
+    Parameters
+    ----------
+    recorded : dict
+        :func:`record_path`'s output.
+    truths : sequence of (rho_a, rho_d)
+        The exact inverse displacements of every frame, 1/pixel.
+    fu : float
+        Focal length, pixels (the baseline-angle error's scale).
+    specs : sequence of SolverSpec
+    repeats : int
+    symmetric : bool
+        The estimator's variant is the symmetric one (one epipole angle).
+
+    Returns
+    -------
+    dict
+        Per solver name: ``label``, ``compiled`` (True when its code is compiled: False
+        after a fallback), ``error`` (why it could not be built, else ""), and per kind
+        (``"warm"``, ``"cold"``) the lists ``time_s`` (per solve: the warm NLP, or the sum
+        of a frame's cold starts), ``solver_s`` (CasADi's part of it), ``iterations``,
+        ``failures`` (starts that did not converge), ``n_nlp`` and ``err_deg`` (the
+        larger of the two cameras' baseline-angle errors of the solve's solution, for a
+        cold solve its lowest converged objective's; 90 when none converged).
+    """
+    prob = recorded["problem"]
+    table: dict = {}
+    for spec in specs:
+        entry: dict = {"label": spec.label, "plugin": spec.plugin, "compiled": spec.compiled,
+                       "error": ""}
+        table[spec.name] = entry
+        solvers: dict = {}
+        try:
+            for kind in ("warm", "cold"):
+                opts = spec_options(spec, prob, warm=kind == "warm")
+                name = f"table_{spec.name.replace('-', '_')}_{kind}"
+                if spec.compiled:
+                    solvers[kind], done = compiled_nlpsol(name, spec.plugin, prob.nlp, opts)
+                    entry["compiled"] = entry["compiled"] and done
+                else:
+                    solvers[kind] = ca.nlpsol(name, spec.plugin, prob.nlp, opts)
+        except (RuntimeError, ValueError) as exc:
+            entry["error"] = str(exc).strip().splitlines()[-1] if str(exc) else type(exc).__name__
+            continue
+        for kind in ("warm", "cold"):
+            rec = {k: [] for k in ("time_s", "solver_s", "iterations", "failures", "n_nlp",
+                                   "err_deg")}
+            groups = recorded[kind] if kind == "cold" else [[c] if c is not None else []
+                                                            for c in recorded["warm"]]
+            for frame, calls in enumerate(groups):
+                if not calls:
+                    continue
+                wall = inner = 0.0
+                iters = fails = 0
+                best_f, best_x = math.inf, None
+                for call in calls:
+                    runs = [_call(solvers[kind], prob, call) for _ in range(max(1, repeats))]
+                    w, s, it, ok, x, f = min(runs, key=lambda r: r[0])
+                    wall, inner, iters = wall + w, inner + s, iters + it
+                    fails += not ok
+                    if ok and x is not None and f < best_f:
+                        best_f, best_x = f, x
+                err = FAILURE_DEG
+                if best_x is not None:
+                    L = recorded["scale"][frame]
+                    est = _rho(best_x, L, symmetric)
+                    err = max(float(baseline_angle_error(e, t, fu))
+                              for e, t in zip(est, truths[frame], strict=True))
+                for key, value in (("time_s", wall), ("solver_s", inner),
+                                   ("iterations", iters), ("failures", fails),
+                                   ("n_nlp", len(calls)), ("err_deg", err)):
+                    rec[key].append(value)
+            entry[kind] = rec
+    return table
+
+
+def table_summary(table: dict) -> list[dict]:
+    """One row per solver and kind: medians of :func:`solver_table`'s lists.
+
+    ``time_us`` (per warm NLP or per cold multi-start solve), ``per_nlp_us``,
+    ``overhead_us`` (the Python call overhead per NLP), ``iterations`` (per NLP, mean),
+    ``failures`` (total non-converged NLPs), ``n_nlp``, ``median_err_deg`` and
+    ``max_err_deg``.
+    """
+    rows = []
+    for name, entry in table.items():
+        for kind in ("warm", "cold"):
+            rec = entry.get(kind)
+            if not rec or not rec["time_s"]:
+                rows.append({"solver": name, "label": entry["label"], "kind": kind,
+                             "error": entry.get("error", "")})
+                continue
+            t, s = np.asarray(rec["time_s"]), np.asarray(rec["solver_s"])
+            n = np.asarray(rec["n_nlp"], dtype=float)
+            err = np.asarray(rec["err_deg"])
+            rows.append({
+                "solver": name, "label": entry["label"], "kind": kind,
+                "compiled": entry["compiled"], "error": "",
+                "time_us": float(np.median(t) * 1e6),
+                "per_nlp_us": float(np.median(t / n) * 1e6),
+                "overhead_us": float(np.nanmedian((t - s) / n) * 1e6),
+                "iterations": float(np.sum(rec["iterations"]) / np.sum(n)),
+                "failures": int(np.sum(rec["failures"])), "n_nlp": int(np.sum(n)),
+                "median_err_deg": float(np.median(err)), "max_err_deg": float(np.max(err)),
+            })
+    return rows
