@@ -11,9 +11,10 @@ multi-start solve (the fastest of three runs), CasADi's own part of it and the P
 call overhead apart (wall time minus CasADi's ``t_wall_total``), iterations, NLPs that
 did not converge, and the baseline-angle error of the solution against the exact
 epipoles. The estimator's own warm and cold solve times (its Python work around the NLP
-included) are reported beside. Compiled forms: :mod:`epiopt.estimation.solvers` (the
-library of each solver is compiled once and cached; the first run compiles for some
-seconds per solver).
+included) are reported beside, with the default solvers, compiled, and compiled with
+SQP-first cold starts (``EstimatorOptions(compiled=True, cold_sqp=True)``). Compiled
+forms: :mod:`epiopt.estimation.solvers` (the library of each solver is compiled once and
+cached; the first run compiles for about 10 s per solver).
 
 Self-checks: a compiled solver takes the iterations of its uncompiled form and reaches
 the same errors (to 1e-9 deg); IPOPT's cold solves and the SQP's warm ones (the
@@ -21,7 +22,7 @@ estimator's defaults) are within 0.01 deg of the truth (median; ``--quick``: 0.1
 Wall-clock (reported, checked only with --check-timing outside `epiopt reproduce`): the
 compiled SQP warm solve faster than the uncompiled one.
 
-    python experiments/bench_solvers.py [--out figures/bench_solvers] [--quick]   (~4 min)
+    python experiments/bench_solvers.py [--out figures/bench_solvers] [--quick]   (~1 min)
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from _common import check, check_timing, plt, print_table, run, save_figure
 
 from epiopt.accuracy import EXACT_N_CTRL, exact_splines
 from epiopt.configurations import general_motion_poses
-from epiopt.estimation import EpipoleEstimator
+from epiopt.estimation import EpipoleEstimator, EstimatorOptions
 from epiopt.estimation.solvers import (
     SOLVER_SPECS,
     find_compiler,
@@ -49,6 +50,9 @@ FIGURE = {"key": "bench_solvers", "paper": False, "order": 90, "figures": [
                       "or not): time per warm and cold solve, iterations, accuracy"]]}
 
 FRAME_RATE_HZ = 2.5
+#: The estimator's own solves along the path, with its solver options.
+ESTIMATORS = {"default": {}, "compiled": {"compiled": True},
+              "compiled, cold SQP": {"compiled": True, "cold_sqp": True}}
 #: ``n_frames``: the first frames of the path (None: all of it).
 FULL = {"n_frames": None, "n_ctrl": EXACT_N_CTRL, "repeats": 3, "max_err_deg": 0.01}
 QUICK = {"n_frames": 6, "n_ctrl": 20, "repeats": 1, "max_err_deg": 0.1}
@@ -62,10 +66,15 @@ def compute(args) -> dict:
     sd = exact_splines(scene, desired, size["n_ctrl"])
     frames = [exact_splines(scene, p, size["n_ctrl"]) for p in poses]
     truths = [inverse_displacements(cam, p, desired) for p in poses]
-    recorded = record_path(EpipoleEstimator(2), frames, sd, cam.principal_point)
+    est = {}
+    for name, kw in ESTIMATORS.items():
+        rec = record_path(EpipoleEstimator(2, options=EstimatorOptions(**kw)), frames, sd,
+                          cam.principal_point)
+        est[name] = {k: 1e3 * float(np.median(rec[k])) for k in
+                     ("warm_time_s", "warm_nlp_time_s", "cold_time_s", "cold_nlp_time_s")}
+        if name == "default":
+            recorded = rec
     table = solver_table(recorded, truths, cam.fu, repeats=size["repeats"])
-    est = {k: 1e3 * float(np.median(recorded[k])) for k in
-           ("warm_time_s", "warm_nlp_time_s", "cold_time_s", "cold_nlp_time_s")}
     compiler = find_compiler()
     data = {"settings": {**size, "frame_rate_hz": FRAME_RATE_HZ, "n_frames_run": len(poses),
                          "casadi": ca.__version__, "compiler": compiler and compiler[0]},
@@ -83,10 +92,12 @@ def report(data: dict) -> None:
                  "median err deg": "{:.2e}", "max err deg": "{:.2e}", "note": "{}"}, rows,
                 title=f"Solvers of the estimator's NLPs ({data['settings']['n_frames_run']} "
                       f"frames; CasADi {data['settings']['casadi']})")
-    e = data["estimator_ms"]
-    print(f"estimator (default solvers, uncompiled): warm solve {e['warm_time_s']:.2f} ms of "
-          f"which NLP {e['warm_nlp_time_s']:.2f} ms; cold solve {e['cold_time_s']:.2f} ms of "
-          f"which NLPs {e['cold_nlp_time_s']:.2f} ms")
+    print_table({"estimator": "{}", "warm ms": "{:.2f}", "of which NLP": "{:.2f}",
+                 "cold ms": "{:.2f}", "of which NLPs": "{:.2f}"},
+                [[name, e["warm_time_s"], e["warm_nlp_time_s"], e["cold_time_s"],
+                  e["cold_nlp_time_s"]] for name, e in data["estimator_ms"].items()],
+                title="\nThe estimator's solves along the path (medians; its Python work "
+                      "around the NLPs included)")
 
 
 def _row(data: dict, solver: str, kind: str) -> dict:

@@ -41,7 +41,8 @@ def test_every_field_is_checked_or_free():
     names = {f.name for f in dataclasses.fields(EstimatorOptions)}
     assert set(INTEGERS) | set(POSITIVE) | set(PROBABILITIES) | {
         "kappa_sign", "scale", "ipopt", "newton_steps", "warm_sqp", "accept_ambiguous",
-        "check_fit", "refuse_identical_views", "max_std_deg", "compiled"} == names
+        "check_fit", "refuse_identical_views", "max_std_deg", "compiled",
+        "cold_sqp"} == names
 
 
 @pytest.mark.parametrize("name", PROBABILITIES)

@@ -181,3 +181,20 @@ def test_the_solver_table_replays_the_estimators_nlps_and_scores_them_against_th
         ("ipopt", "warm"), ("ipopt", "cold"), ("sqp", "warm"), ("sqp", "cold")]
     for r in rows:
         assert 0 < r["overhead_us"] < r["per_nlp_us"] <= r["time_us"]
+
+
+def test_sqp_first_cold_starts_reach_the_ipopt_estimate(monkeypatch, ellipsoid_views):
+    monkeypatch.setattr(problem, "_CACHE", {})
+    sa, sd = ellipsoid_views
+    ref = EpipoleEstimator(2).solve(sa, sd, PP)
+    before = problem.SOLVER_COUNTS[("nlp", "sqp")]
+    res = EpipoleEstimator(2, options=EstimatorOptions(cold_sqp=True)).solve(sa, sd, PP)
+    assert problem.SOLVER_COUNTS[("nlp", "sqp")] == before + 1  # built by a cold solve
+    assert ref.success and res.success and not res.warm
+    assert res.rho_a == pytest.approx(ref.rho_a, rel=1e-6)
+    assert res.rho_d == pytest.approx(ref.rho_d, rel=1e-6)
+    assert res.chi2 == pytest.approx(ref.chi2, rel=1e-4)
+    # the starts were solved by the SQP method: other iteration counts than IPOPT's
+    assert [s.iterations for s in res.starts] != [s.iterations for s in ref.starts]
+    with pytest.raises(EstimationError, match="cold_sqp must be a bool"):
+        EstimatorOptions(cold_sqp=1)

@@ -334,9 +334,9 @@ class EpipoleEstimator:
                    "rho_d": float(rho_from_t(start.t_d, d.L)), "origin": origin}
         if not self.symmetric:
             x0_info["kappa"] = p_from_kappa(kappa0, start.t_a, start.t_d)
-        kw: dict[str, Any] = {}
+        kw: dict[str, Any] = {"sqp_first": self.options.cold_sqp and self.options.warm_sqp}
         if warm_state is not None:
-            kw = {"warm": True, "lam_x0": warm_state["lam_x"], "lam_g0": warm_state["lam_g"]}
+            kw.update(warm=True, lam_x0=warm_state["lam_x"], lam_g0=warm_state["lam_g"])
         out: RunOutcome = prob.run(x0, p, **kw)
         outcome = StartOutcome(x0=x0_info, status=out.status, iterations=out.iterations,
                                objective=out.f, time_s=out.time_s)

@@ -50,6 +50,12 @@ class EstimatorOptions:
     with one warning, where there is no compiler. None (the default): on when the
     environment variable ``EPIOPT_COMPILE`` is ``1`` (``true``, ``yes``, ``on``), else
     off."""
+    cold_sqp: bool = False
+    """Cold starts of the default form run the SQP solver first too, IPOPT where it does
+    not converge (the solver table, ``experiments/bench_solvers.py``: the SQP fails on
+    about a fifth of the grid starts, and is three to five times faster where it
+    converges). Off by default: where both converge from a start they may reach
+    different minima, so the estimates are not bit-compatible with IPOPT's."""
     tol: float = 1e-10
     """IPOPT convergence tolerance."""
     ipopt: dict = field(default_factory=dict)
@@ -158,7 +164,7 @@ class EstimatorOptions:
         if self.compiled is not None and not isinstance(self.compiled, bool):
             raise EstimationError(f"EstimatorOptions.compiled must be a bool or None, got "
                                   f"{self.compiled!r}")
-        for name in ("accept_ambiguous", "check_fit", "refuse_identical_views"):
+        for name in ("accept_ambiguous", "check_fit", "refuse_identical_views", "cold_sqp"):
             if not isinstance(getattr(self, name), bool):
                 raise EstimationError(f"EstimatorOptions.{name} must be a bool")
         for name in ("tol", "max_objective", "paper_max_rms_px", "distinct_deg",

@@ -144,12 +144,13 @@ class Problem:
         return self._solvers[which]
 
     def run(self, x0, p, *, lbx=None, ubx=None, warm: bool = False, lam_x0=None,
-            lam_g0=None) -> RunOutcome:
+            lam_g0=None, sqp_first: bool = False) -> RunOutcome:
         """One solve; errors inside CasADi become a failed outcome, not a raise.
 
         ``warm=True`` runs the SQP warm solver first when the problem has one, then
         IPOPT's warm start if it did not converge (the outcome's time and iterations
-        are the sum of both runs then).
+        are the sum of both runs then). ``sqp_first=True`` does the same on a cold solve
+        (the SQP solver, then IPOPT's cold solver).
         """
         if self.record is not None:
             self.record.append({
@@ -159,11 +160,11 @@ class Problem:
                 "lam_x0": None if lam_x0 is None else np.array(lam_x0, dtype=float),
                 "lam_g0": None if lam_g0 is None else np.array(lam_g0, dtype=float),
                 "warm": bool(warm)})
-        if warm and self.sqp_options is not None:
+        if (warm or sqp_first) and self.sqp_options is not None:
             first = self._run(self.solver(sqp=True), x0, p, lbx, ubx, lam_x0, lam_g0)
             if first.converged:
                 return first
-            second = self._run(self.solver(warm=True), x0, p, lbx, ubx, lam_x0, lam_g0)
+            second = self._run(self.solver(warm=warm), x0, p, lbx, ubx, lam_x0, lam_g0)
             second.time_s += first.time_s
             second.iterations += first.iterations
             return second
