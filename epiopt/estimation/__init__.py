@@ -33,7 +33,8 @@ Modules, down the road of a solve: :mod:`~.options` (:class:`EstimatorOptions`),
 epipoles and the label objective), :mod:`~.starts` (the IPOPT starts from a coarse
 grid), :mod:`~.tangency` (tangency points on the splines: Newton refinement and the
 outer-tangent check), :mod:`~.nlp`, :mod:`~.paper` and :mod:`~.problem` (the NLPs and
-their solvers), :mod:`~.selection` (distinct minima, ambiguity, priors),
+their solvers), :mod:`~.solvers` (the solvers compiled and cached on disk; the solver
+table), :mod:`~.selection` (distinct minima, ambiguity, priors),
 :mod:`~.result` (the records), :mod:`~.estimator` and :mod:`~.grid` (the two
 estimators), :mod:`~.plotting` (figures of a result).
 """

@@ -4,13 +4,13 @@ An ``nlpsol`` of the estimator evaluates its NLP's functions (objective, constra
 their Jacobian and the Lagrangian's Hessian) in CasADi's virtual machine. The same
 functions generated as C (:class:`casadi.CodeGenerator`), compiled with the system's C
 compiler into a shared library and loaded with ``nlpsol(name, plugin, "lib.so", opts)``
-give the same solver with compiled derivatives: the same iterates to the last bit (the
-generated code does the operations of the virtual machine in the same order), in less
-time (a warm SQP solve of the general form with 48 control points per contour: about
-0.25 ms instead of 0.55 ms; IPOPT's per-iteration work is mostly its own, about 20 %
-faster).
+give the same solver with compiled derivatives: the same iterates (the generated code
+does the operations of the virtual machine in the same order; on the NLPs of the
+general-motion path the solutions agree to the last bit), in less time (a warm SQP solve
+of the general form with 48 control points per contour: about 0.25 ms instead of
+0.55 ms; IPOPT's per-iteration work is mostly its own, about 20 % faster).
 
-Compiling takes seconds (about 8 s per library with ``-O1`` for 2 x 2 contours of 48
+Compiling takes seconds (about 8 s per library with ``-O1`` for two contours per view of 48
 control points), so a library is compiled once per NLP and cached on disk, in
 :func:`cache_dir` (``$EPIOPT_CACHE``, else ``$XDG_CACHE_HOME/epiopt``, else
 ``~/.cache/epiopt``), named by a digest of the NLP's expressions, the plugin, the options
