@@ -64,6 +64,7 @@ from .paper import build_paper
 from .problem import Problem, RunOutcome, get_problem, ipopt_options, sqp_options
 from .result import EstimationResult, Prior, StartOutcome, implied_focal
 from .selection import Candidate, choose, cluster
+from .solvers import compile_requested
 from .starts import GridStart, grid_starts
 from .tangency import ContourSet
 from .uncertainty import contour_noise, statistics
@@ -193,7 +194,8 @@ class EpipoleEstimator:
                 def builder():
                     return build_default(self.variant, n_ctrl_a, n_ctrl_d)
             sqp = sqp_options(o.warm_max_iter, o.tol) if o.warm_sqp else None
-            prob = get_problem(key, builder, cold, warm, sqp)
+            prob = get_problem(key, builder, cold, warm, sqp,
+                               compiled=compile_requested(o.compiled))
             self._problems[sig] = prob
         return prob
 
@@ -332,9 +334,9 @@ class EpipoleEstimator:
                    "rho_d": float(rho_from_t(start.t_d, d.L)), "origin": origin}
         if not self.symmetric:
             x0_info["kappa"] = p_from_kappa(kappa0, start.t_a, start.t_d)
-        kw: dict[str, Any] = {}
+        kw: dict[str, Any] = {"sqp_first": self.options.cold_sqp and self.options.warm_sqp}
         if warm_state is not None:
-            kw = {"warm": True, "lam_x0": warm_state["lam_x"], "lam_g0": warm_state["lam_g"]}
+            kw.update(warm=True, lam_x0=warm_state["lam_x"], lam_g0=warm_state["lam_g"])
         out: RunOutcome = prob.run(x0, p, **kw)
         outcome = StartOutcome(x0=x0_info, status=out.status, iterations=out.iterations,
                                objective=out.f, time_s=out.time_s)
