@@ -42,10 +42,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import optimize
 
 from . import tables
 from .errors import ScenarioError
+from .estimation.uncertainty import chi2_quantile
 
 __all__ = ["Decision", "GoalTracker", "Track", "TrackedGoal", "TrackerOptions", "candidates_of",
            "line_residual", "predicted_angles"]
@@ -148,7 +149,7 @@ class TrackerOptions:
     @property
     def gate_chi2(self) -> float:
         """The gate's threshold on the innovation's chi-square (2 dof)."""
-        return float(stats.chi2.ppf(self.gate_probability, 2))
+        return chi2_quantile(self.gate_probability, 2)
 
 
 @dataclass

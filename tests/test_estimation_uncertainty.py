@@ -104,3 +104,13 @@ def test_exact_contours_have_tiny_chi2_and_std():
     assert max(res.std_deg) < 0.05
     err = abs(baseline_angle(res.rho_a, CAM.fu) - baseline_angle(truth[0], CAM.fu))
     assert err < 5 * res.std_deg[0] + 1e-4
+
+
+def test_chi2_quantile_is_scipys():
+    from scipy.stats import chi2
+
+    from epiopt.estimation.uncertainty import chi2_quantile
+
+    for level in (0.5, 0.99, 0.9999, 1.0 - 1e-9):
+        for dof in (1, 2, 3, 7, 40):
+            assert chi2_quantile(level, dof) == pytest.approx(chi2.ppf(level, dof), rel=1e-12)

@@ -67,7 +67,7 @@ from .selection import Candidate, choose, cluster
 from .solvers import compile_requested
 from .starts import GridStart, grid_starts
 from .tangency import ContourSet
-from .uncertainty import contour_noise, statistics
+from .uncertainty import chi2_quantile, contour_noise, statistics
 
 __all__ = ["METHODS", "EpipoleEstimator"]
 
@@ -719,9 +719,7 @@ class EpipoleEstimator:
         """Why the chosen minimum does not fit the contours within their noise, or ""."""
         if not (self.options.check_fit and math.isfinite(m.chi2) and m.dof >= 1):
             return ""
-        from scipy.stats import chi2
-
-        limit = float(chi2.ppf(self.options.fit_level, m.dof))
+        limit = chi2_quantile(self.options.fit_level, m.dof)
         if m.chi2 <= limit:
             return ""
         return (f"the best minimum's weighted residual chi2 = {m.chi2:.3g} ({m.dof} degrees "

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from ..geometry import epipole_direction_deg
 from .charts import angle_distance_deg
 from .result import Minimum, Prior
+from .uncertainty import chi2_quantile
 
 __all__ = ["Choice", "choose", "cluster"]
 
@@ -92,9 +93,7 @@ def _reject(rejected: dict, minima: list[Minimum], keep: list[Minimum], why: str
 
 
 def _chi2_limit(level: float) -> float:
-    from scipy.stats import chi2
-
-    return float(chi2.ppf(level, 1))
+    return chi2_quantile(level, 1)
 
 
 def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,

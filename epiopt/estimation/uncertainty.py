@@ -47,6 +47,18 @@ import numpy as np
 from ..tangents import label_denominator
 from .charts import canonical_t, rho_from_t
 
+
+def chi2_quantile(level: float, dof: int) -> float:
+    """The ``level`` quantile of a chi-square law with ``dof`` degrees of freedom.
+
+    ``scipy.special.chdtri`` (the inverse of the upper tail): the same number as
+    ``scipy.stats.chi2.ppf`` to the last digits or so, without importing ``scipy.stats``,
+    which costs a fresh process about 0.2 s.
+    """
+    from scipy.special import chdtri
+
+    return float(chdtri(dof, 1.0 - level))
+
 __all__ = ["Statistics", "contour_noise", "statistics"]
 
 #: Smallest ``|D|`` (scaled) of a usable tangent: a tangent through the principal point's
