@@ -10,6 +10,7 @@ factories they call are in ``factories.py``.
 
 import math
 import os
+import tempfile
 
 import pytest
 from factories import desired_pose, estimation_scene, exact_splines, write_fake
@@ -18,6 +19,10 @@ from hypothesis import settings
 from epiopt.cli import main
 from epiopt.estimation import EpipoleEstimator
 from epiopt.geometry import circular_pose
+
+# compiled solvers (epiopt.estimation.solvers) are cached on disk: the tests use a
+# folder of their own, never the user's cache
+os.environ.setdefault("EPIOPT_CACHE", tempfile.mkdtemp(prefix="epiopt-test-cache-"))
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
