@@ -46,8 +46,8 @@ tells on which side of the goal the camera is, and ``sign(m_s) m_a`` has the sig
 
   ``r_hat_dot = -lambda_r sign(m_s) m_a``,   ``psi_dot = +lambda_a m_s``,
 
-  i.e. both printed signs flipped for ``theta > 0`` (what the design notes found), only
-  the ``psi`` sign flipped for ``theta < 0``.
+  i.e. both printed signs flipped for ``theta > 0``, only the ``psi`` sign flipped for
+  ``theta < 0`` (README, "Errata and readings", Eq. (13) and (19)).
 
 Law variants (``law=``): ``"sign"`` (default, the sign of ``m_s`` measured at every
 instant), ``"side"`` (the sign of ``m_s`` measured once, when the phase starts, and

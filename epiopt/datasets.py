@@ -10,8 +10,8 @@ the optical axis in the world is the third row of ``R``. (The printed rotations 
 orthonormal to ~1.5e-6 only; the code uses ``R^-1`` for ``R^T`` so that every relation
 below holds to rounding, a difference of ~1e-6 m in the centres.) The images are not part of
 the package: :func:`load_middlebury_ring` finds them at a path given by the user,
-else at ``$EPIOPT_MIDDLEBURY``, else at ``../shared/data/middlebury-dinoSparseRing``
-next to the source checkout (:func:`default_data_path`).
+else at ``$EPIOPT_MIDDLEBURY``, else in the folder ``shared/data/middlebury-dinoSparseRing``
+beside the source checkout, in the folder that holds it (:func:`default_data_path`).
 
 Ring-plane world frame
 ----------------------
@@ -128,7 +128,7 @@ DEFAULT_FOCAL = 900.0
 
 
 def default_data_path() -> Path:
-    """``../shared/data/middlebury-dinoSparseRing`` relative to the source checkout."""
+    """``shared/data/middlebury-dinoSparseRing`` in the folder that holds the source checkout."""
     import epiopt
 
     return Path(epiopt.__file__).resolve().parents[1].parent / "shared" / "data" / (

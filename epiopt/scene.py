@@ -14,9 +14,9 @@ An ellipsoid is the image of the unit sphere under the affine map
 ``Q* = H diag(1, 1, 1, -1) H^T``. With the camera matrix ``P`` of
 :func:`~epiopt.geometry.projection_matrix`, the dual image conic is
 ``C* = P Q* P^T`` and the apparent contour is the conic ``C = inv(C*)``
-(Hartley & Zisserman, result 8.9; the design notes, section 4). :class:`Conic`
-holds it in pixels and samples it, measures exact Euclidean distances to it and
-gives its bounding box from the dual conic.
+(Hartley & Zisserman, result 8.9; :doc:`/geometry`, "Exact apparent contours").
+:class:`Conic` holds it in pixels and samples it, measures exact Euclidean distances
+to it and gives its bounding box from the dual conic.
 
 Scene files
 -----------

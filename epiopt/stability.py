@@ -42,8 +42,9 @@ optical axes. Writing ``rho = z / (fu x)`` with the baseline components ``(x, z)
 the root finder solves the smooth equations ``z_a = z_d = 0``; besides the goal
 (baseline 0) they have, for a start ``c_i`` on the circle at ``Delta = phi_d - phi_i``,
 one root with the camera facing away from the goal (``theta = pi``) at
-``r_hat = -r tan^2(Delta / 2)`` (``-r/3`` for ``Delta = 60 deg``, the spurious
-equilibrium the design notes met). At the goal itself the field is not
+``r_hat = -r tan^2(Delta / 2)`` (``-r/3`` for ``Delta = 60 deg``: the spurious
+equilibrium of ``figures/stability``, README "Paper vs reproduction", Section 5). At the
+goal itself the field is not
 differentiable: ``m_a`` tends to a limit that depends on the direction of approach
 (``2 cot`` of the baseline's angle to the image axis), so no Jacobian exists there;
 :class:`Equilibrium` reports this instead of eigenvalues, plus the decay rate along

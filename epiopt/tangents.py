@@ -6,7 +6,7 @@ and is written homogeneously as ``e = (1, 0, rho)``, ``rho = 1 / de`` (1/pixel),
 ``rho = 0`` is the epipole at infinity and ``rho < 0`` an epipole left of the principal
 point (``geometry.inverse_displacements``).
 
-Tangency (``../shared/design/geometry-notes.md`` section 3)
+Tangency (documentation, :doc:`/geometry`, "Tangency")
     The line through ``e`` and the contour point ``x(s)`` is tangent there iff
     ``det[e, x, x'] = 0``, i.e.
 
@@ -97,7 +97,7 @@ def _describe(rho: float) -> str:
 def tangency(u, v, du, dv, c, s):
     """The epipolar tangency condition ``det[e, x, x'] = -c v' + s (u v' - v u')``.
 
-    The one home of the formula (design notes, section 3): the line through the contour
+    The one home of the formula (:doc:`/geometry`, "Tangency"): the line through the contour
     point ``x = (u, v, 1)`` along its tangent ``x' = (u', v', 0)`` passes through the
     horizon epipole ``e = (c, 0, s)`` (homogeneous, centred coordinates) iff it vanishes.
     ``e = (1, 0, rho)`` is the inverse-displacement chart, ``(cos t, 0, sin t)`` the

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import fnmatch
+import math
+import re
 import sys
 from pathlib import Path
+
+import numpy as np
+import pytest
 
 import epiopt
 
@@ -29,3 +34,40 @@ def test_py_typed_marker_is_in_the_package_and_shipped_as_package_data():
     assert marker.read_bytes() == b"", "py.typed is an empty marker"
     patterns = _package_data()
     assert any(fnmatch.fnmatch("py.typed", pattern) for pattern in patterns), patterns
+
+
+#: Citations of files that are not part of the package (the project's working notes).
+OUTSIDE_CITATIONS = re.compile(r"\.\./shared|shared/design|geometry-notes|design notes",
+                               re.IGNORECASE)
+
+
+def test_no_docstring_or_comment_cites_a_file_outside_the_package():
+    hits = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if OUTSIDE_CITATIONS.search(line):
+                hits.append(f"{path.relative_to(PACKAGE.parent)}:{number}: {line.strip()}")
+    assert not hits, ("cite the paper or the package's own documentation (README, docs/) "
+                      "instead:\n" + "\n".join(hits))
+
+
+def test_the_geometry_pages_label_scale_is_the_distance_ratio_p():
+    # docs/geometry.rst, "The label scale": eta_d = kappa eta_a for every outer tangent of
+    # every object, with kappa = p = r_act / r_des, and |kappa| from the focal length
+    from factories import random_pose_pairs
+
+    from epiopt import geometry as g
+    from epiopt.scene import default_scene
+    from epiopt.tangents import conic_tangents
+
+    scene = default_scene()
+    cam = scene.camera
+    for actual, desired in random_pose_pairs(10, seed=21):
+        rho_a, rho_d = g.inverse_displacements(cam, actual, desired)
+        p = g.relative_configuration(actual, desired)["p"]
+        for c_a, c_d in zip(scene.apparent_contours(actual), scene.apparent_contours(desired)):
+            labels_a = conic_tangents(c_a.matrix, rho_a, cam.principal_point).labels
+            labels_d = conic_tangents(c_d.matrix, rho_d, cam.principal_point).labels
+            np.testing.assert_allclose(np.divide(labels_d, labels_a), p, rtol=1e-7)
+        assert abs(p) == pytest.approx(math.sqrt((1 + (cam.fu * rho_a) ** 2)
+                                                 / (1 + (cam.fu * rho_d) ** 2)), rel=1e-9)

@@ -2,8 +2,8 @@ r"""Charts of the epipole on the horizon: angles, inverse displacements, scaled 
 
 Points are centred on the principal point and divided by a pixel scale ``L``:
 ``(u, v) = ((u_px - u0) / L, (v_px - v0) / L)`` (:func:`scaled_points`). An epipole on
-the horizon is the homogeneous point ``e = (cos t, 0, sin t)`` (design notes, section
-3, with ``(1, 0, r)`` scaled by ``cos t``): ``r = L rho = tan t``
+the horizon is the homogeneous point ``e = (cos t, 0, sin t)`` (:doc:`/geometry`,
+"Epipoles on the horizon": ``(1, 0, r)`` scaled by ``cos t``): ``r = L rho = tan t``
 (:func:`t_from_rho`, :func:`rho_from_t`), so ``t = 0`` is the epipole at infinity (the
 goal of the servoing) and ``t = +-pi/2`` the epipole at the principal point (aligned
 cameras); ``t`` and ``t + pi`` are the same point. The canonical chart is ``t`` in

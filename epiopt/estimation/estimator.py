@@ -256,7 +256,7 @@ class EpipoleEstimator:
         return v, D
 
     def _labels(self, d: _Data, t: float, splines, s: np.ndarray) -> np.ndarray:
-        """Labels ``eta = v / (1 - rho u)`` (pixels, centred; design notes, section 3)."""
+        """Labels ``eta = v / (1 - rho u)`` (pixels, centred; :doc:`/geometry`, "Labels")."""
         v, D = self._pencil(d, t, splines, s)
         with np.errstate(divide="ignore", invalid="ignore"):
             return d.L * v * math.cos(t) / D

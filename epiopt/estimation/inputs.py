@@ -1,19 +1,19 @@
 """Input checks and identifiability of the epipole estimators.
 
-Counting equations (design notes, sections 3 and 5)
----------------------------------------------------
+Counting equations (:doc:`/geometry`, "Counting equations")
+-----------------------------------------------------------
 Each object seen in both views gives two epipolar tangent pairs, hence two label
 equations ``eta_d = kappa eta_a`` (one per outer tangent). The unknowns are
 
-=============  ==================================  =========  ====================
-variant        unknowns                            count      objects needed
-=============  ==================================  =========  ====================
-``general``    ``rho_a, rho_d, kappa``             3          2 (more help)
-``calibrated`` ``rho_a, rho_d`` (``kappa`` from    2          1 (then several exact
-               the focal length, Section 5 notes)             roots: ambiguous)
-``symmetric``  ``rho`` (``rho_d = -rho_a``,        1          1
-               ``kappa = 1``, Eq. (9))
-=============  ==================================  =========  ====================
+==============  ==================================  =========  ====================
+variant         unknowns                            count      objects needed
+==============  ==================================  =========  ====================
+``general``     ``rho_a, rho_d, kappa``             3          2 (more help)
+``calibrated``  ``rho_a, rho_d`` (``kappa`` from    2          1 (then several exact
+                the focal length)                              roots: ambiguous)
+``symmetric``   ``rho`` (``rho_d = -rho_a``,        1          1
+                ``kappa = 1``, Eq. (9))
+==============  ==================================  =========  ====================
 
 An object whose apparent contour is symmetric about the horizon ``v = v0`` in both
 views (a sphere centred at the camera's height) has tangent labels ``(-c, c)`` from

@@ -10,11 +10,11 @@ The pencil of lines
 The line through ``e = (cos t, 0, sin t)`` and ``x = (u, v, 1)`` is ``e x x =
 (-v sin t, u sin t - cos t, v cos t)``; with ``D = cos t - u sin t`` its pencil
 coordinate is ``(D : v)`` and ``eta = v / D`` is, up to the factor ``cos t``, the label
-of the design notes (the intercept with the vertical through the principal point). The
-pencil angle ``phi = atan2(v, D) mod pi`` orders the lines through ``e``; an epipole
-outside a contour sees it in an arc of pencil angles whose two ends are the outer
-epipolar tangents, found as the complement of the largest circular gap between the
-sorted angles of the polygon vertices and ordered ``(start, end)`` by increasing
+of :doc:`/geometry` ("Labels": the intercept with the vertical through the principal
+point). The pencil angle ``phi = atan2(v, D) mod pi`` orders the lines through ``e``;
+an epipole outside a contour sees it in an arc of pencil angles whose two ends are the
+outer epipolar tangents, found as the complement of the largest circular gap between
+the sorted angles of the polygon vertices and ordered ``(start, end)`` by increasing
 ``phi`` (:func:`tangent_table`). For planar motion the pencil map is ``eta_d = kappa'
 eta_a`` with ``kappa' = kappa cos t_a / cos t_d`` (``kappa = p = r_act / r_des`` of
 Section 3.2): in the canonical chart it preserves the orientation when ``p > 0`` (the

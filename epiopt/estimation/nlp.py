@@ -1,7 +1,7 @@
 r"""The default NLP form: homogeneous horizon epipoles, labels cross-multiplied.
 
-Unknowns (design notes, sections 3 and 5)
------------------------------------------
+Unknowns (:doc:`/geometry`, "Epipoles on the horizon" and "The label scale")
+----------------------------------------------------------------------------
 The epipole of each view is the homogeneous horizon point ``e = (cos t, 0, sin t)``
 in centred coordinates scaled by a pixel scale ``L`` (a parameter; the focal length
 when it is known): ``tan t = L rho`` with ``rho = 1 / de`` the inverse displacement.
@@ -17,7 +17,7 @@ With centred, scaled contour coordinates ``x(s) = (u, v)``, ``x'(s) = (u', v')``
 
 * tangency, one equality per tangency point,
   ``g(s) = det[e, x, x'] / |x'| = (-cos t v' + sin t (u v' - v u')) / |x'| = 0``
-  (design notes, section 3, multiplied by ``cos t``; normalised by the speed);
+  (:doc:`/geometry`, "Tangency", multiplied by ``cos t``; normalised by the speed);
 * objective ``J = sum_j (b_j - kappa' a_j)^2 / sum_j (b_j^2 + kappa'^2 a_j^2)`` with
   ``b_j = v_dj D_aj``, ``a_j = v_aj D_dj``, ``D = cos t - u sin t``: the label
   mismatch ``eta_dj - kappa' eta_aj`` cross-multiplied by ``D_aj D_dj`` (no division by
@@ -35,8 +35,8 @@ Variants
 ``calibrated``
     as general plus ``kappa'^2 (cos^2 t_d + phi^2 sin^2 t_d) - (cos^2 t_a + phi^2
     sin^2 t_a) = 0`` with ``phi = fu / L`` a parameter: the label scale for a known focal
-    length, ``|kappa| = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))`` of the design
-    notes (section 5; ``fv`` cancels) in this chart. With ``L = fu`` it is
+    length, ``|kappa| = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))`` of
+    :doc:`/geometry` ("The label scale"; ``fv`` cancels) in this chart. With ``L = fu`` it is
     ``kappa'^2 = 1``. Checked against exact conics in the tests.
 ``symmetric`` (the paper's Eq. (9) in this form)
     ``x = [t, s_a, s_d]`` with ``t_a = t``, ``t_d = -t`` (``rho_d = -rho_a``) and
@@ -56,7 +56,7 @@ from ..tangents import label_denominator, tangency
 
 __all__ = ["KAPPA_MAX", "KAPPA_MIN", "build_default"]
 
-#: Range of |kappa'| of an accepted solution and of a start.
+#: Range of ``|kappa'|`` of an accepted solution and of a start.
 KAPPA_MIN, KAPPA_MAX = 1e-4, 1e4
 
 

@@ -30,7 +30,8 @@ def implied_focal(rho_a: float, rho_d: float, kappa: float, rtol: float = 1e-2) 
     """The focal length ``fu`` (pixels) that an uncalibrated estimate implies.
 
     For planar motion the label scale of a known focal length is
-    ``|kappa| = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))`` (design notes, section 5),
+    ``|kappa| = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))`` (:doc:`/geometry`,
+    "The label scale"),
     so an estimate ``(rho_a, rho_d, kappa)`` of the general (uncalibrated) variant fixes
     ``fu^2 = (kappa^2 - 1) / (rho_a^2 - kappa^2 rho_d^2)``.
 
@@ -119,7 +120,7 @@ class Minimum:
     rho_a, rho_d : float
         Inverse epipole displacements, 1/pixel.
     kappa : float
-        Label scale ``eta_d = kappa eta_a`` at the minimum (design notes, section 3).
+        Label scale ``eta_d = kappa eta_a`` at the minimum (:doc:`/geometry`, "Labels").
     objective : float
         The best objective value among the starts that reached it.
     starts : list of int
@@ -196,8 +197,9 @@ class Prior:
     theta_sign : {+1, -1} or None
         The sign of the rotation ``theta = alpha_d - alpha_a`` when known (for
         example from odometry). With the optical axes meeting in front of both cameras
-        (``p > 0``) ``m_s = rho_a - rho_d`` has the sign of ``sin(theta)`` (design notes,
-        section 2), so minima of the other sign are discarded.
+        (``p > 0``) ``m_s = rho_a - rho_d`` has the sign of ``sin(theta)``
+        (:doc:`/geometry`, "Signs of the symmetry measures"), so minima of the other sign
+        are discarded.
     near_symmetric : bool
         The motion is close to the symmetric case of Fig. 3 (``p ~ 1``): among
         equally good minima prefer the one with the smallest ``|m_a| = |rho_a + rho_d|``

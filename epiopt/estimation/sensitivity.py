@@ -4,10 +4,10 @@ The label equations
     For every object the two outer epipolar tangents of the two views have labels
     ``eta`` (the intercept of the line with the vertical through the principal point,
     pixels; :mod:`epiopt.tangents`) related by ``eta_d = kappa eta_a``
-    (``../shared/design/geometry-notes.md``, sections 4-5). With ``n`` objects that is
+    (:doc:`/geometry`, "The label scale"). With ``n`` objects that is
     ``2 n`` equations for the unknowns ``x = (psi_a, psi_d, kappa)`` (general case) or
     ``x = (psi_a, psi_d)`` with ``kappa = sin(psi_d) / sin(psi_a)`` (focal length known;
-    ``kappa = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))``, design notes section 5).
+    ``kappa = sqrt((1 + fu^2 rho_a^2) / (1 + fu^2 rho_d^2))``, same section).
     ``psi`` is the direction of the baseline from the optical axis,
     ``psi = atan2(1, fu rho)`` (radians, :func:`epiopt.geometry.epipole_direction_deg`),
     so ``rho = cos(psi) / (fu sin(psi))``.

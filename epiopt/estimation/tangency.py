@@ -80,7 +80,7 @@ class ContourSet:
         """Newton steps on the tangency condition ``g(s) = 0`` for many points at once.
 
         ``g(s) = det[e, x, x'] = -cos(t) v' + sin(t) (u v' - v u')`` in scaled centred
-        coordinates (design notes, section 3, with ``e = (cos t, 0, sin t)``),
+        coordinates (:doc:`/geometry`, "Tangency", with ``e = (cos t, 0, sin t)``),
         ``g'(s) = -cos(t) v'' + sin(t) (u v'' - v u'')``; ``t`` per point. Steps are
         clipped to ``max_step`` so that a start stays on its tangent.
         """
