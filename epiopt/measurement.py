@@ -55,6 +55,9 @@ __all__ = [
 class Measurement(geo.SymmetryMeasures):
     """One measurement of the inverse epipole displacements.
 
+    The symmetry measures ``m_a``, ``m_s`` (1/pixel) are properties
+    (:class:`epiopt.geometry.SymmetryMeasures`).
+
     Attributes
     ----------
     rho_a, rho_d : float
@@ -70,9 +73,6 @@ class Measurement(geo.SymmetryMeasures):
     not_visible : bool
         The measurement failed because the scene's objects are not all in view from the
         pose (an object outside the image or behind the camera, objects overlapping).
-
-    The symmetry measures ``m_a``, ``m_s`` (1/pixel) are properties
-    (:class:`epiopt.geometry.SymmetryMeasures`).
     """
 
     rho_a: float

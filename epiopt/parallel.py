@@ -67,6 +67,7 @@ class SerialExecutor(cf.Executor):
         self._shutdown = False
 
     def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> cf.Future:
+        """Call ``fn(*args, **kwargs)`` now; a finished future holds its result or error."""
         if self._shutdown:
             raise RuntimeError("cannot submit to a SerialExecutor after shutdown")
         future: cf.Future = cf.Future()

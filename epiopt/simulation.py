@@ -31,10 +31,11 @@ every integrator runs over ``[0, 1]`` with the interval length ``h`` as a parame
 so one integrator per phase serves every step of every run (integrators are built
 once per process and cached, never inside the time loop).
 
-Rules for bad situations (each ends in :attr:`ServoResult.stop_kind`, a
-:class:`~epiopt.records.StopKind`, and in the human-readable :attr:`ServoResult.reason`
-with the time)
--------------------------------------------------------------------------------------
+Rules for bad situations
+------------------------
+Each ends in :attr:`ServoResult.stop_kind`, a :class:`~epiopt.records.StopKind`, and in
+the human-readable :attr:`ServoResult.reason` with the time.
+
 * A failed frame (estimator failure, object out of the image, measurement error):
   ``on_failure = "hold"`` keeps the last command (the zero-order hold goes on),
   ``"stop"`` halts the robot until a good frame; after ``max_failed_frames``
