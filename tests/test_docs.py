@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import fnmatch
+import importlib.util
 import math
+import os
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -71,3 +74,32 @@ def test_the_geometry_pages_label_scale_is_the_distance_ratio_p():
             np.testing.assert_allclose(np.divide(labels_d, labels_a), p, rtol=1e-7)
         assert abs(p) == pytest.approx(math.sqrt((1 + (cam.fu * rho_a) ** 2)
                                                  / (1 + (cam.fu * rho_d) ** 2)), rel=1e-9)
+
+
+def test_the_documentation_builds_with_warnings_as_errors(tmp_path):
+    # the CI check of the documentation site: `sphinx-build -W` into a temporary folder
+    missing = [m for m in ("sphinx", "myst_parser") if importlib.util.find_spec(m) is None]
+    if missing:
+        pytest.skip(f"{' and '.join(missing)} not installed (pip install -e '.[docs]'): the "
+                    "documentation build is not checked")
+    env = dict(os.environ, MPLBACKEND="Agg",
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    out = tmp_path / "html"
+    done = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+         "-d", str(tmp_path / "doctrees"), str(ROOT / "docs"), str(out)],
+        capture_output=True, text=True, env=env, timeout=900)
+    assert done.returncode == 0, f"sphinx-build -W failed:\n{done.stderr[-6000:]}"
+    api = out / "api" / "generated"
+    for page in ("index.html", "tutorial.html", "geometry.html", "reproduction.html",
+                 "errata.html", "api/generated/epiopt.estimation.estimator.html"):
+        assert (out / page).is_file(), page
+    # every module of the package has its page in the API reference
+    modules = {".".join(p.relative_to(PACKAGE.parent).with_suffix("").parts).removesuffix(
+        ".__init__") for p in PACKAGE.rglob("*.py") if p.name != "__main__.py"}
+    assert {m for m in modules if not (api / f"{m}.html").is_file()} == set()
+    # the README's tables are on their pages, the tutorial's pictures were made
+    assert "Eq. (19), <code" in (out / "errata.html").read_text(encoding="utf-8")
+    assert "Fig. 11: unknown radius" in (out / "reproduction.html").read_text(encoding="utf-8")
+    for picture in ("views.png", "estimate.png", "run.png"):
+        assert (out / "_images" / picture).is_file(), picture
