@@ -49,8 +49,8 @@ autosummary_generate = True
 autosummary_ignore_module_all = True
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
+autodoc_typehints_description_target = "documented"  # types only of documented parameters
 autodoc_typehints_format = "short"
-autodoc_default_options = {"show-inheritance": False}
 
 myst_heading_anchors = 3
 

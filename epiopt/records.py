@@ -174,28 +174,52 @@ class ServoResult:
 
     Attributes
     ----------
-    times : (N,) seconds of the recorded samples.
-    poses : (N, 3) ``[x m, y m, alpha rad]`` at the samples (world frame).
-    phases : list of str, the phase at each sample.
-    controls : (N, 3) commanded robot velocity ``[u_x m/s, u_y m/s, omega rad/s]``.
-    states : (N, 3) controller states ``[r_hat m, psi rad, integral]``.
-    measurement_times : (M,) seconds; measurements : (M, 2) ``[rho_a, rho_d]`` in 1/pixel
-        as the controller saw them (continuous loop: at the samples; sampled loop: at
-        the frames, NaN for a failed frame).
-    frames : list of :class:`Frame`, one per camera frame of the sampled loop (empty for
-        the continuous loop).
-    events : list of dict ``{"t": s, "kind": str, "message": str}``.
-    loop : ``"continuous"`` or ``"sampled"``.
-    success : bool, the run ended normally (``stop_kind.ended_normally``).
-    converged : bool, the final pose is within the tolerances.
-    reason : str, how the run ended (human text; branch on ``stop_kind``).
-    stop_kind : StopKind, how the run ended.
-    stop_time_s : float or None, when a stop rule fired.
-    time_to_converge_s : float or None, first time after which the error stays within
-        the tolerances.
-    phase_switch_s : float or None, when the circular phase started.
-    position_error_m, orientation_error_deg : final errors.
-    desired : ``[x, y, alpha rad]``; name : scenario name; wall_time_s : float.
+    times : ndarray, shape (N,)
+        Times of the recorded samples, seconds.
+    poses : ndarray, shape (N, 3)
+        ``[x m, y m, alpha rad]`` at the samples (world frame).
+    phases : list of str
+        The phase at each sample.
+    controls : ndarray, shape (N, 3)
+        Commanded robot velocity ``[u_x m/s, u_y m/s, omega rad/s]``.
+    states : ndarray, shape (N, 3)
+        Controller states ``[r_hat m, psi rad, integral]``.
+    measurement_times : ndarray, shape (M,)
+        Times of the measurements, seconds.
+    measurements : ndarray, shape (M, 2)
+        ``[rho_a, rho_d]`` in 1/pixel as the controller saw them (continuous loop: at
+        the samples; sampled loop: at the frames, NaN for a failed frame).
+    frames : list of Frame
+        One per camera frame of the sampled loop (empty for the continuous loop).
+    events : list of dict
+        ``{"t": s, "kind": str, "message": str}``.
+    loop : {"continuous", "sampled"}
+    success : bool
+        The run ended normally (``stop_kind.ended_normally``).
+    converged : bool
+        The final pose is within the tolerances.
+    reason : str
+        How the run ended (human text; branch on ``stop_kind``).
+    stop_kind : StopKind
+        How the run ended.
+    stop_time_s : float or None
+        When a stop rule fired, seconds.
+    time_to_converge_s : float or None
+        First time after which the error stays within the tolerances, seconds.
+    phase_switch_s : float or None
+        When the circular phase started, seconds.
+    position_error_m, orientation_error_deg : float
+        Final errors, metres and degrees.
+    desired : ndarray, shape (3,)
+        The goal ``[x m, y m, alpha rad]``.
+    tolerances : dict
+        The convergence tolerances of the run.
+    name : str
+        Scenario name.
+    measurement : str
+        The measurement model's name.
+    wall_time_s : float
+        Computation time of the run, seconds.
     tracked_goal : dict or None
         The track's last estimate of the goal in the odometry frame
         (:meth:`epiopt.tracking.TrackedGoal.to_dict`: ``goal = [X m, Y m, A deg]``, its

@@ -70,6 +70,7 @@ from .uncertainty import contour_noise, statistics
 
 __all__ = ["METHODS", "EpipoleEstimator"]
 
+#: The estimation methods of ``EpipoleEstimator(method=...)``.
 METHODS = ("nlp", "paper", "grid")
 
 
