@@ -103,3 +103,14 @@ def test_the_documentation_builds_with_warnings_as_errors(tmp_path):
     assert "Fig. 11: unknown radius" in (out / "reproduction.html").read_text(encoding="utf-8")
     for picture in ("views.png", "estimate.png", "run.png"):
         assert (out / "_images" / picture).is_file(), picture
+
+
+def test_every_module_imports_without_running_anything():
+    # the API reference imports every module; `python -m epiopt` runs the command only as
+    # the main module (before the guard, importing epiopt.__main__ parsed sys.argv and
+    # exited: here it would print the version)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT),
+                                                       os.environ.get("PYTHONPATH", "")]))
+    done = subprocess.run([sys.executable, "-c", "import epiopt.__main__", "--version"],
+                          capture_output=True, text=True, env=env, timeout=120)
+    assert (done.returncode, done.stdout, done.stderr) == (0, "", "")
