@@ -21,7 +21,7 @@ import epiopt  # noqa: E402
 
 project = "epiopt"
 author = "epiopt developers"
-copyright = "epiopt developers, BSD-3-Clause"  # noqa: A001
+copyright = "epiopt developers, BSD-3-Clause"
 release = epiopt.__version__
 version = release
 
