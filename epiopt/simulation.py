@@ -9,10 +9,15 @@ Continuous loop (``measurement = "ideal"``)
     bisection between output samples.
 Sampled-data loop (every other measurement)
     At each camera frame (``frame_rate_hz``) a :class:`MeasurementModel` returns
-    ``(rho_a, rho_d)`` from the current pose; the controller's commands are held until
-    the next frame (zero-order hold) while the kinematics (Eq. (1), (15), (18)) run
-    continuously. The held measurement enters the one integrator as a parameter.
-    Optional: pixel noise, principal-point error
+    ``(rho_a, rho_d)`` from the current pose. With ``tracking = "off"`` (the paper's
+    loop) the controller's commands are held until the next frame (zero-order hold)
+    while the kinematics (Eq. (1), (15), (18)) run continuously; the held measurement
+    enters the one integrator as a parameter. With ``tracking = "predict"`` (the
+    default) each frame updates the goal tracked in the odometry frame
+    (:mod:`epiopt.tracking`), and once its distance is known the laws act between
+    frames on the epipoles predicted from it and the robot's motion (the continuous
+    loop's ODE with the tracked goal as parameter); ``"gate"`` tracks to choose and
+    reject frames only. Optional: pixel noise, principal-point error
     (:class:`~epiopt.measurement.IdealSampledMeasurement`) and latency (a frame's
     command is applied ``latency_s`` after the frame).
 
@@ -36,12 +41,18 @@ Rules for bad situations
 Each ends in :attr:`ServoResult.stop_kind`, a :class:`~epiopt.records.StopKind`, and in
 the human-readable :attr:`ServoResult.reason` with the time.
 
-* A failed frame (estimator failure, object out of the image, measurement error):
-  ``on_failure = "hold"`` keeps the last command (the zero-order hold goes on),
-  ``"stop"`` halts the robot until a good frame; after ``max_failed_frames``
-  consecutive failures the run stops (``FAILED_FRAMES``, or ``NOT_VISIBLE`` when the
-  last one failed because the objects are not in view). Every failure is listed in
-  :attr:`ServoResult.events`.
+* A failed frame (estimator failure, object out of the image, measurement error; with
+  tracking also a frame the innovation gate rejects, an ambiguous first frame without
+  probing, a lost track): ``on_failure = "stop"`` (default) halts the robot until a
+  good frame, ``"hold"`` keeps the last command (the zero-order hold goes on),
+  ``"coast"`` carries on the track's prediction; after ``max_failed_frames``
+  consecutive failures the run stops (``FAILED_FRAMES``, ``NOT_VISIBLE`` when the last
+  one failed because the objects are not in view, ``AMBIGUOUS``). Every failure is
+  listed in :attr:`ServoResult.events`. An ambiguous first frame that probing cannot
+  resolve stops the run (``AMBIGUOUS``).
+* Sampled loops: farther from the goal than the start plus ``max_excursion_m``
+  (``DIVERGED``, checked at every recorded sample); velocity limits
+  (:data:`epiopt.control.SAMPLED_LIMITS` unless set).
 * Continuous loop: objects leaving the image (when a scene is given and
   ``check_visibility``) stop the run (``NOT_VISIBLE``).
 * The aligned case (both epipoles at the principal point, Section 5: ``ALIGNED``), an
