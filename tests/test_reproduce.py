@@ -224,14 +224,22 @@ def test_interrupted_run_leaves_no_cached_folder_and_a_rerun_resumes(fake, tmp_p
     write_fake(fake.dir, "fig13_gain_sweep.py", "sleep")
     cmd = [sys.executable, "-m", "epiopt", "reproduce", "--experiments", str(fake.dir),
            "--out", str(fake.out), "--jobs", "2", "fig11", "fig13"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    started = fake.out / "fig13.partial" / "started"
-    deadline = time.monotonic() + 30
-    while not (started.exists() and (fake.out / "fig11" / rp.CACHE_FILE).exists()):
-        assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=30)
+    # generous deadlines: a busy machine may take long to start the scripts; the process
+    # is killed (and its pipes closed) whatever happens
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                          text=True) as proc:
+        try:
+            started = fake.out / "fig13.partial" / "started"
+            deadline = time.monotonic() + 180
+            while not (started.exists() and (fake.out / "fig11" / rp.CACHE_FILE).exists()):
+                assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
+                time.sleep(0.05)
+            proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=180)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
     assert proc.returncode == 130, err
     assert "interrupted" in err
     assert not (fake.out / "fig13").exists(), "an interrupted figure looks done"

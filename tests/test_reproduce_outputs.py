@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -85,23 +86,33 @@ def test_a_second_run_into_a_folder_in_use_is_refused_in_one_line(fake, capsys):
 
 def test_two_concurrent_runs_into_one_folder(fake, tmp_path):
     """The first holds the folder while its script sleeps; the second stops at once
-    without touching it; the first then ends normally (a time-out here)."""
+    without touching it; the first is then interrupted and ends as an interrupted run
+    (no wall-clock race: a busy machine may take seconds to start a process)."""
     write_fake(fake.dir, "fig13_gain_sweep.py", "sleep")
     cmd = [sys.executable, "-m", "epiopt", "reproduce", "--experiments", str(fake.dir),
-           "--out", str(fake.out), "--quiet", "--timeout", "4"]
-    first = subprocess.Popen([*cmd, "fig13"], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
-    started = fake.out / "fig13.partial" / "started"
-    deadline = time.monotonic() + 30
-    while not started.exists():
-        assert time.monotonic() < deadline and first.poll() is None, first.communicate()
-        time.sleep(0.05)
-    second = subprocess.run([*cmd, "fig11"], capture_output=True, text=True, timeout=60)
+           "--out", str(fake.out), "--quiet", "--timeout", "600"]
+    with subprocess.Popen([*cmd, "fig13"], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True) as first:
+        try:
+            started = fake.out / "fig13.partial" / "started"
+            deadline = time.monotonic() + 180
+            while not started.exists():
+                assert time.monotonic() < deadline and first.poll() is None, \
+                    first.communicate()
+                time.sleep(0.05)
+            second = subprocess.run([*cmd, "fig11"], capture_output=True, text=True,
+                                    timeout=300)
+            assert first.poll() is None, "the first run ended before the second was refused"
+            first.send_signal(signal.SIGINT)
+            out, err = first.communicate(timeout=180)
+        finally:
+            if first.poll() is None:
+                first.kill()
+                first.communicate()
     assert second.returncode == 2
     assert second.stderr.startswith("epiopt: error: folder in use: ")
     assert f"pid {first.pid}" in second.stderr and second.stderr.count("\n") == 1
-    out, err = first.communicate(timeout=60)
-    assert first.returncode == 1 and "timeout" in err, err
+    assert first.returncode == 130 and "interrupted" in err, err
     assert "Traceback" not in err + out
     assert not (fake.out / "fig11").exists() and fake.runs() == ["fig13_gain_sweep.py"]
     log = (fake.out / "fig13.partial" / rp.LOG_FILE).read_text()
