@@ -90,6 +90,28 @@ def predicted_angles(goal, poses):
     return ba, bd
 
 
+def angle_derivatives(goal, poses):
+    """Derivatives of :func:`predicted_angles` with respect to ``(X, Y, A)``.
+
+    Returns ``(Ja, Jd)``, each ``(n, 3)``: ``d atan2(z, x) = (x dz - z dx) / (x^2 + z^2)``
+    of the baseline in the actual and the desired camera.
+    """
+    P = np.atleast_2d(np.asarray(poses, dtype=float))
+    g = np.asarray(goal, dtype=float)
+    dx, dy = g[0] - P[:, 0], g[1] - P[:, 1]
+    ca, sa = np.cos(P[:, 2]), np.sin(P[:, 2])
+    xa, za = dx * sa - dy * ca, dx * ca + dy * sa
+    cd, sd = math.cos(g[2]), math.sin(g[2])
+    xd, zd = -dx * sd + dy * cd, -dx * cd - dy * sd
+    na = np.maximum(xa * xa + za * za, 1e-300)
+    nd = np.maximum(xd * xd + zd * zd, 1e-300)
+    Ja = np.stack([(xa * ca - za * sa) / na, (xa * sa + za * ca) / na,
+                   np.zeros_like(xa)], axis=1)
+    Jd = np.stack([(-xd * cd + zd * sd) / nd, (-xd * sd - zd * cd) / nd,
+                   -(xd * xd + zd * zd) / nd], axis=1)
+    return Ja, Jd
+
+
 def _rho(beta, fu: float) -> float:
     """``rho = tan(beta) / fu`` (1/pixel); infinite at beta = +-90 deg."""
     c = math.cos(beta)
@@ -262,13 +284,8 @@ class GoalTracker:
         if not np.all(np.isfinite(pred)):
             return math.inf
         nu = line_residual(beta, pred)
-        H = np.zeros((2, 3))
-        for j in range(3):
-            step = 1e-6 * max(1.0, abs(self._g[j]))
-            g2 = self._g.copy()
-            g2[j] += step
-            p2 = np.array(predicted_angles(g2, pose[None, :])).ravel()
-            H[:, j] = line_residual(p2, pred) / step
+        Ja, Jd = angle_derivatives(self._g, pose[None, :])
+        H = np.vstack([Ja, Jd])
         sa, sd = self._sigma(std_deg)
         S = H @ self._cov @ H.T + np.diag([sa * sa, sd * sd])
         try:
@@ -351,20 +368,9 @@ class GoalTracker:
 
     def _jacobian(self, g: np.ndarray) -> np.ndarray:
         """Derivatives of :meth:`_residuals` with respect to ``(X, Y, A)``."""
-        P = np.asarray(self._poses)
         std = np.asarray(self._std)
-        dx, dy = g[0] - P[:, 0], g[1] - P[:, 1]
-        ca, sa = np.cos(P[:, 2]), np.sin(P[:, 2])
-        xa, za = dx * sa - dy * ca, dx * ca + dy * sa
-        cd, sd = math.cos(g[2]), math.sin(g[2])
-        xd, zd = -dx * sd + dy * cd, -dx * cd - dy * sd
-        na = np.maximum(xa * xa + za * za, 1e-300)
-        nd = np.maximum(xd * xd + zd * zd, 1e-300)
-        # d atan2(z, x) = (x dz - z dx) / (x^2 + z^2)
-        Ja = np.stack([(xa * ca - za * sa) / na, (xa * sa + za * ca) / na,
-                       np.zeros_like(xa)], axis=1) / std[:, :1]
-        Jd = np.stack([(xd * -cd - zd * -sd) / nd, (xd * -sd - zd * cd) / nd,
-                       (xd * -xd - zd * zd) / nd], axis=1) / std[:, 1:]
+        Ja, Jd = angle_derivatives(g, np.asarray(self._poses))
+        Ja, Jd = Ja / std[:, :1], Jd / std[:, 1:]
         ex, ey = g[0] - self._anchor[0], g[1] - self._anchor[1]
         d2 = max(ex * ex + ey * ey, 1e-24)
         prior = np.array([[ex / d2, ey / d2, 0.0]]) / self.options.prior_log_std
