@@ -12,6 +12,16 @@ Starts (:func:`random_starts`): the position at a distance drawn uniformly in
 pointing at the centroid of the objects, turned by a uniform ``heading_jitter_deg``;
 kept when every object is fully in the image with ``margin_px`` and none overlap
 (:meth:`epiopt.scene.Scene.visibility`).
+
+Comparisons (``experiments/bench_mpc.py``, ``epiopt reproduce mpc``): each record of
+:func:`run_start` also carries the robot and the controller it ran with, the length of
+its recorded path (:func:`path_length_m`), and how close any object's image came to the
+image border over the recorded poses (:func:`border_distance_px`, the smallest over the
+run; ``in_view_throughout`` when it stayed >= 0 px: every contour wholly inside the
+image at every recorded pose). :func:`comparison_overrides` turns a (robot, controller)
+pair into ``[servo]`` overrides, refusing a pair this version cannot run with a
+:class:`~epiopt.errors.ScenarioError`; :func:`summarise_comparison` scores the runs of
+each (robot, controller, measurement).
 """
 
 from __future__ import annotations
@@ -22,12 +32,18 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .errors import EpioptError
+from .errors import EpioptError, ScenarioError, SceneError
 from .geometry import PlanarPose
-from .scenario import load_scenario
+from .scenario import SERVO_KEYS, load_scenario
 from .scene import load_scene
 
-__all__ = ["StartRanges", "random_starts", "run_start", "start_study", "summarise_starts"]
+__all__ = ["DEFAULT_CHOICES", "StartRanges", "border_distance_px", "comparison_overrides",
+           "path_length_m", "random_starts", "run_start", "start_study",
+           "summarise_comparison", "summarise_starts", "view_margins_px"]
+
+#: The ``[servo]`` keys a comparison varies and the value of each that a version without
+#: the key runs (its only behaviour): ``robot`` and ``controller``.
+DEFAULT_CHOICES = {"robot": "holonomic", "controller": "paper"}
 
 
 @dataclass(frozen=True)
@@ -61,11 +77,86 @@ def random_starts(scene, desired: PlanarPose, n: int, seed: int,
                       f"{ranges.max_draws} draws")
 
 
+def path_length_m(poses) -> float:
+    """Length of the polyline through the positions of ``poses`` (rows ``[x m, y m, ...]``), m."""
+    P = np.asarray(poses, dtype=float).reshape(len(poses), -1)
+    return float(np.sum(np.hypot(np.diff(P[:, 0]), np.diff(P[:, 1]))))
+
+
+def border_distance_px(scene, pose: PlanarPose) -> float:
+    """Smallest distance of any object's image to the image border from ``pose``, pixels.
+
+    Per object, the distance of its exact apparent contour's bounding box
+    (:meth:`epiopt.scene.Conic.bbox`) to the nearest side of the image
+    ``[-0.5, width - 0.5] x [-0.5, height - 0.5]`` (the convention of
+    :meth:`epiopt.scene.Scene.visibility`, whose ``inside`` with ``margin`` m holds exactly
+    when this is >= m); negative when a contour crosses the border (by how far its box
+    reaches beyond it); ``-inf`` when an object is behind the camera or straddles its
+    plane (no closed contour).
+    """
+    try:
+        conics = scene.apparent_contours(pose)
+    except SceneError:
+        return -math.inf
+    cam = scene.camera
+    out = math.inf
+    for c in conics:
+        u0, u1, v0, v1 = c.bbox()
+        out = min(out, u0 + 0.5, cam.width - 0.5 - u1, v0 + 0.5, cam.height - 0.5 - v1)
+    return float(out)
+
+
+def view_margins_px(scene, poses) -> np.ndarray:
+    """:func:`border_distance_px` at each row ``[x m, y m, alpha rad]`` of ``poses``."""
+    return np.array([border_distance_px(scene, PlanarPose(float(x), float(y), float(a)))
+                     for x, y, a in np.asarray(poses, dtype=float)], dtype=float)
+
+
+def comparison_overrides(scenario, robot: str, controller: str) -> dict:
+    """The ``[servo]`` overrides that run ``scenario`` with ``robot`` and ``controller``.
+
+    A key this version does not know is left out when its value is the one it always
+    runs (:data:`DEFAULT_CHOICES`), so that the comparison runs before and after the key
+    exists; the overrides are checked by building the scenario once.
+
+    Raises
+    ------
+    ScenarioError
+        when the pair is not available: a key this version lacks with another value,
+        or a value (or combination with the scenario) that its ``[servo]`` table refuses.
+    """
+    if isinstance(scenario, str):
+        scenario = load_scenario(scenario)
+    out = {}
+    for key, value in (("robot", robot), ("controller", controller)):
+        if key in SERVO_KEYS:
+            out[key] = value
+        elif value != DEFAULT_CHOICES[key]:
+            raise ScenarioError(f"[servo] {key} = {value!r} is not available in this version "
+                                f"(no [servo] key {key!r}; it runs {DEFAULT_CHOICES[key]!r})")
+    scenario.replace(**out)  # a refused value raises ScenarioError here
+    return out
+
+
+def _command_norms(controls: np.ndarray) -> tuple[float, float]:
+    """Largest speed (m/s) and turn rate (rad/s) of recorded commands: holonomic rows
+    ``[u_x, u_y, omega]`` or unicycle rows ``[v, omega]``."""
+    c = np.asarray(controls, dtype=float)
+    speed = np.abs(c[:, 0]) if c.shape[1] == 2 else np.hypot(c[:, 0], c[:, 1])
+    return float(speed.max()), float(np.abs(c[:, -1]).max())
+
+
 def run_start(item: dict) -> dict:
     """One run of a study (a picklable work item).
 
     ``item``: ``scenario`` (name or file), ``scene`` (name, or None for the scenario's),
     ``start`` ``[x m, y m, alpha deg]``, ``overrides`` (``[servo]`` keys).
+
+    The record (JSON-ready): the outcome, errors, excursion and largest commands, frame
+    counts, and for comparisons ``robot``, ``controller``, ``measurement``,
+    ``path_length_m`` (:func:`path_length_m` of the recorded poses), ``min_border_px``
+    (the smallest :func:`border_distance_px` over them; None without a scene) and
+    ``in_view_throughout`` (``min_border_px >= 0``).
     """
     scenario = load_scenario(item["scenario"])
     if item.get("scene"):
@@ -79,8 +170,10 @@ def run_start(item: dict) -> dict:
     res = simulate(scenario)
     p = scenario.params
     start_d = math.hypot(x - p.desired.x, y - p.desired.y)
-    speed = np.hypot(res.controls[:, 0], res.controls[:, 1])
+    speed, omega = _command_norms(res.controls)
     tracks = [f.track for f in res.frames]
+    border = (float(view_margins_px(scenario.scene, res.poses).min())
+              if scenario.scene is not None else None)
     return {
         "start": list(item["start"]), "start_distance_m": start_d,
         "converged": bool(res.converged), "success": bool(res.success),
@@ -90,12 +183,16 @@ def run_start(item: dict) -> dict:
         "time_to_converge_s": res.time_to_converge_s,
         "max_distance_m": float(res.position_errors.max()),
         "excursion_m": float(res.position_errors.max() - start_d),
-        "max_speed_m_s": float(speed.max()), "max_omega_rad_s": float(
-            np.abs(res.controls[:, 2]).max()),
+        "max_speed_m_s": speed, "max_omega_rad_s": omega,
         "frames": len(res.frames), "failed_frames": sum(not f.success for f in res.frames),
         "gated_frames": tracks.count("gated"), "tracks_lost": tracks.count("lost"),
         "probing_frames": sum(f.phase == "probe" for f in res.frames),
         "wall_time_s": time.perf_counter() - t0,
+        "robot": getattr(p, "robot", DEFAULT_CHOICES["robot"]),
+        "controller": getattr(p, "controller", DEFAULT_CHOICES["controller"]),
+        "measurement": p.measurement, "path_length_m": path_length_m(res.poses),
+        "min_border_px": border,
+        "in_view_throughout": None if border is None else bool(border >= 0.0),
     }
 
 
@@ -110,8 +207,12 @@ def start_study(scenario: str, starts, *, scene: str | None = None,
     return parallel_map(run_start, items, executor=executor, progress=not quiet, desc=desc)
 
 
-def summarise_starts(runs: list[dict], *, leash_m: float | None, limits) -> dict:
-    """Fractions converged / stopped with a reason, the leash and the limits kept."""
+def summarise_starts(runs: list[dict], *, leash_m: float | None, limits,
+                     ranges: StartRanges | None = None) -> dict:
+    """Fractions converged / stopped with a reason, the leash and the limits kept.
+
+    ``ranges``: how the starts were drawn (recorded; the defaults when None).
+    """
     n = len(runs)
     conv = [r for r in runs if r["converged"]]
     stopped = [r for r in runs if not r["converged"]]
@@ -129,5 +230,37 @@ def summarise_starts(runs: list[dict], *, leash_m: float | None, limits) -> dict
         "median_time_to_converge_s": float(np.median([r["time_to_converge_s"]
                                                       for r in conv])) if conv else None,
         "median_wall_time_s": float(np.median([r["wall_time_s"] for r in runs])),
-        "ranges": asdict(StartRanges()),
+        "ranges": asdict(ranges or StartRanges()),
+    }
+
+
+def _median(values) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.median(v)) if v else None
+
+
+def summarise_comparison(runs: list[dict]) -> dict:
+    """Scores of the runs of one (robot, controller, measurement), from :func:`run_start`.
+
+    Returns ``runs``; ``converged`` and ``success_in_view`` (converged with every object
+    in view throughout: the comparison's success) with their fractions; ``in_view``
+    (runs with every object in view throughout); medians of ``path_length_m`` and
+    ``time_to_converge_s`` over the converged runs; the smallest and the median
+    ``min_border_px`` over all runs; ``stop_kinds``; the median wall time.
+    """
+    n = len(runs)
+    conv = [r for r in runs if r["converged"]]
+    ok = [r for r in conv if r["in_view_throughout"]]
+    borders = [r["min_border_px"] for r in runs if r["min_border_px"] is not None]
+    return {
+        "runs": n, "converged": len(conv), "fraction_converged": len(conv) / max(n, 1),
+        "success_in_view": len(ok), "fraction_success_in_view": len(ok) / max(n, 1),
+        "in_view": sum(bool(r["in_view_throughout"]) for r in runs),
+        "median_path_length_m": _median(r["path_length_m"] for r in conv),
+        "median_time_to_converge_s": _median(r["time_to_converge_s"] for r in conv),
+        "min_border_px": float(min(borders)) if borders else None,
+        "median_min_border_px": _median(borders),
+        "stop_kinds": {k: sum(r["stop_kind"] == k for r in runs)
+                       for k in sorted({r["stop_kind"] for r in runs})},
+        "median_wall_time_s": _median(r["wall_time_s"] for r in runs),
     }
