@@ -150,13 +150,17 @@ def run_start(item: dict) -> dict:
     """One run of a study (a picklable work item).
 
     ``item``: ``scenario`` (name or file), ``scene`` (name, or None for the scenario's),
-    ``start`` ``[x m, y m, alpha deg]``, ``overrides`` (``[servo]`` keys).
+    ``start`` ``[x m, y m, alpha deg]``, ``overrides`` (``[servo]`` keys), optionally
+    ``trajectory`` (True: the record adds the recorded path, ``trajectory = {"t": [s],
+    "pose_deg": [[x m, y m, alpha deg], ...]}``, and the goal, ``desired_deg``).
 
     The record (JSON-ready): the outcome, errors, excursion and largest commands, frame
     counts, and for comparisons ``robot``, ``controller``, ``measurement``,
     ``path_length_m`` (:func:`path_length_m` of the recorded poses), ``min_border_px``
-    (the smallest :func:`border_distance_px` over them; None without a scene) and
-    ``in_view_throughout`` (``min_border_px >= 0``).
+    (the smallest :func:`border_distance_px` over them; None without a scene),
+    ``in_view_throughout`` (``min_border_px >= 0``), and the median and 95th percentile
+    of the frames' ``frame_time_s`` (measurement and the controller's decision),
+    ``frame_time_ms_median`` and ``frame_time_ms_p95`` (None without timed frames).
     """
     scenario = load_scenario(item["scenario"])
     if item.get("scene"):
@@ -174,7 +178,9 @@ def run_start(item: dict) -> dict:
     tracks = [f.track for f in res.frames]
     border = (float(view_margins_px(scenario.scene, res.poses).min())
               if scenario.scene is not None else None)
-    return {
+    ft = np.array([f.frame_time_s for f in res.frames], dtype=float) * 1e3
+    ft = ft[np.isfinite(ft)]
+    out = {
         "start": list(item["start"]), "start_distance_m": start_d,
         "converged": bool(res.converged), "success": bool(res.success),
         "stop_kind": res.stop_kind.value, "reason": res.reason,
@@ -193,7 +199,16 @@ def run_start(item: dict) -> dict:
         "measurement": p.measurement, "path_length_m": path_length_m(res.poses),
         "min_border_px": border,
         "in_view_throughout": None if border is None else bool(border >= 0.0),
+        "frame_time_ms_median": float(np.median(ft)) if ft.size else None,
+        "frame_time_ms_p95": float(np.percentile(ft, 95)) if ft.size else None,
     }
+    if item.get("trajectory"):
+        out["trajectory"] = {
+            "t": res.times.tolist(),
+            "pose_deg": np.column_stack([res.poses[:, :2], np.degrees(res.poses[:, 2])]
+                                        ).tolist()}
+        out["desired_deg"] = [p.desired.x, p.desired.y, math.degrees(p.desired.alpha)]
+    return out
 
 
 def start_study(scenario: str, starts, *, scene: str | None = None,
@@ -246,7 +261,8 @@ def summarise_comparison(runs: list[dict]) -> dict:
     in view throughout: the comparison's success) with their fractions; ``in_view``
     (runs with every object in view throughout); medians of ``path_length_m`` and
     ``time_to_converge_s`` over the converged runs; the smallest and the median
-    ``min_border_px`` over all runs; ``stop_kinds``; the median wall time.
+    ``min_border_px`` over all runs; ``stop_kinds``; the median wall time; the medians
+    over the runs of their frame times' median and 95th percentile (ms).
     """
     n = len(runs)
     conv = [r for r in runs if r["converged"]]
@@ -263,4 +279,6 @@ def summarise_comparison(runs: list[dict]) -> dict:
         "stop_kinds": {k: sum(r["stop_kind"] == k for r in runs)
                        for k in sorted({r["stop_kind"] for r in runs})},
         "median_wall_time_s": _median(r["wall_time_s"] for r in runs),
+        "frame_time_ms_median": _median(r.get("frame_time_ms_median") for r in runs),
+        "frame_time_ms_p95": _median(r.get("frame_time_ms_p95") for r in runs),
     }

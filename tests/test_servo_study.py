@@ -137,12 +137,21 @@ def test_a_run_s_record_carries_the_comparison_metrics():
     start_margin = border_distance_px(sc.scene, sc.params.initial)
     assert rec["min_border_px"] <= start_margin + 1e-9
     assert rec["in_view_throughout"] is (rec["min_border_px"] >= 0)
+    times = [f.frame_time_s * 1e3 for f in res.frames]
+    assert min(times) <= rec["frame_time_ms_median"] <= rec["frame_time_ms_p95"] <= max(times)
+    assert "trajectory" not in rec
+    traj = run_start(dict(item, trajectory=True))
+    assert np.allclose(traj["trajectory"]["t"], res.times)
+    assert np.allclose(np.array(traj["trajectory"]["pose_deg"])[:, 2],
+                       np.degrees(res.poses[:, 2]))
+    assert traj["desired_deg"] == pytest.approx([1.0, 0.0, 180.0])
 
 
 def _record(converged, border, path=1.0, t=10.0, kind="converged"):
     return {"converged": converged, "in_view_throughout": border >= 0, "min_border_px": border,
             "path_length_m": path, "time_to_converge_s": t if converged else None,
-            "stop_kind": kind, "wall_time_s": 1.0}
+            "stop_kind": kind, "wall_time_s": 1.0, "frame_time_ms_median": t / 10,
+            "frame_time_ms_p95": t / 5}
 
 
 def test_the_comparison_summary_counts_success_only_with_the_view_kept():
@@ -154,5 +163,6 @@ def test_the_comparison_summary_counts_success_only_with_the_view_kept():
     assert s["median_path_length_m"] == 2.0 and s["median_time_to_converge_s"] == 20.0
     assert s["min_border_px"] == -40.0 and s["median_min_border_px"] == 1.5
     assert s["stop_kinds"] == {"converged": 3, "not_visible": 1}
+    assert s["frame_time_ms_median"] == 1.5 and s["frame_time_ms_p95"] == 3.0
     empty = summarise_comparison([])
     assert empty["runs"] == 0 and empty["median_path_length_m"] is None
