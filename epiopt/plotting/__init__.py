@@ -5,6 +5,9 @@
                                        (:func:`~epiopt.plotting.servo.plot_trajectory`) and
                                        as an animated GIF with both camera views
                                        (:func:`~epiopt.plotting.servo.animate_result`)
+:mod:`epiopt.plotting.animation`       a recorded path as an animated GIF: the robot from
+                                       above with its field of view beside the rendered
+                                       camera image (:func:`~epiopt.plotting.animation.animate_run`)
 :mod:`epiopt.plotting.estimate`        an epipole estimate in both views: contours,
                                        epipolar tangents, epipoles (the paper's Fig. 6, 7,
                                        19 style)
