@@ -112,29 +112,31 @@ def view_margins_px(scene, poses) -> np.ndarray:
                      for x, y, a in np.asarray(poses, dtype=float)], dtype=float)
 
 
-def comparison_overrides(scenario, robot: str, controller: str) -> dict:
+def comparison_overrides(scenario, robot: str, controller: str, **servo) -> dict:
     """The ``[servo]`` overrides that run ``scenario`` with ``robot`` and ``controller``.
 
-    A key this version does not know is left out when its value is the one it always
-    runs (:data:`DEFAULT_CHOICES`), so that the comparison runs before and after the key
-    exists; the overrides are checked by building the scenario once.
+    ``servo``: more ``[servo]`` keys of the runs (``measurement``, ...), returned with
+    them. A key this version does not know is left out when its value is the one it
+    always runs (:data:`DEFAULT_CHOICES`), so that a comparison runs unchanged before and
+    after the key exists; the overrides are checked by building the scenario once.
 
     Raises
     ------
     ScenarioError
         when the pair is not available: a key this version lacks with another value,
-        or a value (or combination with the scenario) that its ``[servo]`` table refuses.
+        or a value (or a combination with ``servo`` and the scenario) that its
+        ``[servo]`` table refuses.
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
-    out = {}
+    out = dict(servo)
     for key, value in (("robot", robot), ("controller", controller)):
         if key in SERVO_KEYS:
             out[key] = value
         elif value != DEFAULT_CHOICES[key]:
             raise ScenarioError(f"[servo] {key} = {value!r} is not available in this version "
                                 f"(no [servo] key {key!r}; it runs {DEFAULT_CHOICES[key]!r})")
-    scenario.replace(**out)  # a refused value raises ScenarioError here
+    scenario.replace(**out)  # a refused value or combination raises ScenarioError here
     return out
 
 

@@ -88,6 +88,10 @@ def test_border_distance_of_an_object_behind_the_camera_is_minus_infinity():
 def test_a_pair_this_version_lacks_is_refused_and_its_defaults_left_out(monkeypatch):
     monkeypatch.setattr(servo_study, "SERVO_KEYS", {})
     assert comparison_overrides("exp_general_motion", "holonomic", "paper") == {}
+    assert comparison_overrides("exp_general_motion", "holonomic", "paper",
+                                measurement="image") == {"measurement": "image"}
+    with pytest.raises(ScenarioError, match="measurement"):  # checked with the scenario
+        comparison_overrides("exp_general_motion", "holonomic", "paper", measurement="x")
     with pytest.raises(ScenarioError, match="robot = 'unicycle' is not available"):
         comparison_overrides("exp_general_motion", "unicycle", "paper")
     with pytest.raises(ScenarioError, match="controller = 'mpc' is not available"):
@@ -105,9 +109,9 @@ def test_a_known_key_is_passed_on_and_checked_by_the_scenario(monkeypatch):
             return self
 
     monkeypatch.setattr(servo_study, "SERVO_KEYS", {"robot": None, "controller": None})
-    assert comparison_overrides(FakeScenario(), "unicycle", "mpc") == {
-        "robot": "unicycle", "controller": "mpc"}
-    assert seen == [{"robot": "unicycle", "controller": "mpc"}]
+    assert comparison_overrides(FakeScenario(), "unicycle", "mpc", duration_s=5.0) == {
+        "robot": "unicycle", "controller": "mpc", "duration_s": 5.0}
+    assert seen == [{"robot": "unicycle", "controller": "mpc", "duration_s": 5.0}]
     with pytest.raises(ScenarioError, match="refused"):
         comparison_overrides(FakeScenario(), "unicycle", "bad")
 
