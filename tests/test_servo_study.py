@@ -170,3 +170,15 @@ def test_the_comparison_summary_counts_success_only_with_the_view_kept():
     assert s["frame_time_ms_median"] == 1.5 and s["frame_time_ms_p95"] == 3.0
     empty = summarise_comparison([])
     assert empty["runs"] == 0 and empty["median_path_length_m"] is None
+
+
+def test_the_start_summary_records_the_ranges_the_starts_were_drawn_with():
+    from epiopt.servo_study import StartRanges, summarise_starts
+
+    runs = [dict(_record(True, 5.0), reason="", excursion_m=0.0, max_speed_m_s=0.1,
+                 max_omega_rad_s=0.1)]
+    wide = StartRanges(distance_m=(0.4, 1.5))
+    assert summarise_starts(runs, leash_m=None, limits=(1, 1), ranges=wide)["ranges"][
+        "distance_m"] == (0.4, 1.5)
+    assert summarise_starts(runs, leash_m=None, limits=(1, 1))["ranges"]["distance_m"] == (
+        0.4, 1.0)  # the defaults, as before
