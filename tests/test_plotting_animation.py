@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import matplotlib
 import numpy as np
 import pytest
 from factories import two_object_scene
@@ -43,11 +44,12 @@ def test_a_run_is_written_as_a_small_gif_of_the_requested_frames(tmp_path):
     t = np.linspace(0.0, 10.0, 11)
     poses = np.column_stack([np.linspace(1.3, 1.0, 11), np.linspace(-0.6, 0.0, 11),
                              np.full(11, 160.0)])
-    path = animate_run(tmp_path / "run.gif", scene, t, poses, [1.0, 0.0, 180.0],
-                       title="test", max_frames=3, dpi=30, supersample=1)
+    with matplotlib.rc_context({"savefig.dpi": 150}):  # the figure scripts' style
+        path = animate_run(tmp_path / "run.gif", scene, t, poses, [1.0, 0.0, 180.0],
+                           title="test", max_frames=3, dpi=30, supersample=1)
     assert path.is_file() and path.stat().st_size < 200_000
-    with Image.open(path) as im:
-        assert im.n_frames == 3
+    with Image.open(path) as im:  # 3 frames of 8.4 x 3.6 inches at the given 30 dpi
+        assert im.n_frames == 3 and im.size == (252, 108)
     with pytest.raises(EpioptError, match="one time per pose"):
         animate_run(tmp_path / "bad.gif", scene, t[:3], poses, [1.0, 0.0, 180.0])
     with pytest.raises(EpioptError, match="max_frames"):

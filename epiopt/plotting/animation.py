@@ -148,6 +148,6 @@ def animate_run(path, scene, times, poses_deg, desired_deg, *, title: str = "",
 
     anim = FuncAnimation(fig, update, frames=len(idx), blit=False)
     path = Path(path)
-    anim.save(str(path), writer=PillowWriter(fps=fps))
+    anim.save(str(path), writer=PillowWriter(fps=fps), dpi=dpi)
     plt.close(fig)
     return path
