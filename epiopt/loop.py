@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 
 from . import geometry as geo
+from . import unicycle as uni
 from .control import (
     SAMPLED_LIMITS,
     ControlParams,
@@ -34,8 +35,10 @@ from .control import (
 from .errors import DegenerateGeometryError, SceneError
 from .geometry import PlanarPose
 from .records import Frame, StopKind
+from .robots import world_velocity
 from .scenario import Scenario, ServoParams
 from .tracking import Track, TrackerOptions
+from .unicycle import UNICYCLE_PHASES, UnicycleParams, UnicycleSupervisor
 
 __all__ = ["GOAL_REGULARISATION_M", "SAMPLED_SIGN_EPS", "STATE_NAMES", "IntegratorOptions"]
 
@@ -45,6 +48,9 @@ STATE_NAMES = ("x", "y", "alpha", "r_hat", "psi", "integral")
 _P_NAMES = ("h", "xd", "yd", "ad", "fu", "rho_a", "rho_d", "lambda_t", "lambda_", "lambda_r",
             "lambda_a", "lambda_i", "radius", "phi_i", "side", "v_max", "omega_max", "sign_eps",
             "probe_v", "approach_gain")
+# the unicycle (epiopt.unicycle): its gains, and the command held since the last frame
+_P_NAMES = _P_NAMES + ("uni_k_rotate", "uni_k_align", "uni_k_translate", "uni_distance",
+                       "uni_v", "uni_w")
 _P = {n: i for i, n in enumerate(_P_NAMES)}
 
 #: Length (metres) below which the continuous loop's ideal measurement is regularised:
@@ -104,6 +110,8 @@ def _closed_loop(phase: str, law: str, continuous: bool, sat_v: bool, sat_w: boo
     p = ca.SX.sym("p", len(_P_NAMES))
     x, y, a, r_hat, psi, integral = ca.vertsplit(s)
     P = {n: p[i] for n, i in _P.items()}
+    if phase in UNICYCLE_PHASES:
+        return _unicycle_loop(phase, continuous, sat_v, sat_w, s, p, P)
     eps = P["sign_eps"] if smooth else 0.0
     if continuous:
         # ideal measurement inside the ODE: rho = z / (fu x), Eq. (8), with the baseline
@@ -148,6 +156,36 @@ def _closed_loop(phase: str, law: str, continuous: bool, sat_v: bool, sat_w: boo
     rhs = ca.vertcat(k * ux, k * uy, k * w, k * rates[0], k * rates[1], rates[2])
     outputs = ca.vertcat(k * ux, k * uy, k * w, rho_a, rho_d)
     return s, p, P["h"] * rhs, outputs
+
+
+def _unicycle_loop(phase: str, continuous: bool, sat_v: bool, sat_w: bool, s, p, P):
+    """:func:`_closed_loop` of the unicycle's steps (epiopt.unicycle, robots.world_velocity).
+
+    Continuous (and predicted): the law on the exact bearings of the (tracked) goal;
+    sampled: the command ``(uni_v, uni_w)`` held since the last frame.
+    """
+    x, y, a = s[0], s[1], s[2]
+    goal = PlanarPose(P["xd"], P["yd"], P["ad"])
+    (xa, za), (xd, zd) = geo.baseline_in_camera(PlanarPose(x, y, a), goal)
+    if continuous:
+        phi_a, phi_d = uni.bearings(xa, za, xd, zd)
+        if phase == "uni_rotate":
+            v, w = ca.SX(0), uni.rotation_rate(phi_a, phi_d, P["uni_k_rotate"])
+        elif phase == "uni_align":
+            v, w = uni.alignment_command(phi_a, phi_d, P["uni_k_align"], P["uni_distance"])
+        else:
+            v, w = uni.translation_command(za, a - P["ad"], P["uni_k_translate"])
+    else:
+        v, w = P["uni_v"], P["uni_w"]
+    k = saturation_scale(v, 0.0, w, P["v_max"] if sat_v else None,
+                         P["omega_max"] if sat_w else None)
+    ux, uy, wz = world_velocity("unicycle", a, (k * v, k * w))
+    zero = ca.SX(0)
+    rhs = ca.vertcat(ux, uy, wz, zero, zero, zero)
+    reg = GOAL_REGULARISATION_M
+    rho_a = geo.inverse_displacement(xa, za, P["fu"], regularisation=reg)
+    rho_d = geo.inverse_displacement(xd, zd, P["fu"], regularisation=reg)
+    return s, p, P["h"] * rhs, ca.vertcat(ux, uy, wz, rho_a, rho_d)
 
 
 @functools.cache
@@ -245,6 +283,9 @@ class _Run:
         # the continuous loop, unless a sign_eps is given
         self.smooth_predicted = self.smooth and self.c.sign_eps is not None
         self.supervisor = Supervisor(self.c)
+        self.robot = self.p.robot
+        self.uni = UnicycleParams.from_table(self.p.unicycle)
+        self.uni_supervisor = UnicycleSupervisor(self.uni)
         self.rec = _Recorder()
         self.pvec = np.zeros(len(_P_NAMES))
         d = self.p.desired
@@ -256,7 +297,11 @@ class _Run:
                             ("v_max", v_max if self.sat_v else 0.0),
                             ("omega_max", w_max if self.sat_w else 0.0),
                             ("sign_eps", self.sign_eps),
-                            ("approach_gain", self.c.approach_gain)):
+                            ("approach_gain", self.c.approach_gain),
+                            ("uni_k_rotate", self.uni.k_rotate),
+                            ("uni_k_align", self.uni.k_align),
+                            ("uni_k_translate", self.uni.k_translate),
+                            ("uni_distance", self.uni.distance_m)):
             self.pvec[_P[name]] = value
         i = self.p.initial
         self.s0 = np.array([i.x, i.y, i.alpha, self.c.r_hat0, 0.0, 0.0])

@@ -169,7 +169,9 @@ class IdealSampledMeasurement:
             return Measurement(0.0, 0.0, True, "", time.perf_counter() - t0,
                                {"coincident_centres": True})
         ra, rd = self._rho(xa, za), self._rho(xd, zd)
-        return Measurement(ra, rd, True, "", time.perf_counter() - t0)
+        # the side of each camera the other centre is on (oriented epipoles; the unicycle)
+        front = [int(math.copysign(1, za)) if za else 0, int(math.copysign(1, zd)) if zd else 0]
+        return Measurement(ra, rd, True, "", time.perf_counter() - t0, {"front": front})
 
 
 def _loop_options(options) -> EstimatorOptions:
@@ -191,6 +193,14 @@ def _loop_options(options) -> EstimatorOptions:
                             "its fields")
     return dataclasses.replace(options, accept_ambiguous=True, max_std_deg=math.inf,
                                check_fit=False, refuse_identical_views=False)
+
+
+def _orientation_of(res):
+    """The orientation (epiopt.estimation.orientation) of the minimum an estimate chose."""
+    for m in getattr(res, "minima", ()) or ():
+        if m.rho_a == res.rho_a and m.rho_d == res.rho_d:
+            return getattr(m, "orientation", None)
+    return None
 
 
 class ContourMeasurement:
@@ -269,6 +279,9 @@ class ContourMeasurement:
         details = {"objective": json_float(getattr(res, "objective", math.nan)),
                    "ambiguous": bool(getattr(res, "ambiguous", False)),
                    "std_deg": [json_float(v) for v in res.std_deg]}
+        orient = _orientation_of(res)
+        if orient is not None:  # oriented epipoles (the unicycle's law needs the sides)
+            details["front"] = [int(orient.sign_a), int(orient.sign_d)]
         if details["ambiguous"]:  # for the loop's track to choose (epiopt.tracking)
             details["candidates"] = [
                 [float(m.rho_a), float(m.rho_d), *(json_float(v) for v in m.std_deg)]

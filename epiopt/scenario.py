@@ -76,6 +76,8 @@ from . import tables
 from .control import ControlParams
 from .errors import ScenarioError, SceneError
 from .geometry import Camera, PlanarPose
+from .robots import ROBOTS, check_robot
+from .unicycle import UnicycleParams
 
 __all__ = [
     "MEASUREMENTS",
@@ -111,6 +113,7 @@ _FILES = tables.TomlFiles("scenario", ("data", "scenarios"), ScenarioError)
 _SCENARIO_META_KEYS = ("name", "description", "scene", "reference")
 
 _POSITIVE = tables.real(positive=True)
+
 _NONNEG = tables.real(nonneg=True)
 
 
@@ -194,6 +197,12 @@ class ServoParams:
         check=tables.integer(1))
     render_noise_sigma: float = tables.param(
         0.0, doc="image noise of rendered images, grey levels", check=_NONNEG)
+    robot: str = tables.param(
+        "holonomic", doc=f"robot model, one of {ROBOTS} (epiopt.robots; the unicycle's "
+        "law: epiopt.unicycle)", check=tables.choice(ROBOTS))
+    unicycle: dict = tables.param(
+        doc="robot = unicycle: options of epiopt.unicycle.UnicycleParams (k_rotate, ...)",
+        default_factory=dict, check=tables.mapping("a table of options"))
 
     def __post_init__(self) -> None:
         tables.check_fields(self, ScenarioError)
@@ -203,6 +212,7 @@ class ServoParams:
                 "[servo] tracking must be \"off\" with estimator = { symmetric = true }: the "
                 "symmetric estimator (Eq. (9)) assumes the camera on the circle through the "
                 "goal (p = 1), which the tracked loop's probing and final approach leave")
+        _check_unicycle(self)
         dist = math.hypot(self.initial.x - self.desired.x, self.initial.y - self.desired.y)
         if dist >= self.max_distance_m:
             raise ScenarioError(
@@ -221,6 +231,25 @@ class ServoParams:
         if ctrl:
             changes["control"] = replace(self.control, **ctrl)
         return replace(self, **changes)
+
+
+def _check_unicycle(p: ServoParams) -> None:
+    """Refuse what the unicycle's loop cannot do (keys named)."""
+    check_robot(p.robot)
+    UnicycleParams.from_table(p.unicycle)  # unknown or bad options
+    if p.robot != "unicycle":
+        if p.unicycle:
+            raise ScenarioError('[servo] unicycle options need robot = "unicycle"')
+        return
+    if p.measurement != "ideal" and p.tracking == "off":
+        raise ScenarioError(
+            '[servo] robot = "unicycle" with tracking = "off" in a sampled loop '
+            f'(measurement = "{p.measurement}"): the unicycle\'s last step needs the goal\'s '
+            'depth, which the epipoles alone do not give (use tracking = "predict" or "gate")')
+    if p.control.skip_translation or p.control.radius is not None or p.control.law != "sign":
+        raise ScenarioError(
+            '[servo] robot = "unicycle" uses epiopt.unicycle\'s law: the holonomic law\'s '
+            'keys skip_translation, radius and law do not apply')
 
 
 class ServoKey(NamedTuple):

@@ -82,6 +82,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import geometry as geo
+from . import unicycle as uni
 from .errors import EpioptError, ScenarioError
 from .geometry import PlanarPose
 from .loop import (  # noqa: F401  (STATE_NAMES, _integrator: importable from here)
@@ -281,6 +282,7 @@ class _Command(NamedTuple):
     rho_d: float = 0.0
     goal: tuple | None = None
     probe_v: float = 0.0
+    uni_u: tuple | None = None  # the unicycle's held (v, omega) (epiopt.unicycle)
 
 
 _IDLE = _Command("idle")
@@ -307,6 +309,8 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
     dec = run.track.step(s[:3], meas)
     if dec.message and dec.status != "failed":
         run.rec.event(t, f"track_{dec.status}", dec.message)
+    if dec.use and run.robot == "unicycle":
+        return _unicycle_command(run, t, s, meas, dec), dec
     if dec.use:
         tracker = run.track.tracker
         if run.tracking == "predict" and tracker.established:
@@ -348,6 +352,105 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
     return None, dec
 
 
+# ---------------------------------------------------------------- the unicycle
+
+def _unicycle_bearings(run: _Run, s, goal) -> tuple[float, float, float]:
+    """``(phi_a, phi_d, z_a)`` of the pose ``s`` and a goal pose (exact geometry)."""
+    (xa, za), (xd, zd) = geo.baseline_in_camera(PlanarPose(*(float(v) for v in s[:3])),
+                                                PlanarPose(*goal))
+    phi_a, phi_d = uni.bearings(xa, za, xd, zd)
+    return phi_a, phi_d, za
+
+
+def _unicycle_law(run: _Run, phase: str, s, phi_a: float, phi_d: float, depth: float,
+                  goal_heading: float) -> tuple[float, float]:
+    """The unicycle's command ``(v, omega)`` of a step, on numbers (epiopt.unicycle)."""
+    q = run.uni
+    if phase == "uni_rotate":
+        return 0.0, float(uni.rotation_rate(phi_a, phi_d, q.k_rotate))
+    if phase == "uni_align":
+        v, w = uni.alignment_command(phi_a, phi_d, q.k_align, q.distance_m)
+        return float(v), float(w)
+    v, w = uni.translation_command(depth, float(s[2]) - goal_heading, q.k_translate)
+    return float(v), float(w)
+
+
+def _unicycle_command(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec):
+    """A usable frame's command for the unicycle (sampled loops; the track exists).
+
+    The bearings come from the tracked goal once it is established (predicted between
+    frames with tracking = "predict", held with "gate"), else from the frame's epipoles
+    oriented by the measurement (``details["front"]``); step 3 needs the tracked goal.
+    Returns None (an unusable frame) when what the step needs is missing.
+    """
+    tracker = run.track.tracker
+    goal = tuple(float(v) for v in tracker.goal().goal) if tracker.established else None
+    if goal is not None:
+        phi_a, phi_d, depth = _unicycle_bearings(run, s, goal)
+    else:
+        front = meas.details.get("front")
+        if not front or 0 in front:
+            return None
+        phi_a = uni.oriented_bearing(dec.rho_a, int(front[0]), run.camera.fu)
+        phi_d = uni.oriented_bearing(dec.rho_d, int(front[1]), run.camera.fu)
+        depth = math.nan
+    before = run.uni_supervisor.phase
+    phase = run.uni_supervisor.update(t, phi_a, phi_d)
+    if phase != before:
+        run.rec.event(t, "phase", f"{phase} starts")
+    if phase == "uni_translate" and goal is None:
+        return None
+    u = _unicycle_law(run, phase, s, phi_a, phi_d, depth,
+                      goal[2] if goal is not None else 0.0)
+    predicted = run.tracking == "predict" and goal is not None
+    return _Command(phase, dec.rho_a, dec.rho_d, goal if predicted else None, uni_u=u)
+
+
+def _unicycle_continuous_loop(run: _Run, bar) -> StopKind | None:
+    """The unicycle's steps on the exact geometry inside the ODE; a step changes at the
+    first output sample that meets its end condition (returns as :func:`_sampled_loop`)."""
+    p, rec, opt = run.p, run.rec, run.options
+    T = p.duration_s
+    dt = T / max(1, math.ceil(T * p.output_rate_hz - 1e-9))
+    goal = (p.desired.x, p.desired.y, p.desired.alpha)
+    t, s = 0.0, run.s0.copy()
+    m = run.ideal_measure(s)
+    if m is None:
+        raise _Stop(0.0, StopKind.GOAL_AT_START, "the initial pose is the goal")
+    phase = run.uni_supervisor.update(0.0, *_unicycle_bearings(run, s, goal)[:2])
+    rec.sample(t, s, phase, run.outputs(phase, True, s, run.pvec)[:3])
+    rec.measurement(t, *m)
+    run.check_visible(0.0, s)
+    while t < T - 1e-9:
+        n = max(1, min(opt.chunk, math.ceil((T - t) / dt - 1e-9)))
+        h = min(n * dt, T - t)
+        out = run.integrate(phase, True, s, run.pvec, h, n, t)
+        t0 = t
+        for j in range(out.shape[1]):
+            tj, sj = t0 + (j + 1) * h / n, out[:, j]
+            run.check_state(tj, sj)
+            m = run.ideal_measure(sj)
+            if m is None:
+                raise _Stop(tj, StopKind.GOAL_REACHED, "reached the goal exactly")
+            run.check_visible(tj, sj)
+            rec.sample(tj, sj, phase, run.outputs(phase, True, sj, run.pvec)[:3])
+            rec.measurement(tj, *m)
+            t, s = tj, sj
+            if p.stop_on_converged and run.within_tolerance(sj):
+                bar.update(bar.total - bar.n)
+                return StopKind.CONVERGED
+            new = run.uni_supervisor.update(tj, *_unicycle_bearings(run, sj, goal)[:2])
+            if new != phase:
+                rec.event(tj, "phase", f"{new} starts")
+                if run.phase_switch is None:
+                    run.phase_switch = tj
+                phase = new
+                rec.phase[-1] = phase
+                break
+        bar.update(min(bar.total, t) - bar.n)
+    return None
+
+
 def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
     """Measurements at the frames, commands held (zero-order hold) or, with tracking =
     "predict", the laws on the epipoles predicted from the tracked goal between frames;
@@ -382,6 +485,8 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
             pv = run.pvec.copy()
             pv[_P["rho_a"]], pv[_P["rho_d"]] = active.rho_a, active.rho_d
             pv[_P["probe_v"]] = active.probe_v
+            if active.uni_u is not None:
+                pv[_P["uni_v"]], pv[_P["uni_w"]] = active.uni_u
             predicted = active.goal is not None
             if predicted:
                 pv[_P["xd"]], pv[_P["yd"]], pv[_P["ad"]] = active.goal
@@ -518,6 +623,9 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
     sampled = model is not None or p.sampled
     if sampled and model is None:
         model = make_measurement(p.measurement, scenario)
+    if sampled and p.robot == "unicycle" and p.tracking == "off":
+        raise ScenarioError('[servo] robot = "unicycle" needs tracking = "predict" or "gate" '
+                            'in a sampled loop (its last step needs the goal\'s depth)')
     run = _Run(scenario, options or IntegratorOptions(), sampled)
     from tqdm.auto import tqdm
 
@@ -528,7 +636,12 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
               desc=scenario.name or "simulate", bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s"
               ) as bar:
         try:
-            early = _sampled_loop(run, model, bar) if sampled else _continuous_loop(run, bar)
+            if sampled:
+                early = _sampled_loop(run, model, bar)
+            elif run.robot == "unicycle":
+                early = _unicycle_continuous_loop(run, bar)
+            else:
+                early = _continuous_loop(run, bar)
         except _Stop as exc:
             stop = exc
             run.rec.event(exc.t, "stop", exc.message)
