@@ -47,7 +47,10 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
   ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``);
 * the vision pipeline: ``n_ctrl``, ``estimator`` (options of
   :class:`~epiopt.estimation.EpipoleEstimator`), ``render_supersample``,
-  ``render_noise_sigma``.
+  ``render_noise_sigma``;
+* the robot: ``robot`` (``"holonomic"``, Eq. (1) and the paper's laws, or
+  ``"unicycle"``, :mod:`epiopt.unicycle`'s three-step law) and ``unicycle`` (its options,
+  :class:`~epiopt.unicycle.UnicycleParams`; read, and checked, for either robot).
 
 Measurements
 ------------
@@ -238,8 +241,6 @@ def _check_unicycle(p: ServoParams) -> None:
     check_robot(p.robot)
     UnicycleParams.from_table(p.unicycle)  # unknown or bad options
     if p.robot != "unicycle":
-        if p.unicycle:
-            raise ScenarioError('[servo] unicycle options need robot = "unicycle"')
         return
     if p.measurement != "ideal" and p.tracking == "off":
         raise ScenarioError(
