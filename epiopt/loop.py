@@ -50,7 +50,7 @@ _P_NAMES = ("h", "xd", "yd", "ad", "fu", "rho_a", "rho_d", "lambda_t", "lambda_"
             "probe_v", "approach_gain")
 # the unicycle (epiopt.unicycle): its gains, and the command held since the last frame
 _P_NAMES = _P_NAMES + ("uni_k_rotate", "uni_k_align", "uni_k_translate", "uni_distance",
-                       "uni_v", "uni_w")
+                       "uni_k_symmetric", "uni_v", "uni_w")
 _P = {n: i for i, n in enumerate(_P_NAMES)}
 
 #: Length (metres) below which the continuous loop's ideal measurement is regularised:
@@ -172,7 +172,8 @@ def _unicycle_loop(phase: str, continuous: bool, sat_v: bool, sat_w: bool, s, p,
         if phase == "uni_rotate":
             v, w = ca.SX(0), uni.rotation_rate(phi_a, phi_d, P["uni_k_rotate"])
         elif phase == "uni_align":
-            v, w = uni.alignment_command(phi_a, phi_d, P["uni_k_align"], P["uni_distance"])
+            v, w = uni.alignment_command(phi_a, phi_d, P["uni_k_align"], P["uni_distance"],
+                                         P["uni_k_symmetric"])
         else:
             v, w = uni.translation_command(za, a - P["ad"], P["uni_k_translate"])
     else:
@@ -301,7 +302,8 @@ class _Run:
                             ("uni_k_rotate", self.uni.k_rotate),
                             ("uni_k_align", self.uni.k_align),
                             ("uni_k_translate", self.uni.k_translate),
-                            ("uni_distance", self.uni.distance_m)):
+                            ("uni_distance", self.uni.distance_m),
+                            ("uni_k_symmetric", self.uni.k_symmetric)):
             self.pvec[_P[name]] = value
         i = self.p.initial
         self.s0 = np.array([i.x, i.y, i.alpha, self.c.r_hat0, 0.0, 0.0])

@@ -369,7 +369,7 @@ def _unicycle_law(run: _Run, phase: str, s, phi_a: float, phi_d: float, depth: f
     if phase == "uni_rotate":
         return 0.0, float(uni.rotation_rate(phi_a, phi_d, q.k_rotate))
     if phase == "uni_align":
-        v, w = uni.alignment_command(phi_a, phi_d, q.k_align, q.distance_m)
+        v, w = uni.alignment_command(phi_a, phi_d, q.k_align, q.distance_m, q.k_symmetric)
         return float(v), float(w)
     v, w = uni.translation_command(depth, float(s[2]) - goal_heading, q.k_translate)
     return float(v), float(w)
