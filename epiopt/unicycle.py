@@ -92,8 +92,10 @@ What is checked, and where (``tests/test_unicycle.py``, ``tests/test_simulation_
 * step 1's exponential rate (``exp(-k_rotate t)`` along an integrated rotation);
 * step 2's linearisation: with ``d_hat = d`` both epipoles decay at ``k_align``;
 * the scheme's convergence (to 1 cm and 0.5 deg, continuous ideal loop) from seeded
-  starts in :func:`claimed_start`, and the sampled loops (exact epipoles at the frames,
-  and the vision pipeline on exact contours) on one start.
+  starts in :func:`claimed_start`, and the sampled loops with exact epipoles at the
+  frames (tracking "predict" and "gate") on the shipped scenario's start. The vision
+  pipeline in the loop does not converge from the starts tried (README, "A unicycle").
+
 The paper's convergence claim is taken as "from every start off the singular set";
 :func:`claimed_start` is that set as this implementation has it. Keeping the objects in
 view is not claimed (the rotation of step 1 may turn them out of the image).

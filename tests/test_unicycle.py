@@ -137,9 +137,12 @@ def test_step_1_error_decays_at_the_gain_along_an_exact_rotation():
     assert abs(e0) > 0.5
     # integrate omega = rotation_rate(...) on the true geometry (RK4, small steps)
     t, dt, errors = 0.0, 0.01, []
+    x, y = pose.x, pose.y
+
+    def f(a):
+        return rotation_rate(*phis(PlanarPose(x, y, a)), k)
+
     while t < 20.0 - 1e-12:
-        def f(a):
-            return rotation_rate(*phis(PlanarPose(pose.x, pose.y, a)), k)
         a = pose.alpha
         k1 = f(a)
         k2 = f(a + dt / 2 * k1)
