@@ -116,7 +116,6 @@ _FILES = tables.TomlFiles("scenario", ("data", "scenarios"), ScenarioError)
 _SCENARIO_META_KEYS = ("name", "description", "scene", "reference")
 
 _POSITIVE = tables.real(positive=True)
-
 _NONNEG = tables.real(nonneg=True)
 
 
