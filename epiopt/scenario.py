@@ -47,7 +47,10 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
   ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``);
 * the vision pipeline: ``n_ctrl``, ``estimator`` (options of
   :class:`~epiopt.estimation.EpipoleEstimator`), ``render_supersample``,
-  ``render_noise_sigma``.
+  ``render_noise_sigma``;
+* the robot: ``robot`` (``"holonomic"``, Eq. (1) and the paper's laws, or
+  ``"unicycle"``, :mod:`epiopt.unicycle`'s three-step law) and ``unicycle`` (its options,
+  :class:`~epiopt.unicycle.UnicycleParams`; read, and checked, for either robot).
 
 Measurements
 ------------
@@ -76,6 +79,8 @@ from . import tables
 from .control import ControlParams
 from .errors import ScenarioError, SceneError
 from .geometry import Camera, PlanarPose
+from .robots import ROBOTS, check_robot
+from .unicycle import UnicycleParams
 
 __all__ = [
     "MEASUREMENTS",
@@ -194,6 +199,12 @@ class ServoParams:
         check=tables.integer(1))
     render_noise_sigma: float = tables.param(
         0.0, doc="image noise of rendered images, grey levels", check=_NONNEG)
+    robot: str = tables.param(
+        "holonomic", doc=f"robot model, one of {ROBOTS} (epiopt.robots; the unicycle's "
+        "law: epiopt.unicycle)", check=tables.choice(ROBOTS))
+    unicycle: dict = tables.param(
+        doc="robot = unicycle: options of epiopt.unicycle.UnicycleParams (k_rotate, ...)",
+        default_factory=dict, check=tables.mapping("a table of options"))
 
     def __post_init__(self) -> None:
         tables.check_fields(self, ScenarioError)
@@ -203,6 +214,7 @@ class ServoParams:
                 "[servo] tracking must be \"off\" with estimator = { symmetric = true }: the "
                 "symmetric estimator (Eq. (9)) assumes the camera on the circle through the "
                 "goal (p = 1), which the tracked loop's probing and final approach leave")
+        _check_unicycle(self)
         dist = math.hypot(self.initial.x - self.desired.x, self.initial.y - self.desired.y)
         if dist >= self.max_distance_m:
             raise ScenarioError(
@@ -221,6 +233,23 @@ class ServoParams:
         if ctrl:
             changes["control"] = replace(self.control, **ctrl)
         return replace(self, **changes)
+
+
+def _check_unicycle(p: ServoParams) -> None:
+    """Refuse what the unicycle's loop cannot do (keys named)."""
+    check_robot(p.robot)
+    UnicycleParams.from_table(p.unicycle)  # unknown or bad options
+    if p.robot != "unicycle":
+        return
+    if p.measurement != "ideal" and p.tracking == "off":
+        raise ScenarioError(
+            '[servo] robot = "unicycle" with tracking = "off" in a sampled loop '
+            f'(measurement = "{p.measurement}"): the unicycle\'s last step needs the goal\'s '
+            'depth, which the epipoles alone do not give (use tracking = "predict" or "gate")')
+    if p.control.skip_translation or p.control.radius is not None or p.control.law != "sign":
+        raise ScenarioError(
+            '[servo] robot = "unicycle" uses epiopt.unicycle\'s law: the holonomic law\'s '
+            'keys skip_translation, radius and law do not apply')
 
 
 class ServoKey(NamedTuple):
