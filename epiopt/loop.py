@@ -33,18 +33,24 @@ from .control import (
 )
 from .errors import DegenerateGeometryError, SceneError
 from .geometry import PlanarPose
+from .mpc import MpcController, MpcOptions, object_circles
 from .records import Frame, StopKind
+from .robots import command_size, world_velocity
 from .scenario import Scenario, ServoParams
 from .tracking import Track, TrackerOptions
 
-__all__ = ["GOAL_REGULARISATION_M", "SAMPLED_SIGN_EPS", "STATE_NAMES", "IntegratorOptions"]
+__all__ = ["COMMAND_PHASES", "GOAL_REGULARISATION_M", "SAMPLED_SIGN_EPS", "STATE_NAMES",
+           "IntegratorOptions"]
+
+#: The phase of a command held over a frame (parameters ``u1..u3``), per robot.
+COMMAND_PHASES = {"holonomic": "command", "unicycle": "uni_command"}
 
 #: Names of the ODE state components.
 STATE_NAMES = ("x", "y", "alpha", "r_hat", "psi", "integral")
 
 _P_NAMES = ("h", "xd", "yd", "ad", "fu", "rho_a", "rho_d", "lambda_t", "lambda_", "lambda_r",
             "lambda_a", "lambda_i", "radius", "phi_i", "side", "v_max", "omega_max", "sign_eps",
-            "probe_v", "approach_gain")
+            "probe_v", "approach_gain", "u1", "u2", "u3")
 _P = {n: i for i, n in enumerate(_P_NAMES)}
 
 #: Length (metres) below which the continuous loop's ideal measurement is regularised:
@@ -139,6 +145,11 @@ def _closed_loop(phase: str, law: str, continuous: bool, sat_v: bool, sat_w: boo
         k_p = P["approach_gain"]
         ux, uy = -k_p * (x - P["xd"]), -k_p * (y - P["yd"])
         w = -k_p * ca.atan2(ca.sin(a - P["ad"]), ca.cos(a - P["ad"]))
+        rates = (zero, zero, zero)
+    elif phase in COMMAND_PHASES.values():  # a command held over the frame (the MPC's)
+        robot = next(r for r, ph in COMMAND_PHASES.items() if ph == phase)
+        u = [P["u1"], P["u2"], P["u3"]][:command_size(robot)]
+        ux, uy, w = world_velocity(robot, a, u)
         rates = (zero, zero, zero)
     else:  # "idle": the robot stands still (before the first command, or halted)
         ux = uy = w = zero
@@ -261,6 +272,9 @@ class _Run:
         i = self.p.initial
         self.s0 = np.array([i.x, i.y, i.alpha, self.c.r_hat0, 0.0, 0.0])
         self.phase_switch: float | None = None
+        self.robot = getattr(self.p, "robot", "holonomic")
+        self.mpc = _mpc_controller(self) if getattr(self.p, "controller", "paper") == "mpc" \
+            else None
 
     # integrators and outputs ----------------------------------------
     def _smooth(self, continuous: bool) -> bool:
@@ -370,3 +384,13 @@ class _Run:
         return pos <= self.p.tol_position_m and head <= self.p.tol_heading_deg
 
 
+
+
+def _mpc_controller(run: _Run) -> MpcController:
+    """The run's receding-horizon controller: one stage per frame, the loop's limits, the
+    scene's objects (none without a scene: no visibility constraint)."""
+    scene = run.scenario.scene
+    circles = object_circles(scene) if scene is not None else np.zeros((0, 9))
+    return MpcController(run.robot, run.camera, 1.0 / run.p.frame_rate_hz,
+                         (run.v_max, run.omega_max), circles,
+                         MpcOptions.from_dict(run.p.mpc))

@@ -154,6 +154,11 @@ class Frame:
     track: str = ""
     chi2: float = math.nan
     frame_time_s: float = math.nan
+    mpc_status: str = ""
+    mpc_time_s: float = math.nan
+    mpc_iterations: int = 0
+    mpc_slack: float = math.nan
+    border_px: float = math.nan
 
     @property
     def rho(self) -> tuple[float, float]:
@@ -163,14 +168,19 @@ class Frame:
     def to_dict(self) -> dict:
         """JSON-ready (strict): the pose as ``pose_deg = [x m, y m, alpha deg]``."""
         p = self.pose
-        return to_jsonable({
+        out = {
             "index": self.index, "t": self.t,
             "pose_deg": [float(p.x), float(p.y), math.degrees(float(p.alpha))],
             "rho_a": self.rho_a, "rho_d": self.rho_d, "success": self.success,
             "reason": self.reason, "phase": self.phase, "used": self.used,
             "rho_exact": list(self.rho_exact), "measure_time_s": self.measure_time_s,
             "std_deg": list(self.std_deg), "ambiguous": self.ambiguous,
-            "track": self.track, "chi2": self.chi2, "frame_time_s": self.frame_time_s})
+            "track": self.track, "chi2": self.chi2, "frame_time_s": self.frame_time_s}
+        if self.mpc_status:  # the MPC's keys only in its runs (the paper loop's unchanged)
+            out.update(mpc_status=self.mpc_status, mpc_time_s=self.mpc_time_s,
+                       mpc_iterations=self.mpc_iterations, mpc_slack=self.mpc_slack,
+                       border_px=self.border_px)
+        return to_jsonable(out)
 
 
 @dataclass

@@ -47,7 +47,9 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
   ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``);
 * the vision pipeline: ``n_ctrl``, ``estimator`` (options of
   :class:`~epiopt.estimation.EpipoleEstimator`), ``render_supersample``,
-  ``render_noise_sigma``.
+  ``render_noise_sigma``;
+* the controller: ``controller`` (``"paper"`` or ``"mpc"``), ``mpc`` (options of
+  :class:`~epiopt.mpc.MpcOptions`).
 
 Measurements
 ------------
@@ -76,8 +78,10 @@ from . import tables
 from .control import ControlParams
 from .errors import ScenarioError, SceneError
 from .geometry import Camera, PlanarPose
+from .mpc import MpcOptions
 
 __all__ = [
+    "CONTROLLERS",
     "MEASUREMENTS",
     "PAPER_LOOP",
     "TRACKING",
@@ -93,6 +97,9 @@ __all__ = [
 
 #: Measurement models a scenario can name.
 MEASUREMENTS = ("ideal", "ideal-sampled", "contours", "image")
+
+#: Controllers of the sampled loops (``[servo] controller``).
+CONTROLLERS = ("paper", "mpc")
 
 #: Tracking modes of the sampled loops (:mod:`epiopt.simulation`).
 TRACKING = ("predict", "gate", "off")
@@ -194,6 +201,13 @@ class ServoParams:
         check=tables.integer(1))
     render_noise_sigma: float = tables.param(
         0.0, doc="image noise of rendered images, grey levels", check=_NONNEG)
+    controller: str = tables.param(
+        "paper", doc=f"one of {CONTROLLERS}: the paper's laws, or the receding horizon of "
+        "epiopt.mpc once the tracked goal is established (a sampled loop)",
+        check=tables.choice(CONTROLLERS))
+    mpc: dict = tables.param(
+        doc="options of epiopt.mpc.MpcOptions (horizon, margin_deg, ...)",
+        default_factory=dict, check=tables.mapping("a table of options"))
 
     def __post_init__(self) -> None:
         tables.check_fields(self, ScenarioError)
@@ -203,16 +217,30 @@ class ServoParams:
                 "[servo] tracking must be \"off\" with estimator = { symmetric = true }: the "
                 "symmetric estimator (Eq. (9)) assumes the camera on the circle through the "
                 "goal (p = 1), which the tracked loop's probing and final approach leave")
+        if self.controller == "mpc":
+            self._check_mpc()
         dist = math.hypot(self.initial.x - self.desired.x, self.initial.y - self.desired.y)
         if dist >= self.max_distance_m:
             raise ScenarioError(
                 f"the initial pose is {dist:.3g} m from the goal, beyond max_distance_m = "
                 f"{self.max_distance_m} m")
 
+    def _check_mpc(self) -> None:
+        MpcOptions.from_dict(self.mpc)
+        if self.tracking == "off":
+            raise ScenarioError('[servo] controller = "mpc" needs the tracked goal: tracking '
+                                'must be "predict" or "gate", not "off"')
+        for name in ("v_max", "omega_max"):
+            value = getattr(self.control, name)
+            if value is not None and not math.isfinite(value):
+                raise ScenarioError(f'[servo] controller = "mpc" needs a finite {name} (its '
+                                    'velocity limits), got none')
+
     @property
     def sampled(self) -> bool:
-        """True for the sampled-data loop (every measurement but ``"ideal"``)."""
-        return self.measurement != "ideal"
+        """True for the sampled-data loop (every measurement but ``"ideal"``, and every
+        measurement with ``controller = "mpc"``, a sampled controller)."""
+        return self.measurement != "ideal" or self.controller == "mpc"
 
     def replace(self, **changes) -> ServoParams:
         """A copy with some fields changed (control fields are accepted too)."""

@@ -76,16 +76,19 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from . import geometry as geo
+from .control import is_aligned
 from .errors import EpioptError, ScenarioError
 from .geometry import PlanarPose
 from .loop import (  # noqa: F401  (STATE_NAMES, _integrator: importable from here)
     _P,
+    COMMAND_PHASES,
     GOAL_REGULARISATION_M,
     SAMPLED_SIGN_EPS,
     STATE_NAMES,
@@ -98,6 +101,7 @@ from .loop import (  # noqa: F401  (STATE_NAMES, _integrator: importable from he
 # the measurement models (epiopt.measurement) and the run's records (epiopt.records) live
 # in their own modules; the records stay importable from here
 from .measurement import Measurement, MeasurementModel, make_measurement
+from .mpc import MpcResult, image_border_px
 from .records import Frame, ServoResult, StopKind
 from .scenario import NORMALISED_CAMERA, Scenario, ServoParams, load_scenario
 
@@ -255,6 +259,18 @@ def _frame(k: int, t: float, s: np.ndarray, meas: Measurement,
                  frame_time_s=float(frame_time_s))
 
 
+def _with_mpc(run: _Run, frame: Frame, res: MpcResult | None, s: np.ndarray) -> Frame:
+    """A frame of an MPC run with the solve's record and the objects' image-border distance."""
+    border = math.nan
+    if run.scenario.scene is not None:
+        border = image_border_px(run.scenario.scene, PlanarPose(*s[:3]))
+    if res is None:  # the laws or probing (goal not yet established), or a failed frame
+        status = "mpc_failed" if frame.track == "mpc_failed" else "not_used"
+        return replace(frame, mpc_status=status, border_px=border)
+    return replace(frame, mpc_status=res.status, mpc_time_s=res.solve_time_s,
+                   mpc_iterations=res.iterations, mpc_slack=res.slack, border_px=border)
+
+
 def _std(values) -> tuple[float, float]:
     """A measurement's ``std_deg`` detail as two floats (NaN where absent)."""
     if not values:
@@ -281,6 +297,8 @@ class _Command(NamedTuple):
     rho_d: float = 0.0
     goal: tuple | None = None
     probe_v: float = 0.0
+    u: tuple = ()  # the held command of the "command" phases (controller = "mpc")
+    mpc: MpcResult | None = None
 
 
 _IDLE = _Command("idle")
@@ -307,6 +325,8 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
     dec = run.track.step(s[:3], meas)
     if dec.message and dec.status != "failed":
         run.rec.event(t, f"track_{dec.status}", dec.message)
+    if dec.use and run.mpc is not None and run.track.tracker.established:
+        return _mpc_command(run, s, dec)
     if dec.use:
         tracker = run.track.tracker
         if run.tracking == "predict" and tracker.established:
@@ -314,6 +334,8 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
             rho_a, rho_d = tracker.predict(s[:3])
         else:
             goal, rho_a, rho_d = None, dec.rho_a, dec.rho_d
+        if run.mpc is not None and not _laws_defined(run, rho_a, rho_d):
+            return _parallax_motion(run, s), dec
         run.check_measures(t, rho_a, rho_d)
         m = geo.symmetry_measures(rho_a, rho_d)
         phase = run.supervisor.update(t, m[0], m[1])
@@ -346,6 +368,37 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         run.probe_travelled += speed * period
         return _Command("probe", probe_v=run.track.probe_direction(s[:3]) * speed), dec
     return None, dec
+
+
+def _laws_defined(run: _Run, rho_a: float, rho_d: float) -> bool:
+    """Finite epipoles, not both at the principal point: the paper's laws can act."""
+    return math.isfinite(rho_a) and math.isfinite(rho_d) and \
+        not is_aligned(rho_a, rho_d, run.aligned_tol)
+
+
+def _parallax_motion(run: _Run, s: np.ndarray) -> _Command:
+    """``controller = "mpc"`` before the goal is established, where the laws are undefined
+    (an epipole at the principal point): a motion along the optical axis towards the
+    tracked goal (the probing speed) until the track fixes the goal's distance."""
+    period = 1.0 / run.p.frame_rate_hz
+    zc = (math.cos(s[2]), math.sin(s[2]))
+    g = run.track.tracker.goal().goal
+    ahead = (g[0] - s[0]) * zc[0] + (g[1] - s[1]) * zc[1]
+    speed = min(0.5 * run.v_max, max(run.p.probe_distance_m, 0.02) / (4 * period))
+    return _Command("probe", probe_v=math.copysign(speed, ahead))
+
+
+def _mpc_command(run: _Run, s: np.ndarray, dec):
+    """``controller = "mpc"``: the first command of the OCP from the pose (odometry) to the
+    tracked goal. No epipole enters it, so an epipole at the principal point (an infinite
+    ``rho``, where the laws are undefined) does not stop the run; a failed solve is a
+    failed frame (``on_failure``)."""
+    goal = run.track.tracker.goal().goal
+    res = run.mpc.solve(s[:3], goal)
+    if not res.success:
+        return None, replace(dec, status="mpc_failed", use=False,
+                             message=f"the MPC's solve failed: {res.status}")
+    return _Command(COMMAND_PHASES[run.robot], u=res.command, mpc=res), dec
 
 
 def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
@@ -382,6 +435,8 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
             pv = run.pvec.copy()
             pv[_P["rho_a"]], pv[_P["rho_d"]] = active.rho_a, active.rho_d
             pv[_P["probe_v"]] = active.probe_v
+            for name, value in zip(("u1", "u2", "u3"), active.u):
+                pv[_P[name]] = value
             predicted = active.goal is not None
             if predicted:
                 pv[_P["xd"]], pv[_P["yd"]], pv[_P["ad"]] = active.goal
@@ -439,7 +494,10 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
                     command = active  # the epipoles predicted from the track carry on
                 else:
                     command = last_good if p.on_failure == "hold" and last_good else _IDLE
-            rec.frames.append(_frame(k, t, s, meas, exact, command.phase, used, dec, frame_s))
+            frame = _frame(k, t, s, meas, exact, command.phase, used, dec, frame_s)
+            if run.mpc is not None:
+                frame = _with_mpc(run, frame, command.mpc, s)
+            rec.frames.append(frame)
             commands[k] = command
             if L == 0.0:
                 kind = "apply"

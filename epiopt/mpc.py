@@ -1,0 +1,500 @@
+r"""Optimal servoing to the tracked goal that keeps every object in view: a receding horizon.
+
+At each camera frame the sampled loop (:mod:`epiopt.simulation`, ``[servo] controller =
+"mpc"``) solves one optimal-control problem (OCP) on the robot's pose in the odometry
+frame and the goal tracked there (:mod:`epiopt.tracking`), and applies the first command
+until the next frame (zero-order hold), as it applies every command.
+
+The OCP (multiple shooting, built once per structure and cached)
+-----------------------------------------------------------------
+Decision variables: the poses ``X_0 .. X_N`` (``[x m, y m, alpha rad]``, world or odometry
+frame), the commands ``U_0 .. U_{N-1}`` (:func:`epiopt.robots.world_velocity`: holonomic
+``(u_x, u_y, omega)``, unicycle ``(v, omega)``) and one slack ``s_k >= 0`` per stage (m).
+Parameters: the current pose, the goal pose ``g`` and the objects' circles.
+
+* Dynamics: ``X_{k+1} = F(X_k, U_k)``, the exact discretisation of the zero-order hold
+  over one frame period ``T``: ``substeps`` steps of RK4 on
+  :func:`~epiopt.robots.world_velocity` (exact for the holonomic robot, whose velocity is
+  constant over a frame; to ~1e-9 m for the unicycle at the default limits).
+* Cost: ``sum_k l(X_k, U_k) + terminal_weight * l(X_N, 0) + slack_weight * sum_k s_k``,
+  ``l = q_position |p - g_p|^2 + q_heading (1 - cos(alpha - g_alpha)) + r_speed |v|^2 +
+  r_omega omega^2`` (the heading error wrapped smoothly; the slack an exact L1 penalty).
+* Velocity limits: the loop's (:data:`epiopt.control.SAMPLED_LIMITS` unless set):
+  ``u_x^2 + u_y^2 <= v_max^2`` (holonomic) or ``|v| <= v_max`` (unicycle), and
+  ``|omega| <= omega_max``.
+* Field of view, for every object ``i`` at stages ``k = 1..N``: the object inside the
+  four planes through the camera centre that bound the image (its image inside the image)
+  with an angular margin: with camera-frame depth ``z_i`` and lateral coordinate ``x_i``
+  (image right) of its centre ``c_i`` and the half-angles ``beta = atan(w_side / fu) -
+  margin`` (``w_side``: the pixels from the principal point to the right or left border),
+  ``z_i sin(beta) - |x_i| cos(beta) >= r_i(n)`` written as two smooth constraints::
+
+      z_i sin(beta_right) - x_i cos(beta_right) + s_k >= r_i(n_right)
+      z_i sin(beta_left)  + x_i cos(beta_left)  + s_k >= r_i(n_left)
+
+  where ``r_i(n) = sqrt(n^T A_i n)`` is the object's extent along the border plane's unit
+  normal ``n`` (its support; ``A_i`` the shape matrix, :func:`object_circles`): for a
+  sphere its radius, the bounding circle of the brief; for an ellipsoid the exact
+  extent, so that the constraint holds exactly when the silhouette is inside the
+  wedge. The same two constraints in the vertical plane (the bottom and top borders,
+  the object's height ``h_i`` below the camera) keep it inside the vertical field of
+  view (in effect a least depth), and ``z_i + s_k >= min_depth_m`` keeps it ahead.
+
+The slack makes every start feasible: when no motion keeps every object in view (an
+object already out of it), the solver still returns the command of least violation,
+and the result reports the largest slack (metres; 0 when every constraint holds). The
+constraints are exact: the recorded image-border distance of the objects
+(:func:`image_border_px`) is at least the margin (``margin_deg * fu`` pixels, about)
+wherever the slack is 0 and the tracked goal is the true one.
+
+The solver
+----------
+IPOPT (``print_level 0``, exact Hessian, warm-started from the previous solution shifted
+by one frame, its multipliers too) or ``sqpmethod`` with ``qrqp``
+(:attr:`MpcOptions.solver`). A failed solve gives a result with ``success = False`` and
+the solver's status; the loop treats it as a failed frame (``on_failure``), never raises.
+
+The objects
+-----------
+:func:`object_circles` reads their centres and shape matrices from the scene: every
+measurement (``"ideal"``, ``"ideal-sampled"``, ``"contours"``, ``"image"``) uses the
+scene's true objects, i.e. the controller knows where the objects are (in the odometry
+frame, which the loop's odometry makes the world frame). For the ideal measurements that
+is their model (they know the scene). For ``"contours"`` and ``"image"`` it is a
+simplification of this version: estimating each object's circle from the images
+(triangulating its silhouette's extreme columns between the desired and the current
+image with the tracked relative pose) is not implemented, so the controller's view of
+the objects is not measured but given.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import tables
+from .errors import ScenarioError, SceneError
+from .geometry import Camera
+from .robots import check_robot, command_size, world_velocity
+
+__all__ = ["MPC_SOLVERS", "MpcController", "MpcOptions", "MpcResult", "fov_constants",
+           "fov_margins", "image_border_px", "object_circles", "shift_guess", "step_function"]
+
+#: Solvers of the OCP.
+MPC_SOLVERS = ("ipopt", "sqpmethod")
+
+_POS = tables.real(positive=True)
+_NONNEG = tables.real(nonneg=True)
+
+#: IPOPT statuses that give a usable command.
+_OK_STATUS = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+
+
+@dataclass(frozen=True)
+class MpcOptions:
+    """Settings of the receding-horizon controller (``[servo] mpc = {...}``).
+
+    Each field's meaning and unit are its ``doc`` (module docstring for the OCP).
+    """
+
+    horizon: int = tables.param(15, doc="frames in the horizon", check=tables.integer(2))
+    substeps: int = tables.param(4, doc="RK4 steps per frame of the discretisation",
+                                 check=tables.integer(1))
+    q_position: float = tables.param(10.0, doc="weight of the squared position error, 1/m^2",
+                                     check=_POS)
+    q_heading: float = tables.param(2.0, doc="weight of 1 - cos(heading error)", check=_POS)
+    r_speed: float = tables.param(1.0, doc="weight of the squared speed, (s/m)^2",
+                                  check=_NONNEG)
+    r_omega: float = tables.param(0.2, doc="weight of the squared turn rate, (s/rad)^2",
+                                  check=_NONNEG)
+    terminal_weight: float = tables.param(20.0, doc="terminal cost: this times the stage "
+                                          "cost of the last pose", check=_NONNEG)
+    margin_deg: float = tables.param(1.5, doc="angular margin inside the field of view, deg",
+                                     check=_NONNEG)
+    min_depth_m: float = tables.param(0.2, doc="least depth of an object's centre, m",
+                                      check=_POS)
+    slack_weight: float = tables.param(1e3, doc="exact penalty of the slack, 1/m",
+                                       check=_POS)
+    solver: str = tables.param("ipopt", doc=f"one of {MPC_SOLVERS}",
+                               check=tables.choice(MPC_SOLVERS))
+    max_iter: int = tables.param(200, doc="solver iteration limit per frame",
+                                 check=tables.integer(1))
+
+    def __post_init__(self) -> None:
+        tables.check_fields(self, ScenarioError)
+        if self.margin_deg >= 15.0:
+            raise ScenarioError(f"mpc margin_deg must be below 15 deg, got {self.margin_deg}")
+
+    @classmethod
+    def from_dict(cls, table: dict) -> MpcOptions:
+        """From ``[servo] mpc``; an unknown key is a :class:`ScenarioError`."""
+        names = {f for f in cls.__dataclass_fields__}
+        extra = sorted(set(table) - names)
+        if extra:
+            raise ScenarioError(f"[servo] mpc: unknown key {extra[0]!r}"
+                                f"{tables.did_you_mean(extra[0], names)}")
+        return cls(**table)
+
+
+@dataclass(frozen=True)
+class MpcResult:
+    """One solve of the OCP.
+
+    Attributes
+    ----------
+    command : tuple of float
+        The first command (the robot's components, :data:`epiopt.robots.COMMAND_NAMES`).
+    path : ndarray, shape (N + 1, 3)
+        The predicted poses ``[x m, y m, alpha rad]`` at the frames of the horizon.
+    commands : ndarray, shape (N, n_u)
+        The predicted commands.
+    solve_time_s : float
+        Wall time of the solve, seconds.
+    iterations : int
+    status : str
+        The solver's return status (``"Solve_Succeeded"``, ...).
+    success : bool
+        The command is usable (the solver converged, to its tolerance or its acceptable
+        level, with a finite solution).
+    slack : float
+        Largest slack of the field-of-view constraints, metres (0: all hold).
+    cost : float
+    """
+
+    command: tuple
+    path: np.ndarray
+    commands: np.ndarray
+    solve_time_s: float
+    iterations: int
+    status: str
+    success: bool
+    slack: float
+    cost: float = math.nan
+
+
+# ---------------------------------------------------------------- the geometry
+
+def fov_constants(camera: Camera, margin_deg: float) -> np.ndarray:
+    """``[sin, cos]`` of the wedge's right, left, bottom and top half-angles (8 numbers).
+
+    A half-angle is ``atan(pixels from the principal point to that border / focal
+    length) - margin`` (the borders at ``-0.5`` and ``width - 0.5``, as in
+    :meth:`epiopt.scene.Scene.visibility`).
+    """
+    m = math.radians(margin_deg)
+    sides = (camera.width - 0.5 - camera.u0, camera.u0 + 0.5,
+             camera.height - 0.5 - camera.v0, camera.v0 + 0.5)
+    focal = (camera.fu, camera.fu, camera.fv, camera.fv)
+    out = []
+    for w, f in zip(sides, focal):
+        b = math.atan2(w, f) - m
+        if b <= 0:
+            raise ScenarioError(f"mpc margin_deg {margin_deg} leaves no field of view")
+        out += [math.sin(b), math.cos(b)]
+    return np.array(out)
+
+
+def object_circles(scene) -> np.ndarray:
+    """The objects of ``scene`` as the OCP's parameters, shape (n, 9).
+
+    Rows ``[c_x, c_y, c_z (m), A_xx, A_xy, A_yy, A_xz, A_yz, A_zz (m^2)]``: the centre
+    (world frame; ``c_z`` the height above the camera plane) and the shape matrix
+    ``A = R S^2 R^T`` (:meth:`epiopt.scene.Sphere.shape_matrix`), whose support
+    ``sqrt(n^T A n)`` is the object's extent along a unit normal ``n``. The scene's true
+    objects (the module docstring says for which measurements this is a model).
+    """
+    rows = []
+    for obj in scene.objects:
+        c = np.asarray(obj.center, dtype=float)
+        A = obj.shape_matrix()
+        rows.append([c[0], c[1], c[2], A[0, 0], A[0, 1], A[1, 1], A[0, 2], A[1, 2], A[2, 2]])
+    return np.array(rows, dtype=float).reshape(-1, _N_OBJ)
+
+
+#: Parameters per object (:func:`object_circles`).
+_N_OBJ = 9
+
+
+def image_border_px(scene, pose) -> float:
+    """Least distance (pixels) from an object's image to the image border at ``pose``.
+
+    The bounding boxes of the exact apparent contours (:meth:`epiopt.scene.Scene.visibility`);
+    negative when an object reaches past the border, NaN when one is behind the camera.
+    """
+    cam = scene.camera
+    try:
+        vis = scene.visibility(pose)
+    except SceneError:
+        return math.nan
+    return float(min((min(v.bbox[0] + 0.5, cam.width - 0.5 - v.bbox[1], v.bbox[2] + 0.5,
+                          cam.height - 0.5 - v.bbox[3]) for v in vis.objects),
+                     default=math.nan))
+
+
+def fov_margins(path: np.ndarray, objects: np.ndarray, trig: np.ndarray) -> np.ndarray:
+    """Signed distances (m) of each object to each border plane of the wedge, per pose.
+
+    ``path``: poses ``(K, 3)``; returns ``(K, n, 4)`` (right, left, bottom, top): positive
+    inside the field of view with its margin (numpy twin of the OCP's constraints).
+    """
+    out = np.empty((len(path), len(objects), 4))
+    for k, pose in enumerate(np.asarray(path, dtype=float)):
+        for i, o in enumerate(objects):
+            out[k, i] = [float(v) for v in _border_distances(pose, o, trig, np)]
+    return out
+
+
+def _border_distances(pose, obj, trig, lib):
+    """The four constraint values of one object at one pose (numpy or CasADi)."""
+    ca_, sa_ = lib.cos(pose[2]), lib.sin(pose[2])
+    cx, cy, cz, axx, axy, ayy, axz, ayz, azz = (obj[j] for j in range(_N_OBJ))
+    dx, dy = cx - pose[0], cy - pose[1]
+    z = dx * ca_ + dy * sa_  # depth along the optical axis (d = (cos, sin, 0))
+    xl = dx * sa_ - dy * ca_  # lateral, image right (r = (sin, -cos, 0))
+    dad = axx * ca_ * ca_ + 2 * axy * ca_ * sa_ + ayy * sa_ * sa_  # d^T A d
+    rar = axx * sa_ * sa_ - 2 * axy * ca_ * sa_ + ayy * ca_ * ca_  # r^T A r
+    dar = (axx - ayy) * ca_ * sa_ + axy * (sa_ * sa_ - ca_ * ca_)  # d^T A r
+    daz = axz * ca_ + ayz * sa_  # d^T A e_z
+    out = []
+    for (sb, cb), lat in (((trig[0], trig[1]), 1.0), ((trig[2], trig[3]), -1.0)):
+        # normal sin(b) d - lat cos(b) r of the right (left) border plane
+        support = lib.sqrt(sb * sb * dad - 2 * lat * sb * cb * dar + cb * cb * rar)
+        out.append(z * sb - lat * xl * cb - support)
+    for (sb, cb), up in (((trig[4], trig[5]), -1.0), ((trig[6], trig[7]), 1.0)):
+        # normal sin(b) d - up cos(b) e_z of the bottom (top) border plane
+        support = lib.sqrt(sb * sb * dad - 2 * up * sb * cb * daz + cb * cb * azz)
+        out.append(z * sb - up * cz * cb - support)
+    return out
+
+
+# ---------------------------------------------------------------- the OCP
+
+@functools.cache
+def step_function(robot: str, period: float, substeps: int) -> ca.Function:
+    """``F(x, u) -> x_next``: RK4 on the robot's kinematics over one held command."""
+    n_u = command_size(robot)
+    x = ca.SX.sym("x", 3)
+    u = ca.SX.sym("u", n_u)
+    h = period / substeps
+
+    def f(s):
+        return ca.vertcat(*world_velocity(robot, s[2], ca.vertsplit(u)))
+
+    s = x
+    for _ in range(substeps):
+        k1 = f(s)
+        k2 = f(s + 0.5 * h * k1)
+        k3 = f(s + 0.5 * h * k2)
+        k4 = f(s + h * k3)
+        s = s + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function(f"mpc_step_{robot}", [x, u], [s], ["x", "u"], ["x_next"])
+
+
+@dataclass
+class _Problem:
+    solver: ca.Function
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    n_u: int
+    horizon: int
+    n_obj: int
+
+
+def _layout(n_x: int, n_u: int, N: int):
+    i_x = 0
+    i_u = n_x * (N + 1)
+    i_s = i_u + n_u * N
+    return i_x, i_u, i_s, i_s + N
+
+
+@functools.cache
+def _problem(robot: str, period: float, n_obj: int, limits: tuple[float, float],
+             options: MpcOptions) -> _Problem:
+    """The NLP of one structure (robot, horizon, objects, limits, options), built once."""
+    n_u = command_size(robot)
+    N = options.horizon
+    _, i_u, i_s, n_w = _layout(3, n_u, N)
+    w = ca.SX.sym("w", n_w)
+    X = [w[3 * k:3 * k + 3] for k in range(N + 1)]
+    U = [w[i_u + n_u * k:i_u + n_u * (k + 1)] for k in range(N)]
+    S = [w[i_s + k] for k in range(N)]
+    n_p = 3 + 3 + 8 + _N_OBJ * n_obj
+    p = ca.SX.sym("p", n_p)
+    x0, goal, trig = p[0:3], p[3:6], ca.vertsplit(p[6:14])
+    objs = [ca.vertsplit(p[14 + _N_OBJ * i:14 + _N_OBJ * (i + 1)]) for i in range(n_obj)]
+    F = step_function(robot, period, options.substeps)
+
+    def stage(xk, uk):
+        e = xk[:2] - goal[:2]
+        c = options.q_position * ca.dot(e, e) + options.q_heading * (1 - ca.cos(xk[2] - goal[2]))
+        if uk is not None:
+            v2 = uk[0] ** 2 + (uk[1] ** 2 if robot == "holonomic" else 0)
+            c += options.r_speed * v2 + options.r_omega * uk[n_u - 1] ** 2
+        return c
+
+    J = 0
+    g, lbg, ubg = [X[0] - x0], [0.0] * 3, [0.0] * 3
+    v_max, w_max = limits
+    for k in range(N):
+        J += stage(X[k], U[k]) + options.slack_weight * S[k]
+        g.append(X[k + 1] - F(X[k], U[k]))
+        lbg += [0.0] * 3
+        ubg += [0.0] * 3
+        if robot == "holonomic" and math.isfinite(v_max):
+            g.append(U[k][0] ** 2 + U[k][1] ** 2)
+            lbg.append(-math.inf)
+            ubg.append(v_max ** 2)
+        xk = ca.vertsplit(X[k + 1])
+        for obj in objs:
+            dist = _border_distances(xk, obj, trig, ca)
+            z = (obj[0] - xk[0]) * ca.cos(xk[2]) + (obj[1] - xk[1]) * ca.sin(xk[2])
+            g += [d + S[k] for d in dist] + [z + S[k] - options.min_depth_m]
+            lbg += [0.0] * 5
+            ubg += [math.inf] * 5
+    J += options.terminal_weight * stage(X[N], None)
+    lbx = np.full(n_w, -np.inf)
+    ubx = np.full(n_w, np.inf)
+    for k in range(N):
+        sl_u = slice(i_u + n_u * k, i_u + n_u * (k + 1))
+        lo = [-v_max, -v_max, -w_max] if robot == "holonomic" else [-v_max, -w_max]
+        lbx[sl_u] = lo
+        ubx[sl_u] = [-v for v in lo]
+    lbx[i_s:] = 0.0
+    nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g)}
+    name = f"mpc_{robot}_{N}_{n_obj}"
+    if options.solver == "ipopt":
+        opts = {"print_time": False, "ipopt": {
+            "print_level": 0, "sb": "yes", "max_iter": options.max_iter, "tol": 1e-8,
+            "acceptable_tol": 1e-6, "warm_start_init_point": "yes",
+            "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9,
+            "mu_init": 1e-3}}
+        solver = ca.nlpsol(name, "ipopt", nlp, opts)
+    else:
+        opts = {"print_time": False, "print_header": False, "print_iteration": False,
+                "print_status": False, "qpsol": "qrqp", "max_iter": options.max_iter,
+                "qpsol_options": {"print_iter": False, "print_header": False,
+                                  "error_on_fail": False},
+                "error_on_fail": False}
+        solver = ca.nlpsol(name, "sqpmethod", nlp, opts)
+    return _Problem(solver, lbx, ubx, np.array(lbg), np.array(ubg), n_u, N, n_obj)
+
+
+def shift_guess(w: np.ndarray, n_u: int, N: int) -> np.ndarray:
+    """A solution shifted by one stage (the last pose, command and slack repeated)."""
+    _, i_u, i_s, _ = _layout(3, n_u, N)
+    X = w[:i_u].reshape(N + 1, 3)
+    U = w[i_u:i_s].reshape(N, n_u)
+    S = w[i_s:]
+    X = np.vstack([X[1:], X[-1:]])
+    U = np.vstack([U[1:], U[-1:]])
+    S = np.concatenate([S[1:], S[-1:]])
+    return np.concatenate([X.ravel(), U.ravel(), S])
+
+
+@dataclass
+class MpcController:
+    """The receding-horizon controller of one run (module docstring).
+
+    Parameters
+    ----------
+    robot : {"holonomic", "unicycle"}
+    camera : Camera
+    period : float
+        The frame period, seconds (one stage of the horizon).
+    limits : (float, float)
+        ``(v_max m/s, omega_max rad/s)``.
+    circles : ndarray, shape (n, 9)
+        :func:`object_circles` (``n = 0``: no visibility constraint).
+    options : MpcOptions
+    """
+
+    robot: str
+    camera: Camera
+    period: float
+    limits: tuple
+    circles: np.ndarray
+    options: MpcOptions = field(default_factory=MpcOptions)
+    _guess: tuple | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        check_robot(self.robot)
+        self.circles = np.asarray(self.circles, dtype=float).reshape(-1, _N_OBJ)
+        self.limits = tuple(float(v) for v in self.limits)
+        if not all(math.isfinite(v) and v > 0 for v in self.limits):
+            raise ScenarioError(f"the MPC needs finite positive velocity limits, got "
+                                f"{self.limits}")
+        self._trig = fov_constants(self.camera, self.options.margin_deg)
+        self.problem = _problem(self.robot, float(self.period), len(self.circles),
+                                self.limits, self.options)
+
+    def reset(self) -> None:
+        """Forget the warm start."""
+        self._guess = None
+
+    def _initial_guess(self, pose: np.ndarray) -> np.ndarray:
+        pr = self.problem
+        _, i_u, _, n_w = _layout(3, pr.n_u, pr.horizon)
+        w = np.zeros(n_w)
+        w[:i_u] = np.tile(pose, pr.horizon + 1)
+        return w
+
+    def solve(self, pose, goal) -> MpcResult:
+        """The OCP from ``pose`` to ``goal`` (``[x m, y m, alpha rad]``, same frame)."""
+        pr = self.problem
+        pose = np.asarray(pose, dtype=float)[:3]
+        goal = np.asarray(goal, dtype=float)[:3].copy()
+        # the goal's heading taken within half a turn of the pose's (the cost is periodic;
+        # the start of the guess and of the solution then agree)
+        goal[2] = pose[2] + math.remainder(goal[2] - pose[2], 2 * math.pi)
+        p = np.concatenate([pose, goal, self._trig, self.circles.ravel()])
+        if self._guess is None:
+            w0, lam_x, lam_g = self._initial_guess(pose), None, None
+        else:
+            w0, lam_x, lam_g = self._guess
+            w0 = shift_guess(w0, pr.n_u, pr.horizon)
+            # the headings of the guess follow the pose's turn count
+            _, i_u, _, _ = _layout(3, pr.n_u, pr.horizon)
+            X = w0[:i_u].reshape(-1, 3)
+            X[:, 2] += 2 * math.pi * round((pose[2] - X[0, 2]) / (2 * math.pi))
+            X[0] = pose
+            w0[:i_u] = X.ravel()
+        args = {"x0": w0, "p": p, "lbx": pr.lbx, "ubx": pr.ubx, "lbg": pr.lbg,
+                "ubg": pr.ubg}
+        if lam_x is not None:
+            args["lam_x0"], args["lam_g0"] = lam_x, lam_g
+        t0 = time.perf_counter()
+        try:
+            sol = pr.solver(**args)
+            stats = pr.solver.stats()
+            status = str(stats.get("return_status", ""))
+            ok = bool(stats.get("success", False)) or status in _OK_STATUS
+        except RuntimeError as exc:  # a solver that raises: a clear status, no traceback
+            sol, stats, ok = None, {}, False
+            status = f"error: {str(exc).strip().splitlines()[-1][:120]}"
+        dt = time.perf_counter() - t0
+        N, n_u = pr.horizon, pr.n_u
+        if sol is None:
+            self._guess = None
+            return MpcResult(tuple([0.0] * n_u), np.full((N + 1, 3), np.nan),
+                             np.full((N, n_u), np.nan), dt, 0, status, False, math.nan)
+        w = np.array(sol["x"]).ravel()
+        ok = ok and bool(np.all(np.isfinite(w)))
+        _, i_u, i_s, _ = _layout(3, n_u, N)
+        if ok:
+            self._guess = (w, np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel())
+        else:
+            self._guess = None
+        U = w[i_u:i_s].reshape(N, n_u)
+        return MpcResult(
+            command=tuple(float(v) for v in U[0]) if ok else tuple([0.0] * n_u),
+            path=w[:i_u].reshape(N + 1, 3), commands=U,
+            solve_time_s=dt, iterations=int(stats.get("iter_count", 0)), status=status,
+            success=ok, slack=float(np.max(w[i_s:], initial=0.0)),
+            cost=float(sol["f"]))
