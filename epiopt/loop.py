@@ -275,6 +275,7 @@ class _Run:
         self.robot = getattr(self.p, "robot", "holonomic")
         self.mpc = _mpc_controller(self) if getattr(self.p, "controller", "paper") == "mpc" \
             else None
+        self.mpc_engaged = False  # the tracked goal was established: the MPC decides
 
     # integrators and outputs ----------------------------------------
     def _smooth(self, continuous: bool) -> bool:

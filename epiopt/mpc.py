@@ -114,7 +114,7 @@ class MpcOptions:
                                   check=_NONNEG)
     terminal_weight: float = tables.param(20.0, doc="terminal cost: this times the stage "
                                           "cost of the last pose", check=_NONNEG)
-    margin_deg: float = tables.param(1.5, doc="angular margin inside the field of view, deg",
+    margin_deg: float = tables.param(0.5, doc="angular margin inside the field of view, deg",
                                      check=_NONNEG)
     min_depth_m: float = tables.param(0.2, doc="least depth of an object's centre, m",
                                       check=_POS)

@@ -202,8 +202,7 @@ class ServoParams:
     render_noise_sigma: float = tables.param(
         0.0, doc="image noise of rendered images, grey levels", check=_NONNEG)
     controller: str = tables.param(
-        "paper", doc=f"one of {CONTROLLERS}: the paper's laws, or the receding horizon of "
-        "epiopt.mpc once the tracked goal is established (a sampled loop)",
+        "paper", doc=f"one of {CONTROLLERS}: the laws, or epiopt.mpc once the goal is tracked",
         check=tables.choice(CONTROLLERS))
     mpc: dict = tables.param(
         doc="options of epiopt.mpc.MpcOptions (horizon, margin_deg, ...)",

@@ -325,8 +325,12 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
     dec = run.track.step(s[:3], meas)
     if dec.message and dec.status != "failed":
         run.rec.event(t, f"track_{dec.status}", dec.message)
-    if dec.use and run.mpc is not None and run.track.tracker.established:
-        return _mpc_command(run, s, dec)
+    if run.mpc is not None:  # once established, the MPC decides (the relative
+        # criterion of "established" fails again near the goal, whose distance tends to 0)
+        tracker = run.track.tracker
+        run.mpc_engaged = tracker.started and (run.mpc_engaged or tracker.established)
+        if dec.use and run.mpc_engaged:
+            return _mpc_command(run, s, dec)
     if dec.use:
         tracker = run.track.tracker
         if run.tracking == "predict" and tracker.established:

@@ -132,7 +132,8 @@ def test_every_key_reaches_its_field():
         "n_ctrl": 9, "estimator": {"symmetric": True}, "render_supersample": 2,
         "render_noise_sigma": 0.01, "tracking": "gate", "tracker": {"window": 50},
         "max_gated_frames": 4, "probe_distance_m": 0.05, "final_approach_m": 0.01,
-        "max_excursion_m": 0.5, "approach_gain": 0.8,
+        "max_excursion_m": 0.5, "approach_gain": 0.8, "controller": "mpc",
+        "mpc": {"horizon": 10},
     }
     assert set(values) == set(SERVO_KEYS)
     p = scenario_from_dict({"servo": values}).params
@@ -149,7 +150,8 @@ def test_every_key_reaches_its_field():
                 "tol_heading_deg", "on_failure", "max_failed_frames", "max_distance_m",
                 "check_visibility", "stop_on_converged", "n_ctrl", "estimator",
                 "render_supersample", "render_noise_sigma", "tracking", "tracker",
-                "max_gated_frames", "probe_distance_m", "final_approach_m", "max_excursion_m"):
+                "max_gated_frames", "probe_distance_m", "final_approach_m", "max_excursion_m",
+                "controller", "mpc"):
         assert getattr(p, key) == values[key], key
     assert p.duration_s == 12.0 and isinstance(p.duration_s, float)
     assert scenario_from_dict({"servo": {**GOOD, "radius": "unknown"}}).params.control.radius \

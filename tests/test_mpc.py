@@ -1,0 +1,227 @@
+"""The receding-horizon controller (epiopt.mpc) and its place in the sampled loop."""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from epiopt.errors import ScenarioError
+from epiopt.geometry import PlanarPose
+from epiopt.mpc import (
+    MpcController,
+    MpcOptions,
+    fov_margins,
+    fov_constants,
+    image_border_px,
+    object_circles,
+    step_function,
+)
+from epiopt.robots import world_velocity
+from epiopt.scenario import load_scenario
+from epiopt.scene import Scene, Sphere, load_scene
+from epiopt.simulation import simulate
+
+GOAL = np.array([1.0, 0.0, math.pi])
+LIMITS = (0.25, 0.5)
+PERIOD = 0.4
+NO_OBJECTS = np.zeros((0, 9))
+
+
+def _exact_step(robot, pose, u, period):
+    """The held command integrated by CVODES (tight tolerances), independent of RK4."""
+    x = ca.SX.sym("x", 3)
+    ode = ca.vertcat(*world_velocity(robot, x[2], [float(v) for v in u]))
+    F = ca.integrator("exact", "cvodes", {"x": x, "ode": ode}, 0.0, period,
+                      {"abstol": 1e-13, "reltol": 1e-12})
+    return np.array(F(x0=pose)["xf"]).ravel()
+
+
+def _closed_loop(ctl, start, goal, frames, robot="holonomic"):
+    """The controller on exact motion (CVODES): poses at the frames and the results."""
+    s, poses, results = np.array(start, dtype=float), [np.array(start, dtype=float)], []
+    for _ in range(frames):
+        r = ctl.solve(s, goal)
+        assert r.success, r.status
+        results.append(r)
+        s = _exact_step(robot, s, r.command, PERIOD)
+        poses.append(s)
+    return np.array(poses), results
+
+
+@pytest.mark.parametrize("robot, u", [("holonomic", (0.2, -0.1, 0.4)),
+                                      ("unicycle", (0.25, 0.5)), ("unicycle", (-0.2, -0.45))])
+def test_discretisation_is_the_exact_held_motion(robot, u):
+    pose = np.array([0.3, -1.2, 2.1])
+    F = step_function(robot, PERIOD, 4)
+    rk4 = np.array(F(pose, u)).ravel()
+    np.testing.assert_allclose(rk4, _exact_step(robot, pose, u, PERIOD), atol=1e-8, rtol=0)
+
+
+def test_goal_reaching_without_objects_heads_straight_at_the_goal():
+    # isotropic speed limit, position cost and effort: the optimal holonomic path is the
+    # straight segment to the goal (symmetry about it), whatever the heading does
+    start = np.array([0.2, -0.4, 2.0])
+    ctl = MpcController("holonomic", load_scene("default").camera, PERIOD, LIMITS, NO_OBJECTS)
+    poses, results = _closed_loop(ctl, start, GOAL, 40)
+    d = GOAL[:2] - start[:2]
+    n = np.array([-d[1], d[0]]) / np.hypot(*d)
+    assert np.max(np.abs((results[0].path[:, :2] - start[:2]) @ n)) < 1e-6
+    assert np.max(np.abs((poses[:, :2] - start[:2]) @ n)) < 1e-6
+    assert np.hypot(*(poses[-1, :2] - GOAL[:2])) < 1e-4
+    assert abs(math.remainder(poses[-1, 2] - GOAL[2], 2 * math.pi)) < math.radians(0.01)
+    speeds = [math.hypot(*r.command[:2]) for r in results]
+    assert max(speeds) <= LIMITS[0] * (1 + 1e-6)
+    assert max(abs(r.command[2]) for r in results) <= LIMITS[1] * (1 + 1e-6)
+    assert all(r.slack == 0.0 for r in results)
+
+
+def test_unicycle_reaches_a_goal_behind_it():
+    start = np.array([0.6, 0.0, math.pi])  # the goal 0.4 m behind along the optical axis
+    ctl = MpcController("unicycle", load_scene("default").camera, PERIOD, LIMITS, NO_OBJECTS)
+    poses, results = _closed_loop(ctl, start, GOAL, 15, robot="unicycle")
+    assert np.hypot(*(poses[-1, :2] - GOAL[:2])) < 1e-3
+    assert results[0].command[0] < 0  # backwards, no turn needed
+    assert np.max(np.abs(poses[:, 1])) < 1e-9
+
+
+def test_fov_constraints_are_the_image_borders():
+    # the OCP's border distances vanish where the exact silhouette touches the border
+    scene = Scene(load_scene("default").camera, [Sphere(center=(0.0, 0.0, -0.3), radius=0.1)])
+    trig = fov_constants(scene.camera, 0.0)
+    obj = object_circles(scene)
+    # turn a camera 2 m away until the sphere's right margin is zero, then compare
+    for sign in (1.0, -1.0):
+        lo, hi = 0.0, 0.5
+        for _ in range(60):
+            a = 0.5 * (lo + hi)
+            m = fov_margins([[2.0, 0.0, math.pi + sign * a]], obj, trig)[0, 0]
+            if min(m[:2]) > 0:
+                lo = a
+            else:
+                hi = a
+        pose = PlanarPose(2.0, 0.0, math.pi + sign * lo)
+        assert abs(image_border_px(scene, pose)) < 1e-3
+
+
+def _visible_along(scene, poses, margin=1.0):
+    return all(scene.visibility(PlanarPose(*p[:3]), margin=margin).ok for p in poses)
+
+
+def test_a_binding_fov_keeps_the_objects_in_view():
+    # heading straight at the goal from here loses the sphere after two frames; the
+    # constrained controller keeps both objects in the image along the whole motion
+    scene = load_scene("default")
+    start = np.array([1.513, -1.4095, math.radians(130.0)])
+    free = MpcController("holonomic", scene.camera, PERIOD, LIMITS, NO_OBJECTS)
+    poses_free, _ = _closed_loop(free, start, GOAL, 6)
+    assert not _visible_along(scene, poses_free)
+    ctl = MpcController("holonomic", scene.camera, PERIOD, LIMITS, object_circles(scene))
+    poses, results = _closed_loop(ctl, start, GOAL, 45)
+    fine = [_exact_step("holonomic", p, r.command, t) for p, r in zip(poses, results)
+            for t in (0.1, 0.2, 0.3)]  # between the frames too
+    assert _visible_along(scene, list(poses) + fine)
+    assert all(r.slack < 1e-7 for r in results)
+    assert np.hypot(*(poses[-1, :2] - GOAL[:2])) < 0.01
+    assert min(image_border_px(scene, PlanarPose(*p)) for p in poses) > 1.0
+
+
+def test_an_infeasible_start_gives_the_least_violation_and_reports_it():
+    scene = load_scene("default")
+    start = np.array([1.0, 0.0, math.pi + math.radians(40.0)])  # both objects out of view
+    ctl = MpcController("holonomic", scene.camera, PERIOD, LIMITS, object_circles(scene))
+    r = ctl.solve(start, GOAL)
+    assert r.success and r.slack > 0.01
+    assert r.command[2] < 0  # turning back towards the objects
+
+
+def _issue_start():
+    """1.5 m from the goal, turned 50 deg (epiopt/data/scenarios/mpc_visibility.toml)."""
+    return load_scenario("mpc_visibility")
+
+
+def test_mpc_scenario_converges_with_every_object_in_view():
+    sc = _issue_start()
+    res = simulate(sc, stop_on_converged=False, duration_s=25.0)
+    assert res.converged, res.reason
+    assert res.loop == "sampled"
+    assert _visible_along(sc.scene, res.poses)
+    solved = [f for f in res.frames if f.mpc_status == "Solve_Succeeded"]
+    assert len(solved) >= len(res.frames) - 2  # the laws act until the goal is established
+    assert all(f.mpc_slack < 1e-6 for f in solved)
+    assert min(f.border_px for f in res.frames) > 1.0
+    log = res.to_dict(trajectory=True)["frame_log"]
+    assert log[-1]["mpc_status"] == "Solve_Succeeded" and log[-1]["border_px"] > 1.0
+
+
+def test_the_paper_law_loses_the_view_from_the_issue_start():
+    sc = _issue_start()
+    res = simulate(sc, controller="paper")  # the continuous loop, exact epipoles
+    assert res.stop_kind.value == "not_visible", res.reason
+    assert res.phase_switch_s < res.stop_time_s < 45.0
+    free = simulate(sc, controller="paper", check_visibility=False, duration_s=300.0)
+    assert free.converged, free.reason
+
+
+@pytest.mark.parametrize("robot, u", [("holonomic", (0.2, -0.1, 0.4)),
+                                      ("unicycle", (-0.2, 0.45))])
+def test_the_loop_holds_the_command_as_the_ocp_predicts(robot, u):
+    from epiopt.loop import COMMAND_PHASES, _P, _Run
+    from epiopt.simulation import IntegratorOptions
+
+    run = _Run(_issue_start(), IntegratorOptions(), True)
+    pv = run.pvec.copy()
+    for name, value in zip(("u1", "u2", "u3"), u):
+        pv[_P[name]] = value
+    s0 = np.array([0.3, -1.2, 2.1, 0.0, 0.0, 0.0])
+    out = run.integrate(COMMAND_PHASES[robot], False, s0, pv, PERIOD, 1, 0.0)[:3, 0]
+    F = step_function(robot, PERIOD, 4)
+    np.testing.assert_allclose(out, np.array(F(s0[:3], u)).ravel(), atol=1e-8, rtol=0)
+
+
+@pytest.mark.parametrize("bearing", [0.0, 10.0])
+def test_an_epipole_at_the_principal_point_does_not_stop_the_mpc(bearing):
+    # 3 cm from the goal and turned 7 deg: the desired centre is on (0 deg) or crosses
+    # (10 deg) the optical axis, where the laws stop
+    sc = load_scenario("mpc_visibility")
+    b = math.radians(bearing)
+    start = PlanarPose(1.0 + 0.03 * math.cos(b), 0.03 * math.sin(b), math.radians(173.0))
+    paper = simulate(sc, initial=start, controller="paper", duration_s=5.0)
+    assert paper.stop_kind.value in ("epipole_at_principal_point", "integrator_failed")
+    res = simulate(sc, initial=start, duration_s=10.0)
+    assert res.converged, res.reason
+    assert _visible_along(sc.scene, res.poses)
+    # the run went through the singularity: an exact epipole de = 1 / rho (px) at or across
+    # the principal point between two frames (not across infinity)
+    de = np.array([[1.0 / v if v != 0 else math.inf for v in f.rho_exact]
+                   for f in res.frames])
+    crossed = (de[:-1] * de[1:] <= 0) & (np.maximum(abs(de[:-1]), abs(de[1:])) < 40.0)
+    assert crossed.any()
+
+
+@pytest.mark.parametrize("change, word", [
+    ({"mpc": {"horizon": 1}}, "horizon"), ({"mpc": {"horizn": 5}}, "horizon"),
+    ({"mpc": {"solver": "snopt"}}, "solver"), ({"mpc": {"margin_deg": -1.0}}, "margin_deg"),
+    ({"controller": "lqr"}, "controller"), ({"tracking": "off"}, "tracking"),
+    ({"v_max": math.inf}, "v_max")])
+def test_bad_options_are_refused(change, word):
+    sc = load_scenario("mpc_visibility")
+    with pytest.raises(ScenarioError, match=word):
+        sc.replace(**change)
+
+
+def test_a_failed_solve_is_a_failed_frame_not_a_traceback():
+    sc = load_scenario("mpc_visibility").replace(mpc={"max_iter": 1}, duration_s=4.0,
+                                                 max_failed_frames=3)
+    res = simulate(sc)
+    assert res.stop_kind.value == "failed_frames", res.reason
+    assert "MPC" in res.reason
+    failed = [f for f in res.frames if f.mpc_status == "mpc_failed"]
+    assert failed and all(f.phase == "idle" for f in failed)
+
+
+def test_options_from_a_table():
+    assert MpcOptions.from_dict({"horizon": 8}).horizon == 8
+    assert MpcOptions().solver == "ipopt"
