@@ -13,8 +13,8 @@ from epiopt.geometry import PlanarPose
 from epiopt.mpc import (
     MpcController,
     MpcOptions,
-    fov_margins,
     fov_constants,
+    fov_margins,
     image_border_px,
     object_circles,
     step_function,
@@ -168,7 +168,7 @@ def test_the_paper_law_loses_the_view_from_the_issue_start():
 @pytest.mark.parametrize("robot, u", [("holonomic", (0.2, -0.1, 0.4)),
                                       ("unicycle", (-0.2, 0.45))])
 def test_the_loop_holds_the_command_as_the_ocp_predicts(robot, u):
-    from epiopt.loop import COMMAND_PHASES, _P, _Run
+    from epiopt.loop import _P, COMMAND_PHASES, _Run
     from epiopt.simulation import IntegratorOptions
 
     run = _Run(_issue_start(), IntegratorOptions(), True)
