@@ -72,7 +72,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -83,7 +83,8 @@ from .geometry import Camera
 from .robots import check_robot, command_size, world_velocity
 
 __all__ = ["MPC_SOLVERS", "MpcController", "MpcOptions", "MpcResult", "fov_constants",
-           "fov_margins", "image_border_px", "object_circles", "shift_guess", "step_function"]
+           "fov_margins", "image_border_px", "object_circles", "shift_guess",
+           "solve_time_benchmark", "step_function"]
 
 #: Solvers of the OCP.
 MPC_SOLVERS = ("ipopt", "sqpmethod")
@@ -498,3 +499,53 @@ class MpcController:
             solve_time_s=dt, iterations=int(stats.get("iter_count", 0)), status=status,
             success=ok, slack=float(np.max(w[i_s:], initial=0.0)),
             cost=float(sol["f"]))
+
+
+def solve_time_benchmark(scene, start, goal, period: float, limits=(0.25, 0.5),
+                         robots=("holonomic", "unicycle"), frames: int = 100,
+                         options: MpcOptions = MpcOptions()) -> dict:
+    """Warm solve times (ms) of the OCP along its own closed loop (exact motion) from
+    ``start`` to ``goal`` (``[x m, y m, alpha rad]``) among ``scene``'s objects: per robot,
+    the cold first solve, the median, P95 and largest warm solve, and the final position
+    error (m)."""
+    out = {}
+    for robot in robots:
+        ctl = MpcController(robot, scene.camera, period, limits, object_circles(scene),
+                            options)
+        F = step_function(robot, period, 16)
+        s = np.array(start, dtype=float)
+        times = []
+        for _ in range(frames):
+            r = ctl.solve(s, goal)
+            times.append(1e3 * r.solve_time_s)
+            s = np.array(F(s, r.command)).ravel()
+        warm = np.array(times[1:])
+        out[robot] = {"cold_ms": times[0], "median_ms": float(np.median(warm)),
+                      "p95_ms": float(np.percentile(warm, 95)), "max_ms": float(warm.max()),
+                      "final_error_m": float(np.hypot(*(s[:2] - np.asarray(goal)[:2])))}
+    return out
+
+
+def _main() -> None:
+    """``python -m epiopt.mpc``: the solve times on this machine, from the start of the
+    shipped scenario ``mpc_visibility`` (read as a plain TOML file: this layer is below
+    :mod:`epiopt.scenario`)."""
+    from .scene import load_scene
+
+    data = tables.TomlFiles("scenario", ("data", "scenarios"), ScenarioError).load(
+        "mpc_visibility").data
+    servo = data["servo"]
+    start = [servo["initial"][0], servo["initial"][1], math.radians(servo["initial"][2])]
+    goal = [servo["desired"][0], servo["desired"][1], math.radians(servo["desired"][2])]
+    scene = load_scene(data["scenario"]["scene"])
+    for solver in MPC_SOLVERS:
+        options = replace(MpcOptions.from_dict(servo.get("mpc", {})), solver=solver)
+        rows = solve_time_benchmark(scene, start, goal, 1.0 / servo["frame_rate_hz"],
+                                    options=options)
+        for robot, row in rows.items():
+            print(f"{solver:10s} {robot:10s} " + ", ".join(
+                f"{k} {v:.3g}" for k, v in row.items()))
+
+
+if __name__ == "__main__":
+    _main()
