@@ -21,6 +21,21 @@ Sampled-data loop (every other measurement)
     (:class:`~epiopt.measurement.IdealSampledMeasurement`) and latency (a frame's
     command is applied ``latency_s`` after the frame).
 
+The receding horizon (``controller = "mpc"``, :mod:`epiopt.mpc`)
+    Always a sampled loop (the MPC is a sampled controller): with ``measurement =
+    "ideal"`` the exact epipoles at the frames, as ``"ideal-sampled"``. Until the
+    tracked goal is established the paper's laws (or probing) act as above; where they
+    are undefined (an epipole at the principal point) the robot moves along its optical
+    axis towards the tracked goal for the parallax instead of stopping. From then on
+    each frame solves the OCP from the pose (odometry) to the tracked goal and holds its
+    first command until the next frame (phase ``"command"``, ``"uni_command"`` for the
+    unicycle: :data:`epiopt.loop.COMMAND_PHASES`); no epipole enters the command, so the
+    ``EPIPOLE_AT_PRINCIPAL_POINT`` and ``ALIGNED`` stops do not apply, and there is no
+    final approach (the OCP's cost ends at the goal). A failed solve is a failed frame
+    (``on_failure``). Each :class:`~epiopt.records.Frame` records the solve
+    (``mpc_status``, ``mpc_time_s``, ``mpc_iterations``, ``mpc_slack``) and the objects'
+    least distance to the image border (``border_px``). A latency is not compensated.
+
 The continuous loop's measurement is ``rho = z x / (fu (x^2 + eps^2))`` with the
 baseline components ``(x, z)`` of :func:`epiopt.geometry.baseline_in_camera` and
 ``eps = GOAL_REGULARISATION_M = 1e-9`` m (``z / (fu x)`` up to nanometres from the goal,
