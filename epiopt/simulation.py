@@ -343,7 +343,8 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
     if run.mpc is not None:  # once established, the MPC decides (the relative
         # criterion of "established" fails again near the goal, whose distance tends to 0)
         tracker = run.track.tracker
-        run.mpc_engaged = tracker.started and (run.mpc_engaged or tracker.established)
+        run.mpc_engaged = tracker is not None and tracker.started and (
+            run.mpc_engaged or tracker.established)
         if dec.use and run.mpc_engaged:
             return _mpc_command(run, s, dec)
     if dec.use:
