@@ -225,3 +225,33 @@ def test_a_failed_solve_is_a_failed_frame_not_a_traceback():
 def test_options_from_a_table():
     assert MpcOptions.from_dict({"horizon": 8}).horizon == 8
     assert MpcOptions().solver == "ipopt"
+
+
+class _AmbiguousFirstFrame:
+    """Exact epipoles, the first frame offering a second, false candidate (probing)."""
+
+    name = "ambiguous-first"
+
+    def __init__(self, scenario):
+        from epiopt.measurement import make_measurement
+
+        self.model = make_measurement("ideal-sampled", scenario)
+        self.frames = 0
+
+    def measure(self, pose):
+        from dataclasses import replace
+
+        m = self.model.measure(pose)
+        self.frames += 1
+        if self.frames == 1 and m.success:
+            cands = [(m.rho_a, m.rho_d), (-m.rho_a, -m.rho_d)]
+            return replace(m, details={**m.details, "candidates": cands})
+        return m
+
+
+def test_probing_an_ambiguous_first_frame_then_the_mpc():
+    sc = _issue_start()
+    res = simulate(sc, measurement=_AmbiguousFirstFrame(sc), duration_s=20.0)
+    assert res.frames[0].track == "ambiguous"
+    assert any(f.phase == "probe" for f in res.frames)
+    assert res.converged, res.reason
