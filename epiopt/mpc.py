@@ -113,7 +113,7 @@ class MpcOptions:
                                   check=_NONNEG)
     r_omega: float = tables.param(0.2, doc="weight of the squared turn rate, (s/rad)^2",
                                   check=_NONNEG)
-    terminal_weight: float = tables.param(20.0, doc="terminal cost: this times the stage "
+    terminal_weight: float = tables.param(100.0, doc="terminal cost: this times the stage "
                                           "cost of the last pose", check=_NONNEG)
     margin_deg: float = tables.param(0.5, doc="angular margin inside the field of view, deg",
                                      check=_NONNEG)
