@@ -354,7 +354,8 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
             rho_a, rho_d = tracker.predict(s[:3])
         else:
             goal, rho_a, rho_d = None, dec.rho_a, dec.rho_d
-        if run.mpc is not None and not _laws_defined(run, rho_a, rho_d):
+        if run.mpc is not None and (run.robot != "holonomic"
+                                    or not _laws_defined(run, rho_a, rho_d)):
             return _parallax_motion(run, s), dec
         run.check_measures(t, rho_a, rho_d)
         m = geo.symmetry_measures(rho_a, rho_d)
@@ -398,8 +399,9 @@ def _laws_defined(run: _Run, rho_a: float, rho_d: float) -> bool:
 
 def _parallax_motion(run: _Run, s: np.ndarray) -> _Command:
     """``controller = "mpc"`` before the goal is established, where the laws are undefined
-    (an epipole at the principal point): a motion along the optical axis towards the
-    tracked goal (the probing speed) until the track fixes the goal's distance."""
+    (an epipole at the principal point) or are not this robot's (the paper's laws are the
+    holonomic robot's): a motion along the optical axis towards the tracked goal (the
+    probing speed, a motion every robot can make) until the track fixes the distance."""
     period = 1.0 / run.p.frame_rate_hz
     zc = (math.cos(s[2]), math.sin(s[2]))
     g = run.track.tracker.goal().goal

@@ -255,3 +255,18 @@ def test_probing_an_ambiguous_first_frame_then_the_mpc():
     assert res.frames[0].track == "ambiguous"
     assert any(f.phase == "probe" for f in res.frames)
     assert res.converged, res.reason
+
+
+def test_the_unicycle_through_the_loop():
+    # until [servo] robot exists the loop reads getattr(params, "robot", "holonomic")
+    sc = load_scenario("mpc_visibility").replace(initial=PlanarPose(1.5, -0.3, 3.0),
+                                                 duration_s=40.0)
+    object.__setattr__(sc.params, "robot", "unicycle")
+    res = simulate(sc)
+    assert res.converged, res.reason
+    assert {f.phase for f in res.frames} <= {"probe", "uni_command"}
+    # no sideways motion: the world velocity along the optical axis at every sample
+    lateral = res.controls[:, 0] * np.sin(res.poses[:, 2]) \
+        - res.controls[:, 1] * np.cos(res.poses[:, 2])
+    assert np.max(np.abs(lateral)) < 1e-9
+    assert _visible_along(sc.scene, res.poses)
