@@ -10,7 +10,8 @@ The OCP (multiple shooting, built once per structure and cached)
 Decision variables: the poses ``X_0 .. X_N`` (``[x m, y m, alpha rad]``, world or odometry
 frame), the commands ``U_0 .. U_{N-1}`` (:func:`epiopt.robots.world_velocity`: holonomic
 ``(u_x, u_y, omega)``, unicycle ``(v, omega)``) and one slack ``s_k >= 0`` per stage (m).
-Parameters: the current pose, the goal pose ``g`` and the objects' circles.
+Parameters: the current pose, the goal pose ``g``, the field of view's half-angles and
+the objects (centre and shape matrix, :func:`object_circles`).
 
 * Dynamics: ``X_{k+1} = F(X_k, U_k)``, the exact discretisation of the zero-order hold
   over one frame period ``T``: ``substeps`` steps of RK4 on
@@ -34,8 +35,8 @@ Parameters: the current pose, the goal pose ``g`` and the objects' circles.
 
   where ``r_i(n) = sqrt(n^T A_i n)`` is the object's extent along the border plane's unit
   normal ``n`` (its support; ``A_i`` the shape matrix, :func:`object_circles`): for a
-  sphere its radius, the bounding circle of the brief; for an ellipsoid the exact
-  extent, so that the constraint holds exactly when the silhouette is inside the
+  sphere its radius (its bounding circle in the motion plane), for an ellipsoid its
+  exact extent, so that the constraint holds exactly when the silhouette is inside the
   wedge. The same two constraints in the vertical plane (the bottom and top borders,
   the object's height ``h_i`` below the camera) keep it inside the vertical field of
   view (in effect a least depth), and ``z_i + s_k >= min_depth_m`` keeps it ahead.
