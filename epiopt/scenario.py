@@ -51,6 +51,8 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
 * the robot: ``robot`` (``"holonomic"``, Eq. (1) and the paper's laws, or
   ``"unicycle"``, :mod:`epiopt.unicycle`'s three-step law) and ``unicycle`` (its options,
   :class:`~epiopt.unicycle.UnicycleParams`; read, and checked, for either robot).
+* the controller: ``controller`` (``"paper"`` or ``"mpc"``), ``mpc`` (options of
+  :class:`~epiopt.mpc.MpcOptions`).
 
 Measurements
 ------------
@@ -79,10 +81,12 @@ from . import tables
 from .control import ControlParams
 from .errors import ScenarioError, SceneError
 from .geometry import Camera, PlanarPose
+from .mpc import MpcOptions
 from .robots import ROBOTS, check_robot
 from .unicycle import UnicycleParams
 
 __all__ = [
+    "CONTROLLERS",
     "MEASUREMENTS",
     "PAPER_LOOP",
     "TRACKING",
@@ -98,6 +102,9 @@ __all__ = [
 
 #: Measurement models a scenario can name.
 MEASUREMENTS = ("ideal", "ideal-sampled", "contours", "image")
+
+#: Controllers of the sampled loops (``[servo] controller``).
+CONTROLLERS = ("paper", "mpc")
 
 #: Tracking modes of the sampled loops (:mod:`epiopt.simulation`).
 TRACKING = ("predict", "gate", "off")
@@ -205,6 +212,12 @@ class ServoParams:
     unicycle: dict = tables.param(
         doc="robot = unicycle: options of epiopt.unicycle.UnicycleParams (k_rotate, ...)",
         default_factory=dict, check=tables.mapping("a table of options"))
+    controller: str = tables.param(
+        "paper", doc=f"one of {CONTROLLERS}: the laws, or epiopt.mpc once the goal is tracked",
+        check=tables.choice(CONTROLLERS))
+    mpc: dict = tables.param(
+        doc="options of epiopt.mpc.MpcOptions (horizon, margin_deg, ...)",
+        default_factory=dict, check=tables.mapping("a table of options"))
 
     def __post_init__(self) -> None:
         tables.check_fields(self, ScenarioError)
@@ -215,16 +228,30 @@ class ServoParams:
                 "symmetric estimator (Eq. (9)) assumes the camera on the circle through the "
                 "goal (p = 1), which the tracked loop's probing and final approach leave")
         _check_unicycle(self)
+        if self.controller == "mpc":
+            self._check_mpc()
         dist = math.hypot(self.initial.x - self.desired.x, self.initial.y - self.desired.y)
         if dist >= self.max_distance_m:
             raise ScenarioError(
                 f"the initial pose is {dist:.3g} m from the goal, beyond max_distance_m = "
                 f"{self.max_distance_m} m")
 
+    def _check_mpc(self) -> None:
+        MpcOptions.from_dict(self.mpc)
+        if self.tracking == "off":
+            raise ScenarioError('[servo] controller = "mpc" needs the tracked goal: tracking '
+                                'must be "predict" or "gate", not "off"')
+        for name in ("v_max", "omega_max"):
+            value = getattr(self.control, name)
+            if value is not None and not math.isfinite(value):
+                raise ScenarioError(f'[servo] controller = "mpc" needs a finite {name} (its '
+                                    'velocity limits), got none')
+
     @property
     def sampled(self) -> bool:
-        """True for the sampled-data loop (every measurement but ``"ideal"``)."""
-        return self.measurement != "ideal"
+        """True for the sampled-data loop (every measurement but ``"ideal"``, and every
+        measurement with ``controller = "mpc"``, a sampled controller)."""
+        return self.measurement != "ideal" or self.controller == "mpc"
 
     def replace(self, **changes) -> ServoParams:
         """A copy with some fields changed (control fields are accepted too)."""

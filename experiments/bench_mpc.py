@@ -58,6 +58,7 @@ from pathlib import Path
 import numpy as np
 from _common import check, executor_from, finite, plt, run, save_figure
 
+from epiopt.control import SAMPLED_LIMITS
 from epiopt.errors import ScenarioError
 from epiopt.parallel import parallel_map
 from epiopt.scenario import load_scenario
@@ -80,6 +81,7 @@ SCENARIO, SCENE, SEED = "exp_general_motion", "default", 51501
 STARTS, IMAGE_STARTS, QUICK_STARTS, QUICK_IMAGE_STARTS = 100, 10, 3, 1
 RANGES = StartRanges(distance_m=(0.4, 1.5), heading_jitter_deg=10.0, margin_px=5.0)
 LOOP = {"tracking": "predict", "on_failure": "stop", "max_excursion_m": 0.2,
+        "v_max": SAMPLED_LIMITS[0], "omega_max": SAMPLED_LIMITS[1],
         "stop_on_converged": True, "tol_position_m": 0.01, "tol_heading_deg": 0.5,
         "frame_rate_hz": 2.5, "duration_s": 300.0}
 MEASUREMENTS = {"ideal": "ideal-sampled", "image": "image"}

@@ -75,7 +75,9 @@ def test_a_pair_is_run_exactly_when_this_version_can_run_it(script, data):
     base = load_scenario("exp_general_motion")
     for key, c in data["combos"].items():
         try:
-            comparison_overrides(base, c["robot"], c["controller"])
+            comparison_overrides(base, c["robot"], c["controller"],
+                                 measurement=script.MEASUREMENTS[c["measurement"]],
+                                 **script.LOOP)
             can = True
         except ScenarioError:
             can = False
