@@ -29,7 +29,10 @@ Targets (the issue's; fixed before the first run; reported met / missed, not ass
 * ideal, MPC (each robot): converged with every object in view throughout in >= 98 % of
   the starts, and from every start where that robot's paper law loses the view;
 * ideal, unicycle, paper: the unicycle's epipole law converges from the starts its paper
-  claims (the claim belongs to that law: reported here as the fraction converged);
+  claims: the row ``unicycle/paper/claim`` runs it without the view limit (the claim does
+  not include keeping the objects in view) from the starts of the set that
+  :func:`epiopt.unicycle.claimed_start` accepts; >= 98 % (added after the unicycle law
+  was merged, before this row's first run);
 * image, MPC (each robot): converged in >= 95 % of its starts;
 * the MPC's frame time (ideal; the measurement and the controller's decision, so at
   least its solve): median <= 20 ms and P95 <= 40 ms (wall clock on a shared machine).
@@ -71,6 +74,7 @@ from epiopt.servo_study import (
     start_study,
     summarise_comparison,
 )
+from epiopt.unicycle import claimed_start
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "bench_mpc", "paper": False, "order": 87, "figures": [
@@ -84,14 +88,18 @@ LOOP = {"tracking": "predict", "on_failure": "stop", "max_excursion_m": 0.2,
         "v_max": SAMPLED_LIMITS[0], "omega_max": SAMPLED_LIMITS[1],
         "stop_on_converged": True, "tol_position_m": 0.01, "tol_heading_deg": 0.5,
         "frame_rate_hz": 2.5, "duration_s": 300.0}
-MEASUREMENTS = {"ideal": "ideal-sampled", "image": "image"}
+MEASUREMENTS = {"ideal": "ideal-sampled", "image": "image", "claim": "ideal-sampled"}
+#: More overrides of a measurement key: "claim" checks the unicycle law's own claim (no
+#: view limit, the starts of :func:`epiopt.unicycle.claimed_start`).
+EXTRA = {"claim": {"check_visibility": False}}
 #: (robot, controller, measurement) of the study, in the order of the table.
 COMBOS = (("holonomic", "paper", "ideal"), ("holonomic", "mpc", "ideal"),
           ("unicycle", "paper", "ideal"), ("unicycle", "mpc", "ideal"),
-          ("holonomic", "mpc", "image"), ("unicycle", "mpc", "image"))
+          ("holonomic", "mpc", "image"), ("unicycle", "mpc", "image"),
+          ("unicycle", "paper", "claim"))
 PAIRS = (("holonomic", "paper"), ("holonomic", "mpc"), ("unicycle", "paper"),
          ("unicycle", "mpc"))
-TARGETS = {"mpc_ideal_success": 0.98, "mpc_image_converged": 0.95,
+TARGETS = {"mpc_ideal_success": 0.98, "mpc_image_converged": 0.95, "unicycle_claim": 0.98,
            "frame_ms_median": 20.0, "frame_ms_p95": 40.0}
 ANIMATION_FRAMES, QUICK_ANIMATION_FRAMES, ANIMATION_PATH_POINTS = 48, 8, 400
 MAX_GIF_BYTES = 2_000_000
@@ -127,16 +135,21 @@ def compute(args) -> dict:
         for robot, controller, meas in COMBOS:
             key = _name(robot, controller, meas)
             k = n_img if meas == "image" else n
+            chosen = starts[:k]
+            if meas == "claim":
+                chosen = [q for q in chosen if claimed_start(q, base.params.desired)]
             entry = {"robot": robot, "controller": controller, "measurement": meas,
                      "planned_runs": k}
             try:
                 over = comparison_overrides(base, robot, controller,
-                                            measurement=MEASUREMENTS[meas], **LOOP)
+                                            measurement=MEASUREMENTS[meas],
+                                            **{**LOOP, **EXTRA.get(meas, {})})
             except ScenarioError as exc:
                 combos[key] = dict(entry, available=False, why=str(exc), runs=[],
                                    summary=None)
                 continue
-            runs = start_study(SCENARIO, starts[:k], scene=SCENE, overrides=over,
+            entry["planned_runs"] = len(chosen)
+            runs = start_study(SCENARIO, chosen, scene=SCENE, overrides=over,
                                executor=ex, quiet=args.quiet, desc=key)
             combos[key] = dict(entry, available=True, why="", overrides=over, runs=runs,
                                summary=summarise_comparison(runs))
@@ -206,11 +219,15 @@ def evaluate(data: dict) -> list[dict]:
             ok = sum(mpc["runs"][i]["converged"] and mpc["runs"][i]["in_view_throughout"]
                      for i in lost)
             row(what, f"{ok} of {len(lost)}", ok == len(lost))
-    uni = combos[_name("unicycle", "paper", "ideal")]
-    row("ideal, unicycle, paper: its epipole law converges from the starts its paper "
-        "claims (reported: fraction converged)",
-        f"{100 * uni['summary']['fraction_converged']:.0f} % of {uni['summary']['runs']}"
-        if uni["available"] else "not available", None)
+    uni = combos[_name("unicycle", "paper", "claim")]
+    what = ("ideal, unicycle, paper, no view limit: its epipole law converges from the "
+            f"starts its paper claims (epiopt.unicycle.claimed_start), >= "
+            f"{100 * tg['unicycle_claim']:.0f} %")
+    if not uni["available"]:
+        row(what, "not available", None)
+    else:
+        f = uni["summary"]["fraction_converged"]
+        row(what, f"{100 * f:.0f} % of {uni['summary']['runs']}", f >= tg["unicycle_claim"])
     for robot in ("holonomic", "unicycle"):
         c = combos[_name(robot, "mpc", "image")]
         what = f"image, {robot}, MPC: converged, >= {100 * tg['mpc_image_converged']:.0f} %"
