@@ -128,6 +128,7 @@ def test_the_issue_s_targets_are_scored_met_or_missed(script, data):
                                      _runs(n, n, lost=(5,), rescued=())),
         "holonomic/mpc/image": _entry("holonomic", "mpc", "image", _runs(19, 20)),
         "unicycle/mpc/image": _entry("unicycle", "mpc", "image", _runs(18, 20)),
+        "unicycle/paper/claim": _entry("unicycle", "paper", "claim", _runs(49, 50)),
     }
     ev = {r["target"]: r for r in script.evaluate(d)}
 
@@ -142,7 +143,11 @@ def test_the_issue_s_targets_are_scored_met_or_missed(script, data):
     assert find("ideal, unicycle, MPC", "98 %")["met"] is True  # 49 of 50 in view
     assert find("ideal, unicycle, MPC", "loses the view")["value"] == "0 of 1"
     assert find("ideal, unicycle, MPC", "loses the view")["met"] is False
-    assert find("unicycle, paper")["met"] is None  # reported only
+    assert find("unicycle, paper", "claims")["value"] == "98 % of 50"
+    assert find("unicycle, paper", "claims")["met"] is True  # 49 of 50 >= 98 %
+    d2 = copy.deepcopy(d)
+    d2["combos"]["unicycle/paper/claim"] = _entry("unicycle", "paper", "claim", _runs(48, 50))
+    assert [r for r in script.evaluate(d2) if "claims" in r["target"]][0]["met"] is False
     assert find("image, holonomic")["met"] is True  # 95 %
     assert find("image, unicycle")["met"] is False  # 90 %
     assert find("holonomic, MPC frame time")["met"] is True
