@@ -162,7 +162,9 @@ def run_start(item: dict) -> dict:
     (the smallest :func:`border_distance_px` over them; None without a scene),
     ``in_view_throughout`` (``min_border_px >= 0``), and the median and 95th percentile
     of the frames' ``frame_time_s`` (measurement and the controller's decision),
-    ``frame_time_ms_median`` and ``frame_time_ms_p95`` (None without timed frames).
+    ``frame_time_ms_median`` and ``frame_time_ms_p95`` (None without timed frames), and
+    ``mpc_time_ms``, the MPC's solve time of each frame it solved (ms; empty without the
+    MPC).
     """
     scenario = load_scenario(item["scenario"])
     if item.get("scene"):
@@ -182,6 +184,7 @@ def run_start(item: dict) -> dict:
               if scenario.scene is not None else None)
     ft = np.array([f.frame_time_s for f in res.frames], dtype=float) * 1e3
     ft = ft[np.isfinite(ft)]
+    mpc_ms = [round(1e3 * f.mpc_time_s, 3) for f in res.frames if math.isfinite(f.mpc_time_s)]
     out = {
         "start": list(item["start"]), "start_distance_m": start_d,
         "converged": bool(res.converged), "success": bool(res.success),
@@ -196,13 +199,13 @@ def run_start(item: dict) -> dict:
         "gated_frames": tracks.count("gated"), "tracks_lost": tracks.count("lost"),
         "probing_frames": sum(f.phase == "probe" for f in res.frames),
         "wall_time_s": time.perf_counter() - t0,
-        "robot": getattr(p, "robot", DEFAULT_CHOICES["robot"]),
-        "controller": getattr(p, "controller", DEFAULT_CHOICES["controller"]),
+        "robot": p.robot, "controller": p.controller,
         "measurement": p.measurement, "path_length_m": path_length_m(res.poses),
         "min_border_px": border,
         "in_view_throughout": None if border is None else bool(border >= 0.0),
         "frame_time_ms_median": float(np.median(ft)) if ft.size else None,
         "frame_time_ms_p95": float(np.percentile(ft, 95)) if ft.size else None,
+        "mpc_time_ms": mpc_ms,
     }
     if item.get("trajectory"):
         out["trajectory"] = {
@@ -264,12 +267,15 @@ def summarise_comparison(runs: list[dict]) -> dict:
     (runs with every object in view throughout); medians of ``path_length_m`` and
     ``time_to_converge_s`` over the converged runs; the smallest and the median
     ``min_border_px`` over all runs; ``stop_kinds``; the median wall time; the medians
-    over the runs of their frame times' median and 95th percentile (ms).
+    over the runs of their frame times' median and 95th percentile (ms); the median and
+    95th percentile of the MPC's solve times over every frame of every run (ms; None
+    without the MPC).
     """
     n = len(runs)
     conv = [r for r in runs if r["converged"]]
     ok = [r for r in conv if r["in_view_throughout"]]
     borders = [r["min_border_px"] for r in runs if r["min_border_px"] is not None]
+    mpc = np.array([v for r in runs for v in r.get("mpc_time_ms", ())], dtype=float)
     return {
         "runs": n, "converged": len(conv), "fraction_converged": len(conv) / max(n, 1),
         "success_in_view": len(ok), "fraction_success_in_view": len(ok) / max(n, 1),
@@ -283,4 +289,6 @@ def summarise_comparison(runs: list[dict]) -> dict:
         "median_wall_time_s": _median(r["wall_time_s"] for r in runs),
         "frame_time_ms_median": _median(r.get("frame_time_ms_median") for r in runs),
         "frame_time_ms_p95": _median(r.get("frame_time_ms_p95") for r in runs),
+        "mpc_time_ms_median": float(np.median(mpc)) if mpc.size else None,
+        "mpc_time_ms_p95": float(np.percentile(mpc, 95)) if mpc.size else None,
     }

@@ -106,7 +106,8 @@ def _runs(n_ok, n, lost=(), rescued=()):
                     "time_to_converge_s": 100.0 if ok else None, "stop_kind": "converged"
                     if ok else "not_visible", "reason": "" if ok else "left the view",
                     "wall_time_s": 1.0,
-                    "frame_time_ms_median": 12.0, "frame_time_ms_p95": 30.0})
+                    "frame_time_ms_median": 12.0, "frame_time_ms_p95": 30.0,
+                    "mpc_time_ms": [5.0, 10.0, 15.0, 30.0]})
     return out
 
 
@@ -150,9 +151,10 @@ def test_the_issue_s_targets_are_scored_met_or_missed(script, data):
     assert [r for r in script.evaluate(d2) if "claims" in r["target"]][0]["met"] is False
     assert find("image, holonomic")["met"] is True  # 95 %
     assert find("image, unicycle")["met"] is False  # 90 %
-    assert find("holonomic, MPC frame time")["met"] is True
-    d["combos"]["holonomic/mpc/ideal"]["summary"]["frame_time_ms_p95"] = 41.0
-    assert [r for r in script.evaluate(d) if "holonomic, MPC frame time" in r["target"]
+    solve = find("holonomic, MPC solve time")
+    assert solve["met"] is True and solve["value"].startswith("12.5 ms, P95 30.0 ms")
+    d["combos"]["holonomic/mpc/ideal"]["summary"]["mpc_time_ms_p95"] = 41.0
+    assert [r for r in script.evaluate(d) if "holonomic, MPC solve time" in r["target"]
             ][0]["met"] is False
     # and a missed target is reported in the table, never asserted away
     d["evaluation"] = script.evaluate(d)
