@@ -38,6 +38,7 @@ from .errors import DegenerateGeometryError, EpioptError, ScenarioError, SceneEr
 from .estimation import EpipoleEstimator, EstimatorOptions
 from .geometry import Camera, PlanarPose
 from .jsonio import json_float
+from .moments import spline_moments
 from .pipeline import ReferenceContours
 from .scenario import Scenario
 
@@ -216,7 +217,10 @@ class ContourMeasurement:
     The stages are attributes of ``views`` (``render``, ``extract``, ``match``, ``fit``)
     and ``estimator.solve``, so that a caller can wrap them, for example to time them
     (``experiments/bench_servo.py``); ``principal_point`` is the one the pipeline
-    assumes, ``(u0 + principal_point_error_px, v0)``.
+    assumes, ``(u0 + principal_point_error_px, v0)``. Every frame whose contours were
+    fitted has ``details["moments"]``, the objects' image moments ``[A px^2, u px, v px]``
+    (:func:`epiopt.moments.spline_moments`), also when the estimate failed; the desired
+    image's are :attr:`moments_d` (an array, rows in the same order).
 
     Raises
     ------
@@ -247,6 +251,8 @@ class ContourMeasurement:
         except EpioptError as exc:
             raise ScenarioError(f"the desired view cannot be used: {exc}") from None
         self.splines_d = self.views.splines_d
+        # the desired image's moments, rows [A px^2, u px, v px] (epiopt.moments)
+        self.moments_d = spline_moments(self.splines_d)
         kwargs = dict(estimator_kwargs or {})
         if n_ctrl is not None:
             kwargs.setdefault("n_ctrl", n_ctrl)
@@ -303,9 +309,14 @@ class ContourMeasurement:
         except EpioptError as exc:
             return Measurement.failure(f"contours: {exc}")
         try:
-            return self._estimate(splines_a)
+            meas = self._estimate(splines_a)
         except EpioptError as exc:
-            return Measurement.failure(f"estimator: {exc}")
+            meas = Measurement.failure(f"estimator: {exc}")
+        try:  # the contours' moments, whatever the estimate (the final approach's cue)
+            meas.details["moments"] = spline_moments(splines_a).tolist()
+        except EpioptError:
+            pass
+        return meas
 
 
 class ImageMeasurement(ContourMeasurement):

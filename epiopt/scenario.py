@@ -44,7 +44,9 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
   ``seed``, ``on_failure``, ``max_failed_frames``, ``check_visibility``,
   ``max_excursion_m``;
 * tracking (sampled loops): ``tracking``, ``tracker``, ``max_gated_frames``,
-  ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``);
+  ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``), ``final_cue``
+  (``"goal"``: the final approach drives to the tracked goal; ``"moments"``: it servoes
+  the contours' image moments to the desired image's, :mod:`epiopt.moments`);
 * the vision pipeline: ``n_ctrl``, ``estimator`` (options of
   :class:`~epiopt.estimation.EpipoleEstimator`), ``render_supersample``,
   ``render_noise_sigma``;
@@ -87,6 +89,7 @@ from .unicycle import UnicycleParams
 
 __all__ = [
     "CONTROLLERS",
+    "FINAL_CUES",
     "MEASUREMENTS",
     "PAPER_LOOP",
     "TRACKING",
@@ -105,6 +108,9 @@ MEASUREMENTS = ("ideal", "ideal-sampled", "contours", "image")
 
 #: Controllers of the sampled loops (``[servo] controller``).
 CONTROLLERS = ("paper", "mpc")
+
+#: Cues of the final approach (``[servo] final_cue``, :mod:`epiopt.simulation`).
+FINAL_CUES = ("goal", "moments")
 
 #: Tracking modes of the sampled loops (:mod:`epiopt.simulation`).
 TRACKING = ("predict", "gate", "off")
@@ -189,6 +195,11 @@ class ServoParams:
     final_approach_m: float = tables.param(
         0.05, doc="tracking = predict: drive straight to the tracked goal within this "
         "distance of it, m (0: never)", check=_NONNEG)
+    final_cue: str = tables.param(
+        "goal", doc=f"one of {FINAL_CUES}: the final approach drives to the tracked goal, or "
+        "servoes the contours' image moments to the desired image's (measurement = contours "
+        "or image, robot = holonomic, tracking on; epiopt.moments)",
+        check=tables.choice(FINAL_CUES))
     max_excursion_m: float | None = tables.param(
         0.2, doc='sampled loops stop farther from the goal than the start plus this, m '
         '("none": never)', check=tables.optional(_POSITIVE),
@@ -228,6 +239,7 @@ class ServoParams:
                 "symmetric estimator (Eq. (9)) assumes the camera on the circle through the "
                 "goal (p = 1), which the tracked loop's probing and final approach leave")
         _check_unicycle(self)
+        _check_final_cue(self)
         if self.controller == "mpc":
             self._check_mpc()
         dist = math.hypot(self.initial.x - self.desired.x, self.initial.y - self.desired.y)
@@ -277,6 +289,18 @@ def _check_unicycle(p: ServoParams) -> None:
         raise ScenarioError(
             '[servo] robot = "unicycle" uses epiopt.unicycle\'s law: the holonomic law\'s '
             'keys skip_translation, radius and law do not apply')
+
+
+def _check_final_cue(p: ServoParams) -> None:
+    """Refuse ``final_cue = "moments"`` where there are no contours to take moments of."""
+    if p.final_cue != "moments":
+        return
+    if p.measurement not in ("contours", "image") or p.robot != "holonomic" or \
+            p.tracking == "off":
+        raise ScenarioError(
+            '[servo] final_cue = "moments" needs measurement = "contours" or "image", robot = '
+            '"holonomic" and tracking = "predict" or "gate" (got measurement = '
+            f'"{p.measurement}", robot = "{p.robot}", tracking = "{p.tracking}")')
 
 
 class ServoKey(NamedTuple):

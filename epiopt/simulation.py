@@ -117,6 +117,7 @@ from .loop import (  # noqa: F401  (STATE_NAMES, _integrator: importable from he
 # the measurement models (epiopt.measurement) and the run's records (epiopt.records) live
 # in their own modules; the records stay importable from here
 from .measurement import Measurement, MeasurementModel, make_measurement
+from .moments import MomentsServo
 from .mpc import MpcResult, image_border_px
 from .records import Frame, ServoResult, StopKind
 from .scenario import NORMALISED_CAMERA, Scenario, ServoParams, load_scenario
@@ -302,6 +303,15 @@ APPROACH_STD = 0.2
 #: goal's (degrees), where the radius law no longer corrects a translation.
 STALL_DEG = 0.5
 
+#: ``final_cue = "moments"`` with ``controller = "mpc"``: the moments take over within
+#: ``final_approach_m`` of the tracked goal once the MPC's command is below this fraction
+#: of the velocity limits.
+MOMENTS_SMALL_COMMAND = 0.25
+
+#: ... and the objects are located from two views this far apart in angle (degrees): an
+#: exact centroid's column fixes the ray to ~1e-4 deg, so depths to a few per cent.
+MOMENTS_MIN_PARALLAX_DEG = 0.1
+
 
 class _Command(NamedTuple):
     """A command decided at a frame: the phase, the held measurement, and (tracking =
@@ -339,6 +349,10 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         raise _Stop(t, kind, "the camera is at the goal's position (no baseline)")
     if run.approach:  # dead reckoning to the tracked goal: the frames are not used
         return run.approach, None
+    if run.moments is not None:
+        if run.moments.engaged:  # the image moments decide
+            return _moments_command(run, s, meas), None
+        run.moments.observe(s[:3], meas.details.get("moments"))
     dec = run.track.step(s[:3], meas)
     if dec.message and dec.status != "failed":
         run.rec.event(t, f"track_{dec.status}", dec.message)
@@ -348,7 +362,11 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         run.mpc_engaged = tracker is not None and tracker.started and (
             run.mpc_engaged or tracker.established)
         if dec.use and run.mpc_engaged:
-            return _mpc_command(run, s, dec)
+            command, dec = _mpc_command(run, s, dec)
+            if command is not None and run.moments is not None and _near_and_slow(
+                    run, s, command.u):
+                command = _engage_moments(run, t, s, meas) or command
+            return command, dec
     if dec.use and run.robot == "unicycle" and run.mpc is None:
         return _unicycle_command(run, t, s, meas, dec), dec
     if dec.use:
@@ -379,6 +397,8 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
                                   f"{d:.3g} m from it")
                 run.approaching = True
                 command = _Command("approach", rho_a, rho_d, goal)
+                if run.moments is not None:  # final_cue = "moments": frames keep coming
+                    return _engage_moments(run, t, s, meas) or command, dec
                 if d <= near and std <= APPROACH_STD * near:  # on odometry from here
                     run.approach = command
         return command, dec
@@ -393,6 +413,60 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         run.probe_travelled += speed * period
         return _Command("probe", probe_v=run.track.probe_direction(s[:3]) * speed), dec
     return None, dec
+
+
+# ---------------------------------------------------------------- the image moments
+
+def _moments_servo(run: _Run, model) -> MomentsServo | None:
+    """The final approach on the image moments (``final_cue = "moments"``), or None."""
+    if run.p.final_cue != "moments":
+        return None
+    desired = getattr(model, "moments_d", None)
+    if desired is None:
+        raise ScenarioError('[servo] final_cue = "moments" needs a measurement that gives the '
+                            "contours' image moments (contours or image; moments_d)")
+    pp = getattr(model, "principal_point", run.camera.principal_point)
+    return MomentsServo(desired, pp, run.camera.fu, run.c.approach_gain,
+                        min_angle_deg=MOMENTS_MIN_PARALLAX_DEG)
+
+
+def _near_and_slow(run: _Run, s: np.ndarray, u) -> bool:
+    """``controller = "mpc"``: within ``final_approach_m`` of the tracked goal, and the
+    MPC's command small (:data:`MOMENTS_SMALL_COMMAND`)."""
+    g = run.track.tracker.goal().goal
+    return math.hypot(s[0] - g[0], s[1] - g[1]) <= run.p.final_approach_m and \
+        math.hypot(u[0], u[1]) <= MOMENTS_SMALL_COMMAND * run.v_max and \
+        abs(u[2]) <= MOMENTS_SMALL_COMMAND * run.omega_max
+
+
+def _engage_moments(run: _Run, t: float, s: np.ndarray, meas: Measurement):
+    """Hand the final approach to the image moments once the objects are located (this
+    frame and an earlier one triangulated, :meth:`MomentsServo.locate`): the moments'
+    command, or None (not yet: the caller's command)."""
+    moments = meas.details.get("moments")
+    goal = run.track.tracker.goal().goal
+    if moments is None or not run.moments.locate(s[:3], moments):
+        return None
+    command = _moments_command(run, s, meas)
+    if command is not None:
+        run.moments.engaged = True
+        run.rec.event(t, "phase", "final approach on the image moments starts "
+                      f"{math.hypot(s[0] - goal[0], s[1] - goal[1]):.3g} m from the tracked "
+                      "goal")
+    return command
+
+
+def _moments_command(run: _Run, s: np.ndarray, meas: Measurement) -> _Command | None:
+    """The moments law's world velocity, held over the frame (the ``"command"`` phase);
+    None (a failed frame) without the frame's moments."""
+    moments = meas.details.get("moments")
+    if moments is None:
+        return None
+    try:
+        u = run.moments.command(s[:3], moments)
+    except EpioptError:
+        return None
+    return _Command(COMMAND_PHASES["holonomic"], u=tuple(float(v) for v in u))
 
 
 # ---------------------------------------------------------------- the unicycle
@@ -707,6 +781,7 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
         raise ScenarioError('[servo] robot = "unicycle" needs tracking = "predict" or "gate" '
                             'in a sampled loop (its last step needs the goal\'s depth)')
     run = _Run(scenario, options or IntegratorOptions(), sampled)
+    run.moments = _moments_servo(run, model) if sampled else None
     from tqdm.auto import tqdm
 
     t0 = time.perf_counter()
