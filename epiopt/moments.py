@@ -10,21 +10,25 @@ Moments (pixels)
     and the centroid ``(u, v)`` of the region (Green's theorem on the polygon of
     :meth:`ClosedBSpline.sample`): :func:`spline_moments`, rows ``[A, u, v]``.
 Features
-    ``s = [u_i - u0, v_i - v0, sqrt(A_i)]`` per object (:func:`features`), pixels.
+    ``s = [u_i - u0, v_i - v0, g_i]`` per object (:func:`features`), pixels, with the
+    size ``g = sqrt(A) (1 + x^2 + y^2)^(-1/4)`` (``x = (u - u0) / fu``, ``y = (v - v0) / fv``):
+    a sphere of radius ``R`` at depth ``Z`` has ``A = pi fu fv R^2 D / Z^3`` to
+    ``O((R/D)^2)`` (``D`` its distance; the off-axis image is stretched by
+    ``1 / cos(theta)^3``), so ``g = sqrt(pi fu fv) R / Z``, a function of the depth only.
 Interaction matrix (:func:`interaction_matrix`)
     For a point-like object at ``(X, Z)`` in the camera (``X`` along the image right,
     ``Z`` the depth along the optical axis, metres; its height fixed) and a camera moving
     with the velocity ``(v_x, v_z, omega)`` (lateral along the image right, forward along
     the optical axis, m/s; yaw rate, counter-clockwise, rad/s), ``dX/dt = -v_x + omega Z``
     and ``dZ/dt = -v_z - omega X``. From ``u - u0 = fu X / Z``, ``v - v0 = fv Y / Z`` and
-    ``sqrt(A) ~ sqrt(pi) fu R / Z``:
+    ``g = sqrt(pi fu fv) R / Z``:
 
     .. math::
 
         \frac{d(u - u_0)}{dt} &= -\frac{f_u}{Z} v_x + \frac{f_u X}{Z^2} v_z
                                  + f_u \left(1 + \frac{X^2}{Z^2}\right) \omega, \\
         \frac{d(v - v_0)}{dt} &= \frac{v - v_0}{Z} (v_z + X \omega), \qquad
-        \frac{d\sqrt{A}}{dt} = \frac{\sqrt{A}}{Z} (v_z + X \omega).
+        \frac{dg}{dt} = \frac{g}{Z} (v_z + X \omega).
 
     Two objects give six features for the three degrees of freedom.
 Objects in the camera (:func:`object_points`)
@@ -85,38 +89,39 @@ def spline_moments(splines: Sequence) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(-1, 3)
 
 
-def features(moments, principal_point) -> np.ndarray:
-    """The feature vector ``[u_i - u0, v_i - v0, sqrt(A_i)]`` (pixels), object by object.
+def features(moments, principal_point, focal) -> np.ndarray:
+    """The feature vector ``[u_i - u0, v_i - v0, g_i]`` (pixels), object by object.
 
     ``moments``: rows ``[A px^2, u px, v px]`` (:func:`spline_moments`);
-    ``principal_point``: ``(u0, v0)``, pixels.
+    ``principal_point``: ``(u0, v0)``; ``focal``: ``(fu, fv)``, pixels. ``g`` is the size
+    of the module docstring.
     """
     m = np.asarray(moments, dtype=float).reshape(-1, 3)
-    u0, v0 = principal_point
-    return np.column_stack([m[:, 1] - u0, m[:, 2] - v0, np.sqrt(m[:, 0])]).ravel()
+    du, dv = m[:, 1] - principal_point[0], m[:, 2] - principal_point[1]
+    g = np.sqrt(m[:, 0]) * (1.0 + (du / focal[0]) ** 2 + (dv / focal[1]) ** 2) ** -0.25
+    return np.column_stack([du, dv, g]).ravel()
 
 
-def interaction_matrix(moments, principal_point, X, Z, fu: float) -> np.ndarray:
+def interaction_matrix(moments, principal_point, focal, X, Z) -> np.ndarray:
     """``L = ds / d(v_x, v_z, omega)`` of :func:`features`, shape (3 n, 3) (module docstring).
 
     Parameters
     ----------
-    moments : (n, 3) rows ``[A px^2, u px, v px]`` of the view (the ``v`` and ``sqrt(A)``
-        rows scale with them).
-    principal_point : ``(u0, v0)``, pixels.
+    moments : (n, 3) rows ``[A px^2, u px, v px]`` of the view (the ``v`` and ``g`` rows
+        scale with them).
+    principal_point : ``(u0, v0)``; focal : ``(fu, fv)``, pixels.
     X, Z : (n,) each object's lateral position (image right) and depth in the camera, m.
-    fu : focal length, pixels.
     """
-    m = np.asarray(moments, dtype=float).reshape(-1, 3)
+    s = features(moments, principal_point, focal).reshape(-1, 3)
     X, Z = np.asarray(X, dtype=float), np.asarray(Z, dtype=float)
     if np.any(~(Z > 0)):
         raise DegenerateGeometryError("an object is not in front of the camera (depth <= 0)")
+    fu = float(focal[0])
     rows = []
-    for (area, _u, v), x, z in zip(m, X, Z, strict=True):
-        dv, sa = v - principal_point[1], math.sqrt(area)
+    for (_du, dv, g), x, z in zip(s, X, Z, strict=True):
         rows.append([-fu / z, fu * x / z ** 2, fu * (1.0 + (x / z) ** 2)])
         rows.append([0.0, dv / z, dv * x / z])
-        rows.append([0.0, sa / z, sa * x / z])
+        rows.append([0.0, g / z, g * x / z])
     return np.array(rows, dtype=float).reshape(-1, 3)
 
 
@@ -171,7 +176,7 @@ class MomentsServo:
     ----------
     desired_moments : (n, 3) rows ``[A, u, v]`` of the desired image.
     principal_point : ``(u0, v0)`` the pipeline assumes, pixels.
-    fu : focal length, pixels.
+    focal : ``(fu, fv)``, pixels.
     gain : float
         1/s: the features tend to the desired ones as ``exp(-gain t)`` (between frames the
         command is held).
@@ -186,14 +191,14 @@ class MomentsServo:
         The objects' positions in the odometry frame, once triangulated (metres).
     """
 
-    def __init__(self, desired_moments, principal_point, fu: float, gain: float,
+    def __init__(self, desired_moments, principal_point, focal, gain: float,
                  min_angle_deg: float = 0.5) -> None:
         self.desired = np.asarray(desired_moments, dtype=float).reshape(-1, 3)
         self.principal_point = (float(principal_point[0]), float(principal_point[1]))
-        self.fu = float(fu)
+        self.focal = (float(focal[0]), float(focal[1]))
         self.gain = float(gain)
         self.min_angle_deg = float(min_angle_deg)
-        self.s_star = features(self.desired, self.principal_point)
+        self.s_star = features(self.desired, self.principal_point, self.focal)
         self.engaged = False
         self.points: np.ndarray | None = None
         self._views: list = []  # (pose, moments) of the frames kept for locate
@@ -223,7 +228,7 @@ class MomentsServo:
                 continue
             try:
                 self.points = object_points(other, m_other, here, m, self.principal_point[0],
-                                            self.fu, self.min_angle_deg)
+                                            self.focal[0], self.min_angle_deg)
             except EpioptError:
                 continue
             self._views.clear()
@@ -232,7 +237,7 @@ class MomentsServo:
 
     def error(self, moments) -> np.ndarray:
         """``s - s*`` of a view's moments, pixels."""
-        return features(moments, self.principal_point) - self.s_star
+        return features(moments, self.principal_point, self.focal) - self.s_star
 
     def camera_velocity(self, pose, moments) -> np.ndarray:
         """``(v_x m/s, v_z m/s, omega rad/s) = -gain pinv(L) (s - s*)`` at ``pose``
@@ -244,7 +249,7 @@ class MomentsServo:
             raise DegenerateGeometryError(f"the view shows {len(m)} objects, the desired "
                                           f"image {len(self.desired)}")
         X, Z = camera_coordinates(pose, self.points)
-        L = interaction_matrix(m, self.principal_point, X, Z, self.fu)
+        L = interaction_matrix(m, self.principal_point, self.focal, X, Z)
         return -self.gain * np.linalg.pinv(L) @ self.error(m)
 
     def command(self, pose, moments) -> tuple[float, float, float]:

@@ -426,7 +426,7 @@ def _moments_servo(run: _Run, model) -> MomentsServo | None:
         raise ScenarioError('[servo] final_cue = "moments" needs a measurement that gives the '
                             "contours' image moments (contours or image; moments_d)")
     pp = getattr(model, "principal_point", run.camera.principal_point)
-    return MomentsServo(desired, pp, run.camera.fu, run.c.approach_gain,
+    return MomentsServo(desired, pp, (run.camera.fu, run.camera.fv), run.c.approach_gain,
                         min_angle_deg=MOMENTS_MIN_PARALLAX_DEG)
 
 
