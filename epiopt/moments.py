@@ -52,7 +52,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import DegenerateGeometryError, EpioptError
+from .errors import DegenerateGeometryError, EpioptError, ScenarioError
 from .landmarks import triangulate
 
 __all__ = [
@@ -67,6 +67,10 @@ __all__ = [
 
 #: Samples per control point of the polygon whose centroid is the region's.
 CENTROID_SAMPLES = 64
+
+#: Least angle between the two rays of an object's triangulation, degrees: an exact
+#: centroid's column fixes its ray to ~1e-4 deg, so 0.1 deg gives depths to a few per cent.
+MIN_PARALLAX_DEG = 0.1
 
 
 def spline_moments(splines: Sequence) -> np.ndarray:
@@ -192,7 +196,7 @@ class MomentsServo:
     """
 
     def __init__(self, desired_moments, principal_point, focal, gain: float,
-                 min_angle_deg: float = 0.5) -> None:
+                 min_angle_deg: float = MIN_PARALLAX_DEG) -> None:
         self.desired = np.asarray(desired_moments, dtype=float).reshape(-1, 3)
         self.principal_point = (float(principal_point[0]), float(principal_point[1]))
         self.focal = (float(focal[0]), float(focal[1]))
@@ -202,6 +206,19 @@ class MomentsServo:
         self.engaged = False
         self.points: np.ndarray | None = None
         self._views: list = []  # (pose, moments) of the frames kept for locate
+
+    @classmethod
+    def for_model(cls, model, camera, gain: float,
+                  min_angle_deg: float = MIN_PARALLAX_DEG) -> MomentsServo:
+        """The servo of a measurement model that gives the desired image's moments
+        (``model.moments_d``, :class:`epiopt.measurement.ContourMeasurement`) and the
+        principal point it assumes; :class:`~epiopt.errors.ScenarioError` otherwise."""
+        desired = getattr(model, "moments_d", None)
+        if desired is None:
+            raise ScenarioError('[servo] final_cue = "moments" needs a measurement that gives '
+                                "the contours' image moments (contours or image; moments_d)")
+        pp = getattr(model, "principal_point", camera.principal_point)
+        return cls(desired, pp, (camera.fu, camera.fv), gain, min_angle_deg)
 
     def observe(self, pose, moments) -> None:
         """Keep a frame's odometry pose and moments (the views :meth:`locate` triangulates
@@ -255,3 +272,13 @@ class MomentsServo:
     def command(self, pose, moments) -> tuple[float, float, float]:
         """The world velocity ``(u_x m/s, u_y m/s, omega rad/s)`` of :meth:`camera_velocity`."""
         return camera_to_world(pose, self.camera_velocity(pose, moments))
+
+    def try_command(self, pose, moments) -> tuple[float, float, float] | None:
+        """:meth:`command`, or None without ``moments`` or when it cannot be computed (the
+        objects not located, a view with other objects, an object behind the camera)."""
+        if moments is None:
+            return None
+        try:
+            return tuple(float(v) for v in self.command(pose, moments))
+        except EpioptError:
+            return None

@@ -196,9 +196,7 @@ class ServoParams:
         0.05, doc="tracking = predict: drive straight to the tracked goal within this "
         "distance of it, m (0: never)", check=_NONNEG)
     final_cue: str = tables.param(
-        "goal", doc=f"one of {FINAL_CUES}: the final approach drives to the tracked goal, or "
-        "servoes the contours' image moments to the desired image's (measurement = contours "
-        "or image, robot = holonomic, tracking on; epiopt.moments)",
+        "goal", doc=f"final approach: to the tracked goal, or on the image moments; {FINAL_CUES}",
         check=tables.choice(FINAL_CUES))
     max_excursion_m: float | None = tables.param(
         0.2, doc='sampled loops stop farther from the goal than the start plus this, m '

@@ -36,6 +36,13 @@ The receding horizon (``controller = "mpc"``, :mod:`epiopt.mpc`)
     (``mpc_status``, ``mpc_time_s``, ``mpc_iterations``, ``mpc_slack``) and the objects'
     least distance to the image border (``border_px``). A latency is not compensated.
 
+The final approach on the image moments (``final_cue = "moments"``, :mod:`epiopt.moments`)
+    Where the tracked loop starts its final approach (and, with the MPC, within
+    ``final_approach_m`` of the tracked goal once its command is small), the objects are
+    located from two frames and the contours' moments are servoed to the desired image's
+    (gain ``approach_gain``), held over the frame (phase ``"command"``); the frames keep
+    coming (no dead reckoning). A frame without contours is a failed frame.
+
 The continuous loop's measurement is ``rho = z x / (fu (x^2 + eps^2))`` with the
 baseline components ``(x, z)`` of :func:`epiopt.geometry.baseline_in_camera` and
 ``eps = GOAL_REGULARISATION_M = 1e-9`` m (``z / (fu x)`` up to nanometres from the goal,
@@ -308,10 +315,6 @@ STALL_DEG = 0.5
 #: of the velocity limits.
 MOMENTS_SMALL_COMMAND = 0.25
 
-#: ... and the objects are located from two views this far apart in angle (degrees): an
-#: exact centroid's column fixes the ray to ~1e-4 deg, so depths to a few per cent.
-MOMENTS_MIN_PARALLAX_DEG = 0.1
-
 
 class _Command(NamedTuple):
     """A command decided at a frame: the phase, the held measurement, and (tracking =
@@ -417,19 +420,6 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
 
 # ---------------------------------------------------------------- the image moments
 
-def _moments_servo(run: _Run, model) -> MomentsServo | None:
-    """The final approach on the image moments (``final_cue = "moments"``), or None."""
-    if run.p.final_cue != "moments":
-        return None
-    desired = getattr(model, "moments_d", None)
-    if desired is None:
-        raise ScenarioError('[servo] final_cue = "moments" needs a measurement that gives the '
-                            "contours' image moments (contours or image; moments_d)")
-    pp = getattr(model, "principal_point", run.camera.principal_point)
-    return MomentsServo(desired, pp, (run.camera.fu, run.camera.fv), run.c.approach_gain,
-                        min_angle_deg=MOMENTS_MIN_PARALLAX_DEG)
-
-
 def _near_and_slow(run: _Run, s: np.ndarray, u) -> bool:
     """``controller = "mpc"``: within ``final_approach_m`` of the tracked goal, and the
     MPC's command small (:data:`MOMENTS_SMALL_COMMAND`)."""
@@ -459,14 +449,8 @@ def _engage_moments(run: _Run, t: float, s: np.ndarray, meas: Measurement):
 def _moments_command(run: _Run, s: np.ndarray, meas: Measurement) -> _Command | None:
     """The moments law's world velocity, held over the frame (the ``"command"`` phase);
     None (a failed frame) without the frame's moments."""
-    moments = meas.details.get("moments")
-    if moments is None:
-        return None
-    try:
-        u = run.moments.command(s[:3], moments)
-    except EpioptError:
-        return None
-    return _Command(COMMAND_PHASES["holonomic"], u=tuple(float(v) for v in u))
+    u = run.moments.try_command(s[:3], meas.details.get("moments"))
+    return None if u is None else _Command(COMMAND_PHASES["holonomic"], u=u)
 
 
 # ---------------------------------------------------------------- the unicycle
@@ -781,7 +765,8 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
         raise ScenarioError('[servo] robot = "unicycle" needs tracking = "predict" or "gate" '
                             'in a sampled loop (its last step needs the goal\'s depth)')
     run = _Run(scenario, options or IntegratorOptions(), sampled)
-    run.moments = _moments_servo(run, model) if sampled else None
+    run.moments = MomentsServo.for_model(model, run.camera, run.c.approach_gain) \
+        if sampled and p.final_cue == "moments" else None
     from tqdm.auto import tqdm
 
     t0 = time.perf_counter()

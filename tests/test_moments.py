@@ -144,6 +144,14 @@ def test_loop_with_contours_converges_on_the_moments_from_near_the_goal(near_goa
     assert not goal.converged
 
 
+def test_mpc_hands_its_final_approach_to_the_moments(near_goal):
+    res = simulate(near_goal, controller="mpc", v_max=0.25, omega_max=0.5,
+                   final_cue="moments", duration_s=60.0)
+    assert res.converged, res.reason
+    assert res.position_error_m <= 1e-4 and res.orientation_error_deg <= 0.01
+    assert any("image moments starts" in e["message"] for e in res.events)
+
+
 @pytest.mark.parametrize("changes", [
     {"measurement": "ideal-sampled"},
     {"measurement": "ideal"},

@@ -132,7 +132,7 @@ def test_every_key_reaches_its_field():
         "n_ctrl": 9, "estimator": {"symmetric": True}, "render_supersample": 2,
         "render_noise_sigma": 0.01, "tracking": "gate", "tracker": {"window": 50},
         "max_gated_frames": 4, "probe_distance_m": 0.05, "final_approach_m": 0.01,
-        "max_excursion_m": 0.5, "approach_gain": 0.8, "robot": "holonomic",
+        "max_excursion_m": 0.5, "approach_gain": 0.8, "final_cue": "goal", "robot": "holonomic",
         "unicycle": {"k_rotate": 0.7}, "controller": "mpc", "mpc": {"horizon": 10},
     }
     assert set(values) == set(SERVO_KEYS)
@@ -151,7 +151,7 @@ def test_every_key_reaches_its_field():
                 "check_visibility", "stop_on_converged", "n_ctrl", "estimator",
                 "render_supersample", "render_noise_sigma", "tracking", "tracker",
                 "max_gated_frames", "probe_distance_m", "final_approach_m", "max_excursion_m",
-                "robot", "unicycle",
+                "robot", "unicycle", "final_cue",
                 "controller", "mpc"):
         assert getattr(p, key) == values[key], key
     assert p.duration_s == 12.0 and isinstance(p.duration_s, float)
