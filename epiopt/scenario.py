@@ -46,7 +46,9 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
 * tracking (sampled loops): ``tracking``, ``tracker``, ``max_gated_frames``,
   ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``), ``final_cue``
   (``"goal"``: the final approach drives to the tracked goal; ``"moments"``: it servoes
-  the contours' image moments to the desired image's, :mod:`epiopt.moments`);
+  the contours' image moments to the desired image's, :mod:`epiopt.moments`; not given:
+  ``"moments"`` with contours or images, the holonomic robot and tracking on, else
+  ``"goal"``, :attr:`ServoParams.final_cue_in_use`);
 * the vision pipeline: ``n_ctrl``, ``estimator`` (options of
   :class:`~epiopt.estimation.EpipoleEstimator`), ``render_supersample``,
   ``render_noise_sigma``;
@@ -195,9 +197,9 @@ class ServoParams:
     final_approach_m: float = tables.param(
         0.05, doc="tracking = predict: drive straight to the tracked goal within this "
         "distance of it, m (0: never)", check=_NONNEG)
-    final_cue: str = tables.param(
-        "goal", doc=f"final approach: to the tracked goal, or on the image moments; {FINAL_CUES}",
-        check=tables.choice(FINAL_CUES))
+    final_cue: str | None = tables.param(
+        None, doc=f"final approach: to the tracked goal or on the image moments, {FINAL_CUES}",
+        check=tables.optional(tables.choice(FINAL_CUES)))
     max_excursion_m: float | None = tables.param(
         0.2, doc='sampled loops stop farther from the goal than the start plus this, m '
         '("none": never)', check=tables.optional(_POSITIVE),
@@ -256,6 +258,16 @@ class ServoParams:
             if value is not None and not math.isfinite(value):
                 raise ScenarioError(f'[servo] controller = "mpc" needs a finite {name} (its '
                                     'velocity limits), got none')
+
+    @property
+    def final_cue_in_use(self) -> str:
+        """``final_cue``, or where it is not given ``"moments"`` when they apply (contours
+        or images, the holonomic robot, tracking on) and ``"goal"`` otherwise."""
+        if self.final_cue is not None:
+            return self.final_cue
+        moments = self.measurement in ("contours", "image") and self.robot == "holonomic" \
+            and self.tracking != "off"
+        return "moments" if moments else "goal"
 
     @property
     def sampled(self) -> bool:

@@ -766,7 +766,8 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
                             'in a sampled loop (its last step needs the goal\'s depth)')
     run = _Run(scenario, options or IntegratorOptions(), sampled)
     run.moments = MomentsServo.for_model(model, run.camera, run.c.approach_gain) \
-        if sampled and p.final_cue == "moments" else None
+        if sampled and p.final_cue_in_use == "moments" and (
+            p.final_cue or hasattr(model, "moments_d")) else None
     from tqdm.auto import tqdm
 
     t0 = time.perf_counter()

@@ -152,6 +152,19 @@ def test_mpc_hands_its_final_approach_to_the_moments(near_goal):
     assert any("image moments starts" in e["message"] for e in res.events)
 
 
+def test_default_final_cue_is_the_moments_where_they_apply(near_goal):
+    assert near_goal.params.final_cue is None
+    assert near_goal.params.final_cue_in_use == "moments"
+    for changes in ({"measurement": "ideal-sampled"}, {"tracking": "off"},
+                    {"robot": "unicycle"}):
+        assert near_goal.replace(**changes).params.final_cue_in_use == "goal"
+    assert near_goal.replace(final_cue="goal").params.final_cue_in_use == "goal"
+    # a model without the desired image's moments keeps the goal cue unless asked
+    model = IdealSampledMeasurement(near_goal.camera, near_goal.params.desired)
+    res = simulate(near_goal, measurement=model, duration_s=1.0)
+    assert res.frames and not any("image moments" in e["message"] for e in res.events)
+
+
 @pytest.mark.parametrize("changes", [
     {"measurement": "ideal-sampled"},
     {"measurement": "ideal"},
