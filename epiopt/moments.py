@@ -32,11 +32,11 @@ Interaction matrix (:func:`interaction_matrix`)
 
     Two objects give six features for the three degrees of freedom.
 Objects in the camera (:func:`object_points`)
-    The centroid columns of two views with known poses (two frames of the run and the
-    robot's odometry) triangulated by
-    :func:`epiopt.landmarks.triangulate`.
-    The servo keeps every frame's pose and moments until it locates the objects from the
-    current frame and the kept one farthest from it (:meth:`MomentsServo.locate`).
+    The centroid columns of two frames of the run, at their odometry poses, triangulated
+    by :func:`epiopt.landmarks.triangulate`: the servo keeps every frame's pose and
+    moments until it locates the objects from the current frame and the kept one farthest
+    from it (:meth:`MomentsServo.locate`). The objects' ``(X, Z)`` at a pose follow from
+    their located positions (:func:`camera_coordinates`).
 The law (:class:`MomentsServo`, holonomic robot)
     ``(v_x, v_z, omega) = -gain pinv(L) (s - s*)``, mapped to the world velocity
     ``v_x x_c + v_z z_c`` with the camera axes of :mod:`epiopt.geometry` (optical axis
