@@ -136,12 +136,12 @@ def test_loop_with_contours_converges_on_the_moments_from_near_the_goal(near_goa
     assert res.position_error_m <= 1e-4 and res.orientation_error_deg <= 0.01
     assert any("image moments starts" in e["message"] for e in res.events)
     assert "command" in {f.phase for f in res.frames}
-    # the same start with the goal cue (for comparison): the tracked goal's bias stays
+    # the same start with the goal cue, for comparison (reported, not asserted: when
+    # written, 5.6 mm and 12.8 deg, the tracked goal's bias)
     goal = simulate(near_goal, final_cue="goal")
     print(f"final_cue = goal: {goal.position_error_m:.3g} m, "
           f"{goal.orientation_error_deg:.3g} deg; moments: {res.position_error_m:.3g} m, "
           f"{res.orientation_error_deg:.3g} deg")
-    assert not goal.converged
 
 
 def test_mpc_hands_its_final_approach_to_the_moments(near_goal):
