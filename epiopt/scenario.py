@@ -44,7 +44,11 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
   ``seed``, ``on_failure``, ``max_failed_frames``, ``check_visibility``,
   ``max_excursion_m``;
 * tracking (sampled loops): ``tracking``, ``tracker``, ``max_gated_frames``,
-  ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``);
+  ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``), ``final_cue``
+  (``"goal"``: the final approach drives to the tracked goal; ``"moments"``: it servoes
+  the contours' image moments to the desired image's, :mod:`epiopt.moments`; not given:
+  ``"moments"`` with contours or images, the holonomic robot and tracking on, else
+  ``"goal"``, :attr:`ServoParams.final_cue_in_use`);
 * the vision pipeline: ``n_ctrl``, ``estimator`` (options of
   :class:`~epiopt.estimation.EpipoleEstimator`), ``render_supersample``,
   ``render_noise_sigma``;
@@ -87,6 +91,7 @@ from .unicycle import UnicycleParams
 
 __all__ = [
     "CONTROLLERS",
+    "FINAL_CUES",
     "MEASUREMENTS",
     "PAPER_LOOP",
     "TRACKING",
@@ -105,6 +110,9 @@ MEASUREMENTS = ("ideal", "ideal-sampled", "contours", "image")
 
 #: Controllers of the sampled loops (``[servo] controller``).
 CONTROLLERS = ("paper", "mpc")
+
+#: Cues of the final approach (``[servo] final_cue``, :mod:`epiopt.simulation`).
+FINAL_CUES = ("goal", "moments")
 
 #: Tracking modes of the sampled loops (:mod:`epiopt.simulation`).
 TRACKING = ("predict", "gate", "off")
@@ -189,6 +197,9 @@ class ServoParams:
     final_approach_m: float = tables.param(
         0.05, doc="tracking = predict: drive straight to the tracked goal within this "
         "distance of it, m (0: never)", check=_NONNEG)
+    final_cue: str | None = tables.param(
+        None, doc=f"final approach: to the tracked goal or on the image moments, {FINAL_CUES}",
+        check=tables.optional(tables.choice(FINAL_CUES)))
     max_excursion_m: float | None = tables.param(
         0.2, doc='sampled loops stop farther from the goal than the start plus this, m '
         '("none": never)', check=tables.optional(_POSITIVE),
@@ -228,6 +239,7 @@ class ServoParams:
                 "symmetric estimator (Eq. (9)) assumes the camera on the circle through the "
                 "goal (p = 1), which the tracked loop's probing and final approach leave")
         _check_unicycle(self)
+        _check_final_cue(self)
         if self.controller == "mpc":
             self._check_mpc()
         dist = math.hypot(self.initial.x - self.desired.x, self.initial.y - self.desired.y)
@@ -246,6 +258,16 @@ class ServoParams:
             if value is not None and not math.isfinite(value):
                 raise ScenarioError(f'[servo] controller = "mpc" needs a finite {name} (its '
                                     'velocity limits), got none')
+
+    @property
+    def final_cue_in_use(self) -> str:
+        """``final_cue``, or where it is not given ``"moments"`` when they apply (contours
+        or images, the holonomic robot, tracking on) and ``"goal"`` otherwise."""
+        if self.final_cue is not None:
+            return self.final_cue
+        moments = self.measurement in ("contours", "image") and self.robot == "holonomic" \
+            and self.tracking != "off"
+        return "moments" if moments else "goal"
 
     @property
     def sampled(self) -> bool:
@@ -277,6 +299,18 @@ def _check_unicycle(p: ServoParams) -> None:
         raise ScenarioError(
             '[servo] robot = "unicycle" uses epiopt.unicycle\'s law: the holonomic law\'s '
             'keys skip_translation, radius and law do not apply')
+
+
+def _check_final_cue(p: ServoParams) -> None:
+    """Refuse ``final_cue = "moments"`` where there are no contours to take moments of."""
+    if p.final_cue != "moments":
+        return
+    if p.measurement not in ("contours", "image") or p.robot != "holonomic" or \
+            p.tracking == "off":
+        raise ScenarioError(
+            '[servo] final_cue = "moments" needs measurement = "contours" or "image", robot = '
+            '"holonomic" and tracking = "predict" or "gate" (got measurement = '
+            f'"{p.measurement}", robot = "{p.robot}", tracking = "{p.tracking}")')
 
 
 class ServoKey(NamedTuple):

@@ -36,6 +36,13 @@ The receding horizon (``controller = "mpc"``, :mod:`epiopt.mpc`)
     (``mpc_status``, ``mpc_time_s``, ``mpc_iterations``, ``mpc_slack``) and the objects'
     least distance to the image border (``border_px``). A latency is not compensated.
 
+The final approach on the image moments (``final_cue = "moments"``, :mod:`epiopt.moments`)
+    Where the tracked loop starts its final approach (and, with the MPC, within
+    ``final_approach_m`` of the tracked goal once its command is small), the objects are
+    located from two frames and the contours' moments are servoed to the desired image's
+    (gain ``approach_gain``), held over the frame (phase ``"command"``); the frames keep
+    coming (no dead reckoning). A frame without contours is a failed frame.
+
 The continuous loop's measurement is ``rho = z x / (fu (x^2 + eps^2))`` with the
 baseline components ``(x, z)`` of :func:`epiopt.geometry.baseline_in_camera` and
 ``eps = GOAL_REGULARISATION_M = 1e-9`` m (``z / (fu x)`` up to nanometres from the goal,
@@ -117,6 +124,7 @@ from .loop import (  # noqa: F401  (STATE_NAMES, _integrator: importable from he
 # the measurement models (epiopt.measurement) and the run's records (epiopt.records) live
 # in their own modules; the records stay importable from here
 from .measurement import Measurement, MeasurementModel, make_measurement
+from .moments import MomentsServo
 from .mpc import MpcResult, image_border_px
 from .records import Frame, ServoResult, StopKind
 from .scenario import NORMALISED_CAMERA, Scenario, ServoParams, load_scenario
@@ -302,6 +310,11 @@ APPROACH_STD = 0.2
 #: goal's (degrees), where the radius law no longer corrects a translation.
 STALL_DEG = 0.5
 
+#: ``final_cue = "moments"`` with ``controller = "mpc"``: the moments take over within
+#: ``final_approach_m`` of the tracked goal once the MPC's command is below this fraction
+#: of the velocity limits.
+MOMENTS_SMALL_COMMAND = 0.25
+
 
 class _Command(NamedTuple):
     """A command decided at a frame: the phase, the held measurement, and (tracking =
@@ -339,6 +352,10 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         raise _Stop(t, kind, "the camera is at the goal's position (no baseline)")
     if run.approach:  # dead reckoning to the tracked goal: the frames are not used
         return run.approach, None
+    if run.moments is not None:
+        if run.moments.engaged:  # the image moments decide
+            return _moments_command(run, s, meas), None
+        run.moments.observe(s[:3], meas.details.get("moments"))
     dec = run.track.step(s[:3], meas)
     if dec.message and dec.status != "failed":
         run.rec.event(t, f"track_{dec.status}", dec.message)
@@ -348,7 +365,11 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         run.mpc_engaged = tracker is not None and tracker.started and (
             run.mpc_engaged or tracker.established)
         if dec.use and run.mpc_engaged:
-            return _mpc_command(run, s, dec)
+            command, dec = _mpc_command(run, s, dec)
+            if command is not None and run.moments is not None and _near_and_slow(
+                    run, s, command.u):
+                command = _engage_moments(run, t, s, meas) or command
+            return command, dec
     if dec.use and run.robot == "unicycle" and run.mpc is None:
         return _unicycle_command(run, t, s, meas, dec), dec
     if dec.use:
@@ -379,6 +400,8 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
                                   f"{d:.3g} m from it")
                 run.approaching = True
                 command = _Command("approach", rho_a, rho_d, goal)
+                if run.moments is not None:  # final_cue = "moments": frames keep coming
+                    return _engage_moments(run, t, s, meas) or command, dec
                 if d <= near and std <= APPROACH_STD * near:  # on odometry from here
                     run.approach = command
         return command, dec
@@ -393,6 +416,41 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         run.probe_travelled += speed * period
         return _Command("probe", probe_v=run.track.probe_direction(s[:3]) * speed), dec
     return None, dec
+
+
+# ---------------------------------------------------------------- the image moments
+
+def _near_and_slow(run: _Run, s: np.ndarray, u) -> bool:
+    """``controller = "mpc"``: within ``final_approach_m`` of the tracked goal, and the
+    MPC's command small (:data:`MOMENTS_SMALL_COMMAND`)."""
+    g = run.track.tracker.goal().goal
+    return math.hypot(s[0] - g[0], s[1] - g[1]) <= run.p.final_approach_m and \
+        math.hypot(u[0], u[1]) <= MOMENTS_SMALL_COMMAND * run.v_max and \
+        abs(u[2]) <= MOMENTS_SMALL_COMMAND * run.omega_max
+
+
+def _engage_moments(run: _Run, t: float, s: np.ndarray, meas: Measurement):
+    """Hand the final approach to the image moments once the objects are located (this
+    frame and an earlier one triangulated, :meth:`MomentsServo.locate`): the moments'
+    command, or None (not yet: the caller's command)."""
+    moments = meas.details.get("moments")
+    goal = run.track.tracker.goal().goal
+    if moments is None or not run.moments.locate(s[:3], moments):
+        return None
+    command = _moments_command(run, s, meas)
+    if command is not None:
+        run.moments.engaged = True
+        run.rec.event(t, "phase", "final approach on the image moments starts "
+                      f"{math.hypot(s[0] - goal[0], s[1] - goal[1]):.3g} m from the tracked "
+                      "goal")
+    return command
+
+
+def _moments_command(run: _Run, s: np.ndarray, meas: Measurement) -> _Command | None:
+    """The moments law's world velocity, held over the frame (the ``"command"`` phase);
+    None (a failed frame) without the frame's moments."""
+    u = run.moments.try_command(s[:3], meas.details.get("moments"))
+    return None if u is None else _Command(COMMAND_PHASES["holonomic"], u=u)
 
 
 # ---------------------------------------------------------------- the unicycle
@@ -707,6 +765,9 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
         raise ScenarioError('[servo] robot = "unicycle" needs tracking = "predict" or "gate" '
                             'in a sampled loop (its last step needs the goal\'s depth)')
     run = _Run(scenario, options or IntegratorOptions(), sampled)
+    run.moments = MomentsServo.for_model(model, run.camera, run.c.approach_gain) \
+        if sampled and p.final_cue_in_use == "moments" and (
+            p.final_cue or hasattr(model, "moments_d")) else None
     from tqdm.auto import tqdm
 
     t0 = time.perf_counter()
