@@ -34,7 +34,7 @@ from .control import (
 )
 from .errors import DegenerateGeometryError, SceneError
 from .geometry import PlanarPose
-from .mpc import MpcController, MpcOptions, object_circles
+from .mpc import ImageObjects, MpcController, MpcOptions, object_circles
 from .records import Frame, StopKind
 from .robots import command_size, world_velocity
 from .scenario import Scenario, ServoParams
@@ -321,6 +321,7 @@ class _Run:
         self.mpc = _mpc_controller(self) if self.p.controller == "mpc" \
             else None
         self.mpc_engaged = False  # the tracked goal was established: the MPC decides
+        self.objects: ImageObjects | None = None  # the MPC's objects from the images
 
     # integrators and outputs ----------------------------------------
     def _smooth(self, continuous: bool) -> bool:
@@ -440,3 +441,27 @@ def _mpc_controller(run: _Run) -> MpcController:
     return MpcController(run.robot, run.camera, 1.0 / run.p.frame_rate_hz,
                          (run.v_max, run.omega_max), circles,
                          MpcOptions.from_dict(run.p.mpc))
+
+
+def _mpc_objects(run: _Run, model) -> None:
+    """The objects of the run's MPC (:mod:`epiopt.mpc`, "The objects"): located from the
+    images (:class:`~epiopt.mpc.ImageObjects`) when the measurement gives silhouette
+    edges (``desired_edges``: contours, images), the scene's otherwise (ideal). Records
+    which in the event ``"mpc_objects"`` (message ``"estimated: ..."`` or ``"scene: ..."``)."""
+    if run.mpc is None:
+        return
+    edges = getattr(model, "desired_edges", None)
+    if edges is None:
+        run.rec.event(0.0, "mpc_objects", "scene: the MPC's field-of-view constraints use "
+                      "the scene's true objects (ideal measurement)")
+        return
+    cam = run.camera
+    run.objects = ImageObjects(edges, getattr(model, "principal_point", cam.principal_point),
+                               (cam.fu, cam.fv))
+    if len(run.objects) != run.mpc.problem.n_obj:  # the desired image's objects decide
+        run.mpc = MpcController(run.robot, cam, run.mpc.period, run.mpc.limits,
+                                np.tile([0, 0, 0, 1, 0, 1, 0, 0, 1.0], (len(run.objects), 1)),
+                                run.mpc.options)
+    run.rec.event(0.0, "mpc_objects", f"estimated: the MPC's field-of-view constraints use "
+                  f"{len(run.objects)} objects located from the images (silhouette edges, "
+                  "odometry, tracked goal)")

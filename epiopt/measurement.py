@@ -48,6 +48,7 @@ __all__ = [
     "Measurement",
     "MeasurementModel",
     "make_measurement",
+    "silhouette_edges",
 ]
 
 
@@ -195,6 +196,24 @@ def _loop_options(options) -> EstimatorOptions:
                                check_fit=False, refuse_identical_views=False)
 
 
+def silhouette_edges(contours) -> list[list[float]]:
+    """Each contour's extent ``[u_left, u_right, v_top, v_bottom]``, pixels.
+
+    ``contours``: exact conics (:class:`epiopt.scene.Conic`: their tight bounding box,
+    :meth:`~epiopt.scene.Conic.bbox`, from the dual conic) or arrays of contour points,
+    shape ``(n, 2)`` (their least and largest ``u`` and ``v``).
+    """
+    out = []
+    for c in contours:
+        if hasattr(c, "bbox"):
+            box = c.bbox()
+        else:
+            pts = np.asarray(c, dtype=float).reshape(-1, 2)
+            box = (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
+        out.append([float(v) for v in box])
+    return out
+
+
 def _orientation_of(res):
     """The orientation (epiopt.estimation.orientation) of the minimum an estimate chose."""
     for m in getattr(res, "minima", ()) or ():
@@ -217,6 +236,12 @@ class ContourMeasurement:
     and ``estimator.solve``, so that a caller can wrap them, for example to time them
     (``experiments/bench_servo.py``); ``principal_point`` is the one the pipeline
     assumes, ``(u0 + principal_point_error_px, v0)``.
+
+    Each successful frame's ``details["edges"]`` is every object's silhouette extent in
+    the actual view, ``[u_left, u_right, v_top, v_bottom]`` (pixels, in the desired
+    view's object order), and :attr:`desired_edges` the desired view's
+    (:func:`silhouette_edges`): what :class:`epiopt.mpc.ImageObjects` locates the
+    objects from.
 
     Raises
     ------
@@ -247,6 +272,8 @@ class ContourMeasurement:
         except EpioptError as exc:
             raise ScenarioError(f"the desired view cannot be used: {exc}") from None
         self.splines_d = self.views.splines_d
+        #: the desired view's silhouette extents (:func:`silhouette_edges`), once
+        self.desired_edges = self._edges(desired, self.views.points_d)
         kwargs = dict(estimator_kwargs or {})
         if n_ctrl is not None:
             kwargs.setdefault("n_ctrl", n_ctrl)
@@ -295,17 +322,28 @@ class ContourMeasurement:
         meas.details["frame_time_s"] = time.perf_counter() - t0 - self._render_s
         return meas
 
+    def _edges(self, pose: PlanarPose, points) -> list[list[float]]:
+        """The silhouette extents of a view: of the exact conics (``source = "exact"``),
+        of the contour points otherwise."""
+        if self.source == "exact":
+            return silhouette_edges(self.scene.apparent_contours(pose))
+        return silhouette_edges(points)
+
     def _measure(self, pose: PlanarPose) -> Measurement:
         try:
-            splines_a = self.views.splines(pose)
+            points = self.views.points(pose)
+            splines_a = self.views.fit(points, self.n_ctrl, "actual")
+            edges = self._edges(pose, points)
         except SceneError as exc:  # an object out of view, behind the camera, or hidden
             return Measurement.failure(f"contours: {exc}", not_visible=True)
         except EpioptError as exc:
             return Measurement.failure(f"contours: {exc}")
         try:
-            return self._estimate(splines_a)
+            meas = self._estimate(splines_a)
         except EpioptError as exc:
             return Measurement.failure(f"estimator: {exc}")
+        meas.details["edges"] = edges
+        return meas
 
 
 class ImageMeasurement(ContourMeasurement):

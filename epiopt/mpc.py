@@ -57,15 +57,28 @@ the solver's status; the loop treats it as a failed frame (``on_failure``), neve
 
 The objects
 -----------
-:func:`object_circles` reads their centres and shape matrices from the scene: every
-measurement (``"ideal"``, ``"ideal-sampled"``, ``"contours"``, ``"image"``) uses the
-scene's true objects, i.e. the controller knows where the objects are (in the odometry
-frame, which the loop's odometry makes the world frame). For the ideal measurements that
-is their model (they know the scene). For ``"contours"`` and ``"image"`` it is a
-simplification of this version: estimating each object's circle from the images
-(triangulating its silhouette's extreme columns between the desired and the current
-image with the tracked relative pose) is not implemented, so the controller's view of
-the objects is not measured but given.
+Which objects the constraints use depends on the measurement (the run's event
+``"mpc_objects"`` says which, :func:`epiopt.loop._mpc_objects`):
+
+* ``"ideal"`` / ``"ideal-sampled"`` (and a custom measurement model without silhouette
+  edges): the scene's true objects, :func:`object_circles` (centres and exact shape
+  matrices, in the odometry frame, which the loop's odometry makes the world frame): the
+  ideal measurements know the scene, so this is their model.
+* ``"contours"`` / ``"image"``: objects located from the images only
+  (:class:`ImageObjects`). Known: the camera's intrinsics (the principal point the
+  pipeline assumes), the robot's odometry and the goal tracked in its frame
+  (:mod:`epiopt.tracking`). Estimated: each object as an ellipsoid of revolution about
+  the vertical: its footprint circle (centre, radius) tangent to the rays of its
+  silhouette's left and right edges (:func:`epiopt.landmarks.tangent_circle`) seen from
+  the desired view (at the tracked goal) and a window of current and past frames (at
+  their odometry poses), and its vertical centre and semi-axis from the top and bottom
+  edges and the circle's depth (:func:`vertical_extent`). The model is refreshed every
+  frame (the tracked goal moves); the rows have the form of :func:`object_circles` with
+  ``A = diag(r^2, r^2, a^2)``, so the constraints are those above, exact for the
+  estimated model (for a sphere, exact contours give the sphere itself; for an
+  ellipsoid, the circle is a least-squares fit of its silhouettes' edges, not a bound).
+  Until the model exists (fewer than two views with enough parallax) the MPC is not
+  used: the robot moves along its optical axis for the parallax.
 """
 
 from __future__ import annotations
@@ -79,13 +92,14 @@ import casadi as ca
 import numpy as np
 
 from . import tables
-from .errors import ScenarioError, SceneError
+from .errors import DegenerateGeometryError, ScenarioError, SceneError
 from .geometry import Camera
+from .landmarks import tangent_circle
 from .robots import check_robot, command_size, world_velocity
 
-__all__ = ["MPC_SOLVERS", "MpcController", "MpcOptions", "MpcResult", "fov_constants",
-           "fov_margins", "image_border_px", "object_circles", "shift_guess",
-           "solve_time_benchmark", "step_function"]
+__all__ = ["MPC_SOLVERS", "ImageObjects", "MpcController", "MpcOptions", "MpcResult",
+           "fov_constants", "fov_margins", "image_border_px", "object_circles", "shift_guess",
+           "solve_time_benchmark", "step_function", "vertical_extent"]
 
 #: Solvers of the OCP.
 MPC_SOLVERS = ("ipopt", "sqpmethod")
@@ -274,6 +288,136 @@ def _border_distances(pose, obj, trig, lib):
     return out
 
 
+# ---------------------------------------------------------------- objects from the images
+
+def vertical_extent(depth: float, radius: float, v_top: float, v_bottom: float, v0: float,
+                    fv: float) -> tuple[float, float]:
+    """Height of the centre and vertical semi-axis (m) of an ellipsoid of revolution.
+
+    The ellipsoid ``A = diag(r^2, r^2, a^2)`` of horizontal radius ``radius`` whose
+    centre is ``depth`` metres ahead along the optical axis, tangent to the planes of
+    the image rows ``v_top`` and ``v_bottom`` (pixels): the row ``v`` is the plane
+    ``-h = b z`` (``b = (v - v0) / fv``, ``h`` the height above the camera plane), and
+    tangency is ``s - b z = +-sqrt(a^2 + b^2 r^2)`` (``s = -c_z``; ``+`` at the top),
+    solved in closed form. Returns ``(c_z, a)``.
+
+    Raises
+    ------
+    DegenerateGeometryError
+        for a non-positive depth or no such ellipsoid (``a^2 <= 0``).
+    """
+    bt, bb = (v_top - v0) / fv, (v_bottom - v0) / fv
+    D = (bb - bt) * depth
+    if not (depth > 0 and D > 0):
+        raise DegenerateGeometryError(f"no vertical extent at depth {depth:.3g} m with rows "
+                                      f"{v_top:.4g}, {v_bottom:.4g} px")
+    root_top = 0.5 * (D + (bt * bt - bb * bb) * radius * radius / D)
+    a2 = root_top * root_top - bt * bt * radius * radius
+    if not (root_top > 0 and a2 > 0):
+        raise DegenerateGeometryError(f"the rows {v_top:.4g}, {v_bottom:.4g} px give no "
+                                      f"ellipsoid of radius {radius:.3g} m")
+    return -(bt * depth + root_top), math.sqrt(a2)
+
+
+class ImageObjects:
+    """The objects located from their silhouettes' edges in the images (module docstring).
+
+    Parameters
+    ----------
+    desired_edges : sequence of [u_left, u_right, v_top, v_bottom]
+        The desired view's silhouette extents per object, pixels
+        (:attr:`epiopt.measurement.ContourMeasurement.desired_edges`).
+    principal_point : (float, float)
+        ``(u0, v0)`` the pipeline assumes, pixels.
+    focal : (float, float)
+        ``(fu, fv)``, pixels.
+    window : int
+        Current and past views kept (the oldest dropped).
+    min_baseline_m : float
+        A frame's view is kept when its camera centre is at least this far from the
+        last kept one's (metres), so that a robot at rest does not fill the window.
+    min_parallax_deg : float
+        An estimate is used only when the views see the circle's centre from directions
+        this far apart at least (degrees); otherwise the previous one is kept.
+
+    Attributes
+    ----------
+    views : list of (pose, edges)
+        The kept views (odometry poses ``[x m, y m, alpha rad]``).
+    rows : ndarray, shape (n, 9), or None
+        The last estimate in the form of :func:`object_circles` (None before the first).
+    """
+
+    def __init__(self, desired_edges, principal_point, focal, *, window: int = 8,
+                 min_baseline_m: float = 0.02, min_parallax_deg: float = 2.0) -> None:
+        self.desired_edges = np.asarray(desired_edges, dtype=float).reshape(-1, 4)
+        self.u0, self.v0 = (float(v) for v in principal_point)
+        self.fu, self.fv = (float(v) for v in focal)
+        self.window = int(window)
+        self.min_baseline_m = float(min_baseline_m)
+        self.min_parallax = math.radians(min_parallax_deg)
+        self.views: list[tuple[np.ndarray, np.ndarray]] = []
+        self.rows: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.desired_edges)
+
+    def add_view(self, pose, edges) -> bool:
+        """Keep a frame's view (odometry pose, silhouette extents); True when kept."""
+        pose = np.asarray(pose, dtype=float)[:3].copy()
+        edges = np.asarray(edges, dtype=float)
+        if edges.shape != self.desired_edges.shape or not np.all(np.isfinite(edges)):
+            return False
+        if self.views and math.hypot(*(pose[:2] - self.views[-1][0][:2])) \
+                < self.min_baseline_m:
+            return False
+        self.views.append((pose, edges))
+        del self.views[:-self.window]
+        return True
+
+    def _one(self, j: int, goal: np.ndarray) -> list[float] | None:
+        views = [(goal, self.desired_edges[j])] + [(p, e[j]) for p, e in self.views]
+        try:
+            c, r = tangent_circle([(p, e[0], e[1]) for p, e in views], self.u0, self.fu)
+        except DegenerateGeometryError:
+            return None
+        bearings = [math.atan2(c[1] - p[1], c[0] - p[0]) for p, _ in views]
+        spread = max(abs(math.remainder(a - b, 2 * math.pi)) for a in bearings
+                     for b in bearings)
+        if spread < self.min_parallax:
+            return None
+        heights, axes = [], []
+        for p, e in views:
+            depth = (c[0] - p[0]) * math.cos(p[2]) + (c[1] - p[1]) * math.sin(p[2])
+            try:
+                cz, a = vertical_extent(depth, r, e[2], e[3], self.v0, self.fv)
+            except DegenerateGeometryError:
+                continue
+            heights.append(cz)
+            axes.append(a)
+        if not heights:
+            return None
+        a = float(np.mean(axes))
+        return [float(c[0]), float(c[1]), float(np.mean(heights)), r * r, 0.0, r * r,
+                0.0, 0.0, a * a]
+
+    def update(self, goal) -> np.ndarray | None:
+        """The objects seen from the desired view at the tracked ``goal`` (odometry frame)
+        and the kept views: rows of :func:`object_circles`; an object whose views do
+        not determine it keeps its previous row; None until every object has one."""
+        goal = np.asarray(goal, dtype=float)[:3]
+        rows = []
+        for j in range(len(self)):
+            row = self._one(j, goal) if self.views else None
+            if row is None:
+                if self.rows is None:
+                    return None
+                row = list(self.rows[j])
+            rows.append(row)
+        self.rows = np.array(rows, dtype=float).reshape(-1, _N_OBJ)
+        return self.rows
+
+
 # ---------------------------------------------------------------- the OCP
 
 @functools.cache
@@ -439,6 +583,15 @@ class MpcController:
     def reset(self) -> None:
         """Forget the warm start."""
         self._guess = None
+
+    def set_objects(self, circles) -> None:
+        """The objects of the next solves (rows of :func:`object_circles`, as many as the
+        problem was built for), for example :meth:`ImageObjects.update`'s."""
+        circles = np.asarray(circles, dtype=float).reshape(-1, _N_OBJ)
+        if len(circles) != self.problem.n_obj or not np.all(np.isfinite(circles)):
+            raise ScenarioError(f"the MPC was built for {self.problem.n_obj} objects, got "
+                                f"{len(circles)} (or non-finite rows)")
+        self.circles = circles
 
     def _initial_guess(self, pose: np.ndarray) -> np.ndarray:
         pr = self.problem

@@ -110,6 +110,7 @@ from .loop import (  # noqa: F401  (STATE_NAMES, _integrator: importable from he
     STATE_NAMES,
     IntegratorOptions,
     _integrator,
+    _mpc_objects,
     _Run,
     _Stop,
 )
@@ -347,6 +348,8 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         tracker = run.track.tracker
         run.mpc_engaged = tracker is not None and tracker.started and (
             run.mpc_engaged or tracker.established)
+        if run.objects is not None and dec.use and "edges" in meas.details:
+            run.objects.add_view(s[:3], meas.details["edges"])
         if dec.use and run.mpc_engaged:
             return _mpc_command(run, s, dec)
     if dec.use and run.robot == "unicycle" and run.mpc is None:
@@ -517,8 +520,15 @@ def _mpc_command(run: _Run, s: np.ndarray, dec):
     """``controller = "mpc"``: the first command of the OCP from the pose (odometry) to the
     tracked goal. No epipole enters it, so an epipole at the principal point (an infinite
     ``rho``, where the laws are undefined) does not stop the run; a failed solve is a
-    failed frame (``on_failure``)."""
+    failed frame (``on_failure``). With objects located from the images
+    (:class:`epiopt.mpc.ImageObjects`) they are refreshed from the tracked goal first;
+    until they exist the robot moves along its optical axis for the parallax."""
     goal = run.track.tracker.goal().goal
+    if run.objects is not None:
+        rows = run.objects.update(goal)
+        if rows is None:
+            return _parallax_motion(run, s), dec
+        run.mpc.set_objects(rows)
     res = run.mpc.solve(s[:3], goal)
     if not res.success:
         return None, replace(dec, status="mpc_failed", use=False,
@@ -707,6 +717,7 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
         raise ScenarioError('[servo] robot = "unicycle" needs tracking = "predict" or "gate" '
                             'in a sampled loop (its last step needs the goal\'s depth)')
     run = _Run(scenario, options or IntegratorOptions(), sampled)
+    _mpc_objects(run, model)
     from tqdm.auto import tqdm
 
     t0 = time.perf_counter()
