@@ -71,14 +71,16 @@ Which objects the constraints use depends on the measurement (the run's event
   the vertical: its footprint circle (centre, radius) tangent to the rays of its
   silhouette's left and right edges (:func:`epiopt.landmarks.tangent_circle`) seen from
   the desired view (at the tracked goal) and a window of current and past frames (at
-  their odometry poses), and its vertical centre and semi-axis from the top and bottom
-  edges and the circle's depth (:func:`vertical_extent`). The model is refreshed every
-  frame (the tracked goal moves); the rows have the form of :func:`object_circles` with
-  ``A = diag(r^2, r^2, a^2)``, so the constraints are those above, exact for the
-  estimated model (for a sphere, exact contours give the sphere itself; for an
-  ellipsoid, the circle is a least-squares fit of its silhouettes' edges, not a bound).
-  Until the model exists (fewer than two views with enough parallax) the MPC is not
-  used: the robot moves along its optical axis for the parallax.
+  their odometry poses), its radius then raised to reach every edge ray of the frames,
+  and its vertical centre and semi-axis from the top and bottom edges and the circle's
+  depth (:func:`vertical_extent`). The model is refreshed every frame (the tracked goal
+  moves); the rows have the form of :func:`object_circles` with ``A = diag(r^2, r^2,
+  a^2)``, so the constraints are those above, exact for the estimated model (for a
+  sphere, exact contours give the sphere itself; for an ellipsoid, the circle reaches
+  the silhouette's edges seen so far, not a bound of its extent in the directions not
+  seen; the tracked goal's error moves the whole model). Until the model exists (fewer
+  than two views with enough parallax) the MPC is not used: the robot moves along its
+  optical axis for the parallax.
 """
 
 from __future__ import annotations
@@ -94,7 +96,7 @@ import numpy as np
 from . import tables
 from .errors import DegenerateGeometryError, ScenarioError, SceneError
 from .geometry import Camera
-from .landmarks import tangent_circle
+from .landmarks import column_ray, tangent_circle
 from .robots import check_robot, command_size, world_velocity
 
 __all__ = ["MPC_SOLVERS", "ImageObjects", "MpcController", "MpcOptions", "MpcResult",
@@ -381,6 +383,13 @@ class ImageObjects:
             c, r = tangent_circle([(p, e[0], e[1]) for p, e in views], self.u0, self.fu)
         except DegenerateGeometryError:
             return None
+        # the radius that reaches every edge ray of the frames (the least-squares circle
+        # of a non-circular footprint falls short of some: the object reaches further);
+        # not the desired view's, whose pose is the tracked goal's estimate
+        for p, e in views[1:]:
+            for u, side in ((e[0], -1.0), (e[1], 1.0)):
+                o, d = column_ray(p, u, self.u0, self.fu)
+                r = max(r, float(-side * (d[1] * (c[0] - o[0]) - d[0] * (c[1] - o[1]))))
         bearings = [math.atan2(c[1] - p[1], c[0] - p[0]) for p, _ in views]
         spread = max(abs(math.remainder(a - b, 2 * math.pi)) for a in bearings
                      for b in bearings)

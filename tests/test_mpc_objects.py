@@ -129,3 +129,27 @@ def test_an_ideal_mpc_run_uses_the_scene_objects():
     res = simulate(load_scenario("mpc_visibility"), duration_s=2.0)
     flags = [e for e in res.events if e["kind"] == "mpc_objects"]
     assert len(flags) == 1 and flags[0]["message"].startswith("scene"), res.events
+
+
+def test_the_circle_of_an_ellipsoid_reaches_every_edge_seen_from_the_frames():
+    scene = load_scene("default")  # the football (an ellipsoid) and the sphere
+    model = ContourMeasurement(scene, DESIRED)
+    objects = ImageObjects(model.desired_edges, model.principal_point,
+                           (scene.camera.fu, scene.camera.fv))
+    centroid = np.mean([o.center[:2] for o in scene.objects], axis=0)
+    poses = [PlanarPose(x, y, math.atan2(centroid[1] - y, centroid[0] - x))
+             for x, y in ((1.3, -0.5), (1.5, 0.3), (1.1, -0.2))]  # facing the objects
+    seen = []
+    for pose in poses:
+        meas = model.measure(pose)
+        assert meas.success, meas.reason
+        assert objects.add_view([pose.x, pose.y, pose.alpha], meas.details["edges"])
+        seen.append((pose, meas.details["edges"]))
+    rows = objects.update([DESIRED.x, DESIRED.y, DESIRED.alpha])
+    football = scene.objects[0]
+    assert math.hypot(*(rows[0, :2] - football.center[:2])) < 0.02  # the ellipsoid's centre
+    for pose, edges in seen:
+        for row, e in zip(rows, edges, strict=True):
+            u_left, u_right = _closed_form_edges(scene.camera, pose, [row[0], row[1], 0.0],
+                                                 math.sqrt(row[3]))[:2]
+            assert u_left <= e[0] + 1e-9 and u_right >= e[1] - 1e-9, (pose, row, e)
