@@ -49,6 +49,7 @@ __all__ = [
     "Measurement",
     "MeasurementModel",
     "make_measurement",
+    "silhouette_edges",
 ]
 
 
@@ -196,6 +197,24 @@ def _loop_options(options) -> EstimatorOptions:
                                check_fit=False, refuse_identical_views=False)
 
 
+def silhouette_edges(contours) -> list[list[float]]:
+    """Each contour's extent ``[u_left, u_right, v_top, v_bottom]``, pixels.
+
+    ``contours``: exact conics (:class:`epiopt.scene.Conic`: their tight bounding box,
+    :meth:`~epiopt.scene.Conic.bbox`, from the dual conic) or arrays of contour points,
+    shape ``(n, 2)`` (their least and largest ``u`` and ``v``).
+    """
+    out = []
+    for c in contours:
+        if hasattr(c, "bbox"):
+            box = c.bbox()
+        else:
+            pts = np.asarray(c, dtype=float).reshape(-1, 2)
+            box = (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
+        out.append([float(v) for v in box])
+    return out
+
+
 def _orientation_of(res):
     """The orientation (epiopt.estimation.orientation) of the minimum an estimate chose."""
     for m in getattr(res, "minima", ()) or ():
@@ -221,6 +240,12 @@ class ContourMeasurement:
     fitted has ``details["moments"]``, the objects' image moments ``[A px^2, u px, v px]``
     (:func:`epiopt.moments.spline_moments`), also when the estimate failed; the desired
     image's are :attr:`moments_d` (an array, rows in the same order).
+
+    Each successful frame's ``details["edges"]`` is every object's silhouette extent in
+    the actual view, ``[u_left, u_right, v_top, v_bottom]`` (pixels, in the desired
+    view's object order), and :attr:`desired_edges` the desired view's
+    (:func:`silhouette_edges`): what :class:`epiopt.mpc.ImageObjects` locates the
+    objects from.
 
     Raises
     ------
@@ -253,6 +278,8 @@ class ContourMeasurement:
         self.splines_d = self.views.splines_d
         # the desired image's moments, rows [A px^2, u px, v px] (epiopt.moments)
         self.moments_d = spline_moments(self.splines_d)
+        #: the desired view's silhouette extents (:func:`silhouette_edges`), once
+        self.desired_edges = self._edges(desired, self.views.points_d)
         kwargs = dict(estimator_kwargs or {})
         if n_ctrl is not None:
             kwargs.setdefault("n_ctrl", n_ctrl)
@@ -301,9 +328,18 @@ class ContourMeasurement:
         meas.details["frame_time_s"] = time.perf_counter() - t0 - self._render_s
         return meas
 
+    def _edges(self, pose: PlanarPose, points) -> list[list[float]]:
+        """The silhouette extents of a view: of the exact conics (``source = "exact"``),
+        of the contour points otherwise."""
+        if self.source == "exact":
+            return silhouette_edges(self.scene.apparent_contours(pose))
+        return silhouette_edges(points)
+
     def _measure(self, pose: PlanarPose) -> Measurement:
         try:
-            splines_a = self.views.splines(pose)
+            points = self.views.points(pose)
+            splines_a = self.views.fit(points, self.n_ctrl, "actual")
+            edges = self._edges(pose, points)
         except SceneError as exc:  # an object out of view, behind the camera, or hidden
             return Measurement.failure(f"contours: {exc}", not_visible=True)
         except EpioptError as exc:
@@ -316,6 +352,7 @@ class ContourMeasurement:
             meas.details["moments"] = spline_moments(splines_a).tolist()
         except EpioptError:
             pass
+        meas.details["edges"] = edges
         return meas
 
 
