@@ -53,6 +53,7 @@ __all__ = [
     "MIN_POINTS_PER_CTRL",
     "NOISE_FACTOR",
     "N_CTRL_LADDER",
+    "BASIS_POWERS",
     "RMS_TARGET",
     "ClosedBSpline",
     "bspline_basis",
@@ -108,6 +109,18 @@ def _fitpack_index(n_ctrl: int) -> np.ndarray:
     which is control point ``P_{(b - 1) mod N}`` in the centred convention used here.
     """
     return (np.arange(n_ctrl + DEGREE) - 1) % n_ctrl
+
+
+#: :func:`bspline_basis` in the power basis: ``w_k = sum_p f^p BASIS_POWERS[der, p, k]``
+#: (derivative order ``der`` = 0, 1, 2; powers ``p`` = 0 .. 3; weights ``k`` = 0 .. 3), for
+#: evaluating many points with one matrix product (checked against it in the tests).
+BASIS_POWERS: np.ndarray = np.array([
+    [[1 / 6, 4 / 6, 1 / 6, 0.0], [-0.5, 0.0, 0.5, 0.0], [0.5, -1.0, 0.5, 0.0],
+     [-1 / 6, 0.5, -0.5, 1 / 6]],
+    [[-0.5, 0.0, 0.5, 0.0], [1.0, -2.0, 1.0, 0.0], [-0.5, 1.5, -1.5, 0.5], [0.0] * 4],
+    [[1.0, -2.0, 1.0, 0.0], [-1.0, 3.0, -3.0, 1.0], [0.0] * 4, [0.0] * 4],
+])
+BASIS_POWERS.setflags(write=False)
 
 
 def bspline_basis(f, der: int = 0) -> tuple:

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from scipy import interpolate
 
 from epiopt.contours import (
+    BASIS_POWERS,
     N_CTRL_LADDER,
     RMS_TARGET,
     ClosedBSpline,
@@ -294,6 +295,15 @@ def test_bspline_basis_derivatives_match_finite_differences():
         fd = (np.array(bspline_basis(f + h, der - 1))
               - np.array(bspline_basis(f - h, der - 1))) / (2 * h)
         np.testing.assert_allclose(np.array(bspline_basis(f, der)), fd, rtol=0.0, atol=1e-8)
+
+
+def test_basis_powers_are_the_basis_in_the_power_form():
+    """BASIS_POWERS (the batched evaluation's table) against bspline_basis itself."""
+    f = np.r_[F_SPAN, -0.5, 1.7]
+    powers = f[:, None] ** np.arange(4)
+    for der in (0, 1, 2):
+        np.testing.assert_allclose(powers @ BASIS_POWERS[der],
+                                   np.array(bspline_basis(f, der)).T, rtol=0.0, atol=1e-14)
 
 
 def test_bspline_basis_is_vectorised_and_symbolic():

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from epiopt.contours import fit_closed_bspline
 from epiopt.estimation import EpipoleEstimator
-from epiopt.estimation.orientation import orient
+from epiopt.estimation.orientation import orient, orient_any
 from epiopt.geometry import (
     PlanarPose,
     baseline_in_camera,
@@ -110,3 +110,24 @@ def test_estimates_report_the_true_rotation(phi, r):
     best = [m for m in res.minima if m.rho_a == res.rho_a][0]
     assert best.orientation.sign_a == (1 if z_a > 0 else -1)
     assert best.orientation.sign_d == (1 if z_d > 0 else -1)
+
+
+def test_orient_any_is_orient_with_the_first_focal_length_that_fits():
+    """Reference: orient with one focal length at a time, in the order given."""
+    rng = np.random.default_rng(5)
+    pa = rng.uniform(-150.0, 150.0, (6, 2))
+    pd = pa + rng.uniform(-30.0, 30.0, (6, 2))
+    # the first focal length fits, a later one, only the third, none
+    for rho_a, rho_d in ((-4e-3, 3e-3), (2e-3, -1e-3), (5e-3, 5e-3), (-1e-3, -2e-2)):
+        focals = [40.0, 400.0, 4000.0, 150.0]
+        ref = (None, "")
+        for f in focals:
+            ref = orient(rho_a, rho_d, pa, pd, f)
+            if ref[0] is not None:
+                break
+        got = orient_any(rho_a, rho_d, pa, pd, focals)
+        assert (got[0] is None) == (ref[0] is None)
+        assert got[1] == ref[1]
+        if ref[0] is not None:
+            assert got[0].to_dict() == ref[0].to_dict()
+            np.testing.assert_array_equal(got[0].depths, ref[0].depths)

@@ -63,6 +63,17 @@ def test_jet_is_the_spline_of_every_contour(mixed):
         np.testing.assert_allclose(got, ref, rtol=0.0, atol=tol)
 
 
+def test_jet_of_lower_order_is_the_leading_part_of_the_full_jet(mixed):
+    cs, _ = mixed
+    c = np.repeat(np.arange(4), 5)
+    s = np.random.default_rng(3).uniform(-1.0, 2.0, c.size)
+    full = cs.jet(c, s)
+    for order in (0, 1):
+        got = cs.jet(c, s, order)
+        assert got.shape == (order + 1, c.size, 2)
+        np.testing.assert_array_equal(got, full[: order + 1])
+
+
 def _g(sp, s, t):
     """Tangency condition ``det[e, x, x']`` from scipy's evaluation (scaled coordinates)."""
     x = (sp.evaluate(s) - np.asarray(PP)) / L

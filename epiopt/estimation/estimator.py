@@ -59,7 +59,7 @@ from .grid import grid_search
 from .labels import label_objective, p_from_kappa, tangent_table
 from .nlp import KAPPA_MAX, KAPPA_MIN, build_default
 from .options import EstimatorOptions
-from .orientation import orient
+from .orientation import orient_any
 from .paper import build_paper
 from .problem import Problem, RunOutcome, get_problem, ipopt_options, sqp_options
 from .result import EstimationResult, Prior, StartOutcome, implied_focal
@@ -631,7 +631,7 @@ class EpipoleEstimator:
         """Tangency points of both views, pixels centred on the principal point."""
         K = d.cs.K
         c = np.repeat(np.arange(2 * K), 2)
-        x = d.cs.jet(c, np.concatenate([np.ravel(s_a), np.ravel(s_d)]))[0] * d.L
+        x = d.cs.jet(c, np.concatenate([np.ravel(s_a), np.ravel(s_d)]), 0)[0] * d.L
         return x[: 2 * K], x[2 * K:]
 
     def _assess(self, d: _Data, minima, prior: Prior | None) -> None:
@@ -662,11 +662,8 @@ class EpipoleEstimator:
                 if self.variant == "general":
                     m.focal_std = self._focal_std(d, st, stats.cov)
             pa, pd = self._tangency_points(d, st["s_a"], st["s_d"])
-            orientation, why = None, ""
-            for f in self._focal_candidates(d, fu, prior):
-                orientation, why = orient(m.rho_a, m.rho_d, pa, pd, f)
-                if orientation is not None:
-                    break
+            orientation, why = orient_any(m.rho_a, m.rho_d, pa, pd,
+                                          self._focal_candidates(d, fu, prior))
             m.orientation = orientation
             if orientation is None:
                 m.rejected = why

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Orientation", "orient"]
+__all__ = ["Orientation", "orient", "orient_any"]
 
 #: Frontier points whose two rays meet at an angle below this (radians) are too poorly
 #: conditioned to judge their depth's sign (a point near the baseline's direction).
@@ -66,10 +66,8 @@ class Orientation:
                 "n_checked": self.n_checked, "focal": self.focal}
 
 
-def _world(alpha: float, x: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """World (X, Y) of camera-frame horizontal components ``(x, z)`` for heading ``alpha``."""
-    return np.stack([x * math.sin(alpha) + z * math.cos(alpha),
-                     -x * math.cos(alpha) + z * math.sin(alpha)], axis=-1)
+#: The four orientations ``(s_a, s_d)`` in the order they are tried (ties: the first).
+_SIGNS = np.array([(1, 1), (1, -1), (-1, 1), (-1, -1)], dtype=float)
 
 
 def orient(rho_a: float, rho_d: float, points_a: np.ndarray, points_d: np.ndarray,
@@ -92,36 +90,53 @@ def orient(rho_a: float, rho_d: float, points_a: np.ndarray, points_d: np.ndarra
         cameras (the one with the largest smallest depth if several do), or None and
         why no orientation does.
     """
+    return orient_any(rho_a, rho_d, points_a, points_d, [focal])
+
+
+def orient_any(rho_a: float, rho_d: float, points_a: np.ndarray, points_d: np.ndarray,
+               focals) -> tuple[Orientation | None, str]:
+    """:func:`orient` with the first of several focal lengths (pixels) that gives one.
+
+    Every focal length and orientation is reconstructed at once (arrays of shape
+    ``(focals, 4, n)``); the result is that of :func:`orient` with the first focal
+    length for which an orientation puts every checked frontier point in front.
+    """
+    if math.isinf(rho_a) or math.isinf(rho_d):
+        return None, "an epipole at the principal point: no reconstruction"
     pa = np.asarray(points_a, dtype=float)
     pd = np.asarray(points_d, dtype=float)
-    best = None
-    for sa in (1, -1):
-        for sd in (1, -1):
-            if math.isinf(rho_a) or math.isinf(rho_d):
-                return None, "an epipole at the principal point: no reconstruction"
-            phi_a = math.atan2(sa * focal * rho_a, sa * 1.0)
-            phi_d = math.atan2(sd * focal * rho_d, sd * 1.0)
-            theta = phi_a - phi_d + math.pi
-            c_d = _world(0.0, np.array(math.cos(phi_a)), np.array(math.sin(phi_a)))
-            ra = _world(0.0, pa[:, 0] / focal, np.ones(len(pa)))
-            rd = _world(theta, pd[:, 0] / focal, np.ones(len(pd)))
-            det = ra[:, 0] * (-rd[:, 1]) - ra[:, 1] * (-rd[:, 0])
-            lam = (c_d[0] * (-rd[:, 1]) - c_d[1] * (-rd[:, 0])) / np.where(det == 0, 1, det)
-            mu = (ra[:, 0] * c_d[1] - ra[:, 1] * c_d[0]) / np.where(det == 0, 1, det)
-            sin_angle = np.abs(det) / (np.hypot(*ra.T) * np.hypot(*rd.T))
-            ok = sin_angle > math.sin(MIN_RAY_ANGLE)
-            if not np.all((lam[ok] > 0) & (mu[ok] > 0)):
-                continue
-            margin = float(min(lam[ok].min(), mu[ok].min())) if ok.any() else 0.0
-            th = math.degrees(math.atan2(math.sin(theta), math.cos(theta)))
-            # in front (+1) or behind (-1): the sign of the baseline's optical-axis component
-            front_a = int(np.sign(sa * rho_a))
-            front_d = int(np.sign(sd * rho_d))
-            o = Orientation(front_a, front_d, th, np.column_stack([lam, mu]), int(ok.sum()),
-                            focal)
-            if best is None or margin > best[0]:
-                best = (margin, o)
-    if best is None:
-        return None, ("no orientation of the epipoles puts every frontier point in front "
-                      "of both cameras (cheirality): not a planar motion of a real camera")
-    return best[1], ""
+    f = np.asarray(focals, dtype=float)[:, None]                    # (F, 1)
+    sa, sd = _SIGNS[:, 0], _SIGNS[:, 1]                             # (4,)
+    phi_a = np.arctan2(sa * f * rho_a, sa)                          # (F, 4)
+    phi_d = np.arctan2(sd * f * rho_d, sd)
+    theta = (phi_a - phi_d + math.pi)[..., None]                    # (F, 4, 1)
+    # in the world frame of camera a (heading 0): the baseline towards d, the rays of
+    # the tangency points of a, and those of d (heading theta), (X, Y) components
+    cx, cy = np.sin(phi_a)[..., None], -np.cos(phi_a)[..., None]    # (F, 4, 1)
+    xa = (pa[:, 0] / f)[:, None, :]                                 # (F, 1, n)
+    xd = (pd[:, 0] / f)[:, None, :]
+    ra0, ra1 = np.ones_like(xa), -xa
+    st, ct = np.sin(theta), np.cos(theta)
+    rd0, rd1 = xd * st + ct, -xd * ct + st                          # (F, 4, n)
+    det = ra0 * (-rd1) - ra1 * (-rd0)
+    den = np.where(det == 0, 1, det)
+    lam = (cx * (-rd1) - cy * (-rd0)) / den
+    mu = (ra0 * cy - ra1 * cx) / den
+    sin_angle = np.abs(det) / (np.hypot(ra0, ra1) * np.hypot(rd0, rd1))
+    ok = sin_angle > math.sin(MIN_RAY_ANGLE)
+    front = np.all(~ok | ((lam > 0) & (mu > 0)), axis=-1)           # (F, 4)
+    margin = np.where(ok, np.minimum(lam, mu), np.inf).min(axis=-1)
+    margin = np.where(np.isfinite(margin), margin, 0.0)  # no point checked: margin 0
+    for i in range(f.shape[0]):
+        good = np.flatnonzero(front[i])
+        if not good.size:
+            continue
+        j = int(good[np.argmax(margin[i, good])])  # the first of the largest margins
+        th = float(theta[i, j, 0])
+        o = Orientation(int(np.sign(sa[j] * rho_a)), int(np.sign(sd[j] * rho_d)),
+                        math.degrees(math.atan2(math.sin(th), math.cos(th))),
+                        np.column_stack([lam[i, j], mu[i, j]]), int(ok[i, j].sum()),
+                        float(f[i, 0]))
+        return o, ""
+    return None, ("no orientation of the epipoles puts every frontier point in front "
+                  "of both cameras (cheirality): not a planar motion of a real camera")

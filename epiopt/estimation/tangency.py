@@ -14,15 +14,16 @@ import math
 
 import numpy as np
 
-from ..contours import bspline_basis
+from ..contours import BASIS_POWERS
 from ..tangents import tangency
 
 __all__ = ["ContourSet"]
 
 
-def _combine(w, q):
-    """``w_0 q_0 + w_1 q_1 + w_2 q_2 + w_3 q_3``: the weighted four active control points."""
-    return w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3]
+#: Offsets of the four active control points of a span from its index ``i``.
+_SPAN = np.arange(-1, 3)
+#: Powers ``f^0 .. f^3`` of the local parameter.
+_POWERS = np.arange(4)
 
 
 class ContourSet:
@@ -55,26 +56,30 @@ class ContourSet:
         self.samples = P
         self.size = np.hypot(*(P.max(axis=1) - P.min(axis=1)).T)  # (2K,)
 
-    def jet(self, c, s) -> np.ndarray:
-        """Scaled centred point and derivatives of contours ``c`` at ``s``: (3, P, 2).
+    def jet(self, c, s, order: int = 2) -> np.ndarray:
+        """Scaled centred point and derivatives of contours ``c`` at ``s``: (order + 1, P, 2).
 
         The same curves as :meth:`ClosedBSpline.evaluate` (``P_j`` centred at
-        ``s = j / N``, the basis :func:`~epiopt.contours.bspline_basis`; checked against
-        scipy's evaluation in the tests).
+        ``s = j / N``, the basis :func:`~epiopt.contours.bspline_basis` in its power form
+        :data:`~epiopt.contours.BASIS_POWERS`; checked against scipy's evaluation in the
+        tests); ``order`` (0, 1 or 2) is the highest derivative returned.
         """
         c = np.asarray(c, dtype=int)
         n = self.n[c][:, None]
         t = np.asarray(s, dtype=float)[:, None] * n
         i = np.floor(t)
         f = t - i
-        i = i.astype(int)
-        o = self.offset[c][:, None]
-        q = [self.ctrl[(o + (i + m) % n)[:, 0]] for m in (-1, 0, 1, 2)]
-        w0, w1, w2 = (bspline_basis(f, der) for der in (0, 1, 2))
-        x = (_combine(w0, q) - self.pp) / self.L
-        dx = _combine(w1, q) * (n / self.L)
-        ddx = _combine(w2, q) * (n * n / self.L)
-        return np.stack([x, dx, ddx])
+        # the four active control points of every point, (P, 4, 2), in one gather
+        q = self.ctrl[self.offset[c][:, None] + (i.astype(int) + _SPAN) % n]
+        w = (f ** _POWERS) @ BASIS_POWERS[: order + 1]             # (order + 1, P, 4)
+        x = (w[:, :, None, :] @ q)[:, :, 0, :]                     # (order + 1, P, 2)
+        x[0] -= self.pp
+        x[0] /= self.L
+        if order >= 1:
+            x[1] *= n / self.L
+        if order >= 2:
+            x[2] *= n * n / self.L
+        return x
 
     def refine(self, c, s0, t, iterations: int = 3, max_step: float = 0.02) -> np.ndarray:
         """Newton steps on the tangency condition ``g(s) = 0`` for many points at once.
@@ -115,7 +120,7 @@ class ContourSet:
         s = np.concatenate([np.ravel(s_a), np.ravel(s_d)])
         t = np.concatenate([np.full(2 * K, t_a), np.full(2 * K, t_d)])
         ce, se = np.cos(t), np.sin(t)
-        x = self.jet(c, s)[0]                                       # (4K, 2)
+        x = self.jet(c, s, 0)[0]                                    # (4K, 2)
         if not np.all(np.isfinite(x)):
             return "non-finite tangency point"
         sep = np.hypot(*(x[0::2] - x[1::2]).T) / self.size          # (2K,)
@@ -152,7 +157,7 @@ class ContourSet:
         c = np.repeat(np.arange(2 * K), 2)
         s = np.concatenate([np.ravel(s_a), np.ravel(s_d)])
         t = np.concatenate([np.full(2 * K, t_a), np.full(2 * K, t_d)])
-        x = self.jet(c, s)[0]
+        x = self.jet(c, s, 0)[0]
         phi = np.mod(np.arctan2(x[:, 1], np.cos(t) - np.sin(t) * x[:, 0]), math.pi)
         cen = self.samples.mean(axis=1)                             # (2K, 2)
         tc = np.concatenate([np.full(K, t_a), np.full(K, t_d)])

@@ -150,7 +150,7 @@ def _residuals(cs, variant, th, phi, kappa_sign, sigma_a, sigma_d, s_a, s_d):
     K = cs.K
     t_a, t_d, k, dk = _expand(variant, th, phi, kappa_sign)
     c = np.repeat(np.arange(2 * K), 2)
-    jet = cs.jet(c, np.concatenate([np.ravel(s_a), np.ravel(s_d)]))
+    jet = cs.jet(c, np.concatenate([np.ravel(s_a), np.ravel(s_d)]), 1)
     x, dx = jet[0], jet[1]
     n = np.column_stack([dx[:, 1], -dx[:, 0]])
     n /= np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-300)[:, None]
