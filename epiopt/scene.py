@@ -289,7 +289,7 @@ def _ellipse_distance(y0: np.ndarray, y1: np.ndarray, e0: float, e1: float,
     (2013): with ``t = s + 1`` the closest point ``(r0 y0 / (t + r0 - 1), y1 / t)``,
     ``r0 = (e0 / e1)^2``, solves a monotone scalar equation in ``t``, bisected here in
     ``log t`` (relative precision also for points near the major axis). Points on an
-    axis use Eberly's closed forms.
+    axis use Eberly's closed forms. ``e0``, ``e1`` may be arrays (one ellipse per point).
     """
     y0 = np.abs(np.asarray(y0, dtype=float))
     y1 = np.abs(np.asarray(y1, dtype=float))
@@ -300,13 +300,18 @@ def _ellipse_distance(y0: np.ndarray, y1: np.ndarray, e0: float, e1: float,
     n0 = r0 * z0
     lo = np.log(np.where(gen, z1, 1.0))
     hi = np.log(np.where(gen, np.where(g < 0.0, 1.0, np.hypot(n0, z1)), 1.0))
-    for _ in range(iterations):
+    for k in range(iterations):
+        last = (lo, hi)
         mid = 0.5 * (lo + hi)
         t = np.exp(mid)
         gs = (n0 / (t + r0 - 1.0)) ** 2 + (z1 / t) ** 2 - 1.0
         pos = gs > 0.0
         lo = np.where(pos, mid, lo)
         hi = np.where(pos, hi, mid)
+        # a step that changes no bracket is a fixed point (the next step is the same):
+        # stopping there gives the result of all the iterations (about half of them)
+        if k % 4 == 3 and np.array_equal(lo, last[0]) and np.array_equal(hi, last[1]):
+            break
     t = np.exp(0.5 * (lo + hi))
     x0 = r0 * y0 / (t + r0 - 1.0)
     x1 = y1 / np.where(gen, t, 1.0)
@@ -578,7 +583,23 @@ def _min_gap(c1: Conic, c2: Conic, n: int = 256) -> float:
         return -float(d)
     if c1.contains(*c2.center) or c2.contains(*c1.center):
         return -1.0
-    return float(min(np.min(c2.distance(p1)), np.min(c1.distance(p2))))
+    return float(np.min(_distances([(c2, p1), (c1, p2)])))
+
+
+def _distances(pairs) -> np.ndarray:
+    """:meth:`Conic.distance` of several ``(conic, points (n, 2))`` pairs, concatenated.
+
+    One batched :func:`_ellipse_distance` for all of them (the same numbers).
+    """
+    y0, y1, e0, e1 = [], [], [], []
+    for c, p in pairs:
+        ax, V = c._axes()
+        local = (p - c.center) @ V
+        y0.append(local[:, 0])
+        y1.append(local[:, 1])
+        e0.append(np.full(len(p), float(ax[0])))
+        e1.append(np.full(len(p), float(ax[1])))
+    return _ellipse_distance(*(np.concatenate(a) for a in (y0, y1, e0, e1)))
 
 
 @dataclass(frozen=True)

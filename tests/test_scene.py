@@ -199,6 +199,41 @@ def test_conic_methods_against_dense_sampling():
     assert not Conic(np.diag([1.0, -1.0, -1.0])).is_ellipse  # a hyperbola
 
 
+def _bisected_distance(y0, y1, e0, e1):
+    """Reference: the generic case of Eberly's bisection in log t, all 110 steps."""
+    y0, y1 = np.abs(y0), np.abs(y1)
+    r0 = (e0 / e1) ** 2
+    z0, z1 = y0 / e0, y1 / e1
+    g = z0 * z0 + z1 * z1 - 1.0
+    n0 = r0 * z0
+    lo, hi = np.log(z1), np.log(np.where(g < 0.0, 1.0, np.hypot(n0, z1)))
+    for _ in range(110):
+        mid = 0.5 * (lo + hi)
+        t = np.exp(mid)
+        pos = (n0 / (t + r0 - 1.0)) ** 2 + (z1 / t) ** 2 - 1.0 > 0.0
+        lo, hi = np.where(pos, mid, lo), np.where(pos, hi, mid)
+    t = np.exp(0.5 * (lo + hi))
+    return np.hypot(r0 * y0 / (t + r0 - 1.0) - y0, y1 / t - y1)
+
+
+def test_ellipse_distance_stops_early_with_the_numbers_of_every_step():
+    """The bisection stops at its fixed point: the same numbers as all its steps, for
+    one ellipse and for a batch of points of several ellipses (scene._distances)."""
+    from epiopt.scene import _distances, _ellipse_distance
+
+    rng = np.random.default_rng(4)
+    y = rng.uniform(-80.0, 80.0, (300, 2))
+    y = np.vstack([y, [[30.0, 1e-7], [1e-9, 50.0], [20.0, 13.0]]])
+    for e0, e1 in ((40.0, 15.0), (25.0, 24.9), (60.0, 3.0)):
+        got = _ellipse_distance(y[:, 0], y[:, 1], e0, e1)
+        np.testing.assert_array_equal(got, _bisected_distance(y[:, 0], y[:, 1], e0, e1))
+    c1 = Conic.from_ellipse(100.0, 90.0, 40.0, 15.0, 0.6)
+    c2 = Conic.from_ellipse(200.0, 120.0, 12.0, 30.0, -0.3)
+    p1, p2 = c1.sample(64), c2.sample(80)
+    np.testing.assert_array_equal(_distances([(c2, p1), (c1, p2)]),
+                                  np.r_[c2.distance(p1), c1.distance(p2)])
+
+
 def test_conic_from_ellipse_against_the_parametric_curve():
     u0, v0, a, b, th = 150.0, 100.0, 40.0, 15.0, 0.6
     conic = Conic.from_ellipse(u0, v0, a, b, th)

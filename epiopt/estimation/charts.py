@@ -43,7 +43,17 @@ def t_from_rho(rho, scale: float) -> np.ndarray:
 
 
 def rho_from_t(t, scale: float) -> np.ndarray:
-    """Inverse displacement ``rho = tan(t) / L`` (1/pixel); 0 exactly at ``t = 0``."""
+    """Inverse displacement ``rho = tan(t) / L`` (1/pixel); 0 exactly at ``t = 0``.
+
+    A 0-d array for a number (computed with :mod:`math`, the estimator's per-solve
+    scalars), an array of the shape of ``t`` otherwise.
+    """
+    if isinstance(t, (float, int)) and not isinstance(t, bool):
+        t = float(t)
+        if t == 0.0:
+            return np.array(0.0)
+        c = math.cos(t)
+        return np.array((math.sin(t) / c if abs(c) > 1e-300 else math.inf) / scale)
     t = np.asarray(t, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         c = np.cos(t)
