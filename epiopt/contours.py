@@ -167,6 +167,30 @@ def bspline_basis(f, der: int = 0) -> tuple:
     raise ContourError(f"derivative order must be 0, 1 or 2, got {der!r}")
 
 
+@functools.lru_cache(maxsize=128)
+def _basis_matrix(n_ctrl: int, n: int, kind: str = "samples", der: int = 0) -> np.ndarray:
+    """The curve's values at fixed parameters as a matrix: ``x = M @ ctrl`` (read-only).
+
+    ``kind = "samples"``: the ``n`` parameters ``s = k / n`` of :meth:`ClosedBSpline.sample`;
+    ``"gauss"``: the 3-point Gauss-Legendre nodes of every knot span (``n = 3 N``) of
+    :attr:`ClosedBSpline.area`. Derivative ``der`` with respect to ``s``. The same
+    span sums as :func:`_curve_points` (the value of :meth:`ClosedBSpline.evaluate` to
+    rounding), made once per shape: a spline's samples are one matrix product.
+    """
+    if kind == "samples":
+        s = np.arange(n) / n
+    else:
+        s = ((np.arange(n_ctrl)[:, None] + 0.5 * (_GAUSS3[0][None, :] + 1.0)) / n_ctrl).ravel()
+    t = n_ctrl * s
+    i = np.floor(t)
+    rows = np.arange(s.size)
+    m = np.zeros((s.size, n_ctrl))
+    for k, wk in enumerate(bspline_basis(t - i, der)):
+        np.add.at(m, (rows, (i.astype(int) + k - 1) % n_ctrl), wk * float(n_ctrl) ** der)
+    m.setflags(write=False)
+    return m
+
+
 class ClosedBSpline:
     """A closed cubic B-spline on uniform periodic knots, in pixel coordinates.
 
@@ -279,7 +303,7 @@ class ClosedBSpline:
         n = int(n)
         if n < 1:
             raise ContourError(f"number of samples must be positive, got {n}")
-        return self.evaluate(np.arange(n) / n)
+        return _basis_matrix(self.n_ctrl, n) @ self._ctrl
 
     @property
     def area(self) -> float:
@@ -288,12 +312,11 @@ class ClosedBSpline:
         Computed exactly: ``u v' - v u'`` is a polynomial of degree 4 on each knot
         span, integrated by 3-point Gauss-Legendre quadrature.
         """
-        xg, wg = _GAUSS3
         n = self.n_ctrl
-        s = (np.arange(n)[:, None] + 0.5 * (xg[None, :] + 1.0)) / n
-        x, dx = self.evaluate(s), self.evaluate(s, 1)
+        x = (_basis_matrix(n, 3 * n, "gauss") @ self._ctrl).reshape(n, 3, 2)
+        dx = (_basis_matrix(n, 3 * n, "gauss", 1) @ self._ctrl).reshape(n, 3, 2)
         integrand = x[..., 0] * dx[..., 1] - x[..., 1] * dx[..., 0]
-        return float(0.5 * np.sum(integrand * (0.5 * wg[None, :] / n)))
+        return float(0.5 * np.sum(integrand * (0.5 * _GAUSS3[1][None, :] / n)))
 
     def centroid(self, n: int | None = None) -> np.ndarray:
         """Mean of ``n`` equally spaced curve samples (default ``16 N``), pixels."""

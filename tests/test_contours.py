@@ -129,6 +129,18 @@ def test_orientation_and_area(clockwise):
     assert ellipse_distance(sp.sample(500), *ELL).max() < 0.01
 
 
+def test_samples_and_area_are_those_of_scipys_evaluation(spline24):
+    """sample(n) and area (one cached matrix product each) against scipy's evaluation
+    of the same spline and a dense quadrature of Green's formula on it."""
+    for n in (7, 96, 256):
+        np.testing.assert_allclose(spline24.sample(n), spline24.evaluate(np.arange(n) / n),
+                                   rtol=0.0, atol=1e-11)
+    s = (np.arange(200000) + 0.5) / 200000
+    x, dx = spline24.evaluate(s), spline24.evaluate(s, 1)
+    green = 0.5 * np.mean(x[:, 0] * dx[:, 1] - x[:, 1] * dx[:, 0])
+    assert spline24.area == pytest.approx(green, rel=1e-9)
+
+
 def test_closing_point_is_tolerated():
     pts = ellipse_points(*ELL, 200)
     a = fit_closed_bspline(pts, n_ctrl=16)
