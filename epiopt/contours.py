@@ -232,10 +232,16 @@ class ClosedBSpline:
             data_parameters = np.array(data_parameters, dtype=float)
             data_parameters.setflags(write=False)
         self.data_parameters = data_parameters
-        n = ctrl.shape[0]
-        self._bspline = interpolate.BSpline(
-            _knots(n), ctrl[_fitpack_index(n)], DEGREE, extrapolate="periodic"
-        )
+        self._scipy = None  # scipy's BSpline of the curve, made on the first evaluate
+
+    @property
+    def _bspline(self) -> interpolate.BSpline:
+        if self._scipy is None:
+            n = self._ctrl.shape[0]
+            self._scipy = interpolate.BSpline(
+                _knots(n), self._ctrl[_fitpack_index(n)], DEGREE, extrapolate="periodic"
+            )
+        return self._scipy
 
     # -- construction ---------------------------------------------------------------
     @classmethod
