@@ -103,3 +103,17 @@ def test_pixel_scale_prefers_the_scale_then_the_focal_length():
     far = [np.array([[-600.0, 120.0], [170.0, 130.0]])]
     assert pixel_scale(pp, far) == 760.0  # the contours' extent from the principal point
     assert pixel_scale((0.2, 0.1), [np.array([[0.0, 0.0], [0.5, 0.3]])]) == 1.0
+
+
+def test_rho_from_t_of_a_number_is_that_of_an_array():
+    """The scalar path (math) gives the numbers of the array path (numpy), 0 at t = 0 and
+    inf where cos t vanishes included."""
+    rft = rho_from_t
+    t = np.r_[np.random.default_rng(8).uniform(-1.6, 1.6, 500), 0.0, -0.0, 1e-300]
+    got = np.array([rft(float(x), 321.5) for x in t])
+    np.testing.assert_array_equal(got, rft(t, 321.5))
+    assert rft(0.0, 2.0).ndim == 0 and float(rft(0.0, 2.0)) == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ref = np.where(np.abs(np.cos(math.pi / 2)) > 1e-300,
+                       np.sin(math.pi / 2) / np.cos(math.pi / 2), np.inf) / 2.0
+    assert float(rft(math.pi / 2, 2.0)) == float(ref)
