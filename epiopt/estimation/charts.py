@@ -45,15 +45,16 @@ def t_from_rho(rho, scale: float) -> np.ndarray:
 def rho_from_t(t, scale: float) -> np.ndarray:
     """Inverse displacement ``rho = tan(t) / L`` (1/pixel); 0 exactly at ``t = 0``.
 
-    A 0-d array for a number (computed with :mod:`math`, the estimator's per-solve
-    scalars), an array of the shape of ``t`` otherwise.
+    A 0-d array for a number (the estimator's per-solve scalars: numpy's sine and cosine,
+    the numbers of the array path, without its error-state context), an array of the
+    shape of ``t`` otherwise.
     """
     if isinstance(t, (float, int)) and not isinstance(t, bool):
         t = float(t)
         if t == 0.0:
             return np.array(0.0)
-        c = math.cos(t)
-        return np.array((math.sin(t) / c if abs(c) > 1e-300 else math.inf) / scale)
+        c = np.cos(t)
+        return np.array((np.sin(t) / c if abs(c) > 1e-300 else math.inf) / scale)
     t = np.asarray(t, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         c = np.cos(t)

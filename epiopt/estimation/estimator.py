@@ -239,9 +239,10 @@ class EpipoleEstimator:
             kappa = 1.0 if self.symmetric else self._fit_kappa(d, t_a, t_d, s_a, s_d)
             return t_a, t_d, kappa, s_a, s_d
         if self.symmetric:
-            t_a, t_d, kappa = x[0], -x[0], 1.0
-        else:
-            t_a, t_d, kappa = x[0], x[1], x[2]
+            # rho_d = -rho_a exactly: one angle, its negative (the chart is symmetric)
+            t_a = float(canonical_t(x[0]))
+            return t_a, -t_a, 1.0, s_a, s_d
+        t_a, t_d, kappa = x[0], x[1], x[2]
         ca_, cd_ = canonical_t(t_a), canonical_t(t_d)
         flips = round((t_a - ca_) / math.pi) + round((t_d - cd_) / math.pi)
         if flips % 2:
