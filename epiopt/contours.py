@@ -53,7 +53,6 @@ __all__ = [
     "MIN_POINTS_PER_CTRL",
     "NOISE_FACTOR",
     "N_CTRL_LADDER",
-    "BASIS_POWERS",
     "RMS_TARGET",
     "ClosedBSpline",
     "bspline_basis",
@@ -111,18 +110,6 @@ def _fitpack_index(n_ctrl: int) -> np.ndarray:
     return (np.arange(n_ctrl + DEGREE) - 1) % n_ctrl
 
 
-#: :func:`bspline_basis` in the power basis: ``w_k = sum_p f^p BASIS_POWERS[der, p, k]``
-#: (derivative order ``der`` = 0, 1, 2; powers ``p`` = 0 .. 3; weights ``k`` = 0 .. 3), for
-#: evaluating many points with one matrix product (checked against it in the tests).
-BASIS_POWERS: np.ndarray = np.array([
-    [[1 / 6, 4 / 6, 1 / 6, 0.0], [-0.5, 0.0, 0.5, 0.0], [0.5, -1.0, 0.5, 0.0],
-     [-1 / 6, 0.5, -0.5, 1 / 6]],
-    [[-0.5, 0.0, 0.5, 0.0], [1.0, -2.0, 1.0, 0.0], [-0.5, 1.5, -1.5, 0.5], [0.0] * 4],
-    [[1.0, -2.0, 1.0, 0.0], [-1.0, 3.0, -3.0, 1.0], [0.0] * 4, [0.0] * 4],
-])
-BASIS_POWERS.setflags(write=False)
-
-
 def bspline_basis(f, der: int = 0) -> tuple:
     r"""The uniform cubic B-spline basis on one knot span, or its derivative.
 
@@ -168,19 +155,11 @@ def bspline_basis(f, der: int = 0) -> tuple:
 
 
 @functools.lru_cache(maxsize=128)
-def _basis_matrix(n_ctrl: int, n: int, kind: str = "samples", der: int = 0) -> np.ndarray:
-    """The curve's values at fixed parameters as a matrix: ``x = M @ ctrl`` (read-only).
-
-    ``kind = "samples"``: the ``n`` parameters ``s = k / n`` of :meth:`ClosedBSpline.sample`;
-    ``"gauss"``: the 3-point Gauss-Legendre nodes of every knot span (``n = 3 N``) of
-    :attr:`ClosedBSpline.area`. Derivative ``der`` with respect to ``s``. The same
-    span sums as :func:`_curve_points` (the value of :meth:`ClosedBSpline.evaluate` to
-    rounding), made once per shape: a spline's samples are one matrix product.
-    """
-    if kind == "samples":
-        s = np.arange(n) / n
-    else:
-        s = ((np.arange(n_ctrl)[:, None] + 0.5 * (_GAUSS3[0][None, :] + 1.0)) / n_ctrl).ravel()
+def _gauss_matrix(n_ctrl: int, der: int = 0) -> np.ndarray:
+    """The curve at the 3-point Gauss-Legendre nodes of every knot span as a matrix:
+    ``x = M @ ctrl`` (3 N x N, read-only; derivative ``der`` with respect to ``s``), for
+    :attr:`ClosedBSpline.area`. The span sums of :func:`_curve_points`, made once per N."""
+    s = ((np.arange(n_ctrl)[:, None] + 0.5 * (_GAUSS3[0][None, :] + 1.0)) / n_ctrl).ravel()
     t = n_ctrl * s
     i = np.floor(t)
     rows = np.arange(s.size)
@@ -236,7 +215,7 @@ class ClosedBSpline:
 
     @property
     def _bspline(self) -> interpolate.BSpline:
-        if self._scipy is None:
+        if getattr(self, "_scipy", None) is None:  # (also a spline pickled without it)
             n = self._ctrl.shape[0]
             self._scipy = interpolate.BSpline(
                 _knots(n), self._ctrl[_fitpack_index(n)], DEGREE, extrapolate="periodic"
@@ -309,7 +288,7 @@ class ClosedBSpline:
         n = int(n)
         if n < 1:
             raise ContourError(f"number of samples must be positive, got {n}")
-        return _basis_matrix(self.n_ctrl, n) @ self._ctrl
+        return self.evaluate(np.arange(n) / n)
 
     @property
     def area(self) -> float:
@@ -319,8 +298,8 @@ class ClosedBSpline:
         span, integrated by 3-point Gauss-Legendre quadrature.
         """
         n = self.n_ctrl
-        x = (_basis_matrix(n, 3 * n, "gauss") @ self._ctrl).reshape(n, 3, 2)
-        dx = (_basis_matrix(n, 3 * n, "gauss", 1) @ self._ctrl).reshape(n, 3, 2)
+        x = (_gauss_matrix(n) @ self._ctrl).reshape(n, 3, 2)
+        dx = (_gauss_matrix(n, 1) @ self._ctrl).reshape(n, 3, 2)
         integrand = x[..., 0] * dx[..., 1] - x[..., 1] * dx[..., 0]
         return float(0.5 * np.sum(integrand * (0.5 * _GAUSS3[1][None, :] / n)))
 

@@ -18,7 +18,6 @@ from hypothesis import strategies as st
 from scipy import interpolate
 
 from epiopt.contours import (
-    BASIS_POWERS,
     N_CTRL_LADDER,
     RMS_TARGET,
     ClosedBSpline,
@@ -129,12 +128,9 @@ def test_orientation_and_area(clockwise):
     assert ellipse_distance(sp.sample(500), *ELL).max() < 0.01
 
 
-def test_samples_and_area_are_those_of_scipys_evaluation(spline24):
-    """sample(n) and area (one cached matrix product each) against scipy's evaluation
-    of the same spline and a dense quadrature of Green's formula on it."""
-    for n in (7, 96, 256):
-        np.testing.assert_allclose(spline24.sample(n), spline24.evaluate(np.arange(n) / n),
-                                   rtol=0.0, atol=1e-11)
+def test_area_is_greens_formula_on_scipys_evaluation(spline24):
+    """area (cached Gauss-node matrices) against a dense quadrature of Green's formula
+    on scipy's evaluation of the same spline."""
     s = (np.arange(200000) + 0.5) / 200000
     x, dx = spline24.evaluate(s), spline24.evaluate(s, 1)
     green = 0.5 * np.mean(x[:, 0] * dx[:, 1] - x[:, 1] * dx[:, 0])
@@ -307,15 +303,6 @@ def test_bspline_basis_derivatives_match_finite_differences():
         fd = (np.array(bspline_basis(f + h, der - 1))
               - np.array(bspline_basis(f - h, der - 1))) / (2 * h)
         np.testing.assert_allclose(np.array(bspline_basis(f, der)), fd, rtol=0.0, atol=1e-8)
-
-
-def test_basis_powers_are_the_basis_in_the_power_form():
-    """BASIS_POWERS (the batched evaluation's table) against bspline_basis itself."""
-    f = np.r_[F_SPAN, -0.5, 1.7]
-    powers = f[:, None] ** np.arange(4)
-    for der in (0, 1, 2):
-        np.testing.assert_allclose(powers @ BASIS_POWERS[der],
-                                   np.array(bspline_basis(f, der)).T, rtol=0.0, atol=1e-14)
 
 
 def test_bspline_basis_is_vectorised_and_symbolic():

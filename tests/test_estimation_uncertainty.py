@@ -115,30 +115,3 @@ def test_chi2_quantile_is_scipys():
         for dof in (1, 2, 3, 7, 40):
             assert chi2_quantile(level, dof) == pytest.approx(chi2.ppf(level, dof), rel=1e-12)
 
-
-def test_statistics_linear_algebra_is_the_normal_equations():
-    """chi2, the step and the covariance of statistics() against numpy's inverse of
-    J^T J and least squares on the weighted residuals and Jacobian it linearises."""
-    from epiopt.estimation.estimator import EpipoleEstimator as Est
-    from epiopt.estimation.uncertainty import _residuals, _unknowns, statistics
-
-    rng = np.random.default_rng(11)
-    a, d = circular_pose(math.radians(-35), 1.25), desired_pose()
-    sa, sd = noisy_splines(a, 0.3, rng), noisy_splines(d, 0.3, rng)
-    est = Est(2)
-    res = est.solve(sa, sd, PP)
-    st = res.solver_state
-    data = est._prepare(sa, sd, PP, None, None)
-    sig_a = np.asarray(data.noise_a) / data.cs.L
-    sig_d = np.asarray(data.noise_d) / data.cs.L
-    th = _unknowns("general", st["t_a"], st["t_d"], st["kappa_prime"])
-    w, J, _ = _residuals(data.cs, "general", th, data.phi, math.copysign(1.0, th[2]),
-                         sig_a, sig_d, st["s_a"], st["s_d"])
-    stats = statistics(data.cs, "general", st["t_a"], st["t_d"], st["kappa_prime"],
-                       st["s_a"], st["s_d"], sigma_a=data.noise_a, sigma_d=data.noise_d,
-                       phi=data.phi, fu=CAM.fu)
-    step = np.linalg.lstsq(J, -w, rcond=None)[0]
-    chi2_ref = float(np.sum((w + J @ step) ** 2))
-    assert stats.chi2 == pytest.approx(chi2_ref, rel=1e-9, abs=1e-12)
-    cov = np.linalg.inv(J.T @ J) * max(1.0, chi2_ref / stats.dof)
-    np.testing.assert_allclose(stats.cov, cov, rtol=1e-8)

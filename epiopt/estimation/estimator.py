@@ -249,25 +249,26 @@ class EpipoleEstimator:
             kappa = -kappa
         return float(ca_), float(cd_), float(kappa), s_a, s_d
 
-    def _pencil(self, d: _Data, t: float, view: int, s: np.ndarray):
-        """``(v, D)`` (scaled) of the tangency points ``s`` (K, 2) of view 0 (a) or 1 (d),
-        (K, 2) each (the contours of :attr:`_Data.cs`)."""
-        K = d.cs.K
-        x = d.cs.jet(view * K + np.repeat(np.arange(K), 2), np.ravel(s), 0)[0]
-        v = x[:, 1].reshape(s.shape)
-        D = label_denominator(x[:, 0], math.cos(t), math.sin(t)).reshape(s.shape)
+    def _pencil(self, d: _Data, t: float, splines, s: np.ndarray):
+        """``(v, D)`` (scaled) of the tangency points of one view, (K, 2) each."""
+        v = np.empty_like(s)
+        D = np.empty_like(s)
+        for k, sp in enumerate(splines):
+            x = (sp.evaluate(s[k]) - np.asarray(d.pp)) / d.L
+            v[k] = x[:, 1]
+            D[k] = label_denominator(x[:, 0], math.cos(t), math.sin(t))
         return v, D
 
-    def _labels(self, d: _Data, t: float, view: int, s: np.ndarray) -> np.ndarray:
+    def _labels(self, d: _Data, t: float, splines, s: np.ndarray) -> np.ndarray:
         """Labels ``eta = v / (1 - rho u)`` (pixels, centred; :doc:`/geometry`, "Labels")."""
-        v, D = self._pencil(d, t, view, s)
+        v, D = self._pencil(d, t, splines, s)
         with np.errstate(divide="ignore", invalid="ignore"):
             return d.L * v * math.cos(t) / D
 
     def _fit_kappa(self, d, t_a, t_d, s_a, s_d) -> float:
         """``kappa'`` that best maps the labels of a onto those of d (least squares)."""
-        va, Da = self._pencil(d, t_a, 0, s_a)
-        vd, Dd = self._pencil(d, t_d, 1, s_d)
+        va, Da = self._pencil(d, t_a, d.splines_a, s_a)
+        vd, Dd = self._pencil(d, t_d, d.splines_d, s_d)
         a, b = (va * Dd).ravel(), (vd * Da).ravel()
         den = float(a @ a)
         return float(a @ b / den) if den > 0 else math.nan
@@ -734,8 +735,8 @@ class EpipoleEstimator:
         if "s_a" in state:
             s_a, s_d = np.mod(state["s_a"], 1.0), np.mod(state["s_d"], 1.0)
             tangents = {"a": s_a, "d": s_d,
-                        "labels_a": self._labels(d, state["t_a"], 0, s_a),
-                        "labels_d": self._labels(d, state["t_d"], 1, s_d)}
+                        "labels_a": self._labels(d, state["t_a"], d.splines_a, s_a),
+                        "labels_d": self._labels(d, state["t_d"], d.splines_d, s_d)}
         success = not ambiguous or self.options.accept_ambiguous
         if ambiguous and not success:
             notes = [*notes, "not used: the images do not decide between the candidates "

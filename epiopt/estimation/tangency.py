@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..contours import BASIS_POWERS
+from ..contours import bspline_basis
 from ..tangents import tangency
 
 __all__ = ["ContourSet"]
@@ -22,8 +22,6 @@ __all__ = ["ContourSet"]
 
 #: Offsets of the four active control points of a span from its index ``i``.
 _SPAN = np.arange(-1, 3)
-#: Powers ``f^0 .. f^3`` of the local parameter.
-_POWERS = np.arange(4)
 
 
 class ContourSet:
@@ -60,26 +58,28 @@ class ContourSet:
         """Scaled centred point and derivatives of contours ``c`` at ``s``: (order + 1, P, 2).
 
         The same curves as :meth:`ClosedBSpline.evaluate` (``P_j`` centred at
-        ``s = j / N``, the basis :func:`~epiopt.contours.bspline_basis` in its power form
-        :data:`~epiopt.contours.BASIS_POWERS`; checked against scipy's evaluation in the
-        tests); ``order`` (0, 1 or 2) is the highest derivative returned.
+        ``s = j / N``, the basis :func:`~epiopt.contours.bspline_basis`; checked against
+        scipy's evaluation in the tests); ``order`` (0, 1 or 2) is the highest derivative
+        returned. The four active control points of every point are one gather.
         """
         c = np.asarray(c, dtype=int)
         n = self.n[c][:, None]
         t = np.asarray(s, dtype=float)[:, None] * n
         i = np.floor(t)
         f = t - i
-        # the four active control points of every point, (P, 4, 2), in one gather
-        q = self.ctrl[self.offset[c][:, None] + (i.astype(int) + _SPAN) % n]
-        w = (f ** _POWERS) @ BASIS_POWERS[: order + 1]             # (order + 1, P, 4)
-        x = (w[:, :, None, :] @ q)[:, :, 0, :]                     # (order + 1, P, 2)
-        x[0] -= self.pp
-        x[0] /= self.L
+        q = self.ctrl[self.offset[c][:, None] + (i.astype(int) + _SPAN) % n]  # (P, 4, 2)
+        q = (q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+        out = np.empty((order + 1, c.size, 2))
+        for der in range(order + 1):
+            w = bspline_basis(f, der)
+            out[der] = w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3]
+        out[0] -= self.pp
+        out[0] /= self.L
         if order >= 1:
-            x[1] *= n / self.L
+            out[1] *= n / self.L
         if order >= 2:
-            x[2] *= n * n / self.L
-        return x
+            out[2] *= n * n / self.L
+        return out
 
     def refine(self, c, s0, t, iterations: int = 3, max_step: float = 0.02) -> np.ndarray:
         """Newton steps on the tangency condition ``g(s) = 0`` for many points at once.

@@ -233,22 +233,15 @@ def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a
     w, J, (ta, td, k) = out
     p = J.shape[1]
     dof = 2 * K - p
-    # one SVD J = U S V^T for all of it: cov = (J^T J)^-1 = V S^-2 V^T when the
-    # condition number of J^T J, (s_max / s_min)^2, is below 1e14; the least-squares step
-    # (numpy's lstsq: singular values below eps max(n, p) s_max dropped)
+    JtJ = J.T @ J
     try:
-        U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+        cov = np.linalg.inv(JtJ) if np.linalg.cond(JtJ) < 1e14 else np.full((p, p), np.nan)
     except np.linalg.LinAlgError:
-        U, sv, Vt = None, np.zeros(p), np.zeros((p, p))
-    if U is not None and sv[-1] > 0 and (sv[0] / sv[-1]) ** 2 < 1e14:
-        cov = (Vt.T / sv**2) @ Vt
-    else:
         cov = np.full((p, p), np.nan)
     # the minimum of chi2 to first order about this point: the part of the weighted
     # residuals that no change of the unknowns removes; the step is the linearised
     # maximum-likelihood correction of the unknowns
-    keep = sv > np.finfo(float).eps * max(J.shape) * (sv[0] if sv.size else 0.0)
-    step = np.zeros(p) if U is None else -Vt[keep].T @ ((U[:, keep].T @ w) / sv[keep])
+    step, *_ = np.linalg.lstsq(J, -w, rcond=None)
     if not np.all(np.isfinite(step)):
         step = np.zeros(p)
     chi2 = float(np.sum((w + J @ step) ** 2))
