@@ -114,4 +114,3 @@ def test_chi2_quantile_is_scipys():
     for level in (0.5, 0.99, 0.9999, 1.0 - 1e-9):
         for dof in (1, 2, 3, 7, 40):
             assert chi2_quantile(level, dof) == pytest.approx(chi2.ppf(level, dof), rel=1e-12)
-
