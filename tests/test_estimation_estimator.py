@@ -102,3 +102,19 @@ def test_identical_and_nearly_identical_views_are_refused(ellipsoid_views):
     shifted = [fit_closed_bspline(s.sample(400) + 1e-6, n_ctrl=s.n_ctrl) for s in sa]
     res = EpipoleEstimator(2).solve(sa, shifted, PP)
     assert not res.success and "identical" in res.reason
+
+
+def test_symmetric_decode_gives_exactly_opposite_epipoles():
+    """rho_d = -rho_a exactly in the symmetric variant, also for a solution angle whose
+    two canonical-chart reductions (of t and of -t) differ in the last bit."""
+    from epiopt.estimation.charts import canonical_t
+
+    x0 = -2.7089023243087547
+    assert float(canonical_t(-x0)) != -float(canonical_t(x0))  # the case of the test
+    est = EpipoleEstimator(1, symmetric=True)
+    prob = est._problem((12,), (12,))
+    x = np.zeros(prob.n_x)
+    x[0] = x0
+    t_a, t_d, kappa, _, _ = est._decode(prob, None, x)
+    assert t_d == -t_a and kappa == 1.0
+    assert t_a == float(canonical_t(x0))
