@@ -154,6 +154,22 @@ def bspline_basis(f, der: int = 0) -> tuple:
     raise ContourError(f"derivative order must be 0, 1 or 2, got {der!r}")
 
 
+@functools.lru_cache(maxsize=128)
+def _gauss_matrix(n_ctrl: int, der: int = 0) -> np.ndarray:
+    """The curve at the 3-point Gauss-Legendre nodes of every knot span as a matrix:
+    ``x = M @ ctrl`` (3 N x N, read-only; derivative ``der`` with respect to ``s``), for
+    :attr:`ClosedBSpline.area`. The span sums of :func:`_curve_points`, made once per N."""
+    s = ((np.arange(n_ctrl)[:, None] + 0.5 * (_GAUSS3[0][None, :] + 1.0)) / n_ctrl).ravel()
+    t = n_ctrl * s
+    i = np.floor(t)
+    rows = np.arange(s.size)
+    m = np.zeros((s.size, n_ctrl))
+    for k, wk in enumerate(bspline_basis(t - i, der)):
+        np.add.at(m, (rows, (i.astype(int) + k - 1) % n_ctrl), wk * float(n_ctrl) ** der)
+    m.setflags(write=False)
+    return m
+
+
 class ClosedBSpline:
     """A closed cubic B-spline on uniform periodic knots, in pixel coordinates.
 
@@ -195,10 +211,16 @@ class ClosedBSpline:
             data_parameters = np.array(data_parameters, dtype=float)
             data_parameters.setflags(write=False)
         self.data_parameters = data_parameters
-        n = ctrl.shape[0]
-        self._bspline = interpolate.BSpline(
-            _knots(n), ctrl[_fitpack_index(n)], DEGREE, extrapolate="periodic"
-        )
+        self._scipy = None  # scipy's BSpline of the curve, made on the first evaluate
+
+    @property
+    def _bspline(self) -> interpolate.BSpline:
+        if getattr(self, "_scipy", None) is None:  # (also a spline pickled without it)
+            n = self._ctrl.shape[0]
+            self._scipy = interpolate.BSpline(
+                _knots(n), self._ctrl[_fitpack_index(n)], DEGREE, extrapolate="periodic"
+            )
+        return self._scipy
 
     # -- construction ---------------------------------------------------------------
     @classmethod
@@ -275,12 +297,11 @@ class ClosedBSpline:
         Computed exactly: ``u v' - v u'`` is a polynomial of degree 4 on each knot
         span, integrated by 3-point Gauss-Legendre quadrature.
         """
-        xg, wg = _GAUSS3
         n = self.n_ctrl
-        s = (np.arange(n)[:, None] + 0.5 * (xg[None, :] + 1.0)) / n
-        x, dx = self.evaluate(s), self.evaluate(s, 1)
+        x = (_gauss_matrix(n) @ self._ctrl).reshape(n, 3, 2)
+        dx = (_gauss_matrix(n, 1) @ self._ctrl).reshape(n, 3, 2)
         integrand = x[..., 0] * dx[..., 1] - x[..., 1] * dx[..., 0]
-        return float(0.5 * np.sum(integrand * (0.5 * wg[None, :] / n)))
+        return float(0.5 * np.sum(integrand * (0.5 * _GAUSS3[1][None, :] / n)))
 
     def centroid(self, n: int | None = None) -> np.ndarray:
         """Mean of ``n`` equally spaced curve samples (default ``16 N``), pixels."""

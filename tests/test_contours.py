@@ -128,6 +128,15 @@ def test_orientation_and_area(clockwise):
     assert ellipse_distance(sp.sample(500), *ELL).max() < 0.01
 
 
+def test_area_is_greens_formula_on_scipys_evaluation(spline24):
+    """area (cached Gauss-node matrices) against a dense quadrature of Green's formula
+    on scipy's evaluation of the same spline."""
+    s = (np.arange(200000) + 0.5) / 200000
+    x, dx = spline24.evaluate(s), spline24.evaluate(s, 1)
+    green = 0.5 * np.mean(x[:, 0] * dx[:, 1] - x[:, 1] * dx[:, 0])
+    assert spline24.area == pytest.approx(green, rel=1e-9)
+
+
 def test_closing_point_is_tolerated():
     pts = ellipse_points(*ELL, 200)
     a = fit_closed_bspline(pts, n_ctrl=16)
