@@ -100,13 +100,18 @@ import math
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
-from . import geometry as geo
-from . import unicycle as uni
-from .control import is_aligned
+from .decide import (  # noqa: F401  (the constants: importable from here)
+    _IDLE,
+    APPROACH_STD,
+    MOMENTS_SMALL_COMMAND,
+    STALL_DEG,
+    _Command,
+    _decide,
+    _unicycle_bearings,
+)
 from .errors import EpioptError, ScenarioError
 from .geometry import PlanarPose
 from .loop import (  # noqa: F401  (STATE_NAMES, _integrator: importable from here)
@@ -303,213 +308,6 @@ def _std(values) -> tuple[float, float]:
     return tuple(math.nan if v is None else float(v) for v in values)
 
 
-#: The final approach starts within ``final_approach_m`` of the tracked goal once the
-#: goal's position is known to this fraction of that distance (its largest std).
-APPROACH_STD = 0.2
-
-#: ... or earlier, once the laws have brought the heading within this of the tracked
-#: goal's (degrees), where the radius law no longer corrects a translation.
-STALL_DEG = 0.5
-
-#: ``final_cue = "moments"`` with ``controller = "mpc"``: the moments take over within
-#: ``final_approach_m`` of the tracked goal once the MPC's command is below this fraction
-#: of the velocity limits.
-MOMENTS_SMALL_COMMAND = 0.25
-
-
-class _Command(NamedTuple):
-    """A command decided at a frame: the phase, the held measurement, and (tracking =
-    "predict") the tracked goal the laws' epipoles are predicted from, or the probing
-    speed."""
-
-    phase: str
-    rho_a: float = 0.0
-    rho_d: float = 0.0
-    goal: tuple | None = None
-    probe_v: float = 0.0
-    uni_u: tuple | None = None  # the unicycle's held (v, omega) (epiopt.unicycle)
-    u: tuple = ()  # the held command of the "command" phases (controller = "mpc")
-    mpc: MpcResult | None = None
-
-
-_IDLE = _Command("idle")
-
-
-def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
-    """The command of a frame: ``(command or None, decision or None)``.
-
-    ``None`` for the command means the frame is unusable (failed, gated, ambiguous
-    without probing, track lost); raises :class:`_Stop` for a stop rule.
-    """
-    if run.track is None:
-        ok = meas.success and not (math.isnan(meas.rho_a) or math.isnan(meas.rho_d))
-        if not ok:
-            return None, None
-        run.check_measures(t, meas.rho_a, meas.rho_d)
-        phase = run.supervisor.update(t, meas.m_a, meas.m_s)
-        return _Command(phase, meas.rho_a, meas.rho_d), None
-    if meas.details.get("coincident_centres"):
-        kind = StopKind.GOAL_AT_START if t == 0.0 else StopKind.GOAL_REACHED
-        raise _Stop(t, kind, "the camera is at the goal's position (no baseline)")
-    if run.approach:  # dead reckoning to the tracked goal: the frames are not used
-        return run.approach, None
-    if run.moments is not None:
-        if run.moments.engaged:  # the image moments decide
-            return _moments_command(run, s, meas), None
-        run.moments.observe(s[:3], meas.details.get("moments"))
-    dec = run.track.step(s[:3], meas)
-    if dec.message and dec.status != "failed":
-        run.rec.event(t, f"track_{dec.status}", dec.message)
-    if run.mpc is not None:  # once established, the MPC decides (the relative
-        # criterion of "established" fails again near the goal, whose distance tends to 0)
-        tracker = run.track.tracker
-        run.mpc_engaged = tracker is not None and tracker.started and (
-            run.mpc_engaged or tracker.established)
-        if run.objects is not None and dec.use and "edges" in meas.details:
-            run.objects.add_view(s[:3], meas.details["edges"])
-        if dec.use and run.mpc_engaged:
-            command, dec = _mpc_command(run, s, dec)
-            if command is not None and run.moments is not None and _near_and_slow(
-                    run, s, command.u):
-                command = _engage_moments(run, t, s, meas) or command
-            return command, dec
-    if dec.use and run.robot == "unicycle" and run.mpc is None:
-        return _unicycle_command(run, t, s, meas, dec), dec
-    if dec.use:
-        tracker = run.track.tracker
-        if run.tracking == "predict" and tracker.established:
-            goal = tuple(float(v) for v in tracker.goal().goal)
-            rho_a, rho_d = tracker.predict(s[:3])
-        else:
-            goal, rho_a, rho_d = None, dec.rho_a, dec.rho_d
-        if run.mpc is not None and (run.robot != "holonomic"
-                                    or not _laws_defined(run, rho_a, rho_d)):
-            return _parallax_motion(run, s), dec
-        run.check_measures(t, rho_a, rho_d)
-        m = geo.symmetry_measures(rho_a, rho_d)
-        phase = run.supervisor.update(t, m[0], m[1])
-        command = _Command(phase, rho_a, rho_d, goal)
-        near = run.p.final_approach_m
-        if goal is not None and near > 0:
-            d = math.hypot(s[0] - goal[0], s[1] - goal[1])
-            std = tracker.goal().position_std_m
-            # the laws leave a translation at the goal's heading uncorrected (Section 5
-            # notes of epiopt.control): once the heading is the tracked goal's, drive to it
-            stalled = phase != "translation" and std <= APPROACH_STD * d and abs(
-                math.remainder(s[2] - goal[2], 2 * math.pi)) <= math.radians(STALL_DEG)
-            if run.approaching or stalled or (d <= near and std <= APPROACH_STD * near):
-                if not run.approaching:
-                    run.rec.event(t, "phase", "final approach to the tracked goal starts "
-                                  f"{d:.3g} m from it")
-                run.approaching = True
-                command = _Command("approach", rho_a, rho_d, goal)
-                if run.moments is not None:  # final_cue = "moments": frames keep coming
-                    return _engage_moments(run, t, s, meas) or command, dec
-                if d <= near and std <= APPROACH_STD * near:  # on odometry from here
-                    run.approach = command
-        return command, dec
-    if dec.status in ("ambiguous", "probing") and run.track.probing:
-        left = run.p.probe_distance_m - run.probe_travelled
-        if left <= 1e-9:
-            raise _Stop(t, StopKind.AMBIGUOUS, "the first frame's candidates could not be "
-                        f"told apart after probing {run.p.probe_distance_m:g} m along the "
-                        "optical axis")
-        period = 1.0 / run.p.frame_rate_hz
-        speed = min(0.5 * run.v_max, run.p.probe_distance_m / (4 * period), left / period)
-        run.probe_travelled += speed * period
-        return _Command("probe", probe_v=run.track.probe_direction(s[:3]) * speed), dec
-    return None, dec
-
-
-# ---------------------------------------------------------------- the image moments
-
-def _near_and_slow(run: _Run, s: np.ndarray, u) -> bool:
-    """``controller = "mpc"``: within ``final_approach_m`` of the tracked goal, and the
-    MPC's command small (:data:`MOMENTS_SMALL_COMMAND`)."""
-    g = run.track.tracker.goal().goal
-    return math.hypot(s[0] - g[0], s[1] - g[1]) <= run.p.final_approach_m and \
-        math.hypot(u[0], u[1]) <= MOMENTS_SMALL_COMMAND * run.v_max and \
-        abs(u[2]) <= MOMENTS_SMALL_COMMAND * run.omega_max
-
-
-def _engage_moments(run: _Run, t: float, s: np.ndarray, meas: Measurement):
-    """Hand the final approach to the image moments once the objects are located (this
-    frame and an earlier one triangulated, :meth:`MomentsServo.locate`): the moments'
-    command, or None (not yet: the caller's command)."""
-    moments = meas.details.get("moments")
-    goal = run.track.tracker.goal().goal
-    if moments is None or not run.moments.locate(s[:3], moments):
-        return None
-    command = _moments_command(run, s, meas)
-    if command is not None:
-        run.moments.engaged = True
-        run.rec.event(t, "phase", "final approach on the image moments starts "
-                      f"{math.hypot(s[0] - goal[0], s[1] - goal[1]):.3g} m from the tracked "
-                      "goal")
-    return command
-
-
-def _moments_command(run: _Run, s: np.ndarray, meas: Measurement) -> _Command | None:
-    """The moments law's world velocity, held over the frame (the ``"command"`` phase);
-    None (a failed frame) without the frame's moments."""
-    u = run.moments.try_command(s[:3], meas.details.get("moments"))
-    return None if u is None else _Command(COMMAND_PHASES["holonomic"], u=u)
-
-
-# ---------------------------------------------------------------- the unicycle
-
-def _unicycle_bearings(run: _Run, s, goal) -> tuple[float, float, float]:
-    """``(phi_a, phi_d, z_a)`` of the pose ``s`` and a goal pose (exact geometry)."""
-    (xa, za), (xd, zd) = geo.baseline_in_camera(PlanarPose(*(float(v) for v in s[:3])),
-                                                PlanarPose(*goal))
-    phi_a, phi_d = uni.bearings(xa, za, xd, zd)
-    return phi_a, phi_d, za
-
-
-def _unicycle_law(run: _Run, phase: str, s, phi_a: float, phi_d: float, depth: float,
-                  goal_heading: float) -> tuple[float, float]:
-    """The unicycle's command ``(v, omega)`` of a step, on numbers (epiopt.unicycle)."""
-    q = run.uni
-    if phase == "uni_rotate":
-        return 0.0, float(uni.rotation_rate(phi_a, phi_d, q.k_rotate))
-    if phase == "uni_align":
-        v, w = uni.alignment_command(phi_a, phi_d, q.k_align, q.distance_m, q.k_symmetric)
-        return float(v), float(w)
-    v, w = uni.translation_command(depth, float(s[2]) - goal_heading, q.k_translate)
-    return float(v), float(w)
-
-
-def _unicycle_command(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec):
-    """A usable frame's command for the unicycle (sampled loops; the track exists).
-
-    The bearings come from the tracked goal once it is established (predicted between
-    frames with tracking = "predict", held with "gate"), else from the frame's epipoles
-    oriented by the measurement (``details["front"]``); step 3 needs the tracked goal.
-    Returns None (an unusable frame) when what the step needs is missing.
-    """
-    tracker = run.track.tracker
-    goal = tuple(float(v) for v in tracker.goal().goal) if tracker.established else None
-    if goal is not None:
-        phi_a, phi_d, depth = _unicycle_bearings(run, s, goal)
-    else:
-        front = meas.details.get("front")
-        if not front or 0 in front:
-            return None
-        phi_a = uni.oriented_bearing(dec.rho_a, int(front[0]), run.camera.fu)
-        phi_d = uni.oriented_bearing(dec.rho_d, int(front[1]), run.camera.fu)
-        depth = math.nan
-    before = run.uni_supervisor.phase
-    phase = run.uni_supervisor.update(t, phi_a, phi_d)
-    if phase != before:
-        run.rec.event(t, "phase", f"{phase} starts")
-    if phase == "uni_translate" and goal is None:
-        return None
-    u = _unicycle_law(run, phase, s, phi_a, phi_d, depth,
-                      goal[2] if goal is not None else 0.0)
-    predicted = run.tracking == "predict" and goal is not None
-    return _Command(phase, dec.rho_a, dec.rho_d, goal if predicted else None, uni_u=u)
-
-
 def _unicycle_continuous_loop(run: _Run, bar) -> StopKind | None:
     """The unicycle's steps on the exact geometry inside the ODE; a step changes at the
     first output sample that meets its end condition (returns as :func:`_sampled_loop`)."""
@@ -553,45 +351,6 @@ def _unicycle_continuous_loop(run: _Run, bar) -> StopKind | None:
                 break
         bar.update(min(bar.total, t) - bar.n)
     return None
-
-
-def _laws_defined(run: _Run, rho_a: float, rho_d: float) -> bool:
-    """Finite epipoles, not both at the principal point: the paper's laws can act."""
-    return math.isfinite(rho_a) and math.isfinite(rho_d) and \
-        not is_aligned(rho_a, rho_d, run.aligned_tol)
-
-
-def _parallax_motion(run: _Run, s: np.ndarray) -> _Command:
-    """``controller = "mpc"`` before the goal is established, where the laws are undefined
-    (an epipole at the principal point) or are not this robot's (the paper's laws are the
-    holonomic robot's): a motion along the optical axis towards the tracked goal (the
-    probing speed, a motion every robot can make) until the track fixes the distance."""
-    period = 1.0 / run.p.frame_rate_hz
-    zc = (math.cos(s[2]), math.sin(s[2]))
-    g = run.track.tracker.goal().goal
-    ahead = (g[0] - s[0]) * zc[0] + (g[1] - s[1]) * zc[1]
-    speed = min(0.5 * run.v_max, max(run.p.probe_distance_m, 0.02) / (4 * period))
-    return _Command("probe", probe_v=math.copysign(speed, ahead))
-
-
-def _mpc_command(run: _Run, s: np.ndarray, dec):
-    """``controller = "mpc"``: the first command of the OCP from the pose (odometry) to the
-    tracked goal. No epipole enters it, so an epipole at the principal point (an infinite
-    ``rho``, where the laws are undefined) does not stop the run; a failed solve is a
-    failed frame (``on_failure``). With objects located from the images
-    (:class:`epiopt.mpc.ImageObjects`) they are refreshed from the tracked goal first;
-    until they exist the robot moves along its optical axis for the parallax."""
-    goal = run.track.tracker.goal().goal
-    if run.objects is not None:
-        rows = run.objects.update(goal)
-        if rows is None:
-            return _parallax_motion(run, s), dec
-        run.mpc.set_objects(rows)
-    res = run.mpc.solve(s[:3], goal)
-    if not res.success:
-        return None, replace(dec, status="mpc_failed", use=False,
-                             message=f"the MPC's solve failed: {res.status}")
-    return _Command(COMMAND_PHASES[run.robot], u=res.command, mpc=res), dec
 
 
 def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:

@@ -115,7 +115,10 @@ def test_views_without_baseline_or_of_another_shape_are_not_kept():
 
 def test_an_image_measurement_mpc_run_uses_the_estimated_objects_and_keeps_them_in_view():
     sc = load_scenario("mpc_visibility")
-    res = simulate(sc, measurement="image", duration_s=16.0, stop_on_converged=False)
+    # the MPC to the end (final_cue = "goal"): the image moments' final approach, the
+    # default with images, would take over the last frames
+    res = simulate(sc, measurement="image", duration_s=16.0, stop_on_converged=False,
+                   final_cue="goal")
     flags = [e for e in res.events if e["kind"] == "mpc_objects"]
     assert len(flags) == 1 and flags[0]["message"].startswith("estimated"), res.events
     solved = [f for f in res.frames if f.mpc_status not in ("not_used", "mpc_failed")]
