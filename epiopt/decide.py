@@ -35,7 +35,11 @@ from .measurement import Measurement
 from .mpc import MpcResult
 from .records import StopKind
 
-__all__ = ["APPROACH_STD", "MOMENTS_SMALL_COMMAND", "STALL_DEG"]
+__all__ = ["APPROACH_STD", "LEASH_MARGIN_M", "MOMENTS_SMALL_COMMAND", "STALL_DEG"]
+
+#: ``controller = "mpc"``: the MPC plans within the loop's leash less this, metres,
+#: about the tracked goal (room for the tracked goal's error and the sampled motion).
+LEASH_MARGIN_M = 0.05
 
 #: The final approach starts within ``final_approach_m`` of the tracked goal once the
 #: goal's position is known to this fraction of that distance (its largest std).
@@ -281,7 +285,7 @@ def _mpc_command(run: _Run, s: np.ndarray, dec):
         if rows is None:
             return _parallax_motion(run, s), dec
         run.mpc.set_objects(rows)
-    res = run.mpc.solve(s[:3], goal)
+    res = run.mpc.solve(s[:3], goal, leash_m=run.leash - LEASH_MARGIN_M)
     if not res.success:
         return None, replace(dec, status="mpc_failed", use=False,
                              message=f"the MPC's solve failed: {res.status}")

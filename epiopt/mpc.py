@@ -40,6 +40,10 @@ the objects (centre and shape matrix, :func:`object_circles`).
   wedge. The same two constraints in the vertical plane (the bottom and top borders,
   the object's height ``h_i`` below the camera) keep it inside the vertical field of
   view (in effect a least depth), and ``z_i + s_k >= min_depth_m`` keeps it ahead.
+* The leash, at stages ``k = 1..N``: ``|p_k - g| <= R + s_k``, ``R`` the loop's
+  ``max_excursion_m`` beyond the start's distance, less ``LEASH_MARGIN_M``, about the
+  tracked goal (the loop stops a run that goes farther from the true goal; a unicycle
+  that must turn round would otherwise plan its manoeuvre beyond it).
 
 The slack makes every start feasible: when no motion keeps every object in view (an
 object already out of it), the solver still returns the command of least violation,
@@ -236,6 +240,9 @@ def object_circles(scene) -> np.ndarray:
 
 #: Parameters per object (:func:`object_circles`).
 _N_OBJ = 9
+
+#: The leash's radius when there is none, metres (no pose of a horizon gets that far).
+_NO_LEASH_M = 1e3
 
 
 def image_border_px(scene, pose) -> float:
@@ -480,9 +487,10 @@ def _problem(robot: str, period: float, n_obj: int, limits: tuple[float, float],
     X = [w[3 * k:3 * k + 3] for k in range(N + 1)]
     U = [w[i_u + n_u * k:i_u + n_u * (k + 1)] for k in range(N)]
     S = [w[i_s + k] for k in range(N)]
-    n_p = 3 + 3 + 8 + _N_OBJ * n_obj
+    n_p = 3 + 3 + 8 + _N_OBJ * n_obj + 1
     p = ca.SX.sym("p", n_p)
     x0, goal, trig = p[0:3], p[3:6], ca.vertsplit(p[6:14])
+    leash = p[n_p - 1]
     objs = [ca.vertsplit(p[14 + _N_OBJ * i:14 + _N_OBJ * (i + 1)]) for i in range(n_obj)]
     F = step_function(robot, period, options.substeps)
 
@@ -507,6 +515,11 @@ def _problem(robot: str, period: float, n_obj: int, limits: tuple[float, float],
             lbg.append(-math.inf)
             ubg.append(v_max ** 2)
         xk = ca.vertsplit(X[k + 1])
+        # the leash: within its radius of the goal (softened by the stage's slack)
+        ek = X[k + 1][:2] - goal[:2]
+        g.append(leash - ca.sqrt(ca.dot(ek, ek) + 1e-12) + S[k])
+        lbg.append(0.0)
+        ubg.append(math.inf)
         for obj in objs:
             dist = _border_distances(xk, obj, trig, ca)
             z = (obj[0] - xk[0]) * ca.cos(xk[2]) + (obj[1] - xk[1]) * ca.sin(xk[2])
@@ -609,15 +622,19 @@ class MpcController:
         w[:i_u] = np.tile(pose, pr.horizon + 1)
         return w
 
-    def solve(self, pose, goal) -> MpcResult:
-        """The OCP from ``pose`` to ``goal`` (``[x m, y m, alpha rad]``, same frame)."""
+    def solve(self, pose, goal, leash_m: float = math.inf) -> MpcResult:
+        """The OCP from ``pose`` to ``goal`` (``[x m, y m, alpha rad]``, same frame).
+
+        ``leash_m``: the largest distance of the planned poses from ``goal``, metres (a
+        soft constraint, as the field of view; ``inf``: none)."""
         pr = self.problem
         pose = np.asarray(pose, dtype=float)[:3]
         goal = np.asarray(goal, dtype=float)[:3].copy()
         # the goal's heading taken within half a turn of the pose's (the cost is periodic;
         # the start of the guess and of the solution then agree)
         goal[2] = pose[2] + math.remainder(goal[2] - pose[2], 2 * math.pi)
-        p = np.concatenate([pose, goal, self._trig, self.circles.ravel()])
+        leash = float(leash_m) if math.isfinite(leash_m) else _NO_LEASH_M
+        p = np.concatenate([pose, goal, self._trig, self.circles.ravel(), [leash]])
         if self._guess is None:
             w0, lam_x, lam_g = self._initial_guess(pose), None, None
         else:

@@ -270,3 +270,18 @@ def test_the_unicycle_through_the_loop():
         - res.controls[:, 1] * np.cos(res.poses[:, 2])
     assert np.max(np.abs(lateral)) < 1e-9
     assert _visible_along(sc.scene, res.poses)
+
+
+def test_the_mpc_plans_within_the_leash():
+    """A unicycle start of bench_mpc's random set whose MPC plan (keeping both objects in
+    view while it turns) left the leash and stopped the run (DIVERGED at 3.7 s) before the
+    leash was a constraint of the OCP: it now converges and stays within it."""
+    scenario = load_scenario("exp_general_motion").replace(scene=load_scene("default"))
+    start = PlanarPose(0.48857643822017516, -0.6308624548657807, math.radians(143.56116374768592))
+    res = simulate(scenario, initial=start, measurement="ideal-sampled", tracking="predict",
+                   on_failure="stop", max_excursion_m=0.2, v_max=0.25, omega_max=0.5,
+                   stop_on_converged=True, tol_position_m=0.01, tol_heading_deg=0.5,
+                   duration_s=60.0, robot="unicycle", controller="mpc")
+    start_d = math.hypot(start.x - 1.0, start.y)
+    assert res.converged, res.reason
+    assert res.position_errors.max() <= start_d + 0.2
