@@ -52,6 +52,11 @@ __all__ = ["Decision", "GoalTracker", "Track", "TrackedGoal", "TrackerOptions", 
            "line_residual", "predicted_angles"]
 
 
+#: Share of the oriented frames' votes that fixes the half turn of the goal's heading
+#: (:meth:`GoalTracker.update`, ``front_d``).
+FRONT_VOTE = 0.9
+
+
 def line_residual(a, b):
     """Signed angle from line ``b`` to line ``a`` (radians), wrapped to [-pi/2, pi/2).
 
@@ -217,6 +222,7 @@ class GoalTracker:
     _poses: list = field(default_factory=list, repr=False)
     _beta: list = field(default_factory=list, repr=False)
     _std: list = field(default_factory=list, repr=False)
+    _front: list = field(default_factory=list, repr=False)
     _g: np.ndarray | None = field(default=None, repr=False)
     _cov: np.ndarray | None = field(default=None, repr=False)
     _anchor: np.ndarray | None = field(default=None, repr=False)
@@ -256,6 +262,7 @@ class GoalTracker:
         self._poses.clear()
         self._beta.clear()
         self._std.clear()
+        self._front.clear()
         self._g = self._cov = self._anchor = None
 
     # ---------------------------------------------------------------- measurements
@@ -298,8 +305,14 @@ class GoalTracker:
         return self.innovation(pose, rho_a, rho_d, std_deg) <= self.options.gate_chi2
 
     # ---------------------------------------------------------------- the fit
-    def update(self, pose, rho_a: float, rho_d: float, std_deg=None) -> TrackedGoal:
-        """Add a frame (pose in the odometry frame, measured epipoles) and re-fit."""
+    def update(self, pose, rho_a: float, rho_d: float, std_deg=None,
+               front_d: int = 0) -> TrackedGoal:
+        """Add a frame (pose in the odometry frame, measured epipoles) and re-fit.
+
+        ``front_d``: +1 or -1 when the frame's estimate is oriented (the robot's centre in
+        front of or behind the desired camera, ``Measurement.details["front"][1]``), 0
+        when not known; the oriented frames fix the half turn of the goal's heading.
+        """
         pose = tuple(float(v) for v in pose)
         beta = self.angles(rho_a, rho_d)
         if not all(math.isfinite(v) for v in beta + pose):
@@ -308,8 +321,9 @@ class GoalTracker:
         self._poses.append(pose)
         self._beta.append(beta)
         self._std.append(self._sigma(std_deg))
+        self._front.append(int(front_d) if front_d in (1, -1) else 0)
         if len(self._poses) > self.options.window:
-            del self._poses[0], self._beta[0], self._std[0]
+            del self._poses[0], self._beta[0], self._std[0], self._front[0]
         if self._g is None:
             self._anchor = np.array(pose)
             starts = [self._initial(pose, beta, s) for s in (1.0, -1.0)]
@@ -325,10 +339,13 @@ class GoalTracker:
                 best = sol
         self._g = best.x.copy()
         self.chi2 = 2.0 * float(best.cost)
-        # the half turn of the goal's heading is not observable (the epipoles are lines):
-        # keep the heading within 90 deg of the robot's, which the laws bring to the goal's
+        # the half turn of the goal's heading is not observable from the epipoles (lines):
+        # the oriented frames decide it when they agree (FRONT_VOTE), else keep the heading
+        # within 90 deg of the robot's, which the laws bring to the goal's
         self._g[2] = math.remainder(pose[2] + math.remainder(self._g[2] - pose[2], math.pi),
                                     2.0 * math.pi)
+        if self._front_vote() < 0:
+            self._g[2] = math.remainder(self._g[2] + math.pi, 2.0 * math.pi)
         J = best.jac
         try:
             cov = np.linalg.inv(J.T @ J)
@@ -341,6 +358,25 @@ class GoalTracker:
 
     def _distance(self) -> float:
         return float(np.hypot(*(self._g[:2] - np.asarray(self._poses[-1][:2]))))
+
+    def _front_vote(self) -> int:
+        """+1 when the oriented frames agree with the fitted goal's heading, -1 when they
+        agree with its half turn, 0 when they do not decide: the frames whose centre is
+        off the goal camera's side by more than a tenth of its distance vote, and one
+        side needs FRONT_VOTE of the votes."""
+        zc = np.array([math.cos(self._g[2]), math.sin(self._g[2])])
+        votes = []
+        for p, f in zip(self._poses, self._front, strict=True):
+            if f == 0:
+                continue
+            r = np.asarray(p[:2]) - self._g[:2]
+            z = float(r @ zc)
+            if abs(z) > 0.1 * float(np.hypot(*r)):
+                votes.append(f * (1 if z > 0 else -1))
+        if not votes:
+            return 0
+        agree = sum(v > 0 for v in votes) / len(votes)
+        return 1 if agree >= FRONT_VOTE else -1 if 1 - agree >= FRONT_VOTE else 0
 
     def _initial(self, pose, beta, sign: float, distance: float | None = None) -> np.ndarray:
         """The goal on the measured line at ``distance`` (the prior's by default) on the
@@ -406,6 +442,13 @@ def candidates_of(measurement) -> list[tuple[float, float, tuple]]:
     std = measurement.details.get("std_deg") if measurement.details else None
     return [(float(measurement.rho_a), float(measurement.rho_d),
              tuple(std) if std else (None, None))]
+
+
+def _front_d(measurement, cands) -> int:
+    """The frame's orientation of the desired view (``details["front"][1]``) when it
+    offers one estimate (the candidates of an ambiguous one are not oriented), else 0."""
+    front = measurement.details.get("front") if measurement.details else None
+    return int(front[1]) if front and len(cands) == 1 else 0
 
 
 @dataclass
@@ -507,7 +550,7 @@ class Track:
         if self.tracker is None:
             if len(cands) == 1:
                 self.tracker = self._new()
-                self.tracker.update(pose, *cands[0])
+                self.tracker.update(pose, *cands[0], front_d=_front_d(measurement, cands))
                 self.gated = 0
                 return Decision("initialised", True, *cands[0][:3])
             if self.probe:
@@ -521,7 +564,7 @@ class Track:
                             + ("; probing" if self.probe else ""))
         i, chi = self._best(self.tracker, pose, cands)
         if chi <= gate or not self.tracker.established:
-            self.tracker.update(pose, *cands[i])
+            self.tracker.update(pose, *cands[i], front_d=_front_d(measurement, cands))
             self.gated = 0
             msg = f"candidate {i + 1} of {len(cands)} chosen" if len(cands) > 1 else ""
             return Decision("tracked", True, *cands[i][:3], chi, msg)

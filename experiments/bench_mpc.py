@@ -19,8 +19,8 @@ objects leave the view), ending once converged to 1 cm and 0.5 deg (the issue's
 tolerances). Measurements: ``ideal`` (exact epipoles at the frames, ``ideal-sampled``)
 for (holonomic, paper), (holonomic, mpc), (unicycle, paper), (unicycle, mpc); ``image``
 (rendered images in the loop) for (holonomic, mpc) and (unicycle, mpc) on the first
-``IMAGE_STARTS`` starts of the same set (default 10, a few minutes of the study; the
-issue's study is ``--image-starts 100``). ``[servo] robot`` and ``controller`` are passed
+``IMAGE_STARTS`` starts of the same set (100: the whole set, as the issue asks; a run
+ends once converged, about 2 s each; the first version ran 10 by default). ``[servo] robot`` and ``controller`` are passed
 as overrides; a pair this version cannot run (no such key yet, or a combination refused by
 its ``[servo]`` table: a ``ScenarioError``) is reported "not available", not run.
 
@@ -86,7 +86,7 @@ FIGURE = {"key": "bench_mpc", "paper": False, "order": 87, "figures": [
             "starts: success, path length, time to converge, border distance; animations"]]}
 
 SCENARIO, SCENE, SEED = "exp_general_motion", "default", 51501
-STARTS, IMAGE_STARTS, QUICK_STARTS, QUICK_IMAGE_STARTS = 100, 10, 3, 1
+STARTS, IMAGE_STARTS, QUICK_STARTS, QUICK_IMAGE_STARTS = 100, 100, 3, 1
 RANGES = StartRanges(distance_m=(0.4, 1.5), heading_jitter_deg=10.0, margin_px=5.0)
 LOOP = {"tracking": "predict", "on_failure": "stop", "max_excursion_m": 0.2,
         "v_max": SAMPLED_LIMITS[0], "omega_max": SAMPLED_LIMITS[1],

@@ -284,3 +284,30 @@ def test_the_symmetric_estimator_needs_the_paper_loop():
     assert sc.params.tracking == "off"
     with pytest.raises(ScenarioError, match="symmetric"):
         sc.replace(tracking="predict")
+
+
+def _front_d(pose, goal=GOAL) -> int:
+    """+1 when the robot's centre is in front of the goal camera (its depth there > 0)."""
+    z = (pose.x - goal.x) * math.cos(goal.alpha) + (pose.y - goal.y) * math.sin(goal.alpha)
+    return 1 if z > 0 else -1
+
+
+def test_oriented_frames_fix_the_half_turn_of_the_goal_heading():
+    # a robot facing away from the goal's heading (the 90 deg rule picks the wrong half
+    # turn): frames that carry the orientation of the desired view give the true one
+    poses = [PlanarPose(0.4 + 0.05 * k, -0.6 + 0.02 * k, math.radians(20.0 + 3 * k))
+             for k in range(8)]
+    for oriented in (False, True):
+        tr = GoalTracker(FU)
+        for p in poses:
+            tr.update((p.x, p.y, p.alpha), *_rho(p), front_d=_front_d(p) if oriented else 0)
+        x, y, a = tr.goal().goal
+        assert (x, y) == pytest.approx((GOAL.x, GOAL.y), abs=1e-6)
+        off = abs(math.degrees(math.remainder(a - GOAL.alpha, 2 * math.pi)))
+        assert off == pytest.approx(0.0 if oriented else 180.0, abs=1e-4), oriented
+    # votes that disagree (a wrong orientation now and then) leave the 90 deg rule
+    tr = GoalTracker(FU)
+    for k, p in enumerate(poses):
+        tr.update((p.x, p.y, p.alpha), *_rho(p), front_d=_front_d(p) * (-1) ** k)
+    off = abs(math.degrees(math.remainder(tr.goal().goal[2] - GOAL.alpha, 2 * math.pi)))
+    assert off == pytest.approx(180.0, abs=1e-4)
