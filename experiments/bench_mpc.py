@@ -20,9 +20,10 @@ tolerances). Measurements: ``ideal`` (exact epipoles at the frames, ``ideal-samp
 for (holonomic, paper), (holonomic, mpc), (unicycle, paper), (unicycle, mpc); ``image``
 (rendered images in the loop) for (holonomic, mpc) and (unicycle, mpc) on the first
 ``IMAGE_STARTS`` starts of the same set (100: the whole set, as the issue asks; a run
-ends once converged, about 2 s each; the first version ran 10 by default). ``[servo] robot`` and ``controller`` are passed
-as overrides; a pair this version cannot run (no such key yet, or a combination refused by
-its ``[servo]`` table: a ``ScenarioError``) is reported "not available", not run.
+ends once converged, about 2 s each; the first version ran 10 by default). ``[servo]
+robot`` and ``controller`` are passed as overrides; a pair this version cannot run (no
+such key yet, or a combination refused by its ``[servo]`` table: a ``ScenarioError``) is
+reported "not available", not run.
 
 Targets (the issue's; fixed before the first run; reported met / missed, not asserted):
 
