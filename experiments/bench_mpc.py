@@ -192,6 +192,11 @@ def compute(args) -> dict:
     return out
 
 
+def _share(k: int, n: int) -> str:
+    """``"k of n (p %)"``, the percentage to a tenth (a rounded 98 % can be 97.96 %)."""
+    return f"{k} of {n} ({100 * k / max(n, 1):.1f} %)"
+
+
 def _lost_view(runs) -> list[int]:
     """Indices of the runs that did not keep every object in view throughout."""
     return [i for i, r in enumerate(runs) if not r["in_view_throughout"]]
@@ -213,7 +218,7 @@ def evaluate(data: dict) -> list[dict]:
             row(what, "not available", None)
         else:
             f = mpc["summary"]["fraction_success_in_view"]
-            row(what, f"{100 * f:.0f} % of {mpc['summary']['runs']}",
+            row(what, _share(mpc["summary"]["success_in_view"], mpc["summary"]["runs"]),
                 f >= tg["mpc_ideal_success"])
         what = f"ideal, {robot}, MPC: converged in view from every start where the paper " \
                "law loses the view"
@@ -232,7 +237,8 @@ def evaluate(data: dict) -> list[dict]:
         row(what, "not available", None)
     else:
         f = uni["summary"]["fraction_converged"]
-        row(what, f"{100 * f:.0f} % of {uni['summary']['runs']}", f >= tg["unicycle_claim"])
+        row(what, _share(uni["summary"]["converged"], uni["summary"]["runs"]),
+            f >= tg["unicycle_claim"])
     for robot in ("holonomic", "unicycle"):
         c = combos[_name(robot, "mpc", "image")]
         what = f"image, {robot}, MPC: converged, >= {100 * tg['mpc_image_converged']:.0f} %"
@@ -240,7 +246,7 @@ def evaluate(data: dict) -> list[dict]:
             row(what, "not available", None)
         else:
             f = c["summary"]["fraction_converged"]
-            row(what, f"{100 * f:.0f} % of {c['summary']['runs']}",
+            row(what, _share(c["summary"]["converged"], c["summary"]["runs"]),
                 f >= tg["mpc_image_converged"])
     for robot in ("holonomic", "unicycle"):
         c = combos[_name(robot, "mpc", "ideal")]

@@ -144,7 +144,7 @@ def test_the_issue_s_targets_are_scored_met_or_missed(script, data):
     assert find("ideal, unicycle, MPC", "98 %")["met"] is True  # 49 of 50 in view
     assert find("ideal, unicycle, MPC", "loses the view")["value"] == "0 of 1"
     assert find("ideal, unicycle, MPC", "loses the view")["met"] is False
-    assert find("unicycle, paper", "claims")["value"] == "98 % of 50"
+    assert find("unicycle, paper", "claims")["value"] == "49 of 50 (98.0 %)"
     assert find("unicycle, paper", "claims")["met"] is True  # 49 of 50 >= 98 %
     d2 = copy.deepcopy(d)
     d2["combos"]["unicycle/paper/claim"] = _entry("unicycle", "paper", "claim", _runs(48, 50))
