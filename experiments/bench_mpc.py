@@ -329,6 +329,10 @@ def plot(data: dict, out) -> None:
     for letter, (ax, key, label, converged_only) in zip("bcd", panels, strict=True):
         values, ticks = [], []
         for i, c in enumerate(combos.values()):
+            if key == "min_border_px" and c["measurement"] == "claim":
+                ax.text(i, 0.5, "no view\nlimit", ha="center", va="center", fontsize=7,
+                        transform=ax.get_xaxis_transform())
+                continue  # run without the view limit: its images leave the image by far
             runs = [r for r in c["runs"] if r["converged"] or not converged_only]
             v = finite([r[key] for r in runs])
             v = v[np.isfinite(v)]

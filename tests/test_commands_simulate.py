@@ -196,3 +196,20 @@ def test_r_hat0_zero_is_a_shipped_grid_value():
     from epiopt.scenario import load_scenario
 
     assert load_scenario("fig12_rhat0_0").params.control.r_hat0 == 0.0
+
+
+def test_robot_and_controller_overrides(capsys):
+    """--controller mpc --robot unicycle on the MPC's shipped start converges (its MPC
+    frames recorded); the unicycle on a scenario with the holonomic law's keys is refused
+    with a one-line error and exit 2."""
+    from epiopt.cli import main
+
+    assert main(["simulate", "--scenario", "mpc_visibility", "--controller", "mpc",
+                 "--robot", "unicycle", "--measurement", "ideal-sampled", "--duration", "60",
+                 "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["converged"]
+    assert any(e["kind"] == "mpc_objects" for e in d["events"]), d["events"]
+    assert main(["simulate", "--scenario", "exp_general_motion", "--robot", "unicycle"]) == 2
+    err = capsys.readouterr().err
+    assert "unicycle" in err and len(err.strip().splitlines()) == 1

@@ -16,7 +16,8 @@ import math
 import sys
 
 from ..errors import ScenarioError
-from ..scenario import MEASUREMENTS, load_scenario, shipped_scenarios
+from ..robots import ROBOTS
+from ..scenario import CONTROLLERS, MEASUREMENTS, load_scenario, shipped_scenarios
 from .outputs import add_overwrite_argument, check_output_file, plot_suffixes
 
 
@@ -26,6 +27,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--list", action="store_true", help="list the shipped scenarios")
     parser.add_argument("--measurement", choices=MEASUREMENTS,
                         help="override the scenario's measurement")
+    parser.add_argument("--robot", choices=ROBOTS,
+                        help="override the scenario's robot (epiopt.robots)")
+    parser.add_argument("--controller", choices=CONTROLLERS,
+                        help="override the scenario's controller (paper: its laws; mpc: "
+                        "epiopt.mpc)")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="override the simulated time, seconds")
     parser.add_argument("--json", action="store_true",
@@ -83,6 +89,9 @@ def run(args) -> int:
         overrides["duration_s"] = args.duration
     if args.measurement:
         overrides["measurement"] = args.measurement
+    for key in ("robot", "controller"):
+        if getattr(args, key):
+            overrides[key] = getattr(args, key)
     if overrides:
         scenario = scenario.replace(**overrides)
     plot = animation = None
