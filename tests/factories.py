@@ -310,7 +310,7 @@ def write_declared(folder: Path, script: str, key: str, *, paper=False, order=10
 
 #: A stand-in figure script (no declaration) that writes ``data.json`` and a figure,
 #: appends its name to ``$FAKE_COUNTER`` and then behaves as told: ``"ok"``, ``"fail"``
-#: (a failed self-check), ``"crash"`` or ``"sleep"`` (600 s: longer than any test waits).
+#: (a failed self-check), ``"crash"`` or ``"sleep"`` (60 s).
 FAKE = '''\
 import argparse, os, pathlib, sys, time
 p = argparse.ArgumentParser()
@@ -334,7 +334,7 @@ if BEHAVIOUR == "crash":
     raise RuntimeError("boom")
 if BEHAVIOUR == "sleep":
     (out / "started").write_text("yes")
-    time.sleep(600)
+    time.sleep(60)
 (out / "figure.png").write_bytes(b"not really a png")
 print("fake: done")
 '''
