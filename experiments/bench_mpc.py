@@ -193,8 +193,9 @@ def compute(args) -> dict:
 
 
 def _share(k: int, n: int) -> str:
-    """``"k of n (p %)"``, the percentage to a tenth (a rounded 98 % can be 97.96 %)."""
-    return f"{k} of {n} ({100 * k / max(n, 1):.1f} %)"
+    """``"k of n (p %)"``, the percentage rounded down to a tenth (so that 96 of 98 does
+    not print as the 98 % it misses)."""
+    return f"{k} of {n} ({math.floor(1000 * k / max(n, 1)) / 10:.1f} %)"
 
 
 def _lost_view(runs) -> list[int]:
