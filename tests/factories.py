@@ -377,3 +377,12 @@ def trust_full_run(data: dict) -> dict:
                      confident_wrong=0)
     d["timing"].update(warm_median_ms=100.0, cold_median_ms=1000.0)
     return d
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` of a child the tests interrupt: SIGINT back to its default action (a
+    test run started in the background of a non-interactive shell ignores SIGINT, and a
+    child inherits that)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

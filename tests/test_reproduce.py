@@ -22,7 +22,14 @@ import time
 from pathlib import Path
 
 import pytest
-from factories import DECLARED, NEW_NAMES, PAPER_NAMES, write_declared, write_fake
+from factories import (
+    DECLARED,
+    NEW_NAMES,
+    PAPER_NAMES,
+    default_sigint,
+    write_declared,
+    write_fake,
+)
 
 from epiopt import reproduce as rp
 from epiopt.cli import main
@@ -227,7 +234,7 @@ def test_interrupted_run_leaves_no_cached_folder_and_a_rerun_resumes(fake, tmp_p
     # generous deadlines: a busy machine may take long to start the scripts; the process
     # is killed (and its pipes closed) whatever happens
     with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                          text=True) as proc:
+                          text=True, preexec_fn=default_sigint) as proc:
         try:
             started = fake.out / "fig13.partial" / "started"
             deadline = time.monotonic() + 180

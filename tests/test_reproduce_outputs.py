@@ -14,7 +14,7 @@ import subprocess
 import sys
 import time
 
-from factories import write_fake
+from factories import default_sigint, write_fake
 
 from epiopt import reproduce as rp
 from epiopt.outputs import LOCK_FILE, MANIFEST_FILE, FolderLock
@@ -92,7 +92,8 @@ def test_two_concurrent_runs_into_one_folder(fake, tmp_path):
     cmd = [sys.executable, "-m", "epiopt", "reproduce", "--experiments", str(fake.dir),
            "--out", str(fake.out), "--quiet", "--timeout", "600"]
     with subprocess.Popen([*cmd, "fig13"], stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True) as first:
+                          stderr=subprocess.PIPE, text=True,
+                          preexec_fn=default_sigint) as first:
         try:
             started = fake.out / "fig13.partial" / "started"
             deadline = time.monotonic() + 180
