@@ -155,11 +155,8 @@ class MpcOptions:
     @classmethod
     def from_dict(cls, table: dict) -> MpcOptions:
         """From ``[servo] mpc``; an unknown key is a :class:`ScenarioError`."""
-        names = {f for f in cls.__dataclass_fields__}
-        extra = sorted(set(table) - names)
-        if extra:
-            raise ScenarioError(f"[servo] mpc: unknown key {extra[0]!r}"
-                                f"{tables.did_you_mean(extra[0], names)}")
+        tables.Table(table, "[servo] mpc", ScenarioError).check_keys(
+            optional=cls.__dataclass_fields__)
         return cls(**table)
 
 

@@ -68,11 +68,12 @@ The three steps
    step 1 leaves ``sin phi_a = sin phi_d``, which the exact linearisation keeps (both
    tangents decay at one rate). With ``d_hat != d`` it does not: from starts near the
    side of the desired camera (``phi_d`` near +-90 deg) ``phi_a`` then crosses +-90 deg
-   and the robot ends on the axis with the opposite heading (8 of 100 random starts
-   0.4-1.5 m from the goal with ``d_hat = 1`` m). This package adds a term that holds
-   step 1's target, ``omega -= k_symmetric wrap(phi_a + phi_d - pi)``: zero on the
-   symmetric configuration, where the law is the linearisation above (100 of 100 such
-   starts converge, and 100 of 100 at 0.1-0.4 m and at 1.5-4 m).
+   and the robot ends on the axis with the opposite heading (with ``d_hat = 1`` m; a
+   one-off study while writing this found 8 of 100 random starts 0.4-1.5 m from the goal;
+   ``tests/test_simulation_unicycle.py`` keeps one such start). This package adds a term
+   that holds step 1's target, ``omega -= k_symmetric wrap(phi_a + phi_d - pi)``: zero on
+   the symmetric configuration, where the law is the linearisation above (that one-off
+   study: 100 of 100 such starts converge, and 100 of 100 at 0.1-0.4 m and at 1.5-4 m).
    It ends with both epipoles at the principal point (``|sin phi| <= align_tol``): the
    robot on the desired optical axis with the goal's heading.
 3. ``"uni_translate"``: a translation along the optical axis to the goal. The paper's
@@ -181,11 +182,8 @@ class UnicycleParams:
     @classmethod
     def from_table(cls, table: dict) -> UnicycleParams:
         """The parameters of a ``[servo] unicycle`` table (unknown keys refused)."""
-        names = {f for f in cls.__dataclass_fields__}
-        unknown = sorted(set(table) - names)
-        if unknown:
-            raise ScenarioError(f"[servo] unicycle: unknown keys {unknown}; expected some "
-                                f"of {sorted(names)}")
+        tables.Table(table, "[servo] unicycle", ScenarioError).check_keys(
+            optional=cls.__dataclass_fields__)
         return cls(**table)
 
 
@@ -339,9 +337,10 @@ def claimed_start(initial, desired, min_angle_deg: float = 1.0) -> bool:
     (``cos phi_d = 0``: ``e_d`` at infinity, an unstable rest of step 2); step 3
     always. ``min_angle_deg`` is the margin kept from that set (starts within it converge
     slowly, or not within a finite run). Checked in the continuous ideal loop without a
-    view limit: 300 of 300 seeded starts 0.1-4 m from the goal, any heading, in this set
-    (1 deg margin) converge to 1 cm and 0.5 deg within 150 s, median 28-35 s
-    (``tests/test_simulation_unicycle.py`` runs a handful).
+    view limit on seeded starts in ``tests/test_simulation_unicycle.py`` (a one-off study
+    while writing it: 300 of 300 starts 0.1-4 m, 1 deg margin, within 150 s), and in the
+    sampled loop on the claimed starts of ``experiments/bench_mpc.py`` (row
+    ``unicycle/paper/claim``).
 
     Parameters
     ----------
