@@ -327,22 +327,24 @@ def _refine(regions: list, order: int, sign: float, bg: float, level_mode, reach
     seg = np.concatenate([np.full(counts[k], i) for i, k in enumerate(cross)])
     n_seg = np.bincount(seg)
     pts, nrm, level, contrast = pts[rows], nrm[rows], level[rows], contrast[rows]
-    prof = sign * canvas_mid.sample(uu[rows], vv[rows], order)
-    above = prof - level[:, None] >= 0.0
-    # the crossing nearest to s = 0.5 (the expected edge): last 'above' before a 'below'
-    change = above[:, :-1] & ~above[:, 1:]
+    uu, vv = uu[rows], vv[rows]
     centre = np.abs(s[:-1] + 0.5 * step - 0.5)
-    score = np.where(change, centre[None, :], np.inf)
-    j = np.argmin(score, axis=1)
-    idx = np.arange(len(rows))
-    ok = np.isfinite(score[idx, j])
-    ok &= (prof.max(axis=1) - level > 0.25 * contrast) & (level - prof.min(axis=1) > 0.25
-                                                           * contrast) & (contrast > 0.0)
+    # the bracket from the samples near the expected edge first (_bracket's window); the
+    # whole profile only for the points it does not settle, the same samples and result
+    win = np.flatnonzero(np.abs(s - 0.5) <= PROFILE_WINDOW)
+    w0, w1 = int(win[0]), int(win[-1]) + 1
+    d_out = float(np.min(np.concatenate([centre[:w0], centre[w1 - 1:], [np.inf]])))
+    j, ok, fa, fb, settled = _bracket(sign * canvas_mid.sample(uu[:, w0:w1], vv[:, w0:w1],
+                                                                order),
+                                      centre[w0:w1 - 1], level, contrast, d_out)
+    j += w0
+    rest = np.flatnonzero(~settled)  # one call, whatever the number (none: no samples)
+    prof = sign * canvas_mid.sample(uu[rest], vv[rest], order)
+    j[rest], ok[rest], fa[rest], fb[rest], _ = _bracket(prof, centre, level[rest],
+                                                        contrast[rest], np.inf)
     # bracket [s_j, s_j + step]: regula falsi (Illinois) on the interpolated profile
     a = s[j]
     b = s[j] + step
-    fa = prof[idx, j] - level
-    fb = prof[idx, j + 1] - level
     side = np.zeros(len(rows))  # per point, the side of its contour
     for _ in range(8):
         denom = np.where(fa - fb != 0.0, fa - fb, 1.0)
@@ -364,9 +366,13 @@ def _refine(regions: list, order: int, sign: float, bg: float, level_mode, reach
     c = a + fa * (b - a) / denom
     res = pts + c[:, None] * nrm
     if not ok.all():  # no clean crossing (e.g. a shaded part): the gradient peak, else
-        # the pixel edge half a pixel out, so that the contour keeps no gap
-        g_out, g_ok, _ = _gradient_peak(prof, s, step, pts, nrm, inside[rows] - outside[rows])
-        res = np.where(ok[:, None], res, np.where(g_ok[:, None], g_out, pts + 0.5 * nrm))
+        # the pixel edge half a pixel out, so that the contour keeps no gap (such points
+        # are among those whose whole profile was sampled)
+        g_out, g_ok, _ = _gradient_peak(prof, s, step, pts[rest], nrm[rest],
+                                        (inside[rows] - outside[rows])[rest])
+        fallback = pts + 0.5 * nrm
+        fallback[rest] = np.where(g_ok[:, None], g_out, fallback[rest])
+        res = np.where(ok[:, None], res, fallback)
     # edge width from the slope of the profile at the crossing
     h = 0.05
     du, dv = h * nrm[:, 0], h * nrm[:, 1]
@@ -379,6 +385,38 @@ def _refine(regions: list, order: int, sign: float, bg: float, level_mode, reach
         out[k] = (res[mine] - canvas.origins[k], ok[mine], sign * float(np.median(level[mine])),
                   _edge_width(contrast[mine], slope[mine], ok[mine]), modes[k])
     return out
+
+
+#: Half-width (pixels) of the part of each point's profile, around the expected edge half
+#: a pixel outside its boundary pixel, where :func:`_refine` first looks for the level
+#: crossing: 17 of the 37 samples of the default profile. A point whose crossing it
+#: settles (:func:`_bracket`) has the result of the whole profile; the others (none on
+#: the default scene's images) have their whole profile sampled.
+PROFILE_WINDOW = 2.0
+
+
+def _bracket(prof, centre, level, contrast, d_out):
+    """The level crossing of each profile nearest to the expected edge.
+
+    ``prof`` (n, m): profile samples; ``centre`` (m - 1,): the distance of each interval
+    between samples from the expected edge; ``d_out``: the least such distance of the
+    intervals not in ``prof`` (inf: the whole profile). Returns the crossing interval
+    ``j`` (last sample above the level before one below), whether it is clean (``ok``:
+    a crossing, the profile reaching a quarter of the contrast beyond the level on both
+    sides), the signed values ``prof - level`` at the interval's ends and whether the
+    answer is the whole profile's (``settled``: a clean crossing nearer than ``d_out``,
+    which no interval beyond can beat and whose extremes only grow with more samples).
+    """
+    above = prof - level[:, None] >= 0.0
+    change = above[:, :-1] & ~above[:, 1:]
+    score = np.where(change, centre[None, :], np.inf)
+    j = np.argmin(score, axis=1)
+    idx = np.arange(len(prof))
+    best = score[idx, j]
+    ok = np.isfinite(best)
+    ok &= (prof.max(axis=1) - level > 0.25 * contrast) & (level - prof.min(axis=1) > 0.25
+                                                           * contrast) & (contrast > 0.0)
+    return j, ok, prof[idx, j] - level, prof[idx, j + 1] - level, ok & (best < d_out)
 
 
 #: With ``level="auto"``, a contour whose object level (3 px inside the edge) varies by

@@ -385,3 +385,56 @@ def test_the_refinement_samples_every_contour_in_the_same_calls(monkeypatch):
         assert len(extract_contours(render(Scene(cam, tuple(_spheres(n))), pose))) == n
         counts.append(len(calls))
     assert counts[0] == counts[1] == counts[2]
+
+
+# ------------------------------------------------------------------ the profile's window
+def _sampling(monkeypatch):
+    """Record the number of samples of every interpolation call of the refinement."""
+    import epiopt.imaging as imaging
+
+    sizes = []
+    real = imaging.ndimage.map_coordinates
+
+    def recording(img, coords, *args, **kwargs):
+        sizes.append(int(np.asarray(coords[0]).size))
+        return real(img, coords, *args, **kwargs)
+
+    monkeypatch.setattr(imaging.ndimage, "map_coordinates", recording)
+    return sizes
+
+
+def test_the_level_crossing_is_searched_near_the_expected_edge_first(monkeypatch):
+    """Fewer interpolated samples per boundary point than the whole profile.
+
+    The profile of the default settings has 37 samples (4.5 px either side, steps of
+    0.25 px); with its two ends, the 8 root-finding steps and the 2 slope samples the
+    whole-profile search takes 49 samples per point, the windowed one 29 when every
+    crossing lies within 2 px of the expected edge (as on the default scene).
+    """
+    sizes = _sampling(monkeypatch)
+    contours = extract_contours(render(paper_scene(), general_initial_pose()), expected=2)
+    n_points = sum(len(p) for p in contours.pixel_contours)
+    assert sum(sizes) / n_points < 35
+
+
+@pytest.mark.parametrize("case", list(_roi_cases()))
+@pytest.mark.parametrize("window", [0.5, 1.0])
+def test_the_windowed_crossing_search_is_the_whole_profiles(monkeypatch, case, window):
+    """Reference: every point's whole profile searched (a window wider than the profile).
+
+    Narrow windows leave many points to the whole-profile pass; the points, levels and
+    fractions are the same to the last bit.
+    """
+    import epiopt.imaging as imaging
+
+    image, kw = _roi_cases()[case]
+    monkeypatch.setattr(imaging, "PROFILE_WINDOW", 1e3)
+    ref = extract_contours(image, **kw)
+    for w in (window, 2.0):
+        monkeypatch.setattr(imaging, "PROFILE_WINDOW", w)
+        got = extract_contours(image, **kw)
+        assert got.level_modes == ref.level_modes
+        np.testing.assert_array_equal(got.levels, ref.levels)  # NaN: the gradient peak
+        assert got.refined_fraction == ref.refined_fraction
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_array_equal(a, b)
