@@ -139,9 +139,12 @@ def _as_grey(image) -> np.ndarray:
     elif np.issubdtype(arr.dtype, np.integer):
         info = np.iinfo(arr.dtype)
         out = arr.astype(float) / (255.0 if info.max <= 255 else float(info.max))
-    else:
-        out = arr.astype(float)
-    if not np.all(np.isfinite(out)):
+    else:  # (float64 as it is: nothing below writes into the image)
+        out = np.ascontiguousarray(arr) if arr.dtype == np.float64 else arr.astype(float)
+    # a finite sum has no NaN or infinity to sum (an overflowing one is checked in full)
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = float(out.sum())
+    if not math.isfinite(total) and not np.all(np.isfinite(out)):
         raise ContourError("the image contains NaN or infinite values")
     if min(out.shape) < 3:
         raise ContourError(f"the image is too small to hold a contour (shape {out.shape})")
@@ -156,6 +159,22 @@ def _otsu(img: np.ndarray) -> float:
     q = np.round(q, out=q).astype(np.uint8)
     t, _ = cv2.threshold(q, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     return lo + (float(t) + 0.5) / 255.0 * (hi - lo)
+
+
+def _percentiles(x: np.ndarray, qs: tuple) -> list:
+    """``numpy.percentile(x, qs)`` (its default linear method) of a 1-D array, the same
+    numbers without its per-call overhead: one sort, numpy's interpolation formula."""
+    xs = np.sort(x)
+    n = len(xs)
+    out = []
+    for q in qs:
+        vi = (n - 1) * (q / 100)
+        i = math.floor(vi)
+        g = vi - i
+        lo, hi = xs[i], xs[min(i + 1, n - 1)]
+        diff = hi - lo
+        out.append(float(hi - diff * (1 - g) if g >= 0.5 else lo + diff * g))
+    return out
 
 
 def _roll(a: np.ndarray, k: int) -> np.ndarray:
@@ -293,7 +312,7 @@ def _refine(regions: list, order: int, sign: float, bg: float, level_mode, reach
             # a shaded object (inside level varying along the contour) gets the level-free
             # gradient peak; a flat one the mid-level of object and background
             inner = ndimage.median_filter(ins, size=min(9, len(ins) | 1), mode="wrap")
-            p90, p10 = np.percentile(inner, [90, 10])
+            p90, p10 = _percentiles(inner, (90, 10))
             spread = (p90 - p10) / max(fg - bg_k, 1e-12)
             mode = "gradient" if spread > AUTO_SPREAD else "contour"
         if isinstance(mode, (int, float)):
@@ -382,7 +401,9 @@ def _refine(regions: list, order: int, sign: float, bg: float, level_mode, reach
     ends = np.concatenate([[0], np.cumsum(n_seg)]).astype(int)
     for i, k in enumerate(cross):
         mine = slice(int(ends[i]), int(ends[i + 1]))
-        out[k] = (res[mine] - canvas.origins[k], ok[mine], sign * float(np.median(level[mine])),
+        # (one level per contour but in the "local" mode: its median is that level)
+        lev = np.median(level[mine]) if modes[k] == "local" else level[mine][0]
+        out[k] = (res[mine] - canvas.origins[k], ok[mine], sign * float(lev),
                   _edge_width(contrast[mine], slope[mine], ok[mine]), modes[k])
     return out
 

@@ -438,3 +438,29 @@ def test_the_windowed_crossing_search_is_the_whole_profiles(monkeypatch, case, w
         assert got.refined_fraction == ref.refined_fraction
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+def test_percentiles_are_numpys():
+    """Reference: numpy.percentile (linear method), to the last bit."""
+    from epiopt.imaging import _percentiles
+
+    rng = np.random.default_rng(3)
+    for n in (*range(1, 40), 121, 240):
+        for _ in range(20):
+            x = rng.normal(size=n) * rng.uniform(0.01, 100.0)
+            if rng.random() < 0.3:
+                x = np.round(x, 1)  # ties
+            for qs in ((90, 10), (50,), (0, 100), (99.9, 0.1), (33.3, 66.7)):
+                assert _percentiles(x, qs) == list(np.percentile(x, qs))
+
+
+def test_a_finite_image_whose_sum_overflows_is_accepted():
+    """The finiteness check sums the image first: an overflowing sum is checked in full."""
+    image = render(paper_scene(), general_initial_pose())
+    big = extract_contours(image * 1e305, expected=2)
+    ref = extract_contours(image, expected=2)
+    assert [len(c) for c in big] == [len(c) for c in ref]
+    bad = image * 1e305
+    bad[5, 7] = -np.inf
+    with pytest.raises(ContourError, match="NaN or infinite"):
+        extract_contours(bad)
