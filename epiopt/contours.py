@@ -212,6 +212,7 @@ class ClosedBSpline:
             data_parameters.setflags(write=False)
         self.data_parameters = data_parameters
         self._scipy = None  # scipy's BSpline of the curve, made on the first evaluate
+        self._samples: dict = {}  # sample(n) by n: the curve does not change
 
     @property
     def _bspline(self) -> interpolate.BSpline:
@@ -284,11 +285,18 @@ class ClosedBSpline:
         return self.evaluate(s, der)
 
     def sample(self, n: int) -> np.ndarray:
-        """``n`` points at ``s = k / n``, ``k = 0 .. n-1``; shape (n, 2), pixels."""
+        """``n`` points at ``s = k / n``, ``k = 0 .. n-1``; shape (n, 2), pixels.
+
+        Evaluated once per ``n`` and kept (a spline's control points are read-only): the
+        desired view's contours are sampled at every frame of a loop. Returns a copy.
+        """
         n = int(n)
         if n < 1:
             raise ContourError(f"number of samples must be positive, got {n}")
-        return self.evaluate(np.arange(n) / n)
+        cache = self.__dict__.setdefault("_samples", {})  # (also a spline pickled without)
+        if n not in cache:
+            cache[n] = self.evaluate(np.arange(n) / n)
+        return cache[n].copy()
 
     @property
     def area(self) -> float:

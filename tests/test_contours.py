@@ -455,3 +455,27 @@ def test_random_ellipses_fit_well(a, ratio, phi, t0, clockwise):
     r_min = (a * ratio) ** 2 / a
     h = 2 * math.pi * a / 48
     assert err < 0.01 * r_min * (h / r_min) ** 4 + 1e-4
+
+
+def test_samples_are_evaluated_once_per_number_and_returned_as_copies(monkeypatch):
+    """Reference: the curve evaluated at k / n. A second sample(n) does not evaluate again
+    (the desired view's contours are sampled at every frame), and writing into a returned
+    array does not change the next one."""
+    t = np.linspace(0.0, 2.0 * np.pi, 200, endpoint=False)
+    spline = fit_closed_bspline(np.column_stack([50 + 30 * np.cos(t), 40 + 20 * np.sin(t)]),
+                                n_ctrl=12)
+    calls = []
+    real = ClosedBSpline.evaluate
+
+    def counting(self, s, der=0):
+        calls.append(der)
+        return real(self, s, der)
+
+    monkeypatch.setattr(ClosedBSpline, "evaluate", counting)
+    first = spline.sample(96)
+    np.testing.assert_array_equal(first, real(spline, np.arange(96) / 96))
+    first[:] = 0.0
+    again = spline.sample(96)
+    np.testing.assert_array_equal(again, real(spline, np.arange(96) / 96))
+    assert len(calls) == 1
+    assert spline.sample(48).shape == (48, 2) and len(calls) == 2
