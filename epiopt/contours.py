@@ -348,7 +348,7 @@ def _prepare_points(points) -> np.ndarray:
     if p.shape[0] < MIN_POINTS:
         raise ContourError(f"a closed contour needs at least {MIN_POINTS} points, "
                            f"got {p.shape[0]}")
-    chords = np.hypot(*(np.roll(p, -1, axis=0) - p).T)
+    chords = np.hypot(*(_next(p) - p).T)
     perimeter = float(chords.sum())
     area = signed_area(p)
     if perimeter <= 0.0 or 4.0 * math.pi * abs(area) < MIN_ISOPERIMETRIC * perimeter**2:
@@ -361,9 +361,15 @@ def _prepare_points(points) -> np.ndarray:
     return p
 
 
+def _next(p: np.ndarray) -> np.ndarray:
+    """Each point's successor along the closed polygon: ``numpy.roll(p, -1, axis=0)``
+    without its per-call overhead (the loop fits contours at every frame)."""
+    return np.concatenate((p[1:], p[:1]))
+
+
 def _chord_parameters(p: np.ndarray) -> np.ndarray:
     """Normalised chord-length parameters of the closed polygon, ``M + 1`` values, 0..1."""
-    chords = np.hypot(*(np.roll(p, -1, axis=0) - p).T)
+    chords = np.hypot(*(_next(p) - p).T)
     cum = np.cumsum(chords)
     u = np.concatenate([[0.0], cum / cum[-1]])
     u[-1] = 1.0  # exactly, for FITPACK's bounds checks

@@ -183,9 +183,11 @@ def _roll(a: np.ndarray, k: int) -> np.ndarray:
     return np.concatenate((a[-k:], a[:-k])) if k else a.copy()
 
 
-def _orient(p: np.ndarray) -> np.ndarray:
-    """Positive shoelace area, start at the leftmost (then topmost) point."""
-    if signed_area(p) < 0.0:
+def _orient(p: np.ndarray, area: float | None = None) -> np.ndarray:
+    """Positive shoelace area, start at the leftmost (then topmost) point.
+
+    ``area``: the signed shoelace area of ``p`` when already known."""
+    if (signed_area(p) if area is None else area) < 0.0:
         p = p[::-1]
     start = np.lexsort((p[:, 1], p[:, 0]))[0]
     return _roll(p, -start)
@@ -674,13 +676,15 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
     for c in found:
         pix = c[:, 0, :].astype(float)
         # the chain runs through boundary-pixel centres: add the half pixel outside it
-        filled = float(cv2.contourArea(c)) + 0.5 * len(pix)
+        # (OpenCV's signed area of the integer chain is its shoelace area, exactly)
+        oriented = float(cv2.contourArea(c, oriented=True))
+        filled = abs(oriented) + 0.5 * len(pix)
         if filled < min_area or len(pix) < 5:
             n_rejected += 1
             continue
         cut = bool(np.any((pix[:, 0] <= 0) | (pix[:, 0] >= W - 1) | (pix[:, 1] <= 0)
                           | (pix[:, 1] >= H - 1)))
-        pix = _orient(pix)
+        pix = _orient(pix, oriented)
         region = None
         if subpixel:
             box, origin = _roi(c, margin, mask.shape) if roi else whole
@@ -709,13 +713,14 @@ def extract_contours(image, *, threshold: float | None = None, polarity: str = "
             d.update(points=pts, level=lev, frac=float(np.mean(ok)), mode=mode)
     for d in items:
         pts = d["points"]
-        area = abs(signed_area(pts))
+        shoelace = signed_area(pts)
+        area = abs(shoelace)
         m = cv2.moments(pts.astype(np.float32))
         centroid = (np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]]) if m["m00"] != 0
                     else pts.mean(axis=0))
         hull = cv2.convexHull(pts.astype(np.float32))
         hull_area = float(cv2.contourArea(hull))
-        d.update(points=_orient(pts), area=area, centroid=centroid,
+        d.update(points=_orient(pts, shoelace), area=area, centroid=centroid,
                  solidity=area / hull_area if hull_area > 0 else 1.0)
     items.sort(key=lambda d: (d["centroid"][0], d["centroid"][1]))
     cut_items = [k for k, d in enumerate(items) if d["cut"]]

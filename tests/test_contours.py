@@ -479,3 +479,11 @@ def test_samples_are_evaluated_once_per_number_and_returned_as_copies(monkeypatc
     np.testing.assert_array_equal(again, real(spline, np.arange(96) / 96))
     assert len(calls) == 1
     assert spline.sample(48).shape == (48, 2) and len(calls) == 2
+
+
+def test_next_is_numpy_roll_backwards():
+    """Reference: numpy.roll(p, -1, axis=0)."""
+    from epiopt.contours import _next
+
+    p = np.arange(14.0).reshape(7, 2)
+    np.testing.assert_array_equal(_next(p), np.roll(p, -1, axis=0))

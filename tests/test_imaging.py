@@ -464,3 +464,26 @@ def test_a_finite_image_whose_sum_overflows_is_accepted():
     bad[5, 7] = -np.inf
     with pytest.raises(ContourError, match="NaN or infinite"):
         extract_contours(bad)
+
+
+def test_the_shoelace_area_is_computed_twice_per_contour(monkeypatch):
+    """The pixel chain's orientation from OpenCV's signed area (exact on integer points),
+    the final area reused to orient: two shoelace sums per contour (the refined points
+    and the curvature-corrected ones), not four; the same contours as ever (the tests
+    above)."""
+    import epiopt.imaging as imaging
+
+    calls = []
+    real = imaging.signed_area
+
+    def counting(p):
+        calls.append(len(p))
+        return real(p)
+
+    monkeypatch.setattr(imaging, "signed_area", counting)
+    contours = extract_contours(render(paper_scene(), general_initial_pose()), expected=2)
+    assert len(calls) == 2 * len(contours)
+    # the orientation of a pixel chain: OpenCV's signed area is the shoelace area
+    for c in contours.pixel_contours:
+        chain = np.round(c).astype(np.int32).reshape(-1, 1, 2)
+        assert cv2.contourArea(chain, oriented=True) == real(c) > 0
