@@ -29,13 +29,16 @@ import numpy as np
 from . import geometry as geo
 from . import unicycle as uni
 from .control import is_aligned
+from .errors import EpioptError
 from .geometry import PlanarPose
-from .loop import COMMAND_PHASES, _Run, _Stop
+from .loop import COMMAND_PHASES, SURVEY_STD_DEG, _Run, _Stop
 from .measurement import Measurement
 from .mpc import MpcResult
 from .records import StopKind
 
-__all__ = ["APPROACH_STD", "LEASH_MARGIN_M", "MOMENTS_SMALL_COMMAND", "STALL_DEG"]
+__all__ = ["APPROACH_STD", "GUIDE_DEG", "LEASH_MARGIN_M", "MOMENTS_SMALL_COMMAND", "STALL_DEG",
+           "SURVEY_CENTRING", "SURVEY_DISTANCE_M", "SURVEY_GAP_PX", "SURVEY_ROOM_PX",
+           "SURVEY_SPEED"]
 
 #: ``controller = "mpc"``: the MPC plans within the loop's leash less this, metres,
 #: about the tracked goal (room for the tracked goal's error and the sampled motion).
@@ -48,6 +51,22 @@ APPROACH_STD = 0.2
 #: ... or earlier, once the laws have brought the heading within this of the tracked
 #: goal's (degrees), where the radius law no longer corrects a translation.
 STALL_DEG = 0.5
+
+#: ``controller = "mpc"``, holonomic robot: the sideways survey before the goal is
+#: established (:func:`_survey`): its speed (m/s), the fraction of the objects' offset
+#: from the image centre turned away per frame, and the longest survey (m).
+SURVEY_SPEED, SURVEY_CENTRING, SURVEY_DISTANCE_M = 0.05, 0.5, 0.4
+
+#: The survey turns only to keep the silhouettes this far from the image borders, px,
+#: and turns back (once) when two objects' images come closer than this, px.
+SURVEY_ROOM_PX, SURVEY_GAP_PX = 30.0, 15.0
+
+#: A frame whose larger std (deg) is above this does not fix the survey's direction and
+#: does not start the track (:data:`epiopt.loop.SURVEY_STD_DEG`).
+
+#: ``final_cue = "moments"``, the unicycle's MPC: the moments' goal replaces the tracked
+#: goal once the robot is within ``final_approach_m`` and this many degrees of it.
+GUIDE_DEG = 5.0
 
 #: ``final_cue = "moments"`` with ``controller = "mpc"``: the moments take over within
 #: ``final_approach_m`` of the tracked goal once the MPC's command is below this fraction
@@ -103,15 +122,19 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         tracker = run.track.tracker
         run.mpc_engaged = tracker is not None and tracker.started and (
             run.mpc_engaged or tracker.established)
-        if run.objects is not None and dec.use and "edges" in meas.details:
+        if run.objects is not None and meas.success and "edges" in meas.details:
+            # the silhouettes at the odometry pose, whatever the frame's epipoles
             run.objects.add_view(s[:3], meas.details["edges"])
+        if run.robot == "holonomic" and not run.mpc_engaged and run.objects is not None:
+            # before the goal is established: a sideways survey, not the laws or probing
+            return _survey(run, t, s, meas, dec), dec
         if dec.use and run.mpc_engaged:
-            command, dec = _mpc_command(run, s, dec)
+            command, dec = _mpc_command(run, s, dec, t, meas)
             # near the tracked goal the moments take over from a small MPC command, or
             # from the motion for parallax that stands in while the objects are not
             # located yet (near the goal the robot may not have moved enough to locate them)
-            if command is not None and run.moments is not None and _near_and_slow(
-                    run, s, command.u if command.mpc is not None else None):
+            if command is not None and run.moments is not None and run.robot == "holonomic" \
+                    and _near_and_slow(run, s, command.u if command.mpc is not None else None):
                 command = _engage_moments(run, t, s, meas) or command
             return command, dec
     if dec.use and run.robot == "unicycle" and run.mpc is None:
@@ -272,7 +295,135 @@ def _parallax_motion(run: _Run, s: np.ndarray) -> _Command:
     return _Command("probe", probe_v=math.copysign(speed, ahead))
 
 
-def _mpc_command(run: _Run, s: np.ndarray, dec):
+def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Command | None:
+    """``controller = "mpc"``, holonomic robot, before the tracked goal is established:
+    a sideways motion that keeps the objects centred (module constants ``SURVEY_*``).
+
+    The camera moves along its image-right axis at :data:`SURVEY_SPEED` (at most half the
+    velocity limit), to the side of the goal the track (or its first hypothesis) puts it
+    on, and turns to keep the middle of the objects' silhouettes at the principal point's
+    column: a translation across the line of sight to the goal (the parallax that fixes
+    its distance, and that tells an ambiguous first frame's candidates apart), with no
+    motion along the optical axis, which would grow the objects' images out of the view.
+    None (a failed frame) without the frame's silhouettes; the run stops after
+    :data:`SURVEY_DISTANCE_M` of it (:attr:`StopKind.AMBIGUOUS` when candidates are left,
+    else ``FAILED_FRAMES``)."""
+    edges = meas.details.get("edges")
+    if dec is None or dec.status == "failed" or edges is None:
+        return None
+    edges = np.asarray(edges, dtype=float).reshape(-1, 4)
+    if not np.all(np.isfinite(edges)):
+        return None
+    period = 1.0 / run.p.frame_rate_hz
+    if run.probe_travelled >= SURVEY_DISTANCE_M - 1e-9:
+        kind = StopKind.AMBIGUOUS if run.track.probing else StopKind.FAILED_FRAMES
+        raise _Stop(t, kind, f"the tracked goal was not established after a sideways survey "
+                    f"of {SURVEY_DISTANCE_M:g} m" + (" (the first frame's candidates could "
+                                                     "not be told apart)"
+                                                     if run.track.probing else ""))
+    pose = s[:3]
+    xc = np.array([math.sin(pose[2]), -math.cos(pose[2])])
+    zc = np.array([math.cos(pose[2]), math.sin(pose[2])])
+    u0 = run.objects.u0 if run.objects is not None else run.camera.principal_point[0]
+    left, right = float(edges[:, 0].min()), float(edges[:, 1].max())
+    stds = [v if v is not None else math.inf for v in meas.details.get("std_deg") or ()]
+    std = max(stds) if stds else math.inf
+    gap = _least_gap(edges)
+    rho_a = dec.rho_a if math.isfinite(dec.rho_a) else meas.rho_a
+    if run.survey_side == 0.0:  # the side, for a frame that does not fix the goal's line
+        run.survey_side = 1.0 if 0.5 * (left + right) >= u0 else -1.0
+        run.survey_std, run.survey_gap = std, gap
+        run.rec.event(t, "phase", "sideways survey until the goal is established")
+    elif not run.survey_turned and gap < SURVEY_GAP_PX and gap < run.survey_gap:
+        # the objects' images towards each other: the other way
+        run.survey_turned = True
+        run.rec.event(t, "phase", f"sideways survey reversed (least gap between the objects' "
+                      f"images {run.survey_gap:.3g} -> {gap:.3g} px)")
+    sign = -1.0 if run.survey_turned else 1.0
+    # a frame that does not fix the goal's line keeps the last direction, or the side
+    lateral, ahead = run.survey_dir or (run.survey_side, 0.0)
+    lateral, ahead = sign * lateral, sign * ahead
+    if std <= SURVEY_STD_DEG and math.isfinite(rho_a):
+        # across the line to the goal (camera (X, Z) along (cos b, sin b), tan b = fu rho_a):
+        # on from the last direction, or at first the way that leans backwards (the
+        # images shrink, not grow out of the view)
+        b = math.atan(run.camera.fu * rho_a)
+        new = (math.sin(b), -math.cos(b))
+        if run.probe_travelled > 0.0 and new[0] * lateral + new[1] * ahead < 0.0:
+            new = (-new[0], -new[1])
+        run.survey_dir = (sign * new[0], sign * new[1])
+        lateral, ahead = new
+    ahead = min(ahead, 0.0)  # never forwards (kept on, the way may lean forwards a little)
+    speed = min(SURVEY_SPEED, 0.5 * run.v_max)
+    # no turn while the silhouettes keep SURVEY_ROOM_PX from the borders (the bearing of
+    # the goal then changes fastest), else a turn that brings them back
+    lo = -0.5 + SURVEY_ROOM_PX
+    hi = run.camera.width - 0.5 - SURVEY_ROOM_PX
+    shift = max(0.0, lo - left) - max(0.0, right - hi)  # pixels the view should move by
+    omega = SURVEY_CENTRING / period * math.atan(shift / run.camera.fu)
+    omega = max(-run.omega_max, min(run.omega_max, omega))
+    run.probe_travelled += speed * period
+    ux, uy = speed * (lateral * xc + ahead * zc)
+    return _Command(COMMAND_PHASES["holonomic"], u=(float(ux), float(uy), float(omega)))
+
+
+def _least_gap(edges: np.ndarray) -> float:
+    """The least gap between the column extents of the objects' silhouettes, px (inf for
+    one object; negative when two overlap)."""
+    order = np.argsort(edges[:, 0])
+    e = edges[order]
+    if len(e) < 2:
+        return math.inf
+    return float(np.min(e[1:, 0] - np.maximum.accumulate(e[:-1, 1])))
+
+
+def _coast_command(run: _Run, s: np.ndarray, active: _Command) -> _Command | None:
+    """``on_failure = "coast"``: the command of an unusable frame from the track alone, or
+    None (stop). The laws go on with the epipoles predicted from the tracked goal (the
+    command in force, when it has a goal); the MPC, once engaged, plans again from the
+    pose (odometry) to the tracked goal with the objects it has. The frame still counts as
+    failed, so coasting ends after ``max_failed_frames``."""
+    if run.mpc is not None:
+        tracker = run.track.tracker if run.track is not None else None
+        if not run.mpc_engaged or tracker is None or (
+                run.objects is not None and run.objects.rows is None):
+            return None
+        command, _ = _mpc_command(run, s, None)
+        return command if command is not None and command.mpc is not None else None
+    return active if active.goal is not None else None
+
+
+def _moments_guide(run: _Run, t: float, s: np.ndarray, meas: Measurement | None,
+                   goal: np.ndarray) -> np.ndarray:
+    """``controller = "mpc"`` with ``final_cue = "moments"`` and a robot the moments' law
+    cannot drive (the unicycle): the MPC's goal. The tracked goal until the robot is
+    within ``final_approach_m`` of it and the objects are located (this frame and an
+    earlier one triangulated); from then on the pose where the frame's moments would be
+    the desired image's (:meth:`epiopt.moments.MomentsServo.goal`, the last one on a frame
+    without moments). Near means within ``final_approach_m`` and :data:`GUIDE_DEG` of the
+    tracked goal (where one Gauss-Newton step of the moments is accurate)."""
+    mo = run.moments
+    moments = None if meas is None else meas.details.get("moments")
+    if mo.guide is None:
+        near = math.hypot(s[0] - goal[0], s[1] - goal[1]) <= run.p.final_approach_m and \
+            abs(math.remainder(s[2] - goal[2], 2 * math.pi)) <= math.radians(GUIDE_DEG)
+        if not near or moments is None or not mo.locate(s[:3], moments):
+            return goal
+    try:
+        guide = mo.goal(s[:3], moments) if moments is not None else mo.guide
+    except EpioptError:
+        guide = mo.guide
+    if guide is None:
+        return goal
+    if mo.guide is None:
+        run.rec.event(t, "phase", "the MPC follows the image moments' goal from "
+                      f"{math.hypot(s[0] - goal[0], s[1] - goal[1]):.3g} m of the tracked goal")
+    mo.guide = guide
+    return guide
+
+
+def _mpc_command(run: _Run, s: np.ndarray, dec, t: float = math.nan,
+                 meas: Measurement | None = None):
     """``controller = "mpc"``: the first command of the OCP from the pose (odometry) to the
     tracked goal. No epipole enters it, so an epipole at the principal point (an infinite
     ``rho``, where the laws are undefined) does not stop the run; a failed solve is a
@@ -285,10 +436,12 @@ def _mpc_command(run: _Run, s: np.ndarray, dec):
         if rows is None:
             return _parallax_motion(run, s), dec
         run.mpc.set_objects(rows)
+    if run.moments is not None and run.robot != "holonomic":
+        goal = _moments_guide(run, t, s, meas, goal)
     res = run.mpc.solve(s[:3], goal, leash_m=run.leash - LEASH_MARGIN_M)
     if not res.success:
-        return None, replace(dec, status="mpc_failed", use=False,
-                             message=f"the MPC's solve failed: {res.status}")
+        return None, dec and replace(dec, status="mpc_failed", use=False,
+                                     message=f"the MPC's solve failed: {res.status}")
     return _Command(COMMAND_PHASES[run.robot], u=res.command, mpc=res), dec
 
 

@@ -42,7 +42,12 @@ from .tracking import Track, TrackerOptions
 from .unicycle import UNICYCLE_PHASES, UnicycleParams, UnicycleSupervisor
 
 __all__ = ["COMMAND_PHASES", "GOAL_REGULARISATION_M", "SAMPLED_SIGN_EPS", "STATE_NAMES",
-           "IntegratorOptions"]
+           "SURVEY_STD_DEG", "IntegratorOptions"]
+
+#: ``controller = "mpc"``, holonomic robot, contours or images: until the track is
+#: established, a frame whose larger std is above this (degrees) is not used by the track
+#: and does not steer the survey before it (:func:`epiopt.decide._survey`).
+SURVEY_STD_DEG = 3.0
 
 #: The phase of a command held over a frame (parameters ``u1..u3``), per robot.
 COMMAND_PHASES = {"holonomic": "command", "unicycle": "uni_command"}
@@ -278,13 +283,22 @@ class _Run:
         self.sign_eps = self.c.sign_eps
         if self.sign_eps is None:  # a held measurement needs the smoothed sign
             self.sign_eps = SAMPLED_SIGN_EPS / self.camera.fu if sampled else 0.0
+        # the MPC's survey (epiopt.decide) starts the track on well-determined frames only
+        survey = self.p.controller == "mpc" and self.p.robot == "holonomic" and \
+            self.p.measurement in ("contours", "image")
         self.track = (Track(self.camera.fu, TrackerOptions(**self.p.tracker),
                             max_gated=self.p.max_gated_frames,
-                            probe=self.p.probe_distance_m > 0)
+                            probe=self.p.probe_distance_m > 0,
+                            max_std_deg=SURVEY_STD_DEG if survey else math.inf)
                       if self.tracking != "off" else None)
         self.approach = None  # the final approach's command, once it is on odometry
         self.approaching = False  # the final approach has started
-        self.probe_travelled = 0.0
+        self.probe_travelled = 0.0  # the probing motion's (or the MPC's survey's) length, m
+        self.survey_side = 0.0  # the MPC's survey: +1 right, -1 left (0: not started)
+        self.survey_std = math.nan  # ... the std of its first frame, deg
+        self.survey_gap = math.inf  # ... the least gap between objects' images there, px
+        self.survey_dir: tuple | None = None  # ... (lateral, ahead) across the goal's line
+        self.survey_turned = False  # ... it has turned back once
         start = math.hypot(self.p.initial.x - self.p.desired.x,
                            self.p.initial.y - self.p.desired.y)
         self.leash = (start + self.p.max_excursion_m
@@ -462,6 +476,8 @@ def _mpc_objects(run: _Run, model) -> None:
         run.mpc = MpcController(run.robot, cam, run.mpc.period, run.mpc.limits,
                                 np.tile([0, 0, 0, 1, 0, 1, 0, 0, 1.0], (len(run.objects), 1)),
                                 run.mpc.options)
+    run.mpc.set_margin(run.mpc.options.located_margin_deg)
     run.rec.event(0.0, "mpc_objects", f"estimated: the MPC's field-of-view constraints use "
                   f"{len(run.objects)} objects located from the images (silhouette edges, "
-                  "odometry, tracked goal)")
+                  "odometry, tracked goal), with a margin of "
+                  f"{run.mpc.options.located_margin_deg:g} deg")

@@ -50,7 +50,13 @@ __all__ = [
     "MeasurementModel",
     "make_measurement",
     "silhouette_edges",
+    "WARM_STD_DEG",
 ]
+
+#: A frame's estimate is warm-started from the previous frame's only when that one's
+#: larger std is at most this (degrees); a poorly determined estimate may sit in a wrong
+#: minimum, which warm starts would carry from frame to frame: the next frame searches again.
+WARM_STD_DEG = 3.0
 
 
 @dataclass
@@ -302,8 +308,11 @@ class ContourMeasurement:
 
     def _estimate(self, splines_a) -> Measurement:
         t0 = time.perf_counter()
+        prev = self.previous
+        if prev is not None and not max(prev.std_deg) <= WARM_STD_DEG:
+            prev = None  # a poorly determined estimate may be a wrong minimum: search again
         res = self.estimator.solve(splines_a, self.splines_d, self.principal_point,
-                                   warm_start=self.previous)
+                                   warm_start=prev)
         dt = time.perf_counter() - t0
         if not res.success:
             return Measurement(math.nan, math.nan, False,

@@ -174,7 +174,8 @@ def object_points(pose_1, moments_1, pose_2, moments_2, u0: float, fu: float,
 
 
 class MomentsServo:
-    """The final approach on the image moments (holonomic robot): see the module docstring.
+    """The final approach on the image moments: see the module docstring (the law for the
+    holonomic robot; :meth:`goal` for the unicycle's MPC).
 
     Parameters
     ----------
@@ -191,6 +192,8 @@ class MomentsServo:
     ----------
     engaged : bool
         The law has taken over (set by the loop).
+    guide : ndarray or None
+        The last :meth:`goal` the loop's MPC follows (set by the loop; None before).
     points : (n, 2) array or None
         The objects' positions in the odometry frame, once triangulated (metres).
     """
@@ -204,6 +207,7 @@ class MomentsServo:
         self.min_angle_deg = float(min_angle_deg)
         self.s_star = features(self.desired, self.principal_point, self.focal)
         self.engaged = False
+        self.guide: np.ndarray | None = None  # the last :meth:`goal` a controller follows
         self.points: np.ndarray | None = None
         self._views: list = []  # (pose, moments) of the frames kept for locate
 
@@ -268,6 +272,15 @@ class MomentsServo:
         X, Z = camera_coordinates(pose, self.points)
         L = interaction_matrix(m, self.principal_point, self.focal, X, Z)
         return -self.gain * np.linalg.pinv(L) @ self.error(m)
+
+    def goal(self, pose, moments) -> np.ndarray:
+        """The pose where the view's features would be the desired image's, to first order:
+        ``pose`` (odometry) moved by the camera displacement ``-pinv(L) (s - s*)``
+        (:meth:`camera_velocity` over ``1 / gain`` seconds), ``[x m, y m, alpha rad]``.
+        What the moments tell a controller that cannot follow their velocity (the
+        unicycle's MPC); needs :attr:`points`."""
+        d = camera_to_world(pose, self.camera_velocity(pose, moments) / self.gain)
+        return np.asarray(_pose(pose), dtype=float) + np.asarray(d, dtype=float)
 
     def command(self, pose, moments) -> tuple[float, float, float]:
         """The world velocity ``(u_x m/s, u_y m/s, omega rad/s)`` of :meth:`camera_velocity`."""

@@ -138,6 +138,9 @@ class MpcOptions:
                                           "cost of the last pose", check=_NONNEG)
     margin_deg: float = tables.param(0.5, doc="angular margin inside the field of view, deg",
                                      check=_NONNEG)
+    located_margin_deg: float = tables.param(
+        2.0, doc="the margin with objects located from the images (their circles are "
+        "estimates), deg", check=_NONNEG)
     min_depth_m: float = tables.param(0.2, doc="least depth of an object's centre, m",
                                       check=_POS)
     slack_weight: float = tables.param(1e3, doc="exact penalty of the slack, 1/m",
@@ -149,8 +152,10 @@ class MpcOptions:
 
     def __post_init__(self) -> None:
         tables.check_fields(self, ScenarioError)
-        if self.margin_deg >= 15.0:
-            raise ScenarioError(f"mpc margin_deg must be below 15 deg, got {self.margin_deg}")
+        for name in ("margin_deg", "located_margin_deg"):
+            if getattr(self, name) >= 15.0:
+                raise ScenarioError(f"mpc {name} must be below 15 deg, got "
+                                    f"{getattr(self, name)}")
 
     @classmethod
     def from_dict(cls, table: dict) -> MpcOptions:
@@ -598,6 +603,11 @@ class MpcController:
         self._trig = fov_constants(self.camera, self.options.margin_deg)
         self.problem = _problem(self.robot, float(self.period), len(self.circles),
                                 self.limits, self.options)
+
+    def set_margin(self, margin_deg: float) -> None:
+        """The angular margin inside the field of view of the next solves, degrees
+        (``options.margin_deg`` at construction)."""
+        self._trig = fov_constants(self.camera, margin_deg)
 
     def reset(self) -> None:
         """Forget the warm start."""

@@ -47,7 +47,8 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
   ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``), ``final_cue``
   (``"goal"``: the final approach drives to the tracked goal; ``"moments"``: it servoes
   the contours' image moments to the desired image's, :mod:`epiopt.moments`; not given:
-  ``"moments"`` with contours or images, the holonomic robot and tracking on, else
+  ``"moments"`` with contours or images, tracking on and the holonomic robot or the MPC,
+  else
   ``"goal"``, :attr:`ServoParams.final_cue_in_use`);
 * the vision pipeline: ``n_ctrl``, ``estimator`` (options of
   :class:`~epiopt.estimation.EpipoleEstimator`), ``render_supersample``,
@@ -262,11 +263,11 @@ class ServoParams:
     @property
     def final_cue_in_use(self) -> str:
         """``final_cue``, or where it is not given ``"moments"`` when they apply (contours
-        or images, the holonomic robot, tracking on) and ``"goal"`` otherwise."""
+        or images, tracking on, the holonomic robot or the MPC) and ``"goal"`` otherwise."""
         if self.final_cue is not None:
             return self.final_cue
-        moments = self.measurement in ("contours", "image") and self.robot == "holonomic" \
-            and self.tracking != "off"
+        moments = self.measurement in ("contours", "image") and self.tracking != "off" and (
+            self.robot == "holonomic" or self.controller == "mpc")
         return "moments" if moments else "goal"
 
     @property
@@ -305,12 +306,13 @@ def _check_final_cue(p: ServoParams) -> None:
     """Refuse ``final_cue = "moments"`` where there are no contours to take moments of."""
     if p.final_cue != "moments":
         return
-    if p.measurement not in ("contours", "image") or p.robot != "holonomic" or \
-            p.tracking == "off":
+    if p.measurement not in ("contours", "image") or p.tracking == "off" or (
+            p.robot != "holonomic" and p.controller != "mpc"):
         raise ScenarioError(
-            '[servo] final_cue = "moments" needs measurement = "contours" or "image", robot = '
-            '"holonomic" and tracking = "predict" or "gate" (got measurement = '
-            f'"{p.measurement}", robot = "{p.robot}", tracking = "{p.tracking}")')
+            '[servo] final_cue = "moments" needs measurement = "contours" or "image", '
+            'tracking = "predict" or "gate", and robot = "holonomic" or controller = "mpc" '
+            f'(got measurement = "{p.measurement}", tracking = "{p.tracking}", robot = '
+            f'"{p.robot}", controller = "{p.controller}")')
 
 
 class ServoKey(NamedTuple):

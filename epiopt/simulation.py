@@ -108,6 +108,7 @@ from .decide import (  # noqa: F401  (the constants: importable from here)
     APPROACH_STD,
     MOMENTS_SMALL_COMMAND,
     STALL_DEG,
+    _coast_command,
     _Command,
     _decide,
     _unicycle_bearings,
@@ -444,8 +445,9 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
                         why = StopKind.AMBIGUOUS
                     raise _Stop(t, why, f"{failures} consecutive failed frames (last at "
                                 f"t = {t:.4g} s: {reason})")
-                if p.on_failure == "coast" and active.goal is not None:
-                    command = active  # the epipoles predicted from the track carry on
+                coast = _coast_command(run, s, active) if p.on_failure == "coast" else None
+                if coast is not None:
+                    command = coast  # the track's prediction carries on (bounded by the count)
                 else:
                     command = last_good if p.on_failure == "hold" and last_good else _IDLE
             frame = _frame(k, t, s, meas, exact, command.phase, used, dec, frame_s)

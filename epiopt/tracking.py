@@ -451,13 +451,20 @@ def _front_d(measurement, cands) -> int:
     return int(front[1]) if front and len(cands) == 1 else 0
 
 
+def _worst_std(std) -> float:
+    """The larger of a candidate's two stds, degrees (inf when unknown)."""
+    vals = [float(v) for v in (std or ()) if v is not None]
+    return max(vals) if vals and all(math.isfinite(v) for v in vals) else math.inf
+
+
 @dataclass
 class Decision:
     """What the track makes of one frame.
 
     ``status``: ``"initialised"``, ``"tracked"``, ``"gated"`` (rejected by the innovation
     gate), ``"lost"`` (too many gated frames: the track restarts), ``"ambiguous"`` (a
-    first frame with several candidates; probing starts when enabled), ``"probing"``
+    first frame with several candidates; probing starts when enabled), ``"uncertain"`` (a
+    poorly determined frame before the track is established), ``"probing"``
     (several hypotheses still consistent), ``"resolved"`` (probing left one), ``"failed"``
     (the measurement failed). ``use``: the loop may act on it; ``rho_a``, ``rho_d``: the
     chosen candidate (NaN when none); ``chi2``: its innovation (NaN when not gated).
@@ -485,11 +492,18 @@ class Track:
     probe : bool
         An ambiguous first frame starts one hypothesis per candidate (probing); without
         it the frame is only reported ambiguous.
+    max_std_deg : float
+        Until the track is established, a frame whose candidates all have a larger std
+        above this (degrees) is not used (``"uncertain"``): a poorly determined estimate
+        may be a wrong minimum, and the track's first frames fix its distance.
     """
 
     def __init__(self, fu: float, options: TrackerOptions | None = None, *,
-                 max_gated: int = 3, probe: bool = True) -> None:
+                 max_gated: int = 3, probe: bool = True,
+                 max_std_deg: float = math.inf) -> None:
         self.fu = float(fu)
+        self.max_std_deg = float(max_std_deg)
+        self.was_established = False  # the track has been established since it started
         self.options = options or TrackerOptions()
         self.max_gated = int(max_gated)
         self.probe = bool(probe)
@@ -526,6 +540,15 @@ class Track:
         if not cands:
             return Decision("failed", False, message="no candidate that is a number")
         gate = self.options.gate_chi2
+        if self.tracker is not None and self.tracker.established:
+            self.was_established = True  # (near the goal the relative criterion fails)
+        if not self.hypotheses and not (self.tracker is not None and self.was_established):
+            sure = [c for c in cands if _worst_std(c[2]) <= self.max_std_deg]
+            if not sure:
+                return Decision("uncertain", False, *cands[0][:3], message=(
+                    f"the estimate's std {_worst_std(cands[0][2]):.3g} deg is above "
+                    f"{self.max_std_deg:g} deg before the track is established"))
+            cands = sure
         if self.hypotheses:
             kept = []
             for h in self.hypotheses:
@@ -570,7 +593,7 @@ class Track:
             return Decision("tracked", True, *cands[i][:3], chi, msg)
         self.gated += 1
         if self.gated >= self.max_gated:
-            self.tracker, self.gated = None, 0
+            self.tracker, self.gated, self.was_established = None, 0, False
             return Decision("lost", False, *cands[i][:3], chi,
                             f"{self.max_gated} consecutive frames inconsistent with the track")
         return Decision("gated", False, *cands[i][:3], chi,

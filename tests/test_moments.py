@@ -159,6 +159,10 @@ def test_default_final_cue_is_the_moments_where_they_apply(near_goal):
                     {"robot": "unicycle"}):
         assert near_goal.replace(**changes).params.final_cue_in_use == "goal"
     assert near_goal.replace(final_cue="goal").params.final_cue_in_use == "goal"
+    # the unicycle's MPC follows the moments' goal (MomentsServo.goal): moments by default
+    uni = near_goal.replace(robot="unicycle", controller="mpc", v_max=0.25, omega_max=0.5)
+    assert uni.params.final_cue_in_use == "moments"
+    assert uni.replace(final_cue="moments").params.final_cue == "moments"
     # a model without the desired image's moments keeps the goal cue unless asked
     model = IdealSampledMeasurement(near_goal.camera, near_goal.params.desired)
     res = simulate(near_goal, measurement=model, duration_s=1.0)
@@ -183,3 +187,29 @@ def test_unknown_final_cue_and_a_model_without_moments_are_refused(near_goal):
     model = IdealSampledMeasurement(near_goal.camera, near_goal.params.desired)
     with pytest.raises(ScenarioError, match="moments"):
         simulate(near_goal.replace(final_cue="moments"), measurement=model)
+
+
+def test_the_moments_goal_is_the_desired_pose_to_second_order():
+    # small spheres (the point-like model of the interaction matrix exact to O(beta^2));
+    # the objects' positions given exactly: what is tested is the Gauss-Newton step
+    spheres = [Sphere([1.9, 0.05, -0.05], 0.03), Sphere([1.7, 0.4, -0.08], 0.03)]
+    desired = PlanarPose(0.1, 0.0, math.radians(5.0))
+
+    def moments(pose):
+        return [sphere_image(CAMERA, camera_xyz(pose, s.center), s.radius) for s in spheres]
+
+    servo = MomentsServo(moments(desired), (CAMERA.u0, CAMERA.v0), (CAMERA.fu, CAMERA.fv),
+                         gain=0.7)
+    servo.points = np.array([s.center[:2] for s in spheres])
+    errors = []
+    for scale in (1.0, 0.5, 0.25):
+        pose = PlanarPose(desired.x + 0.04 * scale, desired.y - 0.03 * scale,
+                          desired.alpha + math.radians(2.0) * scale)
+        g = servo.goal([pose.x, pose.y, pose.alpha], moments(pose))
+        offset = math.hypot(pose.x - desired.x, pose.y - desired.y)
+        err = math.hypot(g[0] - desired.x, g[1] - desired.y)
+        assert err < 0.1 * offset  # most of the offset removed in one step
+        assert abs(math.degrees(g[2] - desired.alpha)) < 0.1 * 2.0 * scale
+        errors.append(err)
+    # second order: halving the offset divides the step's error by about four
+    assert errors[1] < 0.35 * errors[0] and errors[2] < 0.35 * errors[1], errors

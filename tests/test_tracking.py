@@ -311,3 +311,26 @@ def test_oriented_frames_fix_the_half_turn_of_the_goal_heading():
         tr.update((p.x, p.y, p.alpha), *_rho(p), front_d=_front_d(p) * (-1) ** k)
     off = abs(math.degrees(math.remainder(tr.goal().goal[2] - GOAL.alpha, 2 * math.pi)))
     assert off == pytest.approx(180.0, abs=1e-4)
+
+
+def _with_std(pose, std_deg):
+    ra, rd = _rho(pose)
+    return Measurement(ra, rd, True, "", 0.0, {"std_deg": [std_deg, std_deg]})
+
+
+def test_poorly_determined_frames_do_not_start_the_track_until_it_is_established():
+    track = Track(FU, max_std_deg=3.0)
+    poses = [g.circular_pose(math.radians(-40.0 + 3.0 * k), 1.0) for k in range(10)]
+    first = track.step((poses[0].x, poses[0].y, poses[0].alpha), _with_std(poses[0], 8.0))
+    assert first.status == "uncertain" and not first.use and track.tracker is None
+    assert "8 deg is above 3 deg" in first.message
+    for k, pose in enumerate(poses[1:], 1):
+        dec = track.step((pose.x, pose.y, pose.alpha), _with_std(pose, 0.2))
+        assert dec.use, (k, dec)
+    assert track.tracker.established and track.was_established
+    # once established, a poorly determined frame goes to the gate with its std (used)
+    pose = g.circular_pose(math.radians(-7.0), 1.0)
+    assert track.step((pose.x, pose.y, pose.alpha), _with_std(pose, 8.0)).status == "tracked"
+    # the default keeps every frame (the paper's loops)
+    assert Track(FU).step((poses[0].x, poses[0].y, poses[0].alpha),
+                          _with_std(poses[0], 8.0)).status == "initialised"
