@@ -309,7 +309,7 @@ class ContourMeasurement:
     def _estimate(self, splines_a) -> Measurement:
         t0 = time.perf_counter()
         prev = self.previous
-        if prev is not None and not max(prev.std_deg) <= WARM_STD_DEG:
+        if prev is not None and not all(v <= WARM_STD_DEG for v in prev.std_deg):
             prev = None  # a poorly determined estimate may be a wrong minimum: search again
         res = self.estimator.solve(splines_a, self.splines_d, self.principal_point,
                                    warm_start=prev)

@@ -25,6 +25,11 @@ robot`` and ``controller`` are passed as overrides; a pair this version cannot r
 such key yet, or a combination refused by its ``[servo]`` table: a ``ScenarioError``) is
 reported "not available", not run.
 
+The MPC's rows coast over failed frames (``CONTROLLER_EXTRA``: ``on_failure = "coast"``,
+the MPC planning on from the odometry pose to the tracked goal for at most
+``max_failed_frames`` frames); added after the session-5 runs, whose MPC rows stopped on
+every failed frame (``"stop"``), the set unchanged.
+
 Targets (the issue's; fixed before the first run; reported met / missed, not asserted):
 
 * ideal, MPC (each robot): converged with every object in view throughout in >= 98 % of
@@ -97,6 +102,10 @@ MEASUREMENTS = {"ideal": "ideal-sampled", "image": "image", "claim": "ideal-samp
 #: More overrides of a measurement key: "claim" checks the unicycle law's own claim (no
 #: view limit, the starts of :func:`epiopt.unicycle.claimed_start`).
 EXTRA = {"claim": {"check_visibility": False, "max_excursion_m": None}}
+#: More overrides of a controller: the MPC coasts on the track over a failed frame
+#: (``on_failure = "coast"``: it plans again from the odometry pose to the tracked goal,
+#: at most ``max_failed_frames`` frames in a row), the paper's laws stop (the default).
+CONTROLLER_EXTRA = {"mpc": {"on_failure": "coast"}}
 #: (robot, controller, measurement) of the study, in the order of the table.
 COMBOS = (("holonomic", "paper", "ideal"), ("holonomic", "mpc", "ideal"),
           ("unicycle", "paper", "ideal"), ("unicycle", "mpc", "ideal"),
@@ -148,7 +157,8 @@ def compute(args) -> dict:
             try:
                 over = comparison_overrides(base, robot, controller,
                                             measurement=MEASUREMENTS[meas],
-                                            **{**LOOP, **EXTRA.get(meas, {})})
+                                            **{**LOOP, **CONTROLLER_EXTRA.get(controller, {}),
+                                               **EXTRA.get(meas, {})})
             except ScenarioError as exc:
                 combos[key] = dict(entry, available=False, why=str(exc), runs=[],
                                    summary=None)
@@ -162,7 +172,8 @@ def compute(args) -> dict:
         for robot, controller in PAIRS:
             try:
                 over = comparison_overrides(base, robot, controller,
-                                            measurement=MEASUREMENTS["ideal"], **LOOP)
+                                            measurement=MEASUREMENTS["ideal"],
+                                            **{**LOOP, **CONTROLLER_EXTRA.get(controller, {})})
             except ScenarioError as exc:
                 animations[_name(robot, controller)] = {"available": False, "why": str(exc)}
                 continue

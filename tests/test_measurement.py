@@ -121,8 +121,12 @@ def test_frame_time_leaves_out_the_rendering(monkeypatch):
 
     real = pipeline.render
 
-    def slow_render(*args, **kw):  # a camera that takes 0.2 s to deliver an image
-        time.sleep(0.2)
+    # a camera that takes 1 s to deliver an image (longer than a frame's pipeline even on
+    # a busy machine, where the first frame's solver build took 0.5 s)
+    delay = 1.0
+
+    def slow_render(*args, **kw):
+        time.sleep(delay)
         return real(*args, **kw)
 
     monkeypatch.setattr(pipeline, "render", slow_render)
@@ -132,8 +136,38 @@ def test_frame_time_leaves_out_the_rendering(monkeypatch):
     res = simulate(scenario, measurement=model)
     wall = time.perf_counter() - t0
     times = [f.frame_time_s for f in res.frames]
-    assert len(times) == 3 and all(0.0 < v < 0.2 for v in times)
-    assert sum(times) < wall - 3 * 0.2  # the three renderings are not in it
+    assert len(times) == 3 and all(0.0 < v < delay for v in times)
+    assert sum(times) < wall - 3 * delay  # the three renderings are not in it
     log = res.to_dict(trajectory=True)["frame_log"]
     assert [e["frame_time_s"] for e in log] == pytest.approx(times)
     assert all(f.frame_time_s >= f.measure_time_s for f in res.frames)  # the estimate in it
+
+
+def test_a_poorly_determined_estimate_is_not_warm_started_from(monkeypatch):
+    from dataclasses import replace
+
+    from epiopt.measurement import WARM_STD_DEG
+
+    scenario = load_scenario("exp_general_motion")
+    model = make_measurement("contours", scenario)
+    pose = scenario.params.initial
+    assert model.measure(pose).success and model.previous is not None
+    seen = []
+    real = model.estimator.solve
+
+    def spy(*args, warm_start=None, **kw):
+        seen.append(warm_start)
+        return real(*args, warm_start=warm_start, **kw)
+
+    monkeypatch.setattr(model.estimator, "solve", spy)
+    good = model.previous
+    assert max(good.std_deg) <= WARM_STD_DEG
+    model.measure(pose)
+    assert seen[-1] is good  # a well-determined estimate: the warm start
+    model.previous = replace(good, std_deg=(0.5, 2.0 * WARM_STD_DEG))
+    model.measure(pose)
+    assert seen[-1] is None  # a poorly determined one: searched again (cold)
+    for std in ((math.nan, 0.5), (0.5, math.nan)):
+        model.previous = replace(good, std_deg=std)
+        model.measure(pose)
+        assert seen[-1] is None  # unknown std: cold as well

@@ -204,6 +204,7 @@ def test_an_epipole_at_the_principal_point_does_not_stop_the_mpc(bearing):
 @pytest.mark.parametrize("change, word", [
     ({"mpc": {"horizon": 1}}, "horizon"), ({"mpc": {"horizn": 5}}, "horizon"),
     ({"mpc": {"solver": "snopt"}}, "solver"), ({"mpc": {"margin_deg": -1.0}}, "margin_deg"),
+    ({"mpc": {"located_margin_deg": 20.0}}, "located_margin_deg"),
     ({"controller": "lqr"}, "controller"), ({"tracking": "off"}, "tracking"),
     ({"v_max": math.inf}, "v_max")])
 def test_bad_options_are_refused(change, word):

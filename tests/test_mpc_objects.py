@@ -121,6 +121,10 @@ def test_an_image_measurement_mpc_run_uses_the_estimated_objects_and_keeps_them_
                    final_cue="goal")
     flags = [e for e in res.events if e["kind"] == "mpc_objects"]
     assert len(flags) == 1 and flags[0]["message"].startswith("estimated"), res.events
+    # estimated objects: the wider margin (MpcOptions.located_margin_deg, 2 deg = 14 px)
+    assert flags[0]["message"].endswith("with a margin of 2 deg")
+    border = [f.border_px for f in res.frames if f.mpc_status == "Solve_Succeeded"]
+    assert min(border) > 4.0  # the 0.5 deg of the scene's objects would allow 3.5 px
     solved = [f for f in res.frames if f.mpc_status not in ("not_used", "mpc_failed")]
     assert len(solved) >= 20, [f.mpc_status for f in res.frames]
     assert res.stop_kind.ended_normally, res.reason
