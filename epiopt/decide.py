@@ -52,9 +52,9 @@ APPROACH_STD = 0.2
 #: goal's (degrees), where the radius law no longer corrects a translation.
 STALL_DEG = 0.5
 
-#: ``controller = "mpc"``, holonomic robot: the sideways survey before the goal is
-#: established (:func:`_survey`): its speed (m/s), the fraction of the objects' offset
-#: from the image centre turned away per frame, and the longest survey (m).
+#: ``controller = "mpc"`` with objects from the images: the survey before the goal is
+#: established (:func:`_survey`): its speed (m/s), the fraction of the silhouettes' excess
+#: over the room turned away per frame, and the longest survey (m).
 SURVEY_SPEED, SURVEY_CENTRING, SURVEY_DISTANCE_M = 0.05, 0.5, 0.4
 
 #: The survey turns only to keep the silhouettes this far from the image borders, px,
@@ -125,8 +125,8 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         if run.objects is not None and meas.success and "edges" in meas.details:
             # the silhouettes at the odometry pose, whatever the frame's epipoles
             run.objects.add_view(s[:3], meas.details["edges"])
-        if run.robot == "holonomic" and not run.mpc_engaged and run.objects is not None:
-            # before the goal is established: a sideways survey, not the laws or probing
+        if not run.mpc_engaged and run.objects is not None:
+            # before the goal is established: the survey, not the laws or probing
             return _survey(run, t, s, meas, dec), dec
         if dec.use and run.mpc_engaged:
             command, dec = _mpc_command(run, s, dec, t, meas)
@@ -296,18 +296,23 @@ def _parallax_motion(run: _Run, s: np.ndarray) -> _Command:
 
 
 def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Command | None:
-    """``controller = "mpc"``, holonomic robot, before the tracked goal is established:
-    a sideways motion that keeps the objects centred (module constants ``SURVEY_*``).
+    """``controller = "mpc"`` with objects located from the images, before the tracked
+    goal is established: a motion for the parallax that fixes the goal's distance (and
+    tells an ambiguous first frame's candidates apart) and keeps the objects in view.
 
-    The camera moves along its image-right axis at :data:`SURVEY_SPEED` (at most half the
-    velocity limit), to the side of the goal the track (or its first hypothesis) puts it
-    on, and turns to keep the middle of the objects' silhouettes at the principal point's
-    column: a translation across the line of sight to the goal (the parallax that fixes
-    its distance, and that tells an ambiguous first frame's candidates apart), with no
-    motion along the optical axis, which would grow the objects' images out of the view.
-    None (a failed frame) without the frame's silhouettes; the run stops after
-    :data:`SURVEY_DISTANCE_M` of it (:attr:`StopKind.AMBIGUOUS` when candidates are left,
-    else ``FAILED_FRAMES``)."""
+    The holonomic robot moves at :data:`SURVEY_SPEED` (at most half the velocity limit)
+    across the line to the goal given by a well-determined frame (the actual epipole;
+    larger std at most :data:`epiopt.loop.SURVEY_STD_DEG`), first the way that leans
+    backwards, then on the same way; never forwards along the optical axis, which grows the
+    objects' images out of the view. Until a frame fixes that line it moves sideways, to
+    the side the images have room to move to. The unicycle, which cannot move sideways,
+    backs along its optical axis (the images shrink towards the principal point). Both
+    turn only to keep the silhouettes :data:`SURVEY_ROOM_PX` from the image borders, and
+    turn back once when two objects' images come within :data:`SURVEY_GAP_PX`. None (a
+    failed frame) without the frame's silhouettes; the run stops after
+    :data:`SURVEY_DISTANCE_M` of survey (the unicycle's within the leash, less
+    :data:`LEASH_MARGIN_M`): :attr:`StopKind.AMBIGUOUS` when candidates are left, else
+    ``FAILED_FRAMES``."""
     edges = meas.details.get("edges")
     if dec is None or dec.status == "failed" or edges is None:
         return None
@@ -315,54 +320,56 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
     if not np.all(np.isfinite(edges)):
         return None
     period = 1.0 / run.p.frame_rate_hz
-    if run.probe_travelled >= SURVEY_DISTANCE_M - 1e-9:
+    holonomic = run.robot == "holonomic"
+    longest = SURVEY_DISTANCE_M
+    if not holonomic and run.p.max_excursion_m is not None:
+        longest = max(0.0, min(longest, run.p.max_excursion_m - LEASH_MARGIN_M))
+    if run.probe_travelled >= longest - 1e-9:
         kind = StopKind.AMBIGUOUS if run.track.probing else StopKind.FAILED_FRAMES
-        raise _Stop(t, kind, f"the tracked goal was not established after a sideways survey "
-                    f"of {SURVEY_DISTANCE_M:g} m" + (" (the first frame's candidates could "
-                                                     "not be told apart)"
-                                                     if run.track.probing else ""))
-    pose = s[:3]
-    xc = np.array([math.sin(pose[2]), -math.cos(pose[2])])
-    zc = np.array([math.cos(pose[2]), math.sin(pose[2])])
-    u0 = run.objects.u0 if run.objects is not None else run.camera.principal_point[0]
+        raise _Stop(t, kind, f"the tracked goal was not established after a survey of "
+                    f"{longest:g} m" + (" (the first frame's candidates could not be told "
+                                        "apart)" if run.track.probing else ""))
     left, right = float(edges[:, 0].min()), float(edges[:, 1].max())
-    stds = [v if v is not None else math.inf for v in meas.details.get("std_deg") or ()]
-    std = max(stds) if stds else math.inf
     gap = _least_gap(edges)
-    rho_a = dec.rho_a if math.isfinite(dec.rho_a) else meas.rho_a
-    if run.survey_side == 0.0:  # the side, for a frame that does not fix the goal's line
-        run.survey_side = 1.0 if 0.5 * (left + right) >= u0 else -1.0
-        run.survey_std, run.survey_gap = std, gap
-        run.rec.event(t, "phase", "sideways survey until the goal is established")
+    if run.survey_side == 0.0:
+        run.survey_side = 1.0 if 0.5 * (left + right) >= run.objects.u0 else -1.0
+        run.survey_gap = gap
+        run.rec.event(t, "phase", "survey for the parallax until the goal is established ("
+                      + ("across the line to the goal" if holonomic
+                         else "backwards along the optical axis") + ")")
     elif not run.survey_turned and gap < SURVEY_GAP_PX and gap < run.survey_gap:
-        # the objects' images towards each other: the other way
-        run.survey_turned = True
-        run.rec.event(t, "phase", f"sideways survey reversed (least gap between the objects' "
-                      f"images {run.survey_gap:.3g} -> {gap:.3g} px)")
+        run.survey_turned = True  # the objects' images towards each other: the other way
+        run.rec.event(t, "phase", f"survey reversed (least gap between the objects' images "
+                      f"{run.survey_gap:.3g} -> {gap:.3g} px)")
     sign = -1.0 if run.survey_turned else 1.0
+    # no turn while the silhouettes keep SURVEY_ROOM_PX from the borders, else a turn that
+    # brings them back (the bearing of the goal then changes fastest)
+    lo, hi = -0.5 + SURVEY_ROOM_PX, run.camera.width - 0.5 - SURVEY_ROOM_PX
+    shift = max(0.0, lo - left) - max(0.0, right - hi)  # pixels the view should move by
+    omega = SURVEY_CENTRING / period * math.atan(shift / run.camera.fu)
+    omega = max(-run.omega_max, min(run.omega_max, omega))
+    speed = min(SURVEY_SPEED, 0.5 * run.v_max)
+    run.probe_travelled += speed * period
+    if not holonomic:
+        return _Command(COMMAND_PHASES[run.robot], u=(-sign * speed, float(omega)))
     # a frame that does not fix the goal's line keeps the last direction, or the side
     lateral, ahead = run.survey_dir or (run.survey_side, 0.0)
     lateral, ahead = sign * lateral, sign * ahead
-    if std <= SURVEY_STD_DEG and math.isfinite(rho_a):
+    stds = [v if v is not None else math.inf for v in meas.details.get("std_deg") or ()]
+    rho_a = dec.rho_a if math.isfinite(dec.rho_a) else meas.rho_a
+    if stds and max(stds) <= SURVEY_STD_DEG and math.isfinite(rho_a):
         # across the line to the goal (camera (X, Z) along (cos b, sin b), tan b = fu rho_a):
-        # on from the last direction, or at first the way that leans backwards (the
-        # images shrink, not grow out of the view)
+        # on the way it goes, or at first the way that leans backwards
         b = math.atan(run.camera.fu * rho_a)
         new = (math.sin(b), -math.cos(b))
-        if run.probe_travelled > 0.0 and new[0] * lateral + new[1] * ahead < 0.0:
+        if run.probe_travelled > speed * period and new[0] * lateral + new[1] * ahead < 0.0:
             new = (-new[0], -new[1])
         run.survey_dir = (sign * new[0], sign * new[1])
         lateral, ahead = new
     ahead = min(ahead, 0.0)  # never forwards (kept on, the way may lean forwards a little)
-    speed = min(SURVEY_SPEED, 0.5 * run.v_max)
-    # no turn while the silhouettes keep SURVEY_ROOM_PX from the borders (the bearing of
-    # the goal then changes fastest), else a turn that brings them back
-    lo = -0.5 + SURVEY_ROOM_PX
-    hi = run.camera.width - 0.5 - SURVEY_ROOM_PX
-    shift = max(0.0, lo - left) - max(0.0, right - hi)  # pixels the view should move by
-    omega = SURVEY_CENTRING / period * math.atan(shift / run.camera.fu)
-    omega = max(-run.omega_max, min(run.omega_max, omega))
-    run.probe_travelled += speed * period
+    pose = s[:3]
+    xc = np.array([math.sin(pose[2]), -math.cos(pose[2])])
+    zc = np.array([math.cos(pose[2]), math.sin(pose[2])])
     ux, uy = speed * (lateral * xc + ahead * zc)
     return _Command(COMMAND_PHASES["holonomic"], u=(float(ux), float(uy), float(omega)))
 

@@ -44,7 +44,7 @@ from .unicycle import UNICYCLE_PHASES, UnicycleParams, UnicycleSupervisor
 __all__ = ["COMMAND_PHASES", "GOAL_REGULARISATION_M", "SAMPLED_SIGN_EPS", "STATE_NAMES",
            "SURVEY_STD_DEG", "IntegratorOptions"]
 
-#: ``controller = "mpc"``, holonomic robot, contours or images: until the track is
+#: ``controller = "mpc"`` with contours or images: until the track is
 #: established, a frame whose larger std is above this (degrees) is not used by the track
 #: and does not steer the survey before it (:func:`epiopt.decide._survey`).
 SURVEY_STD_DEG = 3.0
@@ -284,8 +284,7 @@ class _Run:
         if self.sign_eps is None:  # a held measurement needs the smoothed sign
             self.sign_eps = SAMPLED_SIGN_EPS / self.camera.fu if sampled else 0.0
         # the MPC's survey (epiopt.decide) starts the track on well-determined frames only
-        survey = self.p.controller == "mpc" and self.p.robot == "holonomic" and \
-            self.p.measurement in ("contours", "image")
+        survey = self.p.controller == "mpc" and self.p.measurement in ("contours", "image")
         self.track = (Track(self.camera.fu, TrackerOptions(**self.p.tracker),
                             max_gated=self.p.max_gated_frames,
                             probe=self.p.probe_distance_m > 0,
@@ -295,7 +294,6 @@ class _Run:
         self.approaching = False  # the final approach has started
         self.probe_travelled = 0.0  # the probing motion's (or the MPC's survey's) length, m
         self.survey_side = 0.0  # the MPC's survey: +1 right, -1 left (0: not started)
-        self.survey_std = math.nan  # ... the std of its first frame, deg
         self.survey_gap = math.inf  # ... the least gap between objects' images there, px
         self.survey_dir: tuple | None = None  # ... (lateral, ahead) across the goal's line
         self.survey_turned = False  # ... it has turned back once

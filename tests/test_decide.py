@@ -46,7 +46,7 @@ def test_the_survey_crosses_the_line_to_the_goal_and_keeps_the_objects_in_view()
     sc = _scenario(initial=NEAR_AXIS)
     res = simulate(sc)
     assert res.converged, res.reason
-    assert any("sideways survey" in e["message"] for e in res.events), res.events
+    assert any("survey for the parallax" in e["message"] for e in res.events), res.events
     assert _in_view(sc.scene, res.poses)
     engaged = next(f.index for f in res.frames if f.mpc_status == "Solve_Succeeded")
     survey = [f for f in res.frames[:engaged] if f.phase == "command"]
