@@ -115,7 +115,7 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
                 command = _engage_moments(run, t, s, meas) or command
             return command, dec
     if dec.use and run.robot == "unicycle" and run.mpc is None:
-        return _unicycle_command(run, t, s, meas, dec), dec
+        return _unicycle_command(run, t, s, meas, dec)
     if dec.use:
         tracker = run.track.tracker
         if run.tracking == "predict" and tracker.established:
@@ -225,19 +225,25 @@ def _unicycle_law(run: _Run, phase: str, s, phi_a: float, phi_d: float, depth: f
 def _unicycle_command(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec):
     """A usable frame's command for the unicycle (sampled loops; the track exists).
 
-    The bearings come from the tracked goal once it is established (predicted between
-    frames with tracking = "predict", held with "gate"), else from the frame's epipoles
-    oriented by the measurement (``details["front"]``); step 3 needs the tracked goal.
-    Returns None (an unusable frame) when what the step needs is missing.
+    The bearings come from the tracked goal once it is established (from then on:
+    :attr:`~epiopt.unicycle.UnicycleSupervisor.goal_tracked`; predicted between frames
+    with tracking = "predict", held with "gate"), else from the frame's epipoles oriented
+    by the measurement (``details["front"]``); step 3 needs the tracked goal. Returns
+    ``(None, dec)`` with ``dec.message`` naming what is missing (an unusable frame) when
+    the step cannot act.
     """
     tracker = run.track.tracker
-    goal = tuple(float(v) for v in tracker.goal().goal) if tracker.established else None
+    sup = run.uni_supervisor
+    sup.goal_tracked = sup.goal_tracked or tracker.established
+    goal = tuple(float(v) for v in tracker.goal().goal) if sup.goal_tracked else None
     if goal is not None:
         phi_a, phi_d, depth = _unicycle_bearings(run, s, goal)
     else:
         front = meas.details.get("front")
         if not front or 0 in front:
-            return None
+            return None, _unusable(dec, "the unicycle's steps need the epipoles' sides "
+                                   "(the measurement gives none) until the tracked goal "
+                                   "is established")
         phi_a = uni.oriented_bearing(dec.rho_a, int(front[0]), run.camera.fu)
         phi_d = uni.oriented_bearing(dec.rho_d, int(front[1]), run.camera.fu)
         depth = math.nan
@@ -246,11 +252,17 @@ def _unicycle_command(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec
     if phase != before:
         run.rec.event(t, "phase", f"{phase} starts")
     if phase == "uni_translate" and goal is None:
-        return None
+        return None, _unusable(dec, "the unicycle's step 3 needs the tracked goal, not "
+                               "established yet")
     u = _unicycle_law(run, phase, s, phi_a, phi_d, depth,
                       goal[2] if goal is not None else 0.0)
     predicted = run.tracking == "predict" and goal is not None
-    return _Command(phase, dec.rho_a, dec.rho_d, goal if predicted else None, uni_u=u)
+    return _Command(phase, dec.rho_a, dec.rho_d, goal if predicted else None, uni_u=u), dec
+
+
+def _unusable(dec, why: str):
+    """``dec`` with ``why`` (the cause of an unusable frame) added to its message."""
+    return replace(dec, message="; ".join(m for m in (dec.message, why) if m))
 
 
 def _laws_defined(run: _Run, rho_a: float, rho_d: float) -> bool:

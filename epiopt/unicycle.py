@@ -300,11 +300,17 @@ class UnicycleSupervisor:
         The current step, one of :data:`UNICYCLE_PHASES`.
     switch_times : dict
         Time each step started, seconds.
+    goal_tracked : bool
+        The sampled loops' tracked goal (:mod:`epiopt.tracking`) was established once:
+        the steps use it from then on (its criterion, a distance known to a quarter of
+        itself, fails again near the goal, where the distance tends to 0; a step 3 left
+        without it stopped 1-4 cm short of the goal).
     """
 
     params: UnicycleParams
     phase: str = "uni_rotate"
     switch_times: dict | None = None
+    goal_tracked: bool = False
 
     def aligned(self, phi_a: float, phi_d: float) -> bool:
         """Both epipoles within ``align_tol_deg`` of the principal point."""

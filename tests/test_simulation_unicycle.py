@@ -145,3 +145,37 @@ def test_a_start_beside_the_desired_camera_needs_the_symmetric_term():
     assert not plain.converged and plain.position_error_m > 1.0
     res = simulate(no_scene(start))
     assert res.converged, res.reason
+
+
+# ---------------------------------------------------------------- near the goal's axis
+
+#: The sampled loop of ``experiments/bench_mpc.py``: exact epipoles at 2.5 frames/s, the
+#: tracked goal predicted between frames, the loop's velocity limits.
+BENCH_LOOP = {"measurement": "ideal-sampled", "tracking": "predict", "on_failure": "stop",
+              "v_max": 0.25, "omega_max": 0.5, "stop_on_converged": True,
+              "frame_rate_hz": 2.5, "duration_s": 60.0}
+
+
+@pytest.mark.parametrize("start", [
+    (1.7386999964004015, 0.015254096367751432, -179.24971918799812),  # bench_mpc run 27
+    (1.4871830951581786, -0.002405907501444385, 176.87814123360923),  # bench_mpc run 64
+])
+def test_the_sampled_loop_converges_from_behind_the_goal_near_its_axis(start):
+    # step 3 used to drop the tracked goal once its "established" criterion (distance
+    # known to a quarter of itself) failed again 1-4 cm from the goal: 5 failed frames
+    res = simulate(no_scene(start, **BENCH_LOOP))
+    assert claimed_start(PlanarPose.from_degrees(*start), PlanarPose.from_degrees(*DESIRED))
+    assert res.converged, res.reason
+    assert res.position_error_m <= 0.01 and res.orientation_error_deg <= 0.5
+
+
+def test_a_frame_the_unicycle_cannot_use_names_the_cause():
+    # on the goal's optical axis, heading the goal's way: the epipoles are at the principal
+    # point, step 3 starts at once and needs the goal's depth, which the tracked goal does
+    # not have yet (no parallax): every failed frame says so
+    res = simulate(no_scene((1.5, 0.0, 180.0), **BENCH_LOOP))
+    assert res.stop_kind is StopKind.FAILED_FRAMES
+    failed = [e["message"] for e in res.events if e["kind"] == "frame_failed"]
+    assert len(failed) == 5
+    for message in failed + [res.reason]:
+        assert "step 3 needs the tracked goal" in message, message
