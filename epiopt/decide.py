@@ -275,13 +275,22 @@ def _parallax_motion(run: _Run, s: np.ndarray) -> _Command:
     """``controller = "mpc"`` before the goal is established, where the laws are undefined
     (an epipole at the principal point) or are not this robot's (the paper's laws are the
     holonomic robot's): a motion along the optical axis towards the tracked goal (the
-    probing speed, a motion every robot can make) until the track fixes the distance."""
+    probing speed, a motion every robot can make) until the track fixes the distance;
+    the other way when that breaks the MPC's view constraints (its objects known) more
+    than the other way does (the tracked goal may be on the wrong side then)."""
     period = 1.0 / run.p.frame_rate_hz
     zc = (math.cos(s[2]), math.sin(s[2]))
     g = run.track.tracker.goal().goal
     ahead = (g[0] - s[0]) * zc[0] + (g[1] - s[1]) * zc[1]
-    speed = min(0.5 * run.v_max, max(run.p.probe_distance_m, 0.02) / (4 * period))
-    return _Command("probe", probe_v=math.copysign(speed, ahead))
+    speed = math.copysign(min(0.5 * run.v_max, max(run.p.probe_distance_m, 0.02)
+                              / (4 * period)), ahead)
+    if run.objects is None or run.objects.rows is not None:
+        step = speed * period
+        there, back = ([s[0] + k * step * zc[0], s[1] + k * step * zc[1], s[2]]
+                       for k in (1.0, -1.0))
+        if run.mpc.view_violation(there) > run.mpc.view_violation(back):
+            speed = -speed
+    return _Command("probe", probe_v=speed)
 
 
 def _mpc_command(run: _Run, s: np.ndarray, dec):

@@ -9,17 +9,23 @@ The OCP (multiple shooting, built once per structure and cached)
 -----------------------------------------------------------------
 Decision variables: the poses ``X_0 .. X_N`` (``[x m, y m, alpha rad]``, world or odometry
 frame), the commands ``U_0 .. U_{N-1}`` (:func:`epiopt.robots.world_velocity`: holonomic
-``(u_x, u_y, omega)``, unicycle ``(v, omega)``) and one slack ``s_k >= 0`` per stage (m).
-Parameters: the current pose, the goal pose ``g``, the field of view's half-angles and
-the objects (centre and shape matrix, :func:`object_circles`).
+``(u_x, u_y, omega)``, unicycle ``(v, omega)``), one slack ``s_k >= 0`` per stage (m) and,
+with two objects or more, one slack ``t_k >= 0`` per stage for their gaps (rad).
+Parameters: the current pose, the goal pose ``g``, the field of view's half-angles, the
+objects (centre and shape matrix, :func:`object_circles`), the leash, and per pair of
+objects the order of their images and their least gap.
 
 * Dynamics: ``X_{k+1} = F(X_k, U_k)``, the exact discretisation of the zero-order hold
   over one frame period ``T``: ``substeps`` steps of RK4 on
   :func:`~epiopt.robots.world_velocity` (exact for the holonomic robot, whose velocity is
   constant over a frame; to ~1e-9 m for the unicycle at the default limits).
-* Cost: ``sum_k l(X_k, U_k) + terminal_weight * l(X_N, 0) + slack_weight * sum_k s_k``,
-  ``l = q_position |p - g_p|^2 + q_heading (1 - cos(alpha - g_alpha)) + r_speed |v|^2 +
-  r_omega omega^2`` (the heading error wrapped smoothly; the slack an exact L1 penalty).
+* Cost: ``sum_k l(X_k, U_k) + terminal_weight * l(X_N, 0) + slack_weight * sum_k (s_k +
+  t_k)``, ``l = q_position |p - g_p|^2 + q_heading (1 - cos(alpha - g_alpha)) + r_speed
+  |v|^2 + r_omega omega^2`` (the heading error wrapped smoothly; the slack an L1 penalty,
+  exact (no slack where the constraints can hold) when ``slack_weight`` exceeds their
+  multipliers: the terminal cost pulls with ``2 terminal_weight q_position |p - g|``,
+  about 3e3 /m at 1.5 m with the defaults; the default 1e5 is well above it, where
+  1e3 let the solver pay 1.2 cm of a border for the goal, ``tests/test_mpc.py``).
 * Velocity limits: the loop's (:data:`epiopt.control.SAMPLED_LIMITS` unless set):
   ``u_x^2 + u_y^2 <= v_max^2`` (holonomic) or ``|v| <= v_max`` (unicycle), and
   ``|omega| <= omega_max``.
@@ -44,6 +50,15 @@ the objects (centre and shape matrix, :func:`object_circles`).
   ``max_excursion_m`` beyond the start's distance, less ``LEASH_MARGIN_M``, about the
   tracked goal (the loop stops a run that goes farther from the true goal; a unicycle
   that must turn round would otherwise plan its manoeuvre beyond it).
+* Gaps, for every pair of objects at stages ``k = 1..N``: their images' columns apart
+  by the loop's least gap between two contours (:data:`MIN_GAP_PX`, over ``fu``) plus
+  ``margin_deg``, ``gap_ij + t_k >= least`` (:func:`_pair_gap`: the angle between the
+  two nearer tangent columns, the tangents of each footprint in closed form, exact for
+  ellipsoids; the order of the two images is the current pose's, which a motion cannot
+  swap without an overlap). The loop's gap between the contours is at least the
+  columns' (an over-estimate of the danger when one image is below the other): where
+  the goal's own columns are closer, ``least`` is the goal's, so that the goal stays
+  feasible. Their own slack: a gap out of reach at once does not relax the view.
 
 The slack makes every start feasible: when no motion keeps every object in view (an
 object already out of it), the solver still returns the command of least violation,
@@ -55,7 +70,9 @@ wherever the slack is 0 and the tracked goal is the true one.
 The solver
 ----------
 IPOPT (``print_level 0``, exact Hessian, warm-started from the previous solution shifted
-by one frame, its multipliers too) or ``sqpmethod`` with ``qrqp``
+by one frame, its multipliers too; no NLP scaling: its gradient-based scaling divides the
+cost by the slack weight's gradient, 1e3 with the defaults, and loosens the goal's
+tolerance as much) or ``sqpmethod`` with ``qrqp``
 (:attr:`MpcOptions.solver`). A failed solve gives a result with ``success = False`` and
 the solver's status; the loop treats it as a failed frame (``on_failure``), never raises.
 
@@ -103,9 +120,10 @@ from .geometry import Camera
 from .landmarks import column_ray, tangent_circle
 from .robots import check_robot, command_size, world_velocity
 
-__all__ = ["MPC_SOLVERS", "ImageObjects", "MpcController", "MpcOptions", "MpcResult",
-           "fov_constants", "fov_margins", "image_border_px", "object_circles", "shift_guess",
-           "solve_time_benchmark", "step_function", "vertical_extent"]
+__all__ = ["MIN_GAP_PX", "MPC_SOLVERS", "ImageObjects", "MpcController", "MpcOptions",
+           "MpcResult", "column_extents", "fov_constants", "fov_margins", "image_border_px",
+           "object_circles", "shift_guess", "solve_time_benchmark", "step_function",
+           "vertical_extent"]
 
 #: Solvers of the OCP.
 MPC_SOLVERS = ("ipopt", "sqpmethod")
@@ -140,8 +158,8 @@ class MpcOptions:
                                      check=_NONNEG)
     min_depth_m: float = tables.param(0.2, doc="least depth of an object's centre, m",
                                       check=_POS)
-    slack_weight: float = tables.param(1e3, doc="exact penalty of the slack, 1/m",
-                                       check=_POS)
+    slack_weight: float = tables.param(
+        1e5, doc="exact penalty of the slack, 1/m (of the gaps' slack, 1/rad)", check=_POS)
     solver: str = tables.param("ipopt", doc=f"one of {MPC_SOLVERS}",
                                check=tables.choice(MPC_SOLVERS))
     max_iter: int = tables.param(200, doc="solver iteration limit per frame",
@@ -181,8 +199,10 @@ class MpcResult:
         The command is usable (the solver converged, to its tolerance or its acceptable
         level, with a finite solution).
     slack : float
-        Largest slack of the field-of-view constraints, metres (0: all hold).
+        Largest slack of the field-of-view (and leash) constraints, metres (0: all hold).
     cost : float
+    gap_slack : float
+        Largest slack of the gaps between the objects' images, radians (0: all hold).
     """
 
     command: tuple
@@ -194,6 +214,7 @@ class MpcResult:
     success: bool
     slack: float
     cost: float = math.nan
+    gap_slack: float = 0.0
 
 
 # ---------------------------------------------------------------- the geometry
@@ -240,6 +261,11 @@ _N_OBJ = 9
 
 #: The leash's radius when there is none, metres (no pose of a horizon gets that far).
 _NO_LEASH_M = 1e3
+
+#: The loop's least gap between two objects' images, pixels (the default ``min_gap`` of
+#: :meth:`epiopt.scene.Scene.visibility`, which the loop checks); the OCP keeps the
+#: images this far apart plus ``margin_deg``.
+MIN_GAP_PX = 2.0
 
 
 def image_border_px(scene, pose) -> float:
@@ -292,6 +318,68 @@ def _border_distances(pose, obj, trig, lib):
         support = lib.sqrt(sb * sb * dad - 2 * up * sb * cb * daz + cb * cb * azz)
         out.append(z * sb - up * cz * cb - support)
     return out
+
+
+def _tangents(p1, p2, b11, b12, b22, lib):
+    """An object's angle and its tangents seen in a plane through the camera centre.
+
+    ``(p1, p2)``: its centre on the plane's two axes (metres), ``b``: the shape matrix of
+    its projection on the plane (m^2: the block of ``A`` on the plane's axes, whose
+    support is the object's along every normal in the plane). Returns ``(theta, plus,
+    minus)``: the centre's angle ``atan2(p2, p1)`` and the angles from it to the two
+    tangent lines through the camera centre, towards ``+theta`` and ``-theta`` (radians,
+    positive). In the frame of the line of sight (``e1`` along it, ``e2`` a quarter turn
+    towards ``+theta``, ``rho`` the distance) the tangent at ``tan(psi) = tau`` solves
+    ``(rho^2 - a11) tau^2 + 2 a12 tau - a22 = 0`` (``a_ij = e_i^T b e_j``); a circle
+    gives ``asin(r / rho)`` both ways. Numbers or CasADi.
+    """
+    rho2 = p1 * p1 + p2 * p2
+    a11 = (b11 * p1 * p1 + 2 * b12 * p1 * p2 + b22 * p2 * p2) / rho2
+    a22 = (b11 * p2 * p2 - 2 * b12 * p1 * p2 + b22 * p1 * p1) / rho2
+    a12 = ((b22 - b11) * p1 * p2 + b12 * (p1 * p1 - p2 * p2)) / rho2
+    den = rho2 - a11
+    root = lib.sqrt(a12 * a12 + den * a22 + 1e-18)
+    return lib.arctan2(p2, p1), lib.arctan2(root - a12, den), lib.arctan2(root + a12, den)
+
+
+def _columns(pose, obj, lib):
+    """The tangents (:func:`_tangents`) of an object's image columns seen from ``pose``:
+    an image column is a vertical plane through the camera centre (the camera is
+    upright), so they are the tangents of its footprint (``A``'s horizontal block) in
+    the motion plane (angles counter-clockwise: to the image left)."""
+    return _tangents(obj[0] - pose[0], obj[1] - pose[1], obj[3], obj[4], obj[5], lib)
+
+
+def _pair_gap(pose, obj_i, obj_j, sigma, lib):
+    """Angular gap (radians; negative: overlap) between the image columns of two objects
+    seen from ``pose``, ``sigma = +1`` when ``j`` is left of ``i`` in the image, -1 when
+    right. The loop's gap between their contours is at least it in pixels times the
+    focal length (``fu |tan a - tan b| >= fu |a - b|``)."""
+    ti, tj = _columns(pose, obj_i, lib), _columns(pose, obj_j, lib)
+    di = (obj_i[0] - pose[0], obj_i[1] - pose[1])
+    dj = (obj_j[0] - pose[0], obj_j[1] - pose[1])
+    between = lib.arctan2(di[0] * dj[1] - di[1] * dj[0], di[0] * dj[0] + di[1] * dj[1])
+    up, down = 0.5 * (1 + sigma), 0.5 * (1 - sigma)
+    return sigma * between - (up * ti[1] + down * ti[2]) - (up * tj[2] + down * tj[1])
+
+
+def _order(pose, obj_i, obj_j) -> float:
+    """+1 when object ``j`` is left of ``i`` in the image seen from ``pose``, else -1."""
+    di, dj = obj_i[:2] - pose[:2], obj_j[:2] - pose[:2]
+    return 1.0 if di[0] * dj[1] - di[1] * dj[0] >= 0 else -1.0
+
+
+def column_extents(pose, objects: np.ndarray, u0: float, fu: float) -> np.ndarray:
+    """The leftmost and rightmost image columns (pixels) of each object seen from
+    ``pose`` (``[x m, y m, alpha rad]``; ``objects``: rows of :func:`object_circles`;
+    ``u0``, ``fu``: principal point column and focal length, pixels): shape (n, 2), the
+    numpy twin of the OCP's gap constraints (:func:`_columns`)."""
+    out = []
+    for obj in np.asarray(objects, dtype=float).reshape(-1, _N_OBJ):
+        beta, left, right = _columns(pose, obj, np)
+        gamma = math.remainder(float(beta) - float(pose[2]), 2 * math.pi)
+        out.append([u0 - fu * math.tan(gamma + left), u0 - fu * math.tan(gamma - right)])
+    return np.array(out).reshape(-1, 2)
 
 
 # ---------------------------------------------------------------- objects from the images
@@ -466,11 +554,22 @@ class _Problem:
     n_obj: int
 
 
-def _layout(n_x: int, n_u: int, N: int):
+def _layout(n_x: int, n_u: int, N: int, n_slack: int = 1):
+    """Offsets of the poses, commands and slacks in the decision vector, and its size
+    (``n_slack`` slacks per stage: the field of view's, and the gaps' when there are two
+    objects or more)."""
     i_x = 0
     i_u = n_x * (N + 1)
     i_s = i_u + n_u * N
-    return i_x, i_u, i_s, i_s + N
+    return i_x, i_u, i_s, i_s + n_slack * N
+
+
+def _n_slack(n_obj: int) -> int:
+    return 2 if n_obj > 1 else 1
+
+
+def _pairs(n_obj: int) -> list[tuple[int, int]]:
+    return [(i, j) for i in range(n_obj) for j in range(i + 1, n_obj)]
 
 
 @functools.cache
@@ -479,15 +578,20 @@ def _problem(robot: str, period: float, n_obj: int, limits: tuple[float, float],
     """The NLP of one structure (robot, horizon, objects, limits, options), built once."""
     n_u = command_size(robot)
     N = options.horizon
-    _, i_u, i_s, n_w = _layout(3, n_u, N)
+    m = _n_slack(n_obj)
+    pairs = _pairs(n_obj)
+    _, i_u, i_s, n_w = _layout(3, n_u, N, m)
     w = ca.SX.sym("w", n_w)
     X = [w[3 * k:3 * k + 3] for k in range(N + 1)]
     U = [w[i_u + n_u * k:i_u + n_u * (k + 1)] for k in range(N)]
     S = [w[i_s + k] for k in range(N)]
-    n_p = 3 + 3 + 8 + _N_OBJ * n_obj + 1
+    S_gap = [w[i_s + N + k] for k in range(N)] if m > 1 else []
+    i_o = 14 + _N_OBJ * n_obj
+    n_p = i_o + 1 + 2 * len(pairs)
     p = ca.SX.sym("p", n_p)
     x0, goal, trig = p[0:3], p[3:6], ca.vertsplit(p[6:14])
-    leash = p[n_p - 1]
+    leash = p[i_o]
+    gaps = [ca.vertsplit(p[i_o + 1 + 2 * q:i_o + 3 + 2 * q]) for q in range(len(pairs))]
     objs = [ca.vertsplit(p[14 + _N_OBJ * i:14 + _N_OBJ * (i + 1)]) for i in range(n_obj)]
     F = step_function(robot, period, options.substeps)
 
@@ -503,7 +607,7 @@ def _problem(robot: str, period: float, n_obj: int, limits: tuple[float, float],
     g, lbg, ubg = [X[0] - x0], [0.0] * 3, [0.0] * 3
     v_max, w_max = limits
     for k in range(N):
-        J += stage(X[k], U[k]) + options.slack_weight * S[k]
+        J += stage(X[k], U[k]) + options.slack_weight * (S[k] + (S_gap[k] if S_gap else 0))
         g.append(X[k + 1] - F(X[k], U[k]))
         lbg += [0.0] * 3
         ubg += [0.0] * 3
@@ -523,6 +627,12 @@ def _problem(robot: str, period: float, n_obj: int, limits: tuple[float, float],
             g += [d + S[k] for d in dist] + [z + S[k] - options.min_depth_m]
             lbg += [0.0] * 5
             ubg += [math.inf] * 5
+        # the objects' images apart (the loop's least gap plus the margin), softened by
+        # the stage's own slack (radians; one an unreachable gap cannot lend to the view)
+        for (i, j), (sigma, least) in zip(pairs, gaps, strict=True):
+            g.append(_pair_gap(xk, objs[i], objs[j], sigma, ca) - least + S_gap[k])
+            lbg.append(0.0)
+            ubg.append(math.inf)
     J += options.terminal_weight * stage(X[N], None)
     lbx = np.full(n_w, -np.inf)
     ubx = np.full(n_w, np.inf)
@@ -539,7 +649,7 @@ def _problem(robot: str, period: float, n_obj: int, limits: tuple[float, float],
             "print_level": 0, "sb": "yes", "max_iter": options.max_iter, "tol": 1e-8,
             "acceptable_tol": 1e-6, "warm_start_init_point": "yes",
             "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9,
-            "mu_init": 1e-3}}
+            "mu_init": 1e-3, "nlp_scaling_method": "none"}}
         solver = ca.nlpsol(name, "ipopt", nlp, opts)
     else:
         opts = {"print_time": False, "print_header": False, "print_iteration": False,
@@ -552,15 +662,15 @@ def _problem(robot: str, period: float, n_obj: int, limits: tuple[float, float],
 
 
 def shift_guess(w: np.ndarray, n_u: int, N: int) -> np.ndarray:
-    """A solution shifted by one stage (the last pose, command and slack repeated)."""
+    """A solution shifted by one stage (the last pose, command and slacks repeated)."""
     _, i_u, i_s, _ = _layout(3, n_u, N)
     X = w[:i_u].reshape(N + 1, 3)
     U = w[i_u:i_s].reshape(N, n_u)
-    S = w[i_s:]
+    S = w[i_s:].reshape(-1, N)  # one row per kind of slack
     X = np.vstack([X[1:], X[-1:]])
     U = np.vstack([U[1:], U[-1:]])
-    S = np.concatenate([S[1:], S[-1:]])
-    return np.concatenate([X.ravel(), U.ravel(), S])
+    S = np.hstack([S[:, 1:], S[:, -1:]])
+    return np.concatenate([X.ravel(), U.ravel(), S.ravel()])
 
 
 @dataclass
@@ -596,6 +706,7 @@ class MpcController:
             raise ScenarioError(f"the MPC needs finite positive velocity limits, got "
                                 f"{self.limits}")
         self._trig = fov_constants(self.camera, self.options.margin_deg)
+        self._least_gap = MIN_GAP_PX / self.camera.fu + math.radians(self.options.margin_deg)
         self.problem = _problem(self.robot, float(self.period), len(self.circles),
                                 self.limits, self.options)
 
@@ -612,9 +723,39 @@ class MpcController:
                                 f"{len(circles)} (or non-finite rows)")
         self.circles = circles
 
+    def _gaps(self, pose, goal) -> np.ndarray:
+        """Per pair of objects, the order of their images seen from ``pose`` (which the
+        gap constraints keep, :func:`_pair_gap`) and the least gap (radians): the loop's
+        plus the margin, or the gap at the ``goal`` when that is less (the goal stays
+        feasible), shape (pairs, 2)."""
+        out = []
+        for i, j in _pairs(len(self.circles)):
+            a, b = self.circles[i], self.circles[j]
+            sigma = _order(pose, a, b)
+            at_goal = float(_pair_gap(goal, a, b, _order(goal, a, b), np))
+            out.append([sigma, min(self._least_gap, at_goal)])
+        return np.array(out, dtype=float).reshape(-1, 2)
+
+    def view_violation(self, pose) -> float:
+        """How far ``pose`` (``[x m, y m, alpha rad]``) breaks the OCP's constraints on the
+        objects: the sum of the violations of the field of view and the least depth
+        (metres) and of the gaps between the objects' images (radians); 0 when all hold."""
+        pose = np.asarray(pose, dtype=float)[:3]
+        total = 0.0
+        for obj in self.circles:
+            dist = _border_distances(pose, obj, self._trig, np)
+            z = (obj[0] - pose[0]) * math.cos(pose[2]) + (obj[1] - pose[1]) * math.sin(pose[2])
+            total += sum(max(0.0, -float(d)) for d in dist)
+            total += max(0.0, self.options.min_depth_m - float(z))
+        for i, j in _pairs(len(self.circles)):
+            a, b = self.circles[i], self.circles[j]
+            total += max(0.0, self._least_gap - float(_pair_gap(pose, a, b, _order(pose, a, b),
+                                                                  np)))
+        return total
+
     def _initial_guess(self, pose: np.ndarray) -> np.ndarray:
         pr = self.problem
-        _, i_u, _, n_w = _layout(3, pr.n_u, pr.horizon)
+        _, i_u, _, n_w = _layout(3, pr.n_u, pr.horizon, _n_slack(pr.n_obj))
         w = np.zeros(n_w)
         w[:i_u] = np.tile(pose, pr.horizon + 1)
         return w
@@ -631,7 +772,8 @@ class MpcController:
         # the start of the guess and of the solution then agree)
         goal[2] = pose[2] + math.remainder(goal[2] - pose[2], 2 * math.pi)
         leash = float(leash_m) if math.isfinite(leash_m) else _NO_LEASH_M
-        p = np.concatenate([pose, goal, self._trig, self.circles.ravel(), [leash]])
+        p = np.concatenate([pose, goal, self._trig, self.circles.ravel(),
+                            [leash], self._gaps(pose, goal).ravel()])
         if self._guess is None:
             w0, lam_x, lam_g = self._initial_guess(pose), None, None
         else:
@@ -665,6 +807,7 @@ class MpcController:
         w = np.array(sol["x"]).ravel()
         ok = ok and bool(np.all(np.isfinite(w)))
         _, i_u, i_s, _ = _layout(3, n_u, N)
+        gap_slack = float(np.max(w[i_s + N:], initial=0.0))
         if ok:
             self._guess = (w, np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel())
         else:
@@ -674,8 +817,8 @@ class MpcController:
             command=tuple(float(v) for v in U[0]) if ok else tuple([0.0] * n_u),
             path=w[:i_u].reshape(N + 1, 3), commands=U,
             solve_time_s=dt, iterations=int(stats.get("iter_count", 0)), status=status,
-            success=ok, slack=float(np.max(w[i_s:], initial=0.0)),
-            cost=float(sol["f"]))
+            success=ok, slack=float(np.max(w[i_s:i_s + N], initial=0.0)),
+            cost=float(sol["f"]), gap_slack=gap_slack)
 
 
 def solve_time_benchmark(scene, start, goal, period: float, limits=(0.25, 0.5),

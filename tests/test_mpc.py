@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import casadi as ca
@@ -11,8 +12,10 @@ import pytest
 from epiopt.errors import ScenarioError
 from epiopt.geometry import PlanarPose
 from epiopt.mpc import (
+    MIN_GAP_PX,
     MpcController,
     MpcOptions,
+    column_extents,
     fov_constants,
     fov_margins,
     image_border_px,
@@ -285,3 +288,99 @@ def test_the_mpc_plans_within_the_leash():
     start_d = math.hypot(start.x - 1.0, start.y)
     assert res.converged, res.reason
     assert res.position_errors.max() <= start_d + 0.2
+
+
+def _bench_run(start_deg, robot="unicycle", **servo):
+    """One run of bench_mpc's ideal rows (experiments/bench_mpc.py, ``LOOP``)."""
+    scenario = load_scenario("exp_general_motion").replace(scene=load_scene("default"))
+    over = {"measurement": "ideal-sampled", "tracking": "predict", "on_failure": "stop",
+            "max_excursion_m": 0.2, "v_max": 0.25, "omega_max": 0.5,
+            "stop_on_converged": True, "tol_position_m": 0.01, "tol_heading_deg": 0.5,
+            "duration_s": 60.0, "robot": robot, "controller": "mpc", **servo}
+    return simulate(scenario, initial=PlanarPose.from_degrees(*start_deg), **over)
+
+
+def test_the_motion_for_parallax_keeps_the_objects_apart():
+    """bench_mpc's unicycle run 78: the objects' images 2.01 px apart at the start; the
+    one-frame tracked goal lay behind the robot (an epipole is a line) and the motion for
+    parallax backed away, closing the gap below the loop's 2 px (NOT_VISIBLE at 2 s).
+    Backing away breaks the MPC's gap constraint, forward does not: it moves forward."""
+    start = (1.8523698456022935, 0.5058901236408695, -173.38127985190692)
+    res = _bench_run(start)
+    assert res.converged, res.reason
+    assert res.frames[0].phase == "probe"
+    a = math.radians(start[2])
+    moved = res.frames[1].pose
+    assert (moved.x - start[0]) * math.cos(a) + (moved.y - start[1]) * math.sin(a) > 0.01
+
+
+@pytest.mark.parametrize("pose", [[1.0, 0.0, math.pi], [1.85, 0.5, math.radians(-173.4)],
+                                  [0.5, -0.9, math.radians(123.0)],
+                                  [1.5, -1.0, math.radians(150.0)]])
+def test_column_extents_are_the_silhouettes_columns(pose):
+    # the gap constraints' model of each object's image columns against the bounding box
+    # of its exact apparent contour (the yawed football and the sphere)
+    scene = load_scene("default")
+    cam = scene.camera
+    boxes = [v.bbox[:2] for v in scene.visibility(PlanarPose(*pose)).objects]
+    np.testing.assert_allclose(column_extents(pose, object_circles(scene), cam.u0, cam.fu),
+                               boxes, atol=1e-6, rtol=0)
+
+
+def test_the_least_gap_is_the_loops():
+    default = inspect.signature(Scene.visibility).parameters["min_gap"].default
+    assert MIN_GAP_PX == default
+
+
+def test_the_ocp_keeps_the_objects_images_apart():
+    # from bench_mpc's unicycle run 78 (the football's and the sphere's images 2.0 px
+    # apart, the loop's least gap): the holonomic OCP widens the gap faster than without
+    # the gap constraint, and keeps the least gap (the loop's plus the margin) from the
+    # frame it reaches it on; the gaps are the exact contours' (Scene.visibility)
+    scene = load_scene("default")
+    start = np.array([1.8523698456022935, 0.5058901236408695,
+                      math.radians(-173.38127985190692)])
+    objects = object_circles(scene)
+
+    def gaps(rows):
+        r = MpcController("holonomic", scene.camera, PERIOD, LIMITS, rows).solve(start, GOAL)
+        assert r.success and r.slack < 1e-7
+        return r, np.array([scene.visibility(PlanarPose(*q)).gaps[(0, 1)] for q in r.path])
+
+    r, kept = gaps(objects)
+    _, free = gaps(objects[:1])  # one object: no gap constraint
+    assert free[0] == kept[0] == pytest.approx(2.0, abs=0.01)
+    assert np.all(kept[1:5] > free[1:5] + 0.3)
+    least = MIN_GAP_PX + scene.camera.fu * math.radians(MpcOptions().margin_deg)
+    reached = int(np.argmax(kept >= least))
+    assert 0 < reached <= 5 and np.all(kept[reached:] >= least)
+    assert r.gap_slack > 0  # not at once
+
+
+def test_a_goal_with_images_closer_than_the_least_gap_stays_reachable():
+    # two spheres whose image columns are 1.5 px apart at the goal (below the least gap)
+    # while their contours are 12 px apart (one lower in the image): the least gap is the
+    # goal's then, and the OCP plans to the goal without slack
+    cam = load_scene("default").camera
+    scene = Scene(cam, [Sphere(center=(-0.6, 0.0, -0.3), radius=0.08),
+                        Sphere(center=(-1.6, 0.22, -0.3), radius=0.08)])
+    cols = column_extents(GOAL, object_circles(scene), cam.u0, cam.fu)
+    assert 0 < cols[1, 0] - cols[0, 1] < MIN_GAP_PX  # the far sphere on the right
+    assert scene.visibility(PlanarPose(*GOAL)).ok
+    ctl = MpcController("holonomic", cam, PERIOD, LIMITS, object_circles(scene))
+    r = ctl.solve(np.array([1.0, 0.3, math.pi + math.radians(8.0)]), GOAL)
+    assert r.success and r.slack < 1e-7 and r.gap_slack < 1e-7
+    assert np.hypot(*(r.path[-1, :2] - GOAL[:2])) < 1e-3
+
+
+def test_the_slack_is_an_exact_penalty():
+    """bench_mpc's unicycle run 10: with a slack weight of 1e3 (below the terminal cost's
+    pull, about 2 terminal_weight q_position |p - g| = 2e3 /m) the solver paid 1.2 cm of
+    the bottom border's slack and the sphere's image left the image at the bottom
+    (v 239.2 of 240 px). Every solve now keeps every constraint."""
+    res = _bench_run((0.5181218655046678, -0.9331472893491681, 123.15541854186718))
+    assert res.converged, res.reason
+    solved = [f for f in res.frames if math.isfinite(f.mpc_slack)]
+    assert len(solved) > 10 and max(f.mpc_slack for f in solved) < 1e-6
+    scene = load_scene("default")
+    assert min(image_border_px(scene, PlanarPose(*p)) for p in res.poses) >= 1.0
