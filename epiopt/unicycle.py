@@ -94,7 +94,9 @@ What is checked, and where (``tests/test_unicycle.py``, ``tests/test_simulation_
 * step 2's linearisation: with ``d_hat = d`` both epipoles decay at ``k_align``;
 * the scheme's convergence (to 1 cm and 0.5 deg, continuous ideal loop) from seeded
   starts in :func:`claimed_start`, and the sampled loops with exact epipoles at the
-  frames (tracking "predict" and "gate") on the shipped scenario's start. The vision
+  frames (tracking "predict" and "gate") on the shipped scenario's start and (bench_mpc's
+  loop) from two starts behind the goal near its optical axis, where step 3 once lost
+  the tracked goal 1-4 cm short of it (:attr:`UnicycleSupervisor.goal_tracked`). The vision
   pipeline in the loop does not converge from the starts tried (README, "A unicycle").
 
 The paper's convergence claim is taken as "from every start off the singular set";
