@@ -267,6 +267,9 @@ _NO_LEASH_M = 1e3
 #: images this far apart plus ``margin_deg``.
 MIN_GAP_PX = 2.0
 
+#: The least gap of a pair the OCP does not keep apart, radians (below any gap).
+_NO_GAP = -10.0
+
 
 def image_border_px(scene, pose) -> float:
     """Least distance (pixels) from an object's image to the image border at ``pose``.
@@ -338,7 +341,8 @@ def _tangents(p1, p2, b11, b12, b22, lib):
     a22 = (b11 * p2 * p2 - 2 * b12 * p1 * p2 + b22 * p1 * p1) / rho2
     a12 = ((b22 - b11) * p1 * p2 + b12 * (p1 * p1 - p2 * p2)) / rho2
     den = rho2 - a11
-    root = lib.sqrt(a12 * a12 + den * a22 + 1e-18)
+    # (negative only with the camera inside the footprint, :func:`_outside`)
+    root = lib.sqrt(lib.fmax(a12 * a12 + den * a22, 0.0) + 1e-18)
     return lib.arctan2(p2, p1), lib.arctan2(root - a12, den), lib.arctan2(root + a12, den)
 
 
@@ -361,6 +365,17 @@ def _pair_gap(pose, obj_i, obj_j, sigma, lib):
     between = lib.arctan2(di[0] * dj[1] - di[1] * dj[0], di[0] * dj[0] + di[1] * dj[1])
     up, down = 0.5 * (1 + sigma), 0.5 * (1 - sigma)
     return sigma * between - (up * ti[1] + down * ti[2]) - (up * tj[2] + down * tj[1])
+
+
+def _outside(pose, obj) -> bool:
+    """The camera at ``pose`` is outside the object's footprint (a model of the images
+    may put it inside, where no column is tangent)."""
+    d = np.asarray(obj[:2], dtype=float) - np.asarray(pose[:2], dtype=float)
+    A = np.array([[obj[3], obj[4]], [obj[4], obj[5]]], dtype=float)
+    try:
+        return float(d @ np.linalg.solve(A, d)) > 1.0
+    except np.linalg.LinAlgError:
+        return False
 
 
 def _order(pose, obj_i, obj_j) -> float:
@@ -727,13 +742,16 @@ class MpcController:
         """Per pair of objects, the order of their images seen from ``pose`` (which the
         gap constraints keep, :func:`_pair_gap`) and the least gap (radians): the loop's
         plus the margin, or the gap at the ``goal`` when that is less (the goal stays
-        feasible), shape (pairs, 2)."""
+        feasible); none (:data:`_NO_GAP`) when the pose or the goal is inside either
+        footprint. Shape (pairs, 2)."""
         out = []
         for i, j in _pairs(len(self.circles)):
             a, b = self.circles[i], self.circles[j]
-            sigma = _order(pose, a, b)
+            if not all(_outside(q, o) for q in (pose, goal) for o in (a, b)):
+                out.append([1.0, _NO_GAP])
+                continue
             at_goal = float(_pair_gap(goal, a, b, _order(goal, a, b), np))
-            out.append([sigma, min(self._least_gap, at_goal)])
+            out.append([_order(pose, a, b), min(self._least_gap, at_goal)])
         return np.array(out, dtype=float).reshape(-1, 2)
 
     def view_violation(self, pose) -> float:
@@ -749,8 +767,9 @@ class MpcController:
             total += max(0.0, self.options.min_depth_m - float(z))
         for i, j in _pairs(len(self.circles)):
             a, b = self.circles[i], self.circles[j]
-            total += max(0.0, self._least_gap - float(_pair_gap(pose, a, b, _order(pose, a, b),
-                                                                  np)))
+            if _outside(pose, a) and _outside(pose, b):
+                gap = float(_pair_gap(pose, a, b, _order(pose, a, b), np))
+                total += max(0.0, self._least_gap - gap)
         return total
 
     def _initial_guess(self, pose: np.ndarray) -> np.ndarray:

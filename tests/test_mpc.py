@@ -384,3 +384,18 @@ def test_the_slack_is_an_exact_penalty():
     assert len(solved) > 10 and max(f.mpc_slack for f in solved) < 1e-6
     scene = load_scene("default")
     assert min(image_border_px(scene, PlanarPose(*p)) for p in res.poses) >= 1.0
+
+
+@pytest.mark.parametrize("radius", [1.0, 0.8])
+def test_a_model_with_the_camera_inside_an_object_still_solves(radius):
+    # a model of the images may put the camera inside an object's footprint (a radius
+    # estimated too large): no column is tangent there, the gap constraint of that pair
+    # is left out (it gave NaN and the solve failed) and the view's slack reports it
+    scene = load_scene("default")
+    rows = object_circles(scene)
+    rows[1] = [-0.75, 0.27, -0.33, radius ** 2, 0.0, radius ** 2, 0.0, 0.0, 0.09 ** 2]
+    ctl = MpcController("unicycle", scene.camera, PERIOD, LIMITS, rows)
+    r = ctl.solve(np.array([0.0, 0.3, math.pi]), GOAL)
+    assert r.success, r.status
+    assert np.all(np.isfinite(r.path)) and r.slack > 0.1
+    assert math.isfinite(ctl.view_violation([0.0, 0.3, math.pi]))
