@@ -474,8 +474,17 @@ def _mpc_objects(run: _Run, model) -> None:
         run.mpc = MpcController(run.robot, cam, run.mpc.period, run.mpc.limits,
                                 np.tile([0, 0, 0, 1, 0, 1, 0, 0, 1.0], (len(run.objects), 1)),
                                 run.mpc.options)
-    run.mpc.set_margin(run.mpc.options.located_margin_deg)
+    # the wider margin of estimated objects, but never more than half the desired image's
+    # own least distance to a border: the goal must stay inside the constraints
+    e = np.asarray(edges, dtype=float).reshape(-1, 4)
+    room = np.concatenate([e[:, 0] + 0.5, cam.width - 0.5 - e[:, 1], e[:, 2] + 0.5,
+                           cam.height - 0.5 - e[:, 3]])
+    goal_deg = math.degrees(math.atan(max(0.0, float(room.min())) / max(cam.fu, cam.fv)))
+    opt = run.mpc.options
+    margin = min(opt.located_margin_deg, max(opt.margin_deg, 0.5 * goal_deg))
+    run.mpc.set_margin(margin)
     run.rec.event(0.0, "mpc_objects", f"estimated: the MPC's field-of-view constraints use "
                   f"{len(run.objects)} objects located from the images (silhouette edges, "
-                  "odometry, tracked goal), with a margin of "
-                  f"{run.mpc.options.located_margin_deg:g} deg")
+                  f"odometry, tracked goal), with a margin of {margin:.3g} deg "
+                  f"(located_margin_deg {opt.located_margin_deg:g}, half the desired "
+                  f"image's least border distance {0.5 * goal_deg:.3g} deg)")

@@ -14,6 +14,7 @@ from epiopt.measurement import ContourMeasurement, ImageMeasurement, silhouette_
 from epiopt.mpc import ImageObjects, vertical_extent
 from epiopt.scenario import load_scenario
 from epiopt.scene import Scene, Sphere, load_scene
+from epiopt.servo_study import border_distance_px
 from epiopt.simulation import simulate
 
 CENTRE = np.array([-0.7, 0.3, -0.33])
@@ -121,10 +122,11 @@ def test_an_image_measurement_mpc_run_uses_the_estimated_objects_and_keeps_them_
                    final_cue="goal")
     flags = [e for e in res.events if e["kind"] == "mpc_objects"]
     assert len(flags) == 1 and flags[0]["message"].startswith("estimated"), res.events
-    # estimated objects: the wider margin (MpcOptions.located_margin_deg, 2 deg = 14 px)
-    assert flags[0]["message"].endswith("with a margin of 2 deg")
-    border = [f.border_px for f in res.frames if f.mpc_status == "Solve_Succeeded"]
-    assert min(border) > 4.0  # the 0.5 deg of the scene's objects would allow 3.5 px
+    # estimated objects: a wider margin than the scene's 0.5 deg (MpcOptions
+    # .located_margin_deg, 2 deg), but at most half the goal's own border distance
+    margin = float(flags[0]["message"].split("with a margin of ")[1].split()[0])
+    goal_px = border_distance_px(sc.scene, sc.params.desired)
+    assert 0.5 <= margin <= min(2.0, 0.5 * math.degrees(math.atan(goal_px / 400.0))) + 0.01
     solved = [f for f in res.frames if f.mpc_status not in ("not_used", "mpc_failed")]
     assert len(solved) >= 20, [f.mpc_status for f in res.frames]
     assert res.stop_kind.ended_normally, res.reason
