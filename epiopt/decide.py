@@ -31,7 +31,7 @@ from . import unicycle as uni
 from .control import is_aligned
 from .errors import EpioptError
 from .geometry import PlanarPose
-from .loop import COMMAND_PHASES, SURVEY_STD_DEG, _Run, _Stop
+from .loop import COMMAND_PHASES, MARGIN_NEAR_M, SURVEY_STD_DEG, _Run, _Stop
 from .measurement import Measurement
 from .mpc import MpcResult
 from .records import StopKind
@@ -466,6 +466,9 @@ def _mpc_command(run: _Run, s: np.ndarray, dec, t: float = math.nan,
         run.mpc.set_objects(rows)
     if run.moments is not None and run.robot != "holonomic":
         goal = _moments_guide(run, t, s, meas, goal)
+    if run.mpc_margins is not None:
+        near = math.hypot(s[0] - goal[0], s[1] - goal[1]) <= MARGIN_NEAR_M
+        run.mpc.set_margin(run.mpc_margins[1 if near else 0])
     res = run.mpc.solve(s[:3], goal, leash_m=run.leash - LEASH_MARGIN_M)
     if not res.success:
         return None, dec and replace(dec, status="mpc_failed", use=False,

@@ -42,7 +42,13 @@ from .tracking import Track, TrackerOptions
 from .unicycle import UNICYCLE_PHASES, UnicycleParams, UnicycleSupervisor
 
 __all__ = ["COMMAND_PHASES", "GOAL_REGULARISATION_M", "SAMPLED_SIGN_EPS", "STATE_NAMES",
-           "SURVEY_STD_DEG", "IntegratorOptions"]
+           "MARGIN_NEAR_M", "SURVEY_STD_DEG", "IntegratorOptions"]
+
+#: ``controller = "mpc"`` with objects located from the images: within this distance of
+#: the tracked goal (m) the field-of-view margin is at most half the desired image's own
+#: least border distance (the goal inside the constraints), farther the wider
+#: ``located_margin_deg``.
+MARGIN_NEAR_M = 0.3
 
 #: ``controller = "mpc"`` with contours or images: until the track is
 #: established, a frame whose larger std is above this (degrees) is not used by the track
@@ -334,6 +340,7 @@ class _Run:
             else None
         self.mpc_engaged = False  # the tracked goal was established: the MPC decides
         self.objects: ImageObjects | None = None  # the MPC's objects from the images
+        self.mpc_margins: tuple | None = None  # their margins (far, near the goal), deg
 
     # integrators and outputs ----------------------------------------
     def _smooth(self, continuous: bool) -> bool:
@@ -482,9 +489,10 @@ def _mpc_objects(run: _Run, model) -> None:
     goal_deg = math.degrees(math.atan(max(0.0, float(room.min())) / max(cam.fu, cam.fv)))
     opt = run.mpc.options
     margin = min(opt.located_margin_deg, max(opt.margin_deg, 0.5 * goal_deg))
-    run.mpc.set_margin(margin)
+    run.mpc_margins = (opt.located_margin_deg, margin)
+    run.mpc.set_margin(opt.located_margin_deg)
     run.rec.event(0.0, "mpc_objects", f"estimated: the MPC's field-of-view constraints use "
                   f"{len(run.objects)} objects located from the images (silhouette edges, "
-                  f"odometry, tracked goal), with a margin of {margin:.3g} deg "
-                  f"(located_margin_deg {opt.located_margin_deg:g}, half the desired "
-                  f"image's least border distance {0.5 * goal_deg:.3g} deg)")
+                  f"odometry, tracked goal), with a margin of {opt.located_margin_deg:g} deg, "
+                  f"{margin:.3g} deg within {MARGIN_NEAR_M:g} m of the tracked goal (half "
+                  f"the desired image's least border distance {0.5 * goal_deg:.3g} deg)")
