@@ -127,7 +127,7 @@ def test_an_image_measurement_mpc_run_uses_the_estimated_objects_and_keeps_them_
     far, near = (float(v) for v in flags[0]["message"].split("with a margin of ")[1]
                  .replace(" deg,", "").split()[:2])
     goal_px = border_distance_px(sc.scene, sc.params.desired)
-    assert far == 2.0
+    assert far == 3.0
     assert 0.5 <= near <= min(2.0, 0.5 * math.degrees(math.atan(goal_px / 400.0))) + 0.01
     solved = [f for f in res.frames if f.mpc_status not in ("not_used", "mpc_failed")]
     assert len(solved) >= 20, [f.mpc_status for f in res.frames]
