@@ -19,13 +19,13 @@ from epiopt.estimation import EstimatorOptions
 from epiopt.estimation import options as options_module
 
 INTEGERS = ["n_starts", "start_grid", "n_samples", "max_iter", "warm_max_iter",
-            "grid_samples"]
+            "grid_samples", "inner_samples", "inner_min_support"]
 POSITIVE = ["tol", "max_objective", "paper_max_rms_px", "distinct_deg", "ambiguity_factor",
             "objective_floor", "start_separation_deg", "paper_objective_floor_px2",
             "grid_max_objective", "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",
             "grid_resolution", "noise_floor_px", "noise_factor", "identical_views_sigma",
-            "ambiguity_margin"]
-PROBABILITIES = ["ambiguity_level", "fit_level"]
+            "ambiguity_margin", "inner_min_depth_px", "inner_match_deg", "inner_outlier_sigma"]
+PROBABILITIES = ["ambiguity_level", "fit_level", "inner_fit_level"]
 
 
 def test_the_defaults_are_valid_and_the_record_is_frozen():
@@ -42,7 +42,7 @@ def test_every_field_is_checked_or_free():
     assert set(INTEGERS) | set(POSITIVE) | set(PROBABILITIES) | {
         "kappa_sign", "scale", "ipopt", "newton_steps", "warm_sqp", "accept_ambiguous",
         "check_fit", "refuse_identical_views", "max_std_deg", "compiled",
-        "cold_sqp"} == names
+        "cold_sqp", "inner_tangencies"} == names
 
 
 @pytest.mark.parametrize("name", PROBABILITIES)

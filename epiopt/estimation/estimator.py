@@ -67,7 +67,7 @@ from .selection import Candidate, choose, cluster
 from .solvers import compile_requested
 from .starts import GridStart, grid_starts
 from .tangency import ContourSet
-from .uncertainty import chi2_quantile, contour_noise, statistics
+from .uncertainty import chi2_quantile, contour_noise, statistics, weighted_residuals
 
 __all__ = ["METHODS", "EpipoleEstimator"]
 
@@ -177,8 +177,9 @@ class EpipoleEstimator:
     def form(self) -> str:
         return "paper" if self.method == "paper" else "nlp"
 
-    def _problem(self, n_ctrl_a: tuple[int, ...], n_ctrl_d: tuple[int, ...]) -> Problem:
-        sig = (n_ctrl_a, n_ctrl_d)
+    def _problem(self, n_ctrl_a: tuple[int, ...], n_ctrl_d: tuple[int, ...],
+                 inner: tuple[int, ...] = ()) -> Problem:
+        sig = (n_ctrl_a, n_ctrl_d, inner) if inner else (n_ctrl_a, n_ctrl_d)
         prob = self._problems.get(sig)
         if prob is None:
             o = self.options
@@ -191,9 +192,11 @@ class EpipoleEstimator:
                     return build_paper(self.variant, n_ctrl_a, n_ctrl_d)
             else:
                 key = ("nlp", self.variant, n_ctrl_a, n_ctrl_d)
+                if inner:  # inner tangencies: another structure (convex keys unchanged)
+                    key = (*key, ("inner", inner))
 
                 def builder():
-                    return build_default(self.variant, n_ctrl_a, n_ctrl_d)
+                    return build_default(self.variant, n_ctrl_a, n_ctrl_d, inner)
             sqp = sqp_options(o.warm_max_iter, o.tol) if o.warm_sqp else None
             prob = get_problem(key, builder, cold, warm, sqp,
                                compiled=compile_requested(o.compiled))
@@ -207,7 +210,7 @@ class EpipoleEstimator:
         return np.concatenate([*parts, np.asarray(tail, dtype=float)])
 
     def _encode(self, d: _Data, t_a: float, t_d: float, kappa: float,
-                s_a: np.ndarray, s_d: np.ndarray) -> np.ndarray:
+                s_a: np.ndarray, s_d: np.ndarray, inner=None) -> np.ndarray:
         """Solution vector from epipole angles, ``kappa'`` and tangency parameters."""
         if self.form == "paper":
             wmax = self.options.paper_w_max_factor * d.L
@@ -218,7 +221,8 @@ class EpipoleEstimator:
             head = [w_of(t_a)] if self.symmetric else [w_of(t_a), w_of(t_d)]
         else:
             head = [t_a] if self.symmetric else [t_a, t_d, kappa]
-        return np.concatenate([np.asarray(head, float), np.ravel(s_a), np.ravel(s_d)])
+        tail = [] if inner is None else [np.ravel(inner[1]), np.ravel(inner[2])]
+        return np.concatenate([np.asarray(head, float), np.ravel(s_a), np.ravel(s_d), *tail])
 
     def _decode(self, prob: Problem, d: _Data, x: np.ndarray):
         """``(t_a, t_d, kappa', s_a (K, 2), s_d (K, 2))`` from a solution vector.
@@ -328,10 +332,97 @@ class EpipoleEstimator:
     def _run_start(self, prob: Problem, d: _Data, p: np.ndarray, start: GridStart,
                    s_a: np.ndarray, s_d: np.ndarray, origin: str,
                    warm_state: dict | None = None) -> tuple[StartOutcome, Candidate | None]:
+        """One start: with the inner tangencies found at it (if any; the default form),
+        else, or when that solution is not usable, with the outer tangents only."""
         kappa0 = start.kappa if math.isfinite(start.kappa) and start.kappa != 0 else 1.0
         if not self.symmetric and self.form == "nlp":
             kappa0 = float(np.clip(abs(kappa0), KAPPA_MIN, KAPPA_MAX)) * start.sign
-        x0 = self._encode(d, start.t_a, start.t_d, kappa0, s_a, s_d)
+        o = self.options
+        if not (self.form == "nlp" and o.inner_tangencies):
+            return self._run_one(prob, d, p, start, s_a, s_d, origin, warm_state, kappa0)
+        outcome, cand = self._run_inner(prob, d, p, start, s_a, s_d, origin, warm_state,
+                                        kappa0)
+        if cand is None:
+            return outcome, cand
+        # consensus: the inner tangencies seen from the solution's epipoles (the start's
+        # may differ), those that fit there within the noise; again from the solution
+        # while that set changes
+        for _ in range(4):
+            st = cand.state
+            used = st.get("inner", ((), np.empty(0), np.empty(0)))
+            inner = self._consensus(d, st)
+            if len(inner[0]) == len(used[0]) and np.allclose(inner[1], used[1], atol=1e-6):
+                break
+            again = GridStart(st["t_a"], st["t_d"], st["kappa_prime"], 0.0, start.idx_a,
+                              start.idx_d, start.sign)
+            prob_i = self._problem(*prob.key[2:4], inner[0]) if inner[0] else prob
+            out2, cand2 = self._run_one(prob_i, d, p, again, st["s_a"], st["s_d"], origin,
+                                        None, again.kappa, inner if inner[0] else None)
+            outcome.time_s += out2.time_s
+            outcome.iterations += out2.iterations
+            if cand2 is None:
+                break
+            cand2.state["base_key"] = prob.key
+            outcome.solution, outcome.objective = out2.solution, out2.objective
+            cand = cand2
+        return outcome, cand
+
+    def _consensus(self, d: _Data, st: dict):
+        """The inner tangency pairs at a solution whose weighted residuals there are
+        within ``inner_outlier_sigma`` (the worst ones dropped first)."""
+        o = self.options
+        objs, s_ai, s_di, _ = self._inner_at(d, st["t_a"], st["t_d"], st["kappa_prime"])
+        objs = list(objs)
+        while objs:
+            inner = (tuple(objs), s_ai, s_di)
+            w = weighted_residuals(d.cs, self.variant, st["t_a"], st["t_d"], st["kappa_prime"],
+                                   st["s_a"], st["s_d"], sigma_a=d.noise_a, sigma_d=d.noise_d,
+                                   phi=d.phi, inner=inner)
+            if w is None:
+                return (), np.empty(0), np.empty(0)
+            wi = np.abs(w[2 * d.cs.K:])
+            if wi.max() <= o.inner_outlier_sigma:
+                return inner
+            keep = wi <= max(o.inner_outlier_sigma, 0.5 * wi.max())
+            objs = [k for k, ok in zip(objs, keep, strict=True) if ok]
+            s_ai, s_di = s_ai[keep], s_di[keep]
+        return (), np.empty(0), np.empty(0)
+
+    def _inner_at(self, d: _Data, t_a: float, t_d: float, kappa: float):
+        o = self.options
+        return d.cs.inner_pairs(t_a, t_d, kappa, n_dense=o.inner_samples,
+                                min_depth_px=o.inner_min_depth_px,
+                                match_deg=o.inner_match_deg, newton_steps=o.newton_steps)
+
+    def _run_inner(self, prob, d, p, start, s_a, s_d, origin, warm_state, kappa0):
+        """The start with the inner tangencies found at it, else (none, or that solution
+        is not usable) with the outer tangents only."""
+        inner = self._inner_at(d, start.t_a, start.t_d, kappa0)
+        if inner[0]:
+            prob_i = self._problem(*prob.key[2:4], inner[0])
+            ws = warm_state
+            if ws is not None and ws.get("key") != prob_i.key:
+                ws = {**ws, "lam_x": None, "lam_g": None}  # another structure
+            outcome, cand = self._run_one(prob_i, d, p, start, s_a, s_d, origin, ws,
+                                          kappa0, inner)
+            if cand is not None:
+                cand.state["base_key"] = prob.key
+                return outcome, cand
+            outcome_o, cand = self._run_one(prob, d, p, start, s_a, s_d, origin,
+                                            warm_state, kappa0)
+            outcome_o.message = "; ".join(
+                m for m in (outcome_o.message, f"with {len(inner[0])} inner tangency "
+                            "pairs: " + (outcome.message or outcome.status)) if m)
+            outcome_o.time_s += outcome.time_s
+            outcome_o.iterations += outcome.iterations
+            return outcome_o, cand
+        return self._run_one(prob, d, p, start, s_a, s_d, origin, warm_state, kappa0)
+        return self._run_one(prob, d, p, start, s_a, s_d, origin, warm_state, kappa0)
+
+    def _run_one(self, prob: Problem, d: _Data, p: np.ndarray, start: GridStart,
+                 s_a: np.ndarray, s_d: np.ndarray, origin: str, warm_state: dict | None,
+                 kappa0: float, inner=None) -> tuple[StartOutcome, Candidate | None]:
+        x0 = self._encode(d, start.t_a, start.t_d, kappa0, s_a, s_d, inner)
         x0_info = {"rho_a": float(rho_from_t(start.t_a, d.L)),
                    "rho_d": float(rho_from_t(start.t_d, d.L)), "origin": origin}
         if not self.symmetric:
@@ -356,6 +447,10 @@ class EpipoleEstimator:
             outcome.message = "non-finite objective"
             return outcome, None
         msg = self._solution_problems(d, t_a, t_d, sa, sd)
+        if not msg and inner is not None:
+            lay = prob.layout
+            inner = (inner[0], out.x[lay["s_ai"]], out.x[lay["s_di"]])
+            msg = d.cs.inner_problems(inner[0], inner[1], inner[2], sa, sd, t_a, t_d, kappa)
         if msg:
             outcome.message = f"solution rejected: {msg}"
             return outcome, None
@@ -375,7 +470,9 @@ class EpipoleEstimator:
         outcome.success = True
         state = {"key": prob.key, "x": out.x, "lam_x": out.lam_x, "lam_g": out.lam_g,
                  "t_a": t_a, "t_d": t_d, "kappa_prime": kappa, "s_a": sa, "s_d": sd,
-                 "scale": d.L}
+                 "scale": d.L, "base_key": prob.key}
+        if inner is not None:
+            state["inner"] = inner
         return outcome, Candidate(-1, rho_a, rho_d, p_kappa, out.f, state)
 
     # ------------------------------------------------------------------ solve
@@ -498,7 +595,8 @@ class EpipoleEstimator:
 
     def _solve_warm(self, prob, d, p, prev: EstimationResult, outcomes, notes):
         state = prev.solver_state
-        if state is None or state.get("key") != prob.key or not prev.success:
+        if state is None or state.get("base_key", state.get("key")) != prob.key \
+                or not prev.success:
             notes.append("warm start not usable (no solver state of this structure, or the "
                          "previous solve failed): cold solve")
             return None
@@ -587,7 +685,9 @@ class EpipoleEstimator:
                                  f"every minimum was rejected: {reasons}", fmax)
         choice = choose(kept, prior, d.L, ambiguity_factor=o.ambiguity_factor, floor=floor,
                         max_objective=fmax, level=o.ambiguity_level,
-                        margin=o.ambiguity_margin)
+                        margin=o.ambiguity_margin,
+                        inner_level=o.inner_fit_level if o.inner_tangencies else None,
+                        inner_min_support=o.inner_min_support)
         for m in kept:
             m.rejected = choice.rejected.get(id(m), "")
         if choice.minimum is None:
@@ -652,7 +752,7 @@ class EpipoleEstimator:
             fu = self._focal_guess(d, m, prior)
             stats = statistics(d.cs, self.variant, st["t_a"], st["t_d"], st["kappa_prime"],
                                st["s_a"], st["s_d"], sigma_a=d.noise_a, sigma_d=d.noise_d,
-                               phi=d.phi, fu=fu)
+                               phi=d.phi, fu=fu, inner=st.get("inner"))
             if stats is not None:
                 # the estimate stays the NLP's minimum; chi2 and the covariance are those of
                 # the noise-weighted residuals minimised from it (module uncertainty)
@@ -660,6 +760,12 @@ class EpipoleEstimator:
                 st["ml"] = {"rho_a": ra, "rho_d": rd,
                             "kappa": p_from_kappa(stats.kappa_prime, stats.t_a, stats.t_d)}
                 m.chi2, m.dof, m.std_deg = stats.chi2, stats.dof, stats.std_deg
+                st["chi2_outer"] = stats.chi2
+                if st.get("inner"):  # the outer tangents' share, to compare minima on
+                    outer = statistics(d.cs, self.variant, st["t_a"], st["t_d"],
+                                       st["kappa_prime"], st["s_a"], st["s_d"],
+                                       sigma_a=d.noise_a, sigma_d=d.noise_d, phi=d.phi, fu=fu)
+                    st["chi2_outer"] = outer.chi2 if outer is not None else math.nan
                 if self.variant == "general":
                     m.focal_std = self._focal_std(d, st, stats.cov)
             pa, pd = self._tangency_points(d, st["s_a"], st["s_d"])
@@ -737,6 +843,9 @@ class EpipoleEstimator:
             tangents = {"a": s_a, "d": s_d,
                         "labels_a": self._labels(d, state["t_a"], d.splines_a, s_a),
                         "labels_d": self._labels(d, state["t_d"], d.splines_d, s_d)}
+            objs, s_ai, s_di = state.get("inner", ((), np.empty(0), np.empty(0)))
+            tangents.update({"inner_objects": np.asarray(objs, dtype=int),
+                             "inner_a": np.mod(s_ai, 1.0), "inner_d": np.mod(s_di, 1.0)})
         success = not ambiguous or self.options.accept_ambiguous
         if ambiguous and not success:
             notes = [*notes, "not used: the images do not decide between the candidates "
@@ -755,6 +864,7 @@ class EpipoleEstimator:
             starts=outcomes, tangents=tangents, method=self.method, variant=self.variant,
             principal_point=d.pp, scale=d.L, chosen_by=chosen_by, solver_state=m.state,
             std_deg=m.std_deg, chi2=m.chi2, dof=m.dof, noise_px=(d.noise_a, d.noise_d),
+            n_inner=len(state.get("inner", ((),))[0]),
         )
 
     def _failure(self, d, minima, outcomes, notes, note, fmax):

@@ -60,8 +60,11 @@ __all__ = ["KAPPA_MAX", "KAPPA_MIN", "build_default"]
 KAPPA_MIN, KAPPA_MAX = 1e-4, 1e4
 
 
-def _points(n_ctrls: tuple[int, ...], view: str, s: ca.SX, u0, v0, L):
-    """Coefficient symbols and scaled point/derivative expressions of one view."""
+def _points(n_ctrls: tuple[int, ...], view: str, s: ca.SX, u0, v0, L,
+            inner: tuple[int, ...] = (), s_in: ca.SX | None = None):
+    """Coefficient symbols and scaled point/derivative expressions of one view: the two
+    outer tangency points of every object, then the inner ones (object ``inner[m]`` at
+    ``s_in[m]``)."""
     coeffs, pts = [], []
     k2 = 0
     for k, n in enumerate(n_ctrls):
@@ -71,6 +74,9 @@ def _points(n_ctrls: tuple[int, ...], view: str, s: ca.SX, u0, v0, L):
             x, dx, _ = spline_fn(n)(s[k2], c)
             pts.append(((x[0] - u0) / L, (x[1] - v0) / L, dx[0] / L, dx[1] / L))
             k2 += 1
+    for m, k in enumerate(inner):
+        x, dx, _ = spline_fn(n_ctrls[k])(s_in[m], coeffs[k])
+        pts.append(((x[0] - u0) / L, (x[1] - v0) / L, dx[0] / L, dx[1] / L))
     return coeffs, pts
 
 
@@ -79,14 +85,24 @@ def _tangency(ce, se, pt):
     return tangency(u, v, du, dv, ce, se) / ca.sqrt(du * du + dv * dv)
 
 
-def build_default(variant: str, n_ctrl_a: tuple[int, ...], n_ctrl_d: tuple[int, ...]):
-    """The default-form NLP of a variant; returns ``(nlp, lbx, ubx, lbg, ubg, layout)``."""
+def build_default(variant: str, n_ctrl_a: tuple[int, ...], n_ctrl_d: tuple[int, ...],
+                  inner: tuple[int, ...] = ()):
+    """The default-form NLP of a variant; returns ``(nlp, lbx, ubx, lbg, ubg, layout)``.
+
+    ``inner``: the object of each corresponding pair of inner epipolar tangencies
+    (:meth:`~epiopt.estimation.tangency.ContourSet.pencil_extrema`), whose parameters
+    ``s_ai``, ``s_di`` are unknowns after ``s_d``, with the tangency equalities and
+    label terms of the outer ones. ``()``: the outer tangents only.
+    """
     K = len(n_ctrl_a)
+    M = len(inner)
     u0, v0, L, phi = (ca.SX.sym(n) for n in ("u0", "v0", "L", "phi"))
     s_a = ca.SX.sym("s_a", 2 * K)
     s_d = ca.SX.sym("s_d", 2 * K)
-    ca_syms, pa = _points(n_ctrl_a, "a", s_a, u0, v0, L)
-    cd_syms, pd = _points(n_ctrl_d, "d", s_d, u0, v0, L)
+    s_ai = ca.SX.sym("s_ai", M)
+    s_di = ca.SX.sym("s_di", M)
+    ca_syms, pa = _points(n_ctrl_a, "a", s_a, u0, v0, L, inner, s_ai)
+    cd_syms, pd = _points(n_ctrl_d, "d", s_d, u0, v0, L, inner, s_di)
     if variant == "symmetric":
         t = ca.SX.sym("t")
         t_a, t_d, kappa = t, -t, 1.0
@@ -94,7 +110,7 @@ def build_default(variant: str, n_ctrl_a: tuple[int, ...], n_ctrl_d: tuple[int, 
     else:
         t_a, t_d, kappa = ca.SX.sym("t_a"), ca.SX.sym("t_d"), ca.SX.sym("kappa")
         head = [t_a, t_d, kappa]
-    x = ca.vertcat(*head, s_a, s_d)
+    x = ca.vertcat(*head, s_a, s_d, s_ai, s_di) if M else ca.vertcat(*head, s_a, s_d)
     ca_, sa_ = ca.cos(t_a), ca.sin(t_a)
     cd_, sd_ = ca.cos(t_d), ca.sin(t_d)
     g = [_tangency(ca_, sa_, q) for q in pa] + [_tangency(cd_, sd_, q) for q in pd]
@@ -114,6 +130,8 @@ def build_default(variant: str, n_ctrl_a: tuple[int, ...], n_ctrl_d: tuple[int, 
     nh = len(head)
     ng = len(g)
     layout = {"n_head": nh, "K": K, "s_a": slice(nh, nh + 2 * K),
-              "s_d": slice(nh + 2 * K, nh + 4 * K), "n_terms": 2 * K}
+              "s_d": slice(nh + 2 * K, nh + 4 * K), "n_terms": 2 * K + M,
+              "inner": tuple(inner), "s_ai": slice(nh + 4 * K, nh + 4 * K + M),
+              "s_di": slice(nh + 4 * K + M, nh + 4 * K + 2 * M)}
     return (nlp, np.full(x.numel(), -np.inf), np.full(x.numel(), np.inf), np.zeros(ng),
             np.zeros(ng), layout)

@@ -129,6 +129,32 @@ class EstimatorOptions:
     :mod:`epiopt.estimation.inputs`)."""
     support_tol: float = 2e-3
     """Tolerance (fraction of the contour size) of the outer-tangent check."""
+    inner_tangencies: bool = True
+    """Use the inner epipolar tangencies of non-convex contours as well as the outer ones
+    (:meth:`~epiopt.estimation.tangency.ContourSet.pencil_extrema`: found at each start,
+    corresponded by their order in the pencil, their parameters NLP unknowns). Convex
+    contours have none, and give the same estimate either way."""
+    inner_samples: int = 512
+    """Samples per contour of the search for inner tangencies at a start."""
+    inner_min_depth_px: float = 1.0
+    """Smallest depth (pixels) of a concavity whose two inner tangencies are used: the
+    distance from one tangency point to the other's line through the epipole. Shallower
+    extrema of the pencil coordinate are spline wiggles, not evidence."""
+    inner_match_deg: float = 2.0
+    """Contours whose inner tangencies differ in number between the views: largest
+    distance (degrees of pencil angle, at the start) between a tangency mapped by the
+    start's pencil map and the one it is matched to."""
+    inner_outlier_sigma: float = 3.0
+    """Inner tangency pairs whose weighted residual (:mod:`.uncertainty`) at a solution
+    exceeds this many standard deviations are not corresponding tangencies (a concavity
+    seen in one view only, a T-junction of the silhouette): the solution is found again
+    without them, and with every pair that fits there (a consensus of the tangencies)."""
+    inner_min_support: int = 3
+    """Fewest inner tangency pairs that let a minimum rule out minima with fewer."""
+    inner_fit_level: float = 0.999
+    """Minima whose residuals include different numbers of inner tangencies: one that
+    fits its own within the noise (``chi2`` below this quantile of its chi-square law)
+    rules out those with fewer (:func:`~epiopt.estimation.selection.choose`)."""
     scale: float | None = None
     """Pixel scale ``L`` of the scaled unknowns ``r = L rho``; None: the focal length
     when given, else ``2 max(u0, v0)`` (the image size for a central principal point),
@@ -145,7 +171,8 @@ class EstimatorOptions:
 
     def __post_init__(self) -> None:
         ints = ("n_starts", "start_grid", "n_samples", "max_iter", "warm_max_iter",
-                "grid_samples")
+                "grid_samples", "inner_samples",
+                "inner_min_support")
         for name in ints:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
@@ -156,7 +183,7 @@ class EstimatorOptions:
         if self.kappa_sign not in (1, -1, 0):
             raise EstimationError(f"EstimatorOptions.kappa_sign must be +1, -1 or 0, got "
                                   f"{self.kappa_sign!r}")
-        for name in ("ambiguity_level", "fit_level"):
+        for name in ("ambiguity_level", "fit_level", "inner_fit_level"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0 < v < 1):
                 raise EstimationError(f"EstimatorOptions.{name} must be a probability in "
@@ -164,7 +191,8 @@ class EstimatorOptions:
         if self.compiled is not None and not isinstance(self.compiled, bool):
             raise EstimationError(f"EstimatorOptions.compiled must be a bool or None, got "
                                   f"{self.compiled!r}")
-        for name in ("accept_ambiguous", "check_fit", "refuse_identical_views", "cold_sqp"):
+        for name in ("accept_ambiguous", "check_fit", "refuse_identical_views", "cold_sqp",
+                     "inner_tangencies"):
             if not isinstance(getattr(self, name), bool):
                 raise EstimationError(f"EstimatorOptions.{name} must be a bool")
         for name in ("tol", "max_objective", "paper_max_rms_px", "distinct_deg",
@@ -173,7 +201,8 @@ class EstimatorOptions:
                      "ambiguity_margin",
                      "paper_objective_floor_px2", "grid_max_objective",
                      "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",
-                     "grid_resolution"):
+                     "grid_resolution", "inner_min_depth_px", "inner_match_deg",
+                     "inner_outlier_sigma"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise EstimationError(f"EstimatorOptions.{name} must be a positive number, "

@@ -151,6 +151,9 @@ class Minimum:
         First-order standard deviation of :attr:`focal_implied`, pixels (NaN where not
         assessed or undetermined): a focal-length prior discards the minimum only if
         its range is more than two of them away.
+    n_inner : int
+        Pairs of corresponding inner tangencies (non-convex contours) among its
+        residuals, besides the outer tangents.
     """
 
     rho_a: float
@@ -166,6 +169,7 @@ class Minimum:
     orientation: Any = None
     rejected: str = ""
     focal_std: float = math.nan
+    n_inner: int = 0
 
     @property
     def theta_deg(self) -> float:
@@ -184,7 +188,7 @@ class Minimum:
             "focal_implied": self.focal_implied, "chi2": self.chi2, "dof": self.dof,
             "std_deg": self.std_deg, "theta_deg": self.theta_deg,
             "orientation": self.orientation, "rejected": self.rejected,
-            "focal_std": self.focal_std,
+            "focal_std": self.focal_std, "n_inner": self.n_inner,
         })
 
 
@@ -308,7 +312,14 @@ class EstimationResult(SymmetryMeasures):
         ``{"a": s_a, "d": s_d}``: B-spline parameters of the tangency points at the
         chosen minimum, arrays of shape ``(n_objects, 2)`` (the two outer tangents of
         each object, in corresponding order in the two views); ``"labels_a"``,
-        ``"labels_d"``: their labels ``eta`` (pixels, centred).
+        ``"labels_d"``: their labels ``eta`` (pixels, centred); ``"inner_objects"``,
+        ``"inner_a"``, ``"inner_d"``: the object and the parameters in both views of
+        each pair of corresponding inner tangencies used (arrays of length
+        :attr:`n_inner`).
+    n_inner : int
+        Pairs of inner epipolar tangencies of non-convex contours the chosen minimum
+        used besides the outer tangents (``EstimatorOptions.inner_tangencies``; 0 for
+        convex contours and for the paper's forms and the grid search).
     method : str
         ``"nlp"``, ``"paper"`` or ``"grid"``.
     variant : str
@@ -346,6 +357,7 @@ class EstimationResult(SymmetryMeasures):
     chi2: float = math.nan
     dof: int = 0
     noise_px: tuple[list, list] = ((), ())
+    n_inner: int = 0
 
     @property
     def candidates(self) -> list[Minimum]:
@@ -434,6 +446,6 @@ class EstimationResult(SymmetryMeasures):
             "variant": self.variant, "principal_point": self.principal_point,
             "scale": self.scale, "warm": self.warm, "chosen_by": self.chosen_by,
             "std_deg": self.std_deg, "chi2": self.chi2, "dof": self.dof,
-            "theta_deg": self.theta_deg, "noise_px": self.noise_px,
+            "theta_deg": self.theta_deg, "noise_px": self.noise_px, "n_inner": self.n_inner,
             "candidates": [self.minima.index(m) for m in self.candidates],
         })

@@ -17,7 +17,7 @@ import numpy as np
 from ..contours import bspline_basis
 from ..tangents import tangency
 
-__all__ = ["ContourSet"]
+__all__ = ["ContourSet", "match_inner"]
 
 
 #: Offsets of the four active control points of a span from its index ``i``.
@@ -171,3 +171,221 @@ class ContourSet:
         if np.all(pair == -1):
             return -1
         return 0
+
+    # ------------------------------------------------------------ inner tangencies
+    def pencil_extrema(self, c: int, t: float, n_dense: int, min_depth_px: float
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Inner epipolar tangencies of contour ``c`` seen from ``e = (cos t, 0, sin t)``.
+
+        The pencil coordinate of the contour point, ``phi(s) = atan2(v, D) mod pi``
+        (:mod:`epiopt.estimation.labels`), measured from the start of the contour's
+        pencil arc, is sampled at ``n_dense`` parameters; its local extrema along the
+        closed contour other than the global ones (the outer tangents) are the inner
+        tangencies. Extrema pairs shallower than ``min_depth_px`` (the distance, pixels,
+        from one extremum's point to the other's line through ``e``) are spline
+        wiggles, not concavities: they are removed shallowest first.
+
+        Returns
+        -------
+        s : (M,) array
+            Sample parameters of the inner tangency points, in increasing pencil order.
+        phi : (M,) array
+            Their pencil angles ``atan2(v, D) mod pi`` (radians).
+        side : (M,) int array
+            +1 where the contour lies locally on the side of smaller pencil angle (a
+            local maximum of ``phi``), -1 on the side of larger angle (a minimum). The
+            side does not depend on the direction of the parametrisation.
+        """
+        empty = (np.empty(0), np.empty(0), np.empty(0, dtype=int))
+        s = np.arange(n_dense) / n_dense
+        x = self.jet(np.full(n_dense, c), s, 0)[0]
+        ce, se = math.cos(t), math.sin(t)
+        D = ce - se * x[:, 0]
+        phi = np.mod(np.arctan2(x[:, 1], D), math.pi)
+        ps = np.sort(phi)
+        gaps = np.append(np.diff(ps), ps[0] + math.pi - ps[-1])
+        g = int(np.argmax(gaps))
+        if gaps[g] < 0.5 * math.pi / n_dense:
+            return empty  # the epipole is inside the contour: no pencil arc
+        rel = np.mod(phi - ps[(g + 1) % n_dense], math.pi)
+        rel = np.where(rel > math.pi - 0.5 * gaps[g], rel - math.pi, rel)  # wrap guard
+        step = np.sign(np.roll(rel, -1) - rel)                   # rel[i+1] - rel[i]
+        idx = np.flatnonzero(step != 0)
+        if idx.size < 2:
+            return empty
+        # an extremum between two runs of opposite slope: at the sample that ends the run
+        sl = step[idx]
+        turn = np.flatnonzero(sl != np.roll(sl, 1))
+        ext = (idx[turn - 1] + 1) % n_dense if turn.size else np.empty(0, dtype=int)
+        kind = -sl[turn]      # slope after the turn -1: a maximum (+1); +1: a minimum
+        # walk the extrema in contour order from the global maximum
+        if ext.size < 4:
+            return empty
+        order = np.argsort(ext)
+        ext, kind = ext[order], kind[order]
+        line = np.column_stack([-se * x[:, 1], se * x[:, 0] - ce, ce * x[:, 1]])
+        nrm = np.hypot(line[:, 0], line[:, 1])
+        line = line / np.where(nrm > 0, nrm, 1.0)[:, None]
+        gmax, gmin = int(ext[np.argmax(rel[ext])]), int(ext[np.argmin(rel[ext])])
+        keep = list(range(ext.size))
+
+        def depth(i: int, j: int) -> float:
+            p, q = ext[keep[i]], ext[keep[j]]
+            dpq = abs(line[p, 0] * x[q, 0] + line[p, 1] * x[q, 1] + line[p, 2])
+            dqp = abs(line[q, 0] * x[p, 0] + line[q, 1] * x[p, 1] + line[q, 2])
+            return min(dpq, dqp) * self.L
+
+        while len(keep) > 2:
+            n = len(keep)
+            dep = [depth(i, (i + 1) % n) for i in range(n)]
+            i = int(np.argmin(dep))
+            if dep[i] >= min_depth_px:
+                break
+            j = (i + 1) % n
+            glob = {gmax, gmin}
+            if ext[keep[i]] in glob or ext[keep[j]] in glob:
+                # a wiggle beside a global extremum: drop the wiggle and its other side
+                i, j = (j, (j + 1) % n) if ext[keep[i]] in glob else ((i - 1) % n, i)
+                if ext[keep[i]] in glob or ext[keep[j]] in glob:
+                    break
+            for q in sorted({i, j}, reverse=True):
+                keep.pop(q)
+        sel = np.array([ext[k] for k in keep if ext[k] not in (gmax, gmin)], dtype=int)
+        if sel.size == 0 or len(keep) < 4:
+            return empty
+        side = np.array([kind[k] for k in keep if ext[k] not in (gmax, gmin)], dtype=int)
+        o = np.argsort(rel[sel], kind="stable")
+        return s[sel][o], phi[sel][o], side[o]
+
+    def inner_pairs(self, t_a: float, t_d: float, kappa: float, *, n_dense: int,
+                    min_depth_px: float, match_deg: float, newton_steps: int = 3):
+        """Corresponding inner tangencies of every object at epipoles ``t_a``, ``t_d``.
+
+        Found on each contour by :meth:`pencil_extrema`, corresponded by
+        :func:`match_inner` with the pencil map of ``kappa'``, their parameters refined
+        by Newton steps on the tangency condition (:meth:`refine`).
+
+        Returns
+        -------
+        objects : tuple of int
+            The object of each pair, in object order then pencil order of view a.
+        s_a, s_d : (M,) arrays
+            The pairs' B-spline parameters in views a and d.
+        unmatched : int
+            Inner tangencies of either view left without a partner.
+        """
+        K = self.K
+        objs, sa, sd, unmatched = [], [], [], 0
+        tol = math.radians(match_deg)
+        for k in range(K):
+            ea = self.pencil_extrema(k, t_a, n_dense, min_depth_px)
+            ed = self.pencil_extrema(K + k, t_d, n_dense, min_depth_px)
+            pairs = match_inner(ea[1], ea[2], ed[1], ed[2], kappa, tol)
+            unmatched += len(ea[0]) + len(ed[0]) - 2 * len(pairs)
+            for i, j in pairs:
+                objs.append(k)
+                sa.append(ea[0][i])
+                sd.append(ed[0][j])
+        if not objs:
+            return (), np.empty(0), np.empty(0), unmatched
+        o = np.asarray(objs)
+        c = np.concatenate([o, o + K])
+        t = np.concatenate([np.full(len(o), t_a), np.full(len(o), t_d)])
+        s = self.refine(c, np.concatenate([sa, sd]), t, newton_steps, 0.5 / n_dense)
+        return tuple(objs), s[: len(o)], s[len(o):], unmatched
+
+    def inner_problems(self, objects, s_ai, s_di, s_a, s_d, t_a: float, t_d: float,
+                       kappa: float, min_separation: float = 0.02) -> str:
+        """Why the inner tangency points of a solution are not usable, or "".
+
+        Each must stay apart from the outer tangency points and from the other inner
+        ones of its contour (``min_separation`` times the contour size), and the pairs
+        of an object must keep the order of the pencil (reversed when ``kappa' < 0``).
+        """
+        K = self.K
+        if not objects:
+            return ""
+        o = np.asarray(objects)
+        phi_a: dict = {}
+        if not (np.all(np.isfinite(s_ai)) and np.all(np.isfinite(s_di))):
+            return "non-finite inner tangency point"
+        for view, oi, si, so, t in (("a", o, s_ai, s_a, t_a), ("d", o + K, s_di, s_d, t_d)):
+            x = self.jet(oi, si, 0)[0]
+            xo = self.jet(np.repeat(np.arange(K), 2) + (0 if view == "a" else K),
+                          np.ravel(so), 0)[0].reshape(K, 2, 2)
+            phi = np.mod(np.arctan2(x[:, 1], math.cos(t) - math.sin(t) * x[:, 0]), math.pi)
+            for k in np.unique(o):
+                sel = np.flatnonzero(o == k)
+                pts = np.vstack([x[sel], xo[k]])
+                dist = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
+                np.fill_diagonal(dist, np.inf)
+                if dist.min() < min_separation * self.size[oi[sel[0]]]:
+                    return (f"contour {k} of view {view}: an inner tangency point merged "
+                            "with another tangency point")
+                if view == "a":
+                    phi_a[k] = pa = phi[sel]
+                else:
+                    pa = phi_a[k]
+                    step = np.diff(np.mod(phi[sel] - pa[0] + 0.5 * math.pi, math.pi))
+                    first = np.diff(np.mod(pa - pa[0] + 0.5 * math.pi, math.pi))
+                    if np.any(step * first * kappa <= 0):
+                        return (f"object {k}: the inner tangencies lost their order in the "
+                                "pencil")
+        return ""
+
+
+def match_inner(phi_a, side_a, phi_d, side_d, kappa: float, tol: float) -> list[tuple]:
+    """Correspondence of the inner tangencies of one object in views a and d.
+
+    Both lists are in increasing pencil order (:meth:`ContourSet.pencil_extrema`). The
+    pencil map ``eta_d = kappa' eta_a`` (``eta = tan phi``) keeps the order of the pencil
+    and the side of the contour when ``kappa' > 0`` and reverses both when ``kappa' < 0``.
+    With the same number of tangencies and the same sequence of sides (in that order)
+    they correspond one to one by their order. Otherwise only the ones matched by an
+    order-keeping assignment of equal sides whose predicted pencil angle
+    ``atan(kappa' tan phi_a)`` is within ``tol`` radians of the other view's are used
+    (a longest common subsequence, nearest predictions on ties).
+
+    Returns
+    -------
+    list of (i, j)
+        Index pairs into the a and d lists.
+    """
+    na, nd = len(phi_a), len(phi_d)
+    if na == 0 or nd == 0:
+        return []
+    rev = kappa < 0
+    jd = list(range(nd))[::-1] if rev else list(range(nd))
+    want = [(-1 if rev else 1) * int(side_d[j]) for j in jd]
+    if na == nd and [int(v) for v in side_a] == want:
+        return list(zip(range(na), jd, strict=True))
+    pred = np.mod(np.arctan(kappa * np.tan(np.asarray(phi_a, float))), math.pi)
+    cost = np.full((na, nd), np.inf)
+    for i in range(na):
+        for k, j in enumerate(jd):
+            dist = abs(pred[i] - phi_d[j])
+            dist = min(dist, math.pi - dist)
+            if int(side_a[i]) == want[k] and dist <= tol:
+                cost[i, k] = dist
+    # DP: most matches, then least total distance, keeping the order
+    best = [[(0, 0.0)] * (nd + 1) for _ in range(na + 1)]
+    for i in range(na - 1, -1, -1):
+        for k in range(nd - 1, -1, -1):
+            opt = max(best[i + 1][k], best[i][k + 1])
+            if math.isfinite(cost[i, k]):
+                m = best[i + 1][k + 1]
+                opt = max(opt, (m[0] + 1, m[1] - cost[i, k]))
+            best[i][k] = opt
+    out, i, k = [], 0, 0
+    while i < na and k < nd:
+        if math.isfinite(cost[i, k]):
+            m = best[i + 1][k + 1]
+            if best[i][k] == (m[0] + 1, m[1] - cost[i, k]):
+                out.append((i, jd[k]))
+                i, k = i + 1, k + 1
+                continue
+        if best[i][k] == best[i + 1][k]:
+            i += 1
+        else:
+            k += 1
+    return out

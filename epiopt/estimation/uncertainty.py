@@ -23,7 +23,8 @@ Noise model
 
     The weighted residuals ``w_j = r_j / sqrt(var(r_j))`` are independent standard
     normals at the truth: ``chi2 = sum w_j^2`` follows a chi-square law with
-    ``2 K - p`` degrees of freedom (``K`` objects, two tangents each; ``p`` = 3 unknowns
+    ``2 K + M - p`` degrees of freedom (``K`` objects, two outer tangents each, and
+    ``M`` pairs of inner tangencies of non-convex contours; ``p`` = 3 unknowns
     ``(t_a, t_d, kappa')`` in the general variant, 2 calibrated, 1 symmetric).
 
 Estimate and covariance
@@ -59,7 +60,7 @@ def chi2_quantile(level: float, dof: int) -> float:
 
     return float(chdtri(dof, 1.0 - level))
 
-__all__ = ["Statistics", "contour_noise", "statistics"]
+__all__ = ["Statistics", "contour_noise", "statistics", "weighted_residuals"]
 
 #: Smallest ``|D|`` (scaled) of a usable tangent: a tangent through the principal point's
 #: vertical has an infinite label, and no first-order variance.
@@ -96,13 +97,13 @@ class Statistics:
     chi2 : float
         Sum of squared weighted residuals.
     dof : int
-        Its degrees of freedom, ``2 K - p``.
+        Its degrees of freedom, ``2 K + M - p`` (``M`` pairs of inner tangencies).
     std_deg : (float, float)
         Standard deviation of the baseline direction in views a and d, degrees (with the
         focal length given to :func:`statistics`); NaN where the covariance is singular.
     cov : (p, p) array
         Covariance of the unknowns (``t_a, t_d, kappa'`` of the variant).
-    residuals : (2K,) array
+    residuals : (2K + M,) array
         The weighted residuals ``w_j``.
     """
 
@@ -145,17 +146,27 @@ def _expand(variant: str, th: np.ndarray, phi: float, kappa_sign: float):
     return th[0], th[1], th[2], np.array([0.0, 0.0, 1.0])
 
 
-def _residuals(cs, variant, th, phi, kappa_sign, sigma_a, sigma_d, s_a, s_d):
-    """Weighted residuals and their Jacobian at fixed tangency parameters."""
+def _residuals(cs, variant, th, phi, kappa_sign, sigma_a, sigma_d, s_a, s_d, inner=None):
+    """Weighted residuals and their Jacobian at fixed tangency parameters.
+
+    ``inner = (objects, s_ai, s_di)``: pairs of inner tangencies after the outer ones.
+    """
     K = cs.K
     t_a, t_d, k, dk = _expand(variant, th, phi, kappa_sign)
-    c = np.repeat(np.arange(2 * K), 2)
-    jet = cs.jet(c, np.concatenate([np.ravel(s_a), np.ravel(s_d)]), 1)
+    obj = np.repeat(np.arange(K), 2)
+    sa_all, sd_all = np.ravel(s_a), np.ravel(s_d)
+    if inner is not None and len(inner[0]):
+        obj = np.concatenate([obj, np.asarray(inner[0], dtype=int)])
+        sa_all = np.concatenate([sa_all, np.ravel(inner[1])])
+        sd_all = np.concatenate([sd_all, np.ravel(inner[2])])
+    n_pts = obj.size
+    c = np.concatenate([obj, obj + K])
+    jet = cs.jet(c, np.concatenate([sa_all, sd_all]), 1)
     x, dx = jet[0], jet[1]
     n = np.column_stack([dx[:, 1], -dx[:, 0]])
     n /= np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-300)[:, None]
-    xa, xd = x[: 2 * K], x[2 * K:]
-    na, nd = n[: 2 * K], n[2 * K:]
+    xa, xd = x[:n_pts], x[n_pts:]
+    na, nd = n[:n_pts], n[n_pts:]
     ca_, sa_ = math.cos(t_a), math.sin(t_a)
     cd_, sd_ = math.cos(t_d), math.sin(t_d)
     Da = label_denominator(xa[:, 0], ca_, sa_)
@@ -166,8 +177,8 @@ def _residuals(cs, variant, th, phi, kappa_sign, sigma_a, sigma_d, s_a, s_d):
     r = eta_d - k * eta_a
     Ga = xa[:, 1] * sa_ * na[:, 0] + Da * na[:, 1]
     Gd = xd[:, 1] * sd_ * nd[:, 0] + Dd * nd[:, 1]
-    sa_pt = np.repeat(sigma_a, 2)
-    sd_pt = np.repeat(sigma_d, 2)
+    sa_pt = np.asarray(sigma_a, dtype=float)[obj]
+    sd_pt = np.asarray(sigma_d, dtype=float)[obj]
     var = (sd_pt * Gd / Dd**2) ** 2 + (k * sa_pt * Ga / Da**2) ** 2
     sd_r = np.sqrt(np.maximum(var, 1e-300))
     # partial derivatives at fixed tangency points (the label is stationary along the
@@ -184,6 +195,19 @@ def _residuals(cs, variant, th, phi, kappa_sign, sigma_a, sigma_d, s_a, s_d):
     return r / sd_r, J / sd_r[:, None], (t_a, t_d, k)
 
 
+def weighted_residuals(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a,
+                       s_d, *, sigma_a, sigma_d, phi: float, inner=None) -> np.ndarray | None:
+    """The weighted residuals ``w_j`` (module docstring) at given unknowns and tangency
+    parameters: the outer tangents' ``2 K`` (object by object), then one per pair of
+    ``inner = (objects, s_ai, s_di)``. None where a tangent has no first-order variance.
+    Arguments as for :func:`statistics` (``sigma_a``, ``sigma_d`` in pixels)."""
+    out = _residuals(cs, variant, _unknowns(variant, t_a, t_d, kappa_prime), phi,
+                     math.copysign(1.0, kappa_prime), np.asarray(sigma_a, float) / cs.L,
+                     np.asarray(sigma_d, float) / cs.L, np.asarray(s_a, float),
+                     np.asarray(s_d, float), inner)
+    return None if out is None else out[0]
+
+
 def _direction_std_deg(t: float, var_t: float, scale: float, fu: float) -> float:
     """Standard deviation of ``atan(fu rho)`` (degrees) for ``rho = tan(t) / scale``."""
     if not (math.isfinite(var_t) and var_t >= 0):
@@ -196,7 +220,7 @@ def _direction_std_deg(t: float, var_t: float, scale: float, fu: float) -> float
 
 
 def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a, s_d, *,
-               sigma_a, sigma_d, phi: float, fu: float
+               sigma_a, sigma_d, phi: float, fu: float, inner=None
                ) -> Statistics | None:
     """First-order statistics of one minimum and its linearised maximum-likelihood point.
 
@@ -214,6 +238,10 @@ def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a
     fu : float
         Focal length (pixels) used to express the baseline directions' standard
         deviation in degrees (the known one, or the one the minimum implies).
+    inner : (objects, s_ai, s_di) or None
+        Corresponding inner tangencies (:meth:`.ContourSet.inner_pairs`): the object of
+        each pair and its parameters in both views; each pair adds one residual and one
+        degree of freedom.
 
     Returns
     -------
@@ -221,18 +249,17 @@ def statistics(cs, variant: str, t_a: float, t_d: float, kappa_prime: float, s_a
         None when a tangent is vertical through the principal point's line (no
         first-order label variance).
     """
-    K = cs.K
     sig_a = np.asarray(sigma_a, dtype=float) / cs.L
     sig_d = np.asarray(sigma_d, dtype=float) / cs.L
     kappa_sign = math.copysign(1.0, kappa_prime)
     th = _unknowns(variant, t_a, t_d, kappa_prime)
     s_a, s_d = np.asarray(s_a, float), np.asarray(s_d, float)
-    out = _residuals(cs, variant, th, phi, kappa_sign, sig_a, sig_d, s_a, s_d)
+    out = _residuals(cs, variant, th, phi, kappa_sign, sig_a, sig_d, s_a, s_d, inner)
     if out is None:
         return None
     w, J, (ta, td, k) = out
     p = J.shape[1]
-    dof = 2 * K - p
+    dof = w.size - p
     JtJ = J.T @ J
     try:
         cov = np.linalg.inv(JtJ) if np.linalg.cond(JtJ) < 1e14 else np.full((p, p), np.nan)
