@@ -90,7 +90,9 @@ def _solve(est, spl_a, spl_d, ds, i, j, prior) -> dict:
     t0 = time.perf_counter()
     res = est.solve([spl_a], [spl_d], cam.principal_point, focal=cam.fu, prior=prior)
     row = scored_row(res, (te.rho_a, te.rho_d), cam.fu, time.perf_counter() - t0)
-    return {"i": i, "j": j, "names": [ds.views[i].name, ds.views[j].name], **row}, res
+    # n_inner: pairs of inner epipolar tangencies (the dinosaur's concavities) used
+    return {"i": i, "j": j, "names": [ds.views[i].name, ds.views[j].name], **row,
+            "n_inner": res.n_inner}, res
 
 
 def _figure_data(ds, i, j, splines, results) -> dict:

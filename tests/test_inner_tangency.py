@@ -171,6 +171,19 @@ def test_the_estimate_uses_the_inner_tangencies(views):
     assert not off.success
 
 
+def test_a_warm_start_keeps_the_inner_tangencies(views):
+    _, (sa, sd), _ = views
+    est = EpipoleEstimator(1, calibrated=True)
+    cold = est.solve([sa], [sd], CAM.principal_point, focal=CAM.fu)
+    moved = PlanarPose.from_degrees(0.02, 0.01, 90.5)
+    sa2 = fit_closed_bspline(Peanut().outline(moved, CAM)[::20], n_ctrl=48)
+    warm = est.solve([sa2], [sd], CAM.principal_point, focal=CAM.fu, warm_start=cold)
+    truth = inverse_displacements(CAM, moved, DESIRED)
+    assert warm.success and warm.warm and warm.n_inner == 4
+    assert max(baseline_error_deg(warm.rho_a, truth[0], CAM.fu),
+               baseline_error_deg(warm.rho_d, truth[1], CAM.fu)) < 0.01
+
+
 def test_convex_contours_have_no_inner_tangencies(ellipsoid_views):
     sa, sd = ellipsoid_views
     cam = estimation_scene().camera
