@@ -24,8 +24,10 @@ Cold solve
        valleys) are the IPOPT starts, their tangency parameters refined by a few
        Newton steps on the splines (:class:`epiopt.estimation.tangency.ContourSet`);
     3. each start is solved; solutions that are not on the two outer tangents of every
-       contour are rejected; the rest are grouped into distinct minima, the best (or
-       the prior's choice) is returned, and ambiguity is flagged
+       contour are rejected; non-convex contours add their inner tangencies seen from
+       each solution, solved again with those that fit within the noise
+       (``EstimatorOptions.inner_tangencies``); the rest are grouped into distinct
+       minima, the best (or the prior's choice) is returned, and ambiguity is flagged
        (:mod:`epiopt.estimation.selection`).
 Warm solve (``warm_start=previous_result``)
     One IPOPT run from the previous solution (its ``rho_a``, ``rho_d``, ``kappa`` and
@@ -332,21 +334,44 @@ class EpipoleEstimator:
     def _run_start(self, prob: Problem, d: _Data, p: np.ndarray, start: GridStart,
                    s_a: np.ndarray, s_d: np.ndarray, origin: str,
                    warm_state: dict | None = None) -> tuple[StartOutcome, Candidate | None]:
-        """One start: with the inner tangencies found at it (if any; the default form),
-        else, or when that solution is not usable, with the outer tangents only."""
+        """One start: the outer tangents first; then (the default form) the inner
+        tangencies seen from that solution's epipoles, or from the start's when that
+        solve failed, that fit within the noise (:meth:`_consensus`), again from each new
+        solution while their set changes."""
         kappa0 = start.kappa if math.isfinite(start.kappa) and start.kappa != 0 else 1.0
         if not self.symmetric and self.form == "nlp":
             kappa0 = float(np.clip(abs(kappa0), KAPPA_MIN, KAPPA_MAX)) * start.sign
-        o = self.options
-        if not (self.form == "nlp" and o.inner_tangencies):
-            return self._run_one(prob, d, p, start, s_a, s_d, origin, warm_state, kappa0)
-        outcome, cand = self._run_inner(prob, d, p, start, s_a, s_d, origin, warm_state,
-                                        kappa0)
+        ws = warm_state
+        if ws is not None and ws.get("key") != prob.key:
+            ws = {**ws, "lam_x": None, "lam_g": None}  # the multipliers of another structure
+        outcome, cand = self._run_one(prob, d, p, start, s_a, s_d, origin, ws, kappa0)
+        if not (self.form == "nlp" and self.options.inner_tangencies):
+            return outcome, cand
+        # every inner tangency pair seen from the solution (from the start when that
+        # solve failed), then those of them that fit
+        first = start if cand is None else GridStart(
+            cand.state["t_a"], cand.state["t_d"], cand.state["kappa_prime"], 0.0,
+            start.idx_a, start.idx_d, start.sign)
+        inner = self._inner_at(d, first.t_a, first.t_d, first.kappa if cand else kappa0)
+        if not inner[0] and cand is not None:
+            return outcome, cand  # none seen from the solution (every convex contour)
+        if inner[0]:
+            prob_i = self._problem(*prob.key[2:4], inner[0])
+            s0 = (s_a, s_d) if cand is None else (cand.state["s_a"], cand.state["s_d"])
+            out2, cand2 = self._run_one(prob_i, d, p, first, *s0, origin, None,
+                                        first.kappa if cand else kappa0, inner)
+            outcome.time_s += out2.time_s
+            outcome.iterations += out2.iterations
+            if cand2 is not None:
+                outcome.solution, outcome.objective = out2.solution, out2.objective
+                outcome.status, outcome.success, outcome.message = out2.status, True, ""
+                cand = cand2
+            elif cand is None:
+                outcome.message = "; ".join(m for m in (outcome.message, (
+                    f"with {len(inner[0])} inner tangency pairs: "
+                    + (out2.message or out2.status))) if m)
         if cand is None:
             return outcome, cand
-        # consensus: the inner tangencies seen from the solution's epipoles (the start's
-        # may differ), those that fit there within the noise; again from the solution
-        # while that set changes
         for _ in range(4):
             st = cand.state
             used = st.get("inner", ((), np.empty(0), np.empty(0)))
@@ -362,9 +387,9 @@ class EpipoleEstimator:
             outcome.iterations += out2.iterations
             if cand2 is None:
                 break
-            cand2.state["base_key"] = prob.key
             outcome.solution, outcome.objective = out2.solution, out2.objective
             cand = cand2
+        cand.state["base_key"] = prob.key  # the structure a warm start begins with
         return outcome, cand
 
     def _consensus(self, d: _Data, st: dict):
@@ -393,31 +418,6 @@ class EpipoleEstimator:
         return d.cs.inner_pairs(t_a, t_d, kappa, n_dense=o.inner_samples,
                                 min_depth_px=o.inner_min_depth_px,
                                 match_deg=o.inner_match_deg, newton_steps=o.newton_steps)
-
-    def _run_inner(self, prob, d, p, start, s_a, s_d, origin, warm_state, kappa0):
-        """The start with the inner tangencies found at it, else (none, or that solution
-        is not usable) with the outer tangents only."""
-        inner = self._inner_at(d, start.t_a, start.t_d, kappa0)
-        if inner[0]:
-            prob_i = self._problem(*prob.key[2:4], inner[0])
-            ws = warm_state
-            if ws is not None and ws.get("key") != prob_i.key:
-                ws = {**ws, "lam_x": None, "lam_g": None}  # another structure
-            outcome, cand = self._run_one(prob_i, d, p, start, s_a, s_d, origin, ws,
-                                          kappa0, inner)
-            if cand is not None:
-                cand.state["base_key"] = prob.key
-                return outcome, cand
-            outcome_o, cand = self._run_one(prob, d, p, start, s_a, s_d, origin,
-                                            warm_state, kappa0)
-            outcome_o.message = "; ".join(
-                m for m in (outcome_o.message, f"with {len(inner[0])} inner tangency "
-                            "pairs: " + (outcome.message or outcome.status)) if m)
-            outcome_o.time_s += outcome.time_s
-            outcome_o.iterations += outcome.iterations
-            return outcome_o, cand
-        return self._run_one(prob, d, p, start, s_a, s_d, origin, warm_state, kappa0)
-        return self._run_one(prob, d, p, start, s_a, s_d, origin, warm_state, kappa0)
 
     def _run_one(self, prob: Problem, d: _Data, p: np.ndarray, start: GridStart,
                  s_a: np.ndarray, s_d: np.ndarray, origin: str, warm_state: dict | None,
@@ -470,7 +470,7 @@ class EpipoleEstimator:
         outcome.success = True
         state = {"key": prob.key, "x": out.x, "lam_x": out.lam_x, "lam_g": out.lam_g,
                  "t_a": t_a, "t_d": t_d, "kappa_prime": kappa, "s_a": sa, "s_d": sd,
-                 "scale": d.L, "base_key": prob.key}
+                 "scale": d.L}
         if inner is not None:
             state["inner"] = inner
         return outcome, Candidate(-1, rho_a, rho_d, p_kappa, out.f, state)

@@ -11,7 +11,11 @@ cameras, where ``rho`` diverges): both are ordinary points of this chart, and ``
 for ``L = fu``, the angle of the baseline from the image plane. The other unknowns are
 the label scale ``kappa'`` (``eta_d = kappa' eta_a`` in the labels of
 :mod:`epiopt.estimation.labels`; ``kappa' = p cos t_a / cos t_d``) and the B-spline
-parameters ``s`` of the tangency points, two (the outer tangents) per object and view.
+parameters ``s`` of the tangency points, two (the outer tangents) per object and view,
+and those of the pairs of corresponding inner tangencies of non-convex contours, when
+the structure has any (``build_default(..., inner=...)``; the estimator finds them,
+:meth:`~epiopt.estimation.tangency.ContourSet.inner_pairs`), each pair with the same
+tangency equalities and label terms as an outer tangent's.
 
 With centred, scaled contour coordinates ``x(s) = (u, v)``, ``x'(s) = (u', v')``:
 

@@ -53,6 +53,10 @@ class ContourSet:
                       + list(samples_d)])                        # (2K, M, 2) scaled
         self.samples = P
         self.size = np.hypot(*(P.max(axis=1) - P.min(axis=1)).T)  # (2K,)
+        self._dense: dict = {}  # dense samples of the inner-tangency search, per contour
+        self.convex = np.array([_convex_polygon(sp.ctrl) for sp in self.splines])
+        """Per contour: its control polygon is convex, so is the curve (a B-spline's
+        variation diminishing property): no inner tangency from any epipole."""
 
     def jet(self, c, s, order: int = 2) -> np.ndarray:
         """Scaled centred point and derivatives of contours ``c`` at ``s``: (order + 1, P, 2).
@@ -197,8 +201,13 @@ class ContourSet:
             side does not depend on the direction of the parametrisation.
         """
         empty = (np.empty(0), np.empty(0), np.empty(0, dtype=int))
+        if self.convex[c]:
+            return empty
         s = np.arange(n_dense) / n_dense
-        x = self.jet(np.full(n_dense, c), s, 0)[0]
+        key = (c, n_dense)
+        if key not in self._dense:  # the samples do not depend on the epipole
+            self._dense[key] = self.jet(np.full(n_dense, c), s, 0)[0]
+        x = self._dense[key]
         ce, se = math.cos(t), math.sin(t)
         D = ce - se * x[:, 0]
         phi = np.mod(np.arctan2(x[:, 1], D), math.pi)
@@ -333,6 +342,16 @@ class ContourSet:
                                 "pencil")
         return ""
 
+
+def _convex_polygon(q: np.ndarray) -> bool:
+    """A closed polygon (n, 2) that is convex and simple: every turn of one sign, one
+    full turn in all."""
+    e = np.roll(q, -1, axis=0) - q
+    e2 = np.roll(e, -1, axis=0)
+    cross = e[:, 0] * e2[:, 1] - e[:, 1] * e2[:, 0]
+    turn = np.arctan2(cross, np.sum(e * e2, axis=1))
+    return bool((np.all(cross > 0) or np.all(cross < 0))
+                and abs(abs(turn.sum()) - 2 * math.pi) < 1e-6)
 
 def match_inner(phi_a, side_a, phi_d, side_d, kappa: float, tol: float) -> list[tuple]:
     """Correspondence of the inner tangencies of one object in views a and d.
