@@ -193,3 +193,35 @@ def test_convex_contours_have_no_inner_tangencies(ellipsoid_views):
     assert on.success and on.n_inner == 0 and on.tangents["inner_a"].size == 0
     assert all(m.n_inner == 0 for m in on.minima)
     assert (on.rho_a, on.rho_d, on.chi2) == (off.rho_a, off.rho_d, off.chi2)
+
+
+def _minimum(rho_a, n_inner, chi2, dof, chi2_outer):
+    from epiopt.estimation.result import Minimum
+
+    return Minimum(rho_a, 0.001, 1.0, 1e-20, [0], (60.0 + 1e4 * rho_a, 80.0), {
+        "chi2_outer": chi2_outer}, chi2=chi2, dof=dof, n_inner=n_inner)
+
+
+def test_a_minimum_that_fits_more_inner_tangencies_rules_out_the_others():
+    from epiopt.estimation.selection import choose
+    from epiopt.estimation.uncertainty import chi2_quantile
+
+    kw = {"ambiguity_factor": 10.0, "floor": 1e-12, "max_objective": 1e-4, "level": 0.99,
+          "margin": 4.0, "inner_level": 0.999, "inner_min_support": 3}
+    rich = _minimum(0.001, 3, 2.0, 1, 1e-3)
+    poor = _minimum(0.002, 0, 1e-30, 0, 1e-30)
+    got = choose([poor, rich], None, 1000.0, **kw)
+    assert got.minimum is rich and not got.ambiguous
+    assert "fewer inner tangencies" in got.rejected[id(poor)]
+    # too few pairs for the rule, or a fit outside the noise: the outer tangents decide,
+    # equally well here (ambiguous)
+    for n, chi2 in ((2, 2.0), (3, chi2_quantile(0.999, 1) + 1.0)):
+        rich = _minimum(0.001, n, chi2, 1, 1e-3)
+        got = choose([poor, rich], None, 1000.0, **kw)
+        assert got.ambiguous and not got.rejected
+    # the same evidence (the same number of inner tangencies): the full chi2 is compared
+    other = _minimum(0.001, 3, 200.0, 1, 1e-3)
+    rich = _minimum(0.002, 3, 2.0, 1, 1e-3)
+    got = choose([other, rich], None, 1000.0, **kw)
+    assert got.minimum is rich and not got.ambiguous
+    assert "significantly worse" in got.rejected[id(other)]
