@@ -19,7 +19,7 @@ from epiopt.estimation import EstimatorOptions
 from epiopt.estimation import options as options_module
 
 INTEGERS = ["n_starts", "start_grid", "n_samples", "max_iter", "warm_max_iter",
-            "grid_samples", "inner_samples", "inner_min_support"]
+            "grid_samples", "inner_samples", "inner_min_support", "inner_margin"]
 POSITIVE = ["tol", "max_objective", "paper_max_rms_px", "distinct_deg", "ambiguity_factor",
             "objective_floor", "start_separation_deg", "paper_objective_floor_px2",
             "grid_max_objective", "horizon_symmetry_tol", "support_tol", "paper_w_max_factor",

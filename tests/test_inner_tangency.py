@@ -219,6 +219,12 @@ def test_a_minimum_that_fits_more_inner_tangencies_rules_out_the_others():
         rich = _minimum(0.001, n, chi2, 1, 1e-3)
         got = choose([poor, rich], None, 1000.0, **kw)
         assert got.ambiguous and not got.rejected
+    # another minimum that explains nearly as many (within the margin): not decided
+    rich, near = _minimum(0.001, 3, 2.0, 1, 1e-3), _minimum(0.003, 2, 1.0, 1, 1e-3)
+    got = choose([poor, near, rich], None, 1000.0, **{**kw, "inner_margin": 2})
+    assert got.ambiguous and not got.rejected
+    got = choose([poor, near, rich], None, 1000.0, **{**kw, "inner_margin": 1})
+    assert got.minimum is rich and set(got.rejected) == {id(poor), id(near)}
     # the same evidence (the same number of inner tangencies): the full chi2 is compared
     other = _minimum(0.001, 3, 200.0, 1, 1e-3)
     rich = _minimum(0.002, 3, 2.0, 1, 1e-3)

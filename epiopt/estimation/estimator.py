@@ -347,6 +347,7 @@ class EpipoleEstimator:
         outcome, cand = self._run_one(prob, d, p, start, s_a, s_d, origin, ws, kappa0)
         if not (self.form == "nlp" and self.options.inner_tangencies):
             return outcome, cand
+        outer = cand
         # every inner tangency pair seen from the solution (from the start when that
         # solve failed), then those of them that fit
         first = start if cand is None else GridStart(
@@ -360,8 +361,8 @@ class EpipoleEstimator:
             s0 = (s_a, s_d) if cand is None else (cand.state["s_a"], cand.state["s_d"])
             out2, cand2 = self._run_one(prob_i, d, p, first, *s0, origin, None,
                                         first.kappa if cand else kappa0, inner)
-            outcome.time_s += out2.time_s
-            outcome.iterations += out2.iterations
+            outcome.time_s, outcome.iterations = (outcome.time_s + out2.time_s,
+                                                  outcome.iterations + out2.iterations)
             if cand2 is not None:
                 outcome.solution, outcome.objective = out2.solution, out2.objective
                 outcome.status, outcome.success, outcome.message = out2.status, True, ""
@@ -383,12 +384,14 @@ class EpipoleEstimator:
             prob_i = self._problem(*prob.key[2:4], inner[0]) if inner[0] else prob
             out2, cand2 = self._run_one(prob_i, d, p, again, st["s_a"], st["s_d"], origin,
                                         None, again.kappa, inner if inner[0] else None)
-            outcome.time_s += out2.time_s
-            outcome.iterations += out2.iterations
+            outcome.time_s, outcome.iterations = (outcome.time_s + out2.time_s,
+                                                  outcome.iterations + out2.iterations)
             if cand2 is None:
                 break
             outcome.solution, outcome.objective = out2.solution, out2.objective
             cand = cand2
+        if outer is not None and cand.state.get("inner") and not self._inner_fit(d, cand.state):
+            cand = outer  # no consensus reached: the outer tangents' solution
         cand.state["base_key"] = prob.key  # the structure a warm start begins with
         return outcome, cand
 
@@ -397,21 +400,27 @@ class EpipoleEstimator:
         within ``inner_outlier_sigma`` (the worst ones dropped first)."""
         o = self.options
         objs, s_ai, s_di, _ = self._inner_at(d, st["t_a"], st["t_d"], st["kappa_prime"])
-        objs = list(objs)
         while objs:
-            inner = (tuple(objs), s_ai, s_di)
+            inner = (objs, s_ai, s_di)
             w = weighted_residuals(d.cs, self.variant, st["t_a"], st["t_d"], st["kappa_prime"],
                                    st["s_a"], st["s_d"], sigma_a=d.noise_a, sigma_d=d.noise_d,
                                    phi=d.phi, inner=inner)
             if w is None:
-                return (), np.empty(0), np.empty(0)
+                break
             wi = np.abs(w[2 * d.cs.K:])
             if wi.max() <= o.inner_outlier_sigma:
                 return inner
             keep = wi <= max(o.inner_outlier_sigma, 0.5 * wi.max())
-            objs = [k for k, ok in zip(objs, keep, strict=True) if ok]
+            objs = tuple(k for k, ok in zip(objs, keep, strict=True) if ok)
             s_ai, s_di = s_ai[keep], s_di[keep]
         return (), np.empty(0), np.empty(0)
+
+    def _inner_fit(self, d: _Data, st: dict) -> bool:
+        """Every inner tangency pair of a solution fits there within the noise."""
+        w = weighted_residuals(d.cs, self.variant, st["t_a"], st["t_d"], st["kappa_prime"],
+                               st["s_a"], st["s_d"], sigma_a=d.noise_a, sigma_d=d.noise_d,
+                               phi=d.phi, inner=st["inner"])
+        return w is not None and np.abs(w[2 * d.cs.K:]).max() <= self.options.inner_outlier_sigma
 
     def _inner_at(self, d: _Data, t_a: float, t_d: float, kappa: float):
         o = self.options
@@ -687,7 +696,7 @@ class EpipoleEstimator:
                         max_objective=fmax, level=o.ambiguity_level,
                         margin=o.ambiguity_margin,
                         inner_level=o.inner_fit_level if o.inner_tangencies else None,
-                        inner_min_support=o.inner_min_support)
+                        inner_min_support=o.inner_min_support, inner_margin=o.inner_margin)
         for m in kept:
             m.rejected = choice.rejected.get(id(m), "")
         if choice.minimum is None:

@@ -151,6 +151,9 @@ class EstimatorOptions:
     without them, and with every pair that fits there (a consensus of the tangencies)."""
     inner_min_support: int = 3
     """Fewest inner tangency pairs that let a minimum rule out minima with fewer."""
+    inner_margin: int = 2
+    """... and by how many it must exceed each of theirs (fewer: not decided). Pairs can fit
+    by chance at a wrong minimum, where the solution moves to fit them."""
     inner_fit_level: float = 0.999
     """Minima whose residuals include different numbers of inner tangencies: one that
     fits its own within the noise (``chi2`` below this quantile of its chi-square law)
@@ -172,7 +175,7 @@ class EstimatorOptions:
     def __post_init__(self) -> None:
         ints = ("n_starts", "start_grid", "n_samples", "max_iter", "warm_max_iter",
                 "grid_samples", "inner_samples",
-                "inner_min_support")
+                "inner_min_support", "inner_margin")
         for name in ints:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:

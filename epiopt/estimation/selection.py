@@ -100,7 +100,8 @@ def _chi2_limit(level: float) -> float:
 def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
            ambiguity_factor: float, floor: float, max_objective: float,
            level: float | None = None, margin: float = 1.0,
-           inner_level: float | None = None, inner_min_support: int = 1) -> Choice:
+           inner_level: float | None = None, inner_min_support: int = 1,
+           inner_margin: int = 1) -> Choice:
     """Choose among distinct minima (module docstring).
 
     Only minima with an objective at most ``max_objective`` are eligible (the caller
@@ -115,7 +116,8 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
     Before that test, with ``inner_level``: minima whose residuals include fewer inner
     tangencies (:attr:`Minimum.n_inner`) than another eligible minimum that fits all of
     its own within the noise (``chi2`` below the ``inner_level`` quantile of its
-    degrees of freedom) and has at least ``inner_min_support`` of them are left out: a
+    degrees of freedom), has at least ``inner_min_support`` of them and ``inner_margin``
+    more than every minimum it leaves out, are left out: a
     minimum that explains more corresponding tangencies within the noise is better
     supported (at a wrong epipole, the inner tangencies of the two views do not
     correspond). Minima with different numbers of inner tangencies that this does not
@@ -157,22 +159,25 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
         _reject(rejected, eligible, kept, "prior: implied focal length outside focal_range")
         eligible = kept
     by_chi2 = level is not None and all(math.isfinite(m.chi2) for m in eligible)
+    pool = eligible  # the minima the test compares (a prior may still reach the others)
     if by_chi2 and inner_level is not None:
         fits = [m.n_inner for m in eligible
                 if m.n_inner and m.dof >= 1 and m.chi2 <= chi2_quantile(inner_level, m.dof)]
         most = max(fits, default=0)
         most = most if most >= inner_min_support else 0
         kept = [m for m in eligible if m.n_inner >= most]
+        if any(most - inner_margin < m.n_inner < most for m in eligible):
+            kept = eligible  # another minimum explains nearly as many: not decided
         if len(kept) < len(eligible):
             notes.append(f"discarded {len(eligible) - len(kept)} minima that explain fewer "
                          f"inner tangencies than one that fits {most} within the noise")
             _reject(rejected, eligible, kept,
                     f"fewer inner tangencies than a minimum that fits {most}")
-            eligible = kept
-    if by_chi2 and len({m.n_inner for m in eligible}) > 1:
+            pool = kept
+    if by_chi2 and len({m.n_inner for m in pool}) > 1:
         # minima with different evidence: compared on what they share, the outer tangents
         outer = {id(m): (m.state or {}).get("chi2_outer", m.chi2) for m in eligible}
-        by_chi2 = all(math.isfinite(v) for v in outer.values())
+        by_chi2 = all(math.isfinite(outer[id(m)]) for m in pool)
 
         def chi2_of(m: Minimum) -> float:
             return outer[id(m)]
@@ -181,12 +186,13 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
             return m.chi2
     if by_chi2:
         eligible = sorted(eligible, key=chi2_of)
-        limit = chi2_of(eligible[0]) + margin * _chi2_limit(level)
-        cands = [m for m in eligible if chi2_of(m) <= limit]
-        test = f"chi2 within {limit - chi2_of(eligible[0]):.3g} of the best (level {level:g})"
-        _reject(rejected, eligible, cands,
-                f"chi2 significantly worse than the best ({chi2_of(eligible[0]):.3g} + "
-                f"{limit - chi2_of(eligible[0]):.3g}, level {level:g})")
+        pool = sorted(pool, key=chi2_of)
+        limit = chi2_of(pool[0]) + margin * _chi2_limit(level)
+        cands = [m for m in pool if chi2_of(m) <= limit]
+        test = f"chi2 within {limit - chi2_of(pool[0]):.3g} of the best (level {level:g})"
+        _reject(rejected, pool, cands,
+                f"chi2 significantly worse than the best ({chi2_of(pool[0]):.3g} + "
+                f"{limit - chi2_of(pool[0]):.3g}, level {level:g})")
     else:
         best = eligible[0].objective
         limit = ambiguity_factor * max(best, floor)
