@@ -34,6 +34,7 @@ from .control import (
 )
 from .errors import DegenerateGeometryError, SceneError
 from .geometry import PlanarPose
+from .measurement import WARM_STD_DEG
 from .mpc import ImageObjects, MpcController, MpcOptions, object_circles
 from .records import Frame, StopKind
 from .robots import command_size, world_velocity
@@ -475,6 +476,8 @@ def _mpc_objects(run: _Run, model) -> None:
                       "the scene's true objects (ideal measurement)")
         return
     cam = run.camera
+    if hasattr(model, "warm_std_deg"):  # no warm start from a poorly determined estimate
+        model.warm_std_deg = WARM_STD_DEG
     run.objects = ImageObjects(edges, getattr(model, "principal_point", cam.principal_point),
                                (cam.fu, cam.fv))
     if len(run.objects) != run.mpc.problem.n_obj:  # the desired image's objects decide

@@ -53,9 +53,10 @@ __all__ = [
     "WARM_STD_DEG",
 ]
 
-#: A frame's estimate is warm-started from the previous frame's only when that one's
-#: larger std is at most this (degrees); a poorly determined estimate may sit in a wrong
-#: minimum, which warm starts would carry from frame to frame: the next frame searches again.
+#: With the MPC's loop, a frame's estimate is warm-started from the previous frame's only
+#: when that one's larger std is at most this (degrees; ``ContourMeasurement.warm_std_deg``):
+#: a poorly determined estimate may sit in a wrong minimum, which warm starts would carry
+#: from frame to frame: the next frame searches again.
 WARM_STD_DEG = 3.0
 
 
@@ -292,6 +293,9 @@ class ContourMeasurement:
         kwargs["options"] = _loop_options(kwargs.get("options"))
         self.estimator = EpipoleEstimator(len(scene.objects), **kwargs)
         self.previous = None
+        #: warm-start only from a previous estimate whose stds are at most this (degrees;
+        #: the MPC's loop sets :data:`WARM_STD_DEG`, the paper's loops keep every warm start)
+        self.warm_std_deg = math.inf
         # the rendering stands in for the camera: its time is kept apart from the
         # pipeline's (``details["frame_time_s"]``: extraction, fit, estimate)
         self._render_s = 0.0
@@ -309,7 +313,7 @@ class ContourMeasurement:
     def _estimate(self, splines_a) -> Measurement:
         t0 = time.perf_counter()
         prev = self.previous
-        if prev is not None and not all(v <= WARM_STD_DEG for v in prev.std_deg):
+        if prev is not None and not all(v <= self.warm_std_deg for v in prev.std_deg):
             prev = None  # a poorly determined estimate may be a wrong minimum: search again
         res = self.estimator.solve(splines_a, self.splines_d, self.principal_point,
                                    warm_start=prev)

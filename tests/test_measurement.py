@@ -162,6 +162,11 @@ def test_a_poorly_determined_estimate_is_not_warm_started_from(monkeypatch):
     monkeypatch.setattr(model.estimator, "solve", spy)
     good = model.previous
     assert max(good.std_deg) <= WARM_STD_DEG
+    loose = model.previous = replace(good, std_deg=(0.5, 2.0 * WARM_STD_DEG))
+    model.measure(pose)
+    assert seen[-1] is loose  # by default (the paper's loops) every warm start
+    model.warm_std_deg = WARM_STD_DEG  # as the MPC's loop sets it
+    model.previous = good
     model.measure(pose)
     assert seen[-1] is good  # a well-determined estimate: the warm start
     model.previous = replace(good, std_deg=(0.5, 2.0 * WARM_STD_DEG))
