@@ -327,11 +327,14 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
     backwards, then on the same way; never forwards along the optical axis, which grows the
     objects' images out of the view. Until a frame fixes that line it moves sideways, to
     the side the images have room to move to. The unicycle, which cannot move sideways,
-    backs along its optical axis (the images shrink towards the principal point). Both
+    moves along its optical axis: towards the goal when a well-determined oriented frame
+    puts it ahead (the images grow towards the desired image's sizes, and the goal's
+    bearing opens as the robot nears it), else backwards (the images shrink towards the
+    principal point). Both
     turn only to keep the silhouettes :data:`SURVEY_ROOM_PX` from the image borders, and
     turn back once when two objects' images come within :data:`SURVEY_GAP_PX`. None (a
     failed frame) without the frame's silhouettes; the run stops after
-    :data:`SURVEY_DISTANCE_M` of survey (the unicycle's within the leash, less
+    :data:`SURVEY_DISTANCE_M` of survey (the unicycle's backwards within the leash, less
     :data:`LEASH_MARGIN_M`): :attr:`StopKind.AMBIGUOUS` when candidates are left, else
     ``FAILED_FRAMES``."""
     edges = meas.details.get("edges")
@@ -342,8 +345,16 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
         return None
     period = 1.0 / run.p.frame_rate_hz
     holonomic = run.robot == "holonomic"
+    stds = [v if v is not None else math.inf for v in meas.details.get("std_deg") or ()]
+    sure = bool(stds) and max(stds) <= SURVEY_STD_DEG
+    front = meas.details.get("front")
+    if not holonomic and sure and front and front[0] in (1, -1) and run.survey_dir is None:
+        # the unicycle: towards a goal ahead (the images grow towards the desired image's
+        # sizes, the bearing of the goal opens as it nears), else backwards
+        run.survey_dir = (0.0, float(front[0]))
     longest = SURVEY_DISTANCE_M
-    if not holonomic and run.p.max_excursion_m is not None:
+    ahead_u = run.survey_dir[1] if run.survey_dir is not None else -1.0
+    if not holonomic and ahead_u < 0 and run.p.max_excursion_m is not None:
         longest = max(0.0, min(longest, run.p.max_excursion_m - LEASH_MARGIN_M))
     if run.probe_travelled >= longest - 1e-9:
         kind = StopKind.AMBIGUOUS if run.track.probing else StopKind.FAILED_FRAMES
@@ -357,7 +368,7 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
         run.survey_gap = gap
         run.rec.event(t, "phase", "survey for the parallax until the goal is established ("
                       + ("across the line to the goal" if holonomic
-                         else "backwards along the optical axis") + ")")
+                         else "along the optical axis") + ")")
     elif not run.survey_turned and gap < SURVEY_GAP_PX and gap < run.survey_gap:
         run.survey_turned = True  # the objects' images towards each other: the other way
         run.rec.event(t, "phase", f"survey reversed (least gap between the objects' images "
@@ -372,13 +383,12 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
     speed = min(SURVEY_SPEED, 0.5 * run.v_max)
     run.probe_travelled += speed * period
     if not holonomic:
-        return _Command(COMMAND_PHASES[run.robot], u=(-sign * speed, float(omega)))
+        return _Command(COMMAND_PHASES[run.robot], u=(sign * ahead_u * speed, float(omega)))
     # a frame that does not fix the goal's line keeps the last direction, or the side
     lateral, ahead = run.survey_dir or (run.survey_side, 0.0)
     lateral, ahead = sign * lateral, sign * ahead
-    stds = [v if v is not None else math.inf for v in meas.details.get("std_deg") or ()]
     rho_a = dec.rho_a if math.isfinite(dec.rho_a) else meas.rho_a
-    if stds and max(stds) <= SURVEY_STD_DEG and math.isfinite(rho_a):
+    if sure and math.isfinite(rho_a):
         # across the line to the goal (camera (X, Z) along (cos b, sin b), tan b = fu rho_a):
         # on the way it goes, or at first the way that leans backwards
         b = math.atan(run.camera.fu * rho_a)

@@ -108,3 +108,26 @@ def test_the_mpc_coasts_on_the_track_over_failed_frames(on_failure):
     else:  # the default stops the robot on a failed frame
         assert moved == pytest.approx(0.0, abs=1e-12)
     assert res.stop_kind.ended_normally, res.reason
+
+
+#: A unicycle start with the goal ahead, 17 deg off its optical axis (bench_mpc's start 11
+#: with images): backing along the axis within the leash gave too little parallax.
+AHEAD = PlanarPose(1.3734983988733473, -0.17662677940593172, math.radians(169.3452768280476))
+
+
+def test_the_unicycle_surveys_towards_a_goal_ahead_and_converges():
+    sc = _scenario(initial=AHEAD, robot="unicycle")
+    res = simulate(sc)
+    assert res.converged, res.reason
+    assert _in_view(sc.scene, res.poses)
+    engaged = next(f.index for f in res.frames if f.mpc_status == "Solve_Succeeded")
+    survey = [f for f in res.frames[:engaged] if f.phase == "uni_command"]
+    assert survey
+    d = sc.params.desired
+    for f in survey:
+        k = int(np.searchsorted(res.times, f.t + 1e-9))
+        v = res.controls[k, 0] * math.cos(f.pose.alpha) + res.controls[k, 1] * math.sin(
+            f.pose.alpha)  # the speed along the optical axis
+        ahead = (d.x - f.pose.x) * math.cos(f.pose.alpha) + (d.y - f.pose.y) * math.sin(
+            f.pose.alpha)
+        assert ahead > 0 and v >= 0.0  # the goal is ahead: the survey never backs away
