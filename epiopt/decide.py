@@ -12,8 +12,9 @@ called by :func:`epiopt.simulation._sampled_loop` and raises
   moments (``final_cue = "moments"``, :mod:`epiopt.moments`).
 * ``robot = "unicycle"``: the three steps of :mod:`epiopt.unicycle`.
 * ``controller = "mpc"``: once the tracked goal is established, the first command of the
-  receding-horizon problem (:mod:`epiopt.mpc`); before it, the laws or a motion along the
-  optical axis; the moments' final approach with images.
+  receding-horizon problem (:mod:`epiopt.mpc`); before it, with objects located from the
+  images the survey for the parallax (:func:`_survey`), else the laws or a motion along
+  the optical axis; the moments' final approach with images.
 
 The ODE each command runs under is built in :mod:`epiopt.loop` (a phase name).
 """
@@ -35,6 +36,7 @@ from .loop import COMMAND_PHASES, MARGIN_NEAR_M, SURVEY_STD_DEG, _Run, _Stop
 from .measurement import Measurement
 from .mpc import MpcResult
 from .records import StopKind
+from .tracking import worst_std
 
 __all__ = ["APPROACH_STD", "GUIDE_DEG", "LEASH_MARGIN_M", "MOMENTS_SMALL_COMMAND", "STALL_DEG",
            "SURVEY_CENTRING", "SURVEY_DISTANCE_M", "SURVEY_GAP_PX", "SURVEY_ROOM_PX",
@@ -60,9 +62,6 @@ SURVEY_SPEED, SURVEY_CENTRING, SURVEY_DISTANCE_M = 0.05, 0.5, 0.4
 #: The survey turns only to keep the silhouettes this far from the image borders, px,
 #: and turns back (once) when two objects' images come closer than this, px.
 SURVEY_ROOM_PX, SURVEY_GAP_PX = 30.0, 15.0
-
-#: A frame whose larger std (deg) is above this does not fix the survey's direction and
-#: does not start the track (:data:`epiopt.loop.SURVEY_STD_DEG`).
 
 #: ``final_cue = "moments"``, the unicycle's MPC: the moments' goal replaces the tracked
 #: goal once the robot is within ``final_approach_m`` and this many degrees of it.
@@ -330,9 +329,9 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
     moves along its optical axis: towards the goal when a well-determined oriented frame
     puts it ahead (the images grow towards the desired image's sizes, and the goal's
     bearing opens as the robot nears it), else backwards (the images shrink towards the
-    principal point). Both
-    turn only to keep the silhouettes :data:`SURVEY_ROOM_PX` from the image borders, and
-    turn back once when two objects' images come within :data:`SURVEY_GAP_PX`. None (a
+    principal point). Both turn only to keep the silhouettes :data:`SURVEY_ROOM_PX` from
+    the image borders, and turn back once when two objects' images come within
+    :data:`SURVEY_GAP_PX`. None (a
     failed frame) without the frame's silhouettes; the run stops after
     :data:`SURVEY_DISTANCE_M` of survey (the unicycle's backwards within the leash, less
     :data:`LEASH_MARGIN_M`): :attr:`StopKind.AMBIGUOUS` when candidates are left, else
@@ -345,8 +344,7 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
         return None
     period = 1.0 / run.p.frame_rate_hz
     holonomic = run.robot == "holonomic"
-    stds = [v if v is not None else math.inf for v in meas.details.get("std_deg") or ()]
-    sure = bool(stds) and max(stds) <= SURVEY_STD_DEG
+    sure = worst_std(meas.details.get("std_deg")) <= SURVEY_STD_DEG
     front = meas.details.get("front")
     if not holonomic and sure and front and front[0] in (1, -1) and run.survey_dir is None:
         # the unicycle: towards a goal ahead (the images grow towards the desired image's
@@ -435,11 +433,11 @@ def _moments_guide(run: _Run, t: float, s: np.ndarray, meas: Measurement | None,
                    goal: np.ndarray) -> np.ndarray:
     """``controller = "mpc"`` with ``final_cue = "moments"`` and a robot the moments' law
     cannot drive (the unicycle): the MPC's goal. The tracked goal until the robot is
-    within ``final_approach_m`` of it and the objects are located (this frame and an
-    earlier one triangulated); from then on the pose where the frame's moments would be
-    the desired image's (:meth:`epiopt.moments.MomentsServo.goal`, the last one on a frame
-    without moments). Near means within ``final_approach_m`` and :data:`GUIDE_DEG` of the
-    tracked goal (where one Gauss-Newton step of the moments is accurate)."""
+    within ``final_approach_m`` and :data:`GUIDE_DEG` of it (where one Gauss-Newton step
+    of the moments is accurate) and the objects are located (this frame and an earlier one
+    triangulated); from then on the pose where the frame's moments would be the desired
+    image's (:meth:`epiopt.moments.MomentsServo.goal`, the last one on a frame without
+    moments)."""
     mo = run.moments
     moments = None if meas is None else meas.details.get("moments")
     if mo.guide is None:

@@ -157,8 +157,8 @@ class MpcOptions:
     margin_deg: float = tables.param(0.5, doc="angular margin inside the field of view, deg",
                                      check=_NONNEG)
     located_margin_deg: float = tables.param(
-        3.0, doc="the margin with objects located from the images (estimates), deg; at "
-        "most half the desired image's least border distance", check=_NONNEG)
+        3.0, doc="the margin with objects located from the images (estimates), deg; near "
+        "the goal at most half the desired image's least border distance", check=_NONNEG)
     min_depth_m: float = tables.param(0.2, doc="least depth of an object's centre, m",
                                       check=_POS)
     slack_weight: float = tables.param(

@@ -49,7 +49,7 @@ from .errors import ScenarioError
 from .estimation.uncertainty import chi2_quantile
 
 __all__ = ["Decision", "GoalTracker", "Track", "TrackedGoal", "TrackerOptions", "candidates_of",
-           "line_residual", "predicted_angles"]
+           "line_residual", "predicted_angles", "worst_std"]
 
 
 #: Share of the oriented frames' votes that fixes the half turn of the goal's heading
@@ -451,8 +451,8 @@ def _front_d(measurement, cands) -> int:
     return int(front[1]) if front and len(cands) == 1 else 0
 
 
-def _worst_std(std) -> float:
-    """The larger of a candidate's two stds, degrees (inf when unknown)."""
+def worst_std(std) -> float:
+    """The larger of an estimate's two stds, degrees (inf when either is unknown)."""
     vals = [float(v) for v in (std or ()) if v is not None]
     return max(vals) if vals and all(math.isfinite(v) for v in vals) else math.inf
 
@@ -543,10 +543,10 @@ class Track:
         if self.tracker is not None and self.tracker.established:
             self.was_established = True  # (near the goal the relative criterion fails)
         if not self.hypotheses and not (self.tracker is not None and self.was_established):
-            sure = [c for c in cands if _worst_std(c[2]) <= self.max_std_deg]
+            sure = [c for c in cands if worst_std(c[2]) <= self.max_std_deg]
             if not sure:
                 return Decision("uncertain", False, *cands[0][:3], message=(
-                    f"the estimate's std {_worst_std(cands[0][2]):.3g} deg is above "
+                    f"the estimate's std {worst_std(cands[0][2]):.3g} deg is above "
                     f"{self.max_std_deg:g} deg before the track is established"))
             cands = sure
         if self.hypotheses:

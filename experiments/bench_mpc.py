@@ -222,16 +222,19 @@ def evaluate(data: dict) -> list[dict]:
     def row(target, value, met):
         out.append({"target": target, "value": value, "met": met})
 
+    def share_row(target, combo, count, limit):
+        """A row scoring the share ``combo["summary"][count]`` of the runs against ``limit``."""
+        if not combo["available"]:
+            row(target, "not available", None)
+            return
+        sm = combo["summary"]
+        row(target, _share(sm[count], sm["runs"]), sm["fraction_" + count] >= limit)
+
     for robot in ("holonomic", "unicycle"):
         mpc, paper = combos[_name(robot, "mpc", "ideal")], combos[_name(robot, "paper", "ideal")]
         what = f"ideal, {robot}, MPC: converged with every object in view, >= " \
                f"{100 * tg['mpc_ideal_success']:.0f} % of starts"
-        if not mpc["available"]:
-            row(what, "not available", None)
-        else:
-            f = mpc["summary"]["fraction_success_in_view"]
-            row(what, _share(mpc["summary"]["success_in_view"], mpc["summary"]["runs"]),
-                f >= tg["mpc_ideal_success"])
+        share_row(what, mpc, "success_in_view", tg["mpc_ideal_success"])
         what = f"ideal, {robot}, MPC: converged in view from every start where the paper " \
                "law loses the view"
         if not (mpc["available"] and paper["available"]):
@@ -245,21 +248,11 @@ def evaluate(data: dict) -> list[dict]:
     what = ("ideal, unicycle, paper, no view limit: its epipole law converges from the "
             f"starts its paper claims (epiopt.unicycle.claimed_start), >= "
             f"{100 * tg['unicycle_claim']:.0f} %")
-    if not uni["available"]:
-        row(what, "not available", None)
-    else:
-        f = uni["summary"]["fraction_converged"]
-        row(what, _share(uni["summary"]["converged"], uni["summary"]["runs"]),
-            f >= tg["unicycle_claim"])
+    share_row(what, uni, "converged", tg["unicycle_claim"])
     for robot in ("holonomic", "unicycle"):
         c = combos[_name(robot, "mpc", "image")]
         what = f"image, {robot}, MPC: converged, >= {100 * tg['mpc_image_converged']:.0f} %"
-        if not c["available"]:
-            row(what, "not available", None)
-        else:
-            f = c["summary"]["fraction_converged"]
-            row(what, _share(c["summary"]["converged"], c["summary"]["runs"]),
-                f >= tg["mpc_image_converged"])
+        share_row(what, c, "converged", tg["mpc_image_converged"])
     for robot in ("holonomic", "unicycle"):
         c = combos[_name(robot, "mpc", "ideal")]
         what = f"ideal, {robot}, MPC solve time per frame (every frame of every run): " \

@@ -65,9 +65,9 @@ def test_the_survey_crosses_the_line_to_the_goal_and_keeps_the_objects_in_view()
             assert abs(ux * line[0] + uy * line[1]) <= 0.1 * speed
 
 
-def test_the_near_axis_start_fails_without_the_survey_with_the_paper_law_first():
-    # the same start with the paper's laws before the MPC engages (controller = "paper"
-    # has no survey): the reference the survey is there for
+def test_the_near_axis_start_is_hard_for_the_paper_law():
+    # the reference: the same start with the paper's controller (no MPC, so no survey)
+    # does not converge
     res = simulate(_scenario(initial=NEAR_AXIS, controller="paper", final_cue="goal"))
     assert not res.converged
 
