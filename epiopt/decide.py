@@ -32,6 +32,7 @@ from . import unicycle as uni
 from .control import is_aligned
 from .errors import EpioptError
 from .geometry import PlanarPose
+from .landmarks import extent_depth, locate_object, resect
 from .loop import COMMAND_PHASES, MARGIN_NEAR_M, SURVEY_STD_DEG, _Run, _Stop
 from .measurement import Measurement
 from .mpc import MpcResult
@@ -62,6 +63,11 @@ SURVEY_SPEED, SURVEY_CENTRING, SURVEY_DISTANCE_M = 0.05, 0.5, 0.4
 #: The survey turns only to keep the silhouettes this far from the image borders, px,
 #: and turns back (once) when two objects' images come closer than this, px.
 SURVEY_ROOM_PX, SURVEY_GAP_PX = 30.0, 15.0
+
+#: ``controller = "mpc"`` with objects from the images: the goal located from the objects
+#: (:func:`_locate_goal`): a view kept per this much motion (m), the latest kept (and the
+#: first), the least span of the views (m) and the std of a silhouette edge (px).
+LOCATE_BASELINE_M, LOCATE_VIEWS, LOCATE_SPAN_M, LOCATE_SIGMA_PX = 0.02, 30, 0.06, 0.3
 
 #: ``final_cue = "moments"``, the unicycle's MPC: the moments' goal replaces the tracked
 #: goal once the robot is within ``final_approach_m`` and this many degrees of it.
@@ -113,6 +119,11 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         if run.moments.engaged:  # the image moments decide
             return _moments_command(run, s, meas), None
         run.moments.observe(s[:3], meas.details.get("moments"))
+    if run.mpc is not None and run.objects is not None and meas.success \
+            and "edges" in meas.details:
+        # the silhouettes at the odometry pose, whatever the frame's epipoles
+        run.objects.add_view(s[:3], meas.details["edges"])
+        _locate_goal(run, t, s, meas.details["edges"])
     dec = run.track.step(s[:3], meas)
     if dec.message and dec.status != "failed":
         run.rec.event(t, f"track_{dec.status}", dec.message)
@@ -121,9 +132,6 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
         tracker = run.track.tracker
         run.mpc_engaged = tracker is not None and tracker.started and (
             run.mpc_engaged or tracker.established)
-        if run.objects is not None and meas.success and "edges" in meas.details:
-            # the silhouettes at the odometry pose, whatever the frame's epipoles
-            run.objects.add_view(s[:3], meas.details["edges"])
         if not run.mpc_engaged and run.objects is not None:
             # before the goal is established: the survey, not the laws or probing
             return _survey(run, t, s, meas, dec), dec
@@ -328,11 +336,12 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
     the side the images have room to move to. The unicycle, which cannot move sideways,
     moves along its optical axis: towards the goal when a well-determined oriented frame
     puts it ahead (the images grow towards the desired image's sizes, and the goal's
-    bearing opens as the robot nears it), else backwards (the images shrink towards the
-    principal point). Both turn only to keep the silhouettes :data:`SURVEY_ROOM_PX` from
-    the image borders, and turn back once when two objects' images come within
-    :data:`SURVEY_GAP_PX`. None (a
-    failed frame) without the frame's silhouettes; the run stops after
+    bearing opens as the robot nears it); without one, towards the desired image's sizes
+    (forwards when its silhouettes are taller in all than the frame's, else backwards,
+    where the images shrink towards the principal point). Both turn only to keep the
+    silhouettes :data:`SURVEY_ROOM_PX` from the image borders, and turn back once when two
+    objects' images come within :data:`SURVEY_GAP_PX`. None (a failed frame) without the
+    frame's silhouettes; the run stops after
     :data:`SURVEY_DISTANCE_M` of survey (the unicycle's backwards within the leash, less
     :data:`LEASH_MARGIN_M`): :attr:`StopKind.AMBIGUOUS` when candidates are left, else
     ``FAILED_FRAMES``."""
@@ -351,8 +360,14 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
         # sizes, the bearing of the goal opens as it nears), else backwards
         run.survey_dir = (0.0, float(front[0]))
     longest = SURVEY_DISTANCE_M
-    ahead_u = run.survey_dir[1] if run.survey_dir is not None else -1.0
-    if not holonomic and ahead_u < 0 and run.p.max_excursion_m is not None:
+    if run.survey_dir is not None:
+        ahead_u = run.survey_dir[1]
+    else:  # towards the desired image's sizes: forwards when its silhouettes are taller
+        desired = run.objects.desired_edges
+        ahead_u = 1.0 if np.sum(desired[:, 3] - desired[:, 2]) \
+            >= np.sum(edges[:, 3] - edges[:, 2]) else -1.0
+    backwards = ahead_u * (-1.0 if run.survey_turned else 1.0) < 0
+    if not holonomic and backwards and run.p.max_excursion_m is not None:
         longest = max(0.0, min(longest, run.p.max_excursion_m - LEASH_MARGIN_M))
     if run.probe_travelled >= longest - 1e-9:
         kind = StopKind.AMBIGUOUS if run.track.probing else StopKind.FAILED_FRAMES
@@ -401,6 +416,66 @@ def _survey(run: _Run, t: float, s: np.ndarray, meas: Measurement, dec) -> _Comm
     zc = np.array([math.cos(pose[2]), math.sin(pose[2])])
     ux, uy = speed * (lateral * xc + ahead * zc)
     return _Command(COMMAND_PHASES["holonomic"], u=(float(ux), float(uy), float(omega)))
+
+
+def _locate_goal(run: _Run, t: float, s: np.ndarray, edges) -> None:
+    """``controller = "mpc"`` with objects from the images: the goal located from the
+    objects (:mod:`epiopt.landmarks`: each object an upright ellipsoid fitted to its
+    silhouette's extents in the robot's own frames, :func:`~epiopt.landmarks.locate_object`;
+    its depth in the desired view from the silhouette's height there,
+    :func:`~epiopt.landmarks.extent_depth`; the desired view placed on them,
+    :func:`~epiopt.landmarks.resect`), given to the track
+    (:meth:`epiopt.tracking.Track.locate`) while the robot is farther than
+    :data:`epiopt.loop.MARGIN_NEAR_M` from it: it fixes the goal's distance where the
+    epipoles cannot (a goal ahead near the optical axis: no parallax, and an epipole near
+    the principal point), from the silhouettes' growth along the line of sight. The
+    objects also stand in for the MPC's (``run.located_rows``) until the views with the
+    goal's locate them (:class:`epiopt.mpc.ImageObjects`). Kept views: one per
+    :data:`LOCATE_BASELINE_M` of motion, the first and the :data:`LOCATE_VIEWS` latest;
+    nothing with fewer than two objects or before the views span :data:`LOCATE_SPAN_M`.
+    The depth's std is the rows' noise over the least silhouette height, twice (the
+    desired view's and the frames', through the semi-axis)."""
+    edges = np.asarray(edges, dtype=float).reshape(-1, 4)
+    if len(edges) < 2 or not np.all(np.isfinite(edges)):
+        return
+    views = run.locate_views
+    if views and math.hypot(*(s[:2] - views[-1][0][:2])) < LOCATE_BASELINE_M:
+        return
+    views.append((np.array(s[:3], dtype=float), edges.copy()))
+    if len(views) > LOCATE_VIEWS + 1:
+        del views[1]
+    if math.hypot(*(views[-1][0][:2] - views[0][0][:2])) < LOCATE_SPAN_M:
+        return
+    u0, fu, v0, fv = run.objects.u0, run.objects.fu, run.objects.v0, run.objects.fv
+    desired = run.objects.desired_edges
+    try:
+        centres, depths, rows = [], [], []
+        for j in range(len(edges)):
+            c, C, r, a, cz = locate_object([(p, e[j]) for p, e in views], u0, v0, fu, fv,
+                                           LOCATE_SIGMA_PX)
+            centres.append((c, C))
+            rows.append([c[0], c[1], cz, r * r, 0.0, r * r, 0.0, 0.0, a * a])
+            # its depth in the desired view from the silhouette's height there: an upright
+            # body's height does not change with the direction of view
+            z = extent_depth(a, r, desired[j, 2], desired[j, 3], v0, fv)
+            # its std: the rows' noise over the desired height and over the frames'
+            h = min(desired[j, 3] - desired[j, 2], *(e[j, 3] - e[j, 2] for _, e in views))
+            depths.append((z, z * 2.0 * LOCATE_SIGMA_PX / h))
+        tracker = run.track.tracker
+        start = tracker.goal().goal if tracker is not None and tracker.started else None
+        goal, cov = resect(centres, desired[:, :2], depths, u0, fu,
+                           LOCATE_SIGMA_PX, start=start)
+    except (EpioptError, np.linalg.LinAlgError):
+        return
+    run.located_rows = np.array(rows, dtype=float)
+    if math.hypot(*(goal[:2] - s[:2])) <= MARGIN_NEAR_M:
+        return
+    if not run.located:
+        run.rec.event(t, "phase", "goal located from the objects' silhouettes, "
+                      f"{math.hypot(*(goal[:2] - s[:2])):.3g} m away (std "
+                      f"{math.sqrt(max(0.0, float(np.linalg.eigvalsh(cov[:2, :2])[-1]))):.2g} m)")
+        run.located = True
+    run.track.locate(s[:3], goal, cov)
 
 
 def _least_gap(edges: np.ndarray) -> float:
@@ -464,11 +539,15 @@ def _mpc_command(run: _Run, s: np.ndarray, dec, t: float = math.nan,
     tracked goal. No epipole enters it, so an epipole at the principal point (an infinite
     ``rho``, where the laws are undefined) does not stop the run; a failed solve is a
     failed frame (``on_failure``). With objects located from the images
-    (:class:`epiopt.mpc.ImageObjects`) they are refreshed from the tracked goal first;
-    until they exist the robot moves along its optical axis for the parallax."""
+    (:class:`epiopt.mpc.ImageObjects`) they are refreshed from the tracked goal first,
+    or, while the views with the goal's do not locate them (too little parallax), taken
+    from the frames alone (:func:`_locate_goal`); until they exist the robot moves along
+    its optical axis for the parallax."""
     goal = run.track.tracker.goal().goal
     if run.objects is not None:
         rows = run.objects.update(goal)
+        if rows is None:  # the objects located from the frames alone (_locate_goal)
+            rows = run.located_rows
         if rows is None:
             return _parallax_motion(run, s), dec
         run.mpc.set_objects(rows)

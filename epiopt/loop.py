@@ -341,6 +341,9 @@ class _Run:
             else None
         self.mpc_engaged = False  # the tracked goal was established: the MPC decides
         self.objects: ImageObjects | None = None  # the MPC's objects from the images
+        self.locate_views: list = []  # ... the views that locate the goal (epiopt.decide)
+        self.located = False  # ... the goal has been located from them
+        self.located_rows: np.ndarray | None = None  # ... the objects located from them
         self.mpc_margins: tuple | None = None  # their margins (far, near the goal), deg
 
     # integrators and outputs ----------------------------------------

@@ -226,6 +226,9 @@ class GoalTracker:
     _g: np.ndarray | None = field(default=None, repr=False)
     _cov: np.ndarray | None = field(default=None, repr=False)
     _anchor: np.ndarray | None = field(default=None, repr=False)
+    _last: tuple | None = field(default=None, repr=False)
+    #: The goal located from the objects (:meth:`locate`): ``(pose (3,), whitening (3, 3))``.
+    _located: tuple | None = field(default=None, repr=False)
     #: Chi-square of the last fit (the weighted squared residuals and the prior's).
     chi2: float = field(default=math.nan, repr=False)
 
@@ -240,6 +243,11 @@ class GoalTracker:
         only then is the prediction good enough to gate on."""
         return self._g is not None and self._distance_std() <= 0.25 * self._distance()
 
+    @property
+    def located(self) -> bool:
+        """The goal has been located from the objects (:meth:`locate`)."""
+        return self._located is not None
+
     def goal(self) -> TrackedGoal:
         """The current estimate (raises before the first frame)."""
         if self._g is None:
@@ -248,9 +256,9 @@ class GoalTracker:
                            self._distance_std())
 
     def _distance_std(self) -> float:
-        if self._g is None or not self._poses:
+        if self._g is None or self._last is None:
             return math.inf
-        d = self._g[:2] - np.asarray(self._poses[-1][:2])
+        d = self._g[:2] - np.asarray(self._last[:2])
         n = float(np.hypot(*d))
         if n == 0.0:
             return 0.0
@@ -263,7 +271,7 @@ class GoalTracker:
         self._beta.clear()
         self._std.clear()
         self._front.clear()
-        self._g = self._cov = self._anchor = None
+        self._g = self._cov = self._anchor = self._last = self._located = None
 
     # ---------------------------------------------------------------- measurements
     def angles(self, rho_a: float, rho_d: float) -> tuple[float, float]:
@@ -324,6 +332,7 @@ class GoalTracker:
         self._front.append(int(front_d) if front_d in (1, -1) else 0)
         if len(self._poses) > self.options.window:
             del self._poses[0], self._beta[0], self._std[0], self._front[0]
+        self._last = pose
         if self._g is None:
             self._anchor = np.array(pose)
             starts = [self._initial(pose, beta, s) for s in (1.0, -1.0)]
@@ -331,6 +340,32 @@ class GoalTracker:
             starts = [self._g]
             if self._distance_std() > 0.25 * self._distance():
                 starts.append(self._mirrored())
+        return self._fit(starts, pose)
+
+    def locate(self, pose, goal, cov) -> TrackedGoal:
+        """The goal located from the objects (:func:`epiopt.landmarks.resect` of the
+        desired view on the objects located from the robot's frames): a measurement of
+        the whole pose ``goal = (X m, Y m, A rad)`` with covariance ``cov`` (3, 3), which
+        replaces the previous one (it is recomputed from all the frames each time) and
+        fixes the distance and the half turn the epipoles leave open. Starts the track
+        when it has no frame yet; ``pose`` is the robot's at that time."""
+        goal = np.asarray(goal, dtype=float).reshape(3)
+        cov = np.asarray(cov, dtype=float).reshape(3, 3)
+        if not (np.all(np.isfinite(goal)) and np.all(np.isfinite(cov))):
+            raise ScenarioError("a located goal needs a finite pose and covariance")
+        try:
+            W = np.linalg.inv(np.linalg.cholesky(0.5 * (cov + cov.T)))
+        except np.linalg.LinAlgError:
+            raise ScenarioError("a located goal's covariance is not positive definite") \
+                from None
+        pose = tuple(float(v) for v in pose)
+        self._located = (goal.copy(), W)
+        self._last = pose
+        if self._g is None:
+            self._anchor = np.array(pose)
+        return self._fit([goal.copy()] if self._g is None else [self._g, goal.copy()], pose)
+
+    def _fit(self, starts, pose) -> TrackedGoal:
         best = None
         for g0 in starts:
             sol = optimize.least_squares(self._residuals, g0, jac=self._jacobian, method="lm",
@@ -339,25 +374,37 @@ class GoalTracker:
                 best = sol
         self._g = best.x.copy()
         self.chi2 = 2.0 * float(best.cost)
-        # the half turn of the goal's heading is not observable from the epipoles (lines):
-        # the oriented frames decide it when they agree (FRONT_VOTE), else keep the heading
-        # within 90 deg of the robot's, which the laws bring to the goal's
-        self._g[2] = math.remainder(pose[2] + math.remainder(self._g[2] - pose[2], math.pi),
-                                    2.0 * math.pi)
-        if self._front_vote() < 0:
-            self._g[2] = math.remainder(self._g[2] + math.pi, 2.0 * math.pi)
-        J = best.jac
-        try:
-            cov = np.linalg.inv(J.T @ J)
-        except np.linalg.LinAlgError:
-            cov = np.linalg.pinv(J.T @ J)
+        if self._located is not None:  # the objects fix the heading, half turn included
+            self._g[2] = math.remainder(self._g[2], 2.0 * math.pi)
+        else:
+            # the half turn of the goal's heading is not observable from the epipoles
+            # (lines): the oriented frames decide it when they agree (FRONT_VOTE), else
+            # keep the heading within 90 deg of the robot's, which the laws bring to the
+            # goal's
+            self._g[2] = math.remainder(
+                pose[2] + math.remainder(self._g[2] - pose[2], math.pi), 2.0 * math.pi)
+            if self._front_vote() < 0:
+                self._g[2] = math.remainder(self._g[2] + math.pi, 2.0 * math.pi)
         n = len(self._poses)
-        dof = max(1, 2 * n + 1 - 3)
-        self._cov = cov * min(n, self.options.correlation_frames) * max(1.0, self.chi2 / dof)
+        J = best.jac
+        dof = max(1, len(J) - 3)
+        # the frames' errors are correlated (TrackerOptions.correlation_frames): the
+        # covariance of independent frames is inflated by up to that many (and by chi2 per
+        # dof); a located goal's information is not divided so
+        frames = min(max(n, 1), self.options.correlation_frames)
+        scale = max(1.0, self.chi2 / dof)
+        H = J.T @ J
+        if self._located is not None:
+            H = H + (frames * scale - 1.0) * (J[-3:].T @ J[-3:])
+        try:
+            cov = np.linalg.inv(H)
+        except np.linalg.LinAlgError:
+            cov = np.linalg.pinv(H)
+        self._cov = cov * frames * scale
         return self.goal()
 
     def _distance(self) -> float:
-        return float(np.hypot(*(self._g[:2] - np.asarray(self._poses[-1][:2]))))
+        return float(np.hypot(*(self._g[:2] - np.asarray(self._last[:2]))))
 
     def _front_vote(self) -> int:
         """+1 when the oriented frames agree with the fitted goal's heading, -1 when they
@@ -404,25 +451,38 @@ class GoalTracker:
 
     def _jacobian(self, g: np.ndarray) -> np.ndarray:
         """Derivatives of :meth:`_residuals` with respect to ``(X, Y, A)``."""
-        std = np.asarray(self._std)
-        Ja, Jd = angle_derivatives(g, np.asarray(self._poses))
-        Ja, Jd = Ja / std[:, :1], Jd / std[:, 1:]
+        if self._poses:
+            std = np.asarray(self._std)
+            Ja, Jd = angle_derivatives(g, np.asarray(self._poses))
+            Ja, Jd = Ja / std[:, :1], Jd / std[:, 1:]
+        else:  # a located goal only
+            Ja = Jd = np.zeros((0, 3))
         ex, ey = g[0] - self._anchor[0], g[1] - self._anchor[1]
         d2 = max(ex * ex + ey * ey, 1e-24)
         prior = np.array([[ex / d2, ey / d2, 0.0]]) / self.options.prior_log_std
-        return np.vstack([Ja, Jd, prior])
+        rows = [Ja, Jd, prior]
+        if self._located is not None:
+            rows.append(self._located[1])
+        return np.vstack(rows)
 
     def _residuals(self, g: np.ndarray) -> np.ndarray:
-        P = np.asarray(self._poses)
-        beta = np.asarray(self._beta)
-        std = np.asarray(self._std)
-        pa, pd = predicted_angles(g, P)
-        ra = line_residual(pa, beta[:, 0]) / std[:, 0]
-        rd = line_residual(pd, beta[:, 1]) / std[:, 1]
+        if self._poses:
+            beta = np.asarray(self._beta)
+            std = np.asarray(self._std)
+            pa, pd = predicted_angles(g, np.asarray(self._poses))
+            ra = line_residual(pa, beta[:, 0]) / std[:, 0]
+            rd = line_residual(pd, beta[:, 1]) / std[:, 1]
+        else:  # a located goal only
+            ra = rd = np.zeros(0)
         d = math.hypot(g[0] - self._anchor[0], g[1] - self._anchor[1])
         prior = (math.log(max(d, 1e-12)) - math.log(self.options.prior_distance_m)) \
             / self.options.prior_log_std
-        out = np.concatenate([ra, rd, [prior]])
+        parts = [ra, rd, [prior]]
+        if self._located is not None:
+            m, W = self._located
+            e = np.array([g[0] - m[0], g[1] - m[1], math.remainder(g[2] - m[2], 2 * math.pi)])
+            parts.append(W @ e)
+        out = np.concatenate(parts)
         return np.nan_to_num(out, nan=1e6)
 
 
@@ -464,7 +524,8 @@ class Decision:
     ``status``: ``"initialised"``, ``"tracked"``, ``"gated"`` (rejected by the innovation
     gate), ``"lost"`` (too many gated frames: the track restarts), ``"ambiguous"`` (a
     first frame with several candidates; probing starts when enabled), ``"uncertain"`` (a
-    poorly determined frame before the track is established), ``"probing"``
+    poorly determined frame before the track is established, or at any time on a track
+    located from the objects, which then uses its prediction), ``"probing"``
     (several hypotheses still consistent), ``"resolved"`` (probing left one), ``"failed"``
     (the measurement failed). ``use``: the loop may act on it; ``rho_a``, ``rho_d``: the
     chosen candidate (NaN when none); ``chi2``: its innovation (NaN when not gated).
@@ -542,8 +603,16 @@ class Track:
         gate = self.options.gate_chi2
         if self.tracker is not None and self.tracker.established:
             self.was_established = True  # (near the goal the relative criterion fails)
-        if not self.hypotheses and not (self.tracker is not None and self.was_established):
+        located = self.tracker is not None and self.tracker.located
+        if not self.hypotheses and (located or not (self.tracker is not None
+                                                    and self.was_established)):
             sure = [c for c in cands if worst_std(c[2]) <= self.max_std_deg]
+            if not sure and located and self.was_established:
+                # the goal located from the objects carries the track: the prediction
+                ra, rd = self.tracker.predict(pose)
+                return Decision("uncertain", True, ra, rd, message=(
+                    f"the estimate's std {worst_std(cands[0][2]):.3g} deg is above "
+                    f"{self.max_std_deg:g} deg: the located track's prediction"))
             if not sure:
                 return Decision("uncertain", False, *cands[0][:3], message=(
                     f"the estimate's std {worst_std(cands[0][2]):.3g} deg is above "
@@ -598,6 +667,19 @@ class Track:
                             f"{self.max_gated} consecutive frames inconsistent with the track")
         return Decision("gated", False, *cands[i][:3], chi,
                         f"innovation chi2 {chi:.3g} above the gate {gate:.3g}")
+
+    def locate(self, pose, goal, cov) -> None:
+        """The goal located from the objects (:meth:`GoalTracker.locate`), given to the
+        track and to every hypothesis of a first frame's candidates; it starts the track
+        when nothing has."""
+        if self.hypotheses:
+            for h in self.hypotheses:
+                h.locate(pose, goal, cov)
+            return
+        if self.tracker is None:
+            self.tracker = self._new()
+            self.gated = 0
+        self.tracker.locate(pose, goal, cov)
 
     def probe_direction(self, pose) -> float:
         """+1 (forward) or -1: along the optical axis towards the hypotheses' goals."""

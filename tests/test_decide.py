@@ -131,3 +131,23 @@ def test_the_unicycle_surveys_towards_a_goal_ahead_and_converges():
         ahead = (d.x - f.pose.x) * math.cos(f.pose.alpha) + (d.y - f.pose.y) * math.sin(
             f.pose.alpha)
         assert ahead > 0 and v >= 0.0  # the goal is ahead: the survey never backs away
+
+
+def test_the_unicycle_locates_a_goal_ahead_on_its_axis_from_the_objects(monkeypatch):
+    """The near-axis start for the unicycle: along its optical axis the epipoles give no
+    parallax (and, near the principal point, stds of 7-17 deg); the objects located from
+    the silhouettes' growth and the desired image's heights place the goal, and the run
+    converges with the objects in view. Without the location it stops after the survey."""
+    import epiopt.decide as decide
+
+    sc = _scenario(initial=NEAR_AXIS, robot="unicycle")
+    res = simulate(sc)
+    assert res.converged, res.reason
+    assert _in_view(sc.scene, res.poses)
+    located = [e for e in res.events if "goal located from the objects" in e["message"]]
+    assert len(located) == 1 and located[0]["t"] < 5.0
+    goal = np.asarray(res.tracked_goal["goal"])
+    d = sc.params.desired
+    assert math.hypot(goal[0] - d.x, goal[1] - d.y) < 0.05
+    monkeypatch.setattr(decide, "_locate_goal", lambda *args: None)
+    assert not simulate(sc).converged

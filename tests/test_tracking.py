@@ -334,3 +334,52 @@ def test_poorly_determined_frames_do_not_start_the_track_until_it_is_established
     # the default keeps every frame (the paper's loops)
     assert Track(FU).step((poses[0].x, poses[0].y, poses[0].alpha),
                           _with_std(poses[0], 8.0)).status == "initialised"
+
+
+def test_a_goal_located_from_the_objects_fixes_the_distance_one_frame_cannot():
+    """One frame's epipoles give the line to the goal, not the distance
+    (test_one_frame_gives_direction_not_distance); the goal located from the objects gives
+    it: the fit combines both (the epipoles, exact, pull the located goal's error out along
+    the line they allow), the half turn is the located one, and the Jacobian stays right."""
+    pose = g.circular_pose(math.radians(-40.0), 1.0)
+    p = (pose.x, pose.y, pose.alpha)
+    located = np.array([GOAL.x + 0.03, GOAL.y - 0.02, GOAL.alpha + 0.01])
+    cov = np.diag([0.02, 0.04, 0.02]) ** 2
+    tracker = GoalTracker(FU)
+    est = tracker.locate(p, located, cov)  # alone it starts the track
+    assert tracker.located and tracker.established
+    # (the weak log-distance prior of TrackerOptions pulls it by about a millimetre)
+    assert est.goal[:2] == pytest.approx(located[:2], abs=2e-3)
+    assert abs(math.remainder(est.goal[2] - located[2], 2 * math.pi)) < 1e-3
+    est = tracker.update(p, *_rho(pose))
+    assert tracker.established and est.distance_std_m < 0.05
+    assert np.hypot(*(est.goal[:2] - [GOAL.x, GOAL.y])) < 0.036
+    assert abs(math.remainder(est.goal[2] - GOAL.alpha, 2 * math.pi)) < 0.02
+    # the robot's line to the goal holds exactly (the epipoles' std floor is 0.01 deg)
+    assert tracker.predict(p)[0] == pytest.approx(_rho(pose)[0], rel=1e-3)
+    # the located heading decides the half turn (not the robot's +-90 deg)
+    flipped = GoalTracker(FU)
+    flipped.locate(p, located + [0, 0, math.pi], cov)
+    assert abs(math.remainder(flipped.goal().goal[2] - located[2] - math.pi, 2 * math.pi)) \
+        < 1e-9
+    x = np.array([0.9, 0.1, 3.0])
+    J = tracker._jacobian(x)
+    num = np.zeros_like(J)
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = 1e-7
+        num[:, i] = (tracker._residuals(x + e) - tracker._residuals(x - e)) / 2e-7
+    np.testing.assert_allclose(J, num, rtol=1e-5, atol=1e-5 * np.abs(J).max())
+
+
+def test_a_located_track_carries_poorly_determined_frames_on_its_prediction():
+    track = Track(FU, max_std_deg=3.0)
+    pose = g.circular_pose(math.radians(-40.0), 1.0)
+    p = (pose.x, pose.y, pose.alpha)
+    track.locate(p, np.array([GOAL.x, GOAL.y, GOAL.alpha]), np.diag([0.01, 0.01, 0.01]) ** 2)
+    dec = track.step(p, _with_std(pose, 8.0))
+    assert dec.status == "uncertain" and dec.use and "prediction" in dec.message
+    assert (dec.rho_a, dec.rho_d) == pytest.approx(_rho(pose), rel=1e-6)
+    assert track.tracker.goal().frames == 0  # not fitted
+    with pytest.raises(Exception, match="positive definite"):
+        GoalTracker(FU).locate(p, np.zeros(3), np.zeros((3, 3)))
