@@ -740,8 +740,7 @@ class EpipoleEstimator:
     def _tangency_points(self, d: _Data, s_a, s_d) -> tuple[np.ndarray, np.ndarray]:
         """Tangency points of both views, pixels centred on the principal point."""
         K = d.cs.K
-        c = np.repeat(np.arange(2 * K), 2)
-        x = d.cs.jet(c, np.concatenate([np.ravel(s_a), np.ravel(s_d)]), 0)[0] * d.L
+        x = d.cs.outer_points(s_a, s_d) * d.L
         return x[: 2 * K], x[2 * K:]
 
     def _assess(self, d: _Data, minima, prior: Prior | None) -> None:

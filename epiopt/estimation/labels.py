@@ -112,37 +112,49 @@ class TangentTable:
                             self.inside[rows])
 
 
-def _polygon_tangents(poly: np.ndarray, t: np.ndarray):
-    """Pencil-arc ends and inside test of one polygon (scaled coordinates) for many t."""
-    u, v = poly[:, 0], poly[:, 1]
-    m = poly.shape[0]
-    c, s = np.cos(t)[:, None], np.sin(t)[:, None]
-    D = c - s * u[None, :]                                   # (N, M)
+def _polygon_tangents(polys: np.ndarray, t: np.ndarray):
+    """Pencil-arc ends and inside test of polygons (P, M, 2) (scaled coordinates, one
+    number of vertices) for many t: ``(idx (N, P, 2), inside (N, P))``."""
+    u, v = polys[None, :, :, 0], polys[None, :, :, 1]           # (1, P, M)
+    m = polys.shape[1]
+    c, s = np.cos(t)[:, None, None], np.sin(t)[:, None, None]
+    D = c - s * u                                                # (N, P, M)
     phi = np.mod(np.arctan2(np.broadcast_to(v, D.shape), D), math.pi)
-    order = np.argsort(phi, axis=1)
-    ps = np.take_along_axis(phi, order, axis=1)
+    order = np.argsort(phi, axis=-1)
+    ps = np.take_along_axis(phi, order, axis=-1)
     gaps = np.empty_like(ps)
-    gaps[:, :-1] = ps[:, 1:] - ps[:, :-1]
-    gaps[:, -1] = ps[:, 0] + math.pi - ps[:, -1]
-    g = np.argmax(gaps, axis=1)
-    rows = np.arange(len(t))
-    end = order[rows, g]
-    start = order[rows, (g + 1) % m]
+    gaps[..., :-1] = ps[..., 1:] - ps[..., :-1]
+    gaps[..., -1] = ps[..., 0] + math.pi - ps[..., -1]
+    g = np.argmax(gaps, axis=-1)[..., None]                      # (N, P, 1)
+    end = np.take_along_axis(order, g, axis=-1)[..., 0]
+    start = np.take_along_axis(order, (g + 1) % m, axis=-1)[..., 0]
     # Winding number of the polygon about e: directions sin(t) x - cos(t) (0, 0)... that
     # is (s u - c, s v) = (-D, s v), parallel to x - e for a finite epipole.
-    dx, dy = -D, s * v[None, :]
-    dx2, dy2 = np.roll(dx, -1, axis=1), np.roll(dy, -1, axis=1)
+    dx, dy = -D, s * v
+    dx2 = np.concatenate([dx[..., 1:], dx[..., :1]], axis=-1)   # the next vertex's
+    dy2 = np.concatenate([dy[..., 1:], dy[..., :1]], axis=-1)
     turn = np.arctan2(dx * dy2 - dy * dx2, dx * dx2 + dy * dy2)
-    inside = np.abs(turn.sum(axis=1)) > math.pi
-    return np.stack([start, end], axis=1), inside
+    inside = np.abs(turn.sum(axis=-1)) > math.pi
+    return np.stack([start, end], axis=-1), inside
 
 
 def tangent_table(polys: list[np.ndarray], t) -> TangentTable:
-    """Outer tangents of every polygon (scaled coordinates) from every epipole angle t."""
+    """Outer tangents of every polygon (scaled coordinates) from every epipole angle t.
+
+    Polygons of one number of vertices are done in one batch (the estimator's: every
+    contour sampled alike)."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
+    if len({np.shape(p) for p in polys}) == 1:
+        stack = np.stack([np.asarray(p, dtype=float) for p in polys])   # (K, M, 2)
+        idx, inside = _polygon_tangents(stack, t)
+        k = np.arange(len(polys))[None, :, None]
+        return TangentTable(t=t, idx=idx, u=stack[k, idx, 0], v=stack[k, idx, 1],
+                            inside=inside)
     idx, inside, us, vs = [], [], [], []
     for poly in polys:
-        i2, ins = _polygon_tangents(poly, t)
+        poly = np.asarray(poly, dtype=float)
+        i2, ins = _polygon_tangents(poly[None], t)
+        i2, ins = i2[:, 0], ins[:, 0]
         idx.append(i2)
         inside.append(ins)
         us.append(poly[i2, 0])

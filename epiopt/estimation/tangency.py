@@ -54,9 +54,10 @@ class ContourSet:
         self.samples = P
         self.size = np.hypot(*(P.max(axis=1) - P.min(axis=1)).T)  # (2K,)
         self._dense: dict = {}  # dense samples of the inner-tangency search, per contour
-        self.convex = np.array([_convex_polygon(sp.ctrl) for sp in self.splines])
+        self.convex = _convex_polygons([sp.ctrl for sp in self.splines])
         """Per contour: its control polygon is convex, so is the curve (a B-spline's
         variation diminishing property): no inner tangency from any epipole."""
+        self._outer: tuple | None = None  # the last outer tangency points evaluated
 
     def jet(self, c, s, order: int = 2) -> np.ndarray:
         """Scaled centred point and derivatives of contours ``c`` at ``s``: (order + 1, P, 2).
@@ -84,6 +85,19 @@ class ContourSet:
         if order >= 2:
             out[2] *= n * n / self.L
         return out
+
+    def outer_points(self, s_a, s_d) -> np.ndarray:
+        """Scaled centred tangency points (4K, 2) of ``s_a``, ``s_d`` (K, 2): contour by
+        contour, view a first (:meth:`jet` of order 0). The last ones asked for are kept:
+        the checks of one solution (:meth:`outer_problems`, :meth:`pairing_sign`, the
+        orientation) evaluate them once."""
+        s = np.concatenate([np.ravel(s_a), np.ravel(s_d)]).astype(float)
+        key = s.tobytes()
+        if self._outer is None or self._outer[0] != key:
+            x = self.jet(np.repeat(np.arange(2 * self.K), 2), s, 0)[0]
+            x.flags.writeable = False
+            self._outer = (key, x)
+        return self._outer[1]
 
     def refine(self, c, s0, t, iterations: int = 3, max_step: float = 0.02) -> np.ndarray:
         """Newton steps on the tangency condition ``g(s) = 0`` for many points at once.
@@ -121,10 +135,9 @@ class ContourSet:
         """
         K = self.K
         c = np.repeat(np.arange(2 * K), 2)
-        s = np.concatenate([np.ravel(s_a), np.ravel(s_d)])
         t = np.concatenate([np.full(2 * K, t_a), np.full(2 * K, t_d)])
         ce, se = np.cos(t), np.sin(t)
-        x = self.jet(c, s, 0)[0]                                    # (4K, 2)
+        x = self.outer_points(s_a, s_d)                             # (4K, 2)
         if not np.all(np.isfinite(x)):
             return "non-finite tangency point"
         sep = np.hypot(*(x[0::2] - x[1::2]).T) / self.size          # (2K,)
@@ -158,10 +171,8 @@ class ContourSet:
         every object (``kappa' < 0``), 0 when the objects disagree.
         """
         K = self.K
-        c = np.repeat(np.arange(2 * K), 2)
-        s = np.concatenate([np.ravel(s_a), np.ravel(s_d)])
         t = np.concatenate([np.full(2 * K, t_a), np.full(2 * K, t_d)])
-        x = self.jet(c, s, 0)[0]
+        x = self.outer_points(s_a, s_d)
         phi = np.mod(np.arctan2(x[:, 1], np.cos(t) - np.sin(t) * x[:, 0]), math.pi)
         cen = self.samples.mean(axis=1)                             # (2K, 2)
         tc = np.concatenate([np.full(K, t_a), np.full(K, t_d)])
@@ -343,15 +354,23 @@ class ContourSet:
         return ""
 
 
-def _convex_polygon(q: np.ndarray) -> bool:
-    """A closed polygon (n, 2) that is convex and simple: every turn of one sign, one
-    full turn in all."""
-    e = np.roll(q, -1, axis=0) - q
-    e2 = np.roll(e, -1, axis=0)
-    cross = e[:, 0] * e2[:, 1] - e[:, 1] * e2[:, 0]
-    turn = np.arctan2(cross, np.sum(e * e2, axis=1))
-    return bool((np.all(cross > 0) or np.all(cross < 0))
-                and abs(abs(turn.sum()) - 2 * math.pi) < 1e-6)
+def _convex_polygons(polys) -> np.ndarray:
+    """(P,) bool: each closed polygon (n, 2) is convex and simple (every turn of one
+    sign, one full turn in all); polygons of one size in one batch."""
+    out = np.zeros(len(polys), dtype=bool)
+    sizes: dict[int, list[int]] = {}
+    for i, q in enumerate(polys):
+        sizes.setdefault(len(q), []).append(i)
+    for rows in sizes.values():
+        q = np.stack([np.asarray(polys[i], dtype=float) for i in rows])   # (G, n, 2)
+        e = np.concatenate([q[:, 1:], q[:, :1]], axis=1) - q
+        e2 = np.concatenate([e[:, 1:], e[:, :1]], axis=1)
+        cross = e[..., 0] * e2[..., 1] - e[..., 1] * e2[..., 0]
+        turn = np.arctan2(cross, np.sum(e * e2, axis=-1))
+        out[rows] = ((np.all(cross > 0, axis=1) | np.all(cross < 0, axis=1))
+                     & (np.abs(np.abs(turn.sum(axis=1)) - 2 * math.pi) < 1e-6))
+    return out
+
 
 def match_inner(phi_a, side_a, phi_d, side_d, kappa: float, tol: float) -> list[tuple]:
     """Correspondence of the inner tangencies of one object in views a and d.
