@@ -19,6 +19,7 @@ from test_estimation_problem import options, projection, quadratic
 from epiopt.contours import fit_closed_bspline
 from epiopt.errors import EstimationError
 from epiopt.estimation import EpipoleEstimator, EstimatorOptions, problem, solvers
+from epiopt.estimation import estimator as estimator_module
 from epiopt.geometry import baseline_angle_error, circular_pose, inverse_displacements
 
 PP = paper_camera().principal_point
@@ -71,6 +72,49 @@ def test_the_compiled_solvers_solve_to_the_closed_form_and_are_cached_on_disk(ca
     assert "warm" in prob.compiled_solvers and len(list(cache.rglob("*.so"))) == 2
 
 
+@needs_compiler
+def test_a_fresh_process_with_a_warm_disk_cache_does_not_build_the_nlp(cache):
+    cold, warm, sqp = options()
+    calls = []
+
+    def counted():
+        calls.append(1)
+        return quadratic()
+
+    def get():
+        return problem.get_problem(("quadratic", 2), counted, cold, warm, sqp, compiled=True)
+
+    first = get()
+    first.run([0.0, 0.0], [3.0, -1.0], warm=True)  # compiles both libraries
+    assert len(calls) == 1
+    problem.clear_cache()  # as in a new process
+    again = get()
+    out = again.run([0.0, 0.0], [3.0, -1.0])
+    warm_out = again.run(out.x, [0.2, 0.9], warm=True, lam_x0=out.lam_x, lam_g0=out.lam_g)
+    assert len(calls) == 1 and again._nlp is None  # loaded, not built
+    assert again.compiled_solvers == {"cold", "sqp"}
+    assert (again.n_x, again.n_g, again.n_p, again.layout) == (2, 1, 2, {"n": 2})
+    np.testing.assert_array_equal(again.lbx, first.lbx)
+    np.testing.assert_allclose(out.x, projection([3.0, -1.0]), atol=1e-8)
+    np.testing.assert_allclose(warm_out.x, projection([0.2, 0.9]), atol=1e-8)
+    assert again.digest == first.digest == solvers.structure_digest(first.key)
+    # another structure (another key) has another digest, and its own build
+    other = problem.get_problem(("quadratic", 3), counted, cold, warm, sqp, compiled=False)
+    assert other.digest != first.digest and len(calls) == 2
+
+
+def test_the_structure_record_keeps_slices_tuples_and_infinite_bounds(cache):
+    key = ("nlp", "general", (4, 4), (4, 4))
+    layout = {"K": 2, "s_a": slice(3, 7), "inner": (0, 1), "none": None}
+    assert solvers.load_structure(key) is None
+    assert solvers.save_structure(key, [-np.inf, 0.0], [np.inf, 1.0], [0.0], [0.0], layout, 5)
+    lbx, ubx, lbg, ubg, got, n_p = solvers.load_structure(key)
+    assert got == layout and n_p == 5 and isinstance(got["inner"], tuple)
+    np.testing.assert_array_equal(lbx, [-np.inf, 0.0])
+    np.testing.assert_array_equal(ubx, [np.inf, 1.0])
+    assert solvers.load_structure(("nlp", "general", (4, 4), (5, 4))) is None
+
+
 @pytest.mark.parametrize("cc, why", [("no-such-compiler-epiopt", "no C compiler found"),
                                      ("false", "failed")])
 def test_without_a_working_compiler_the_uncompiled_solvers_are_used_with_one_warning(
@@ -92,7 +136,7 @@ def test_without_a_working_compiler_the_uncompiled_solvers_are_used_with_one_war
 @needs_compiler
 def test_a_damaged_cached_library_falls_back_with_a_warning(cache):
     cold, _, sqp = options()
-    digest = solvers.nlp_digest(quadratic()[0])
+    digest = quadratic_problem(compiled=False).digest  # the structure's (as a fresh process)
     for plugin, opts in (("ipopt", cold), ("sqpmethod", sqp)):
         lib = solvers.library_path(plugin, digest, opts, solvers.find_compiler())
         lib.parent.mkdir(parents=True, exist_ok=True)
@@ -134,7 +178,8 @@ def test_the_compiled_option_is_a_bool_or_none():
 
 
 @needs_compiler
-def test_the_compiled_estimator_gives_the_uncompiled_estimates(cache, ellipsoid_views):
+def test_the_compiled_estimator_gives_the_uncompiled_estimates(cache, ellipsoid_views,
+                                                                monkeypatch):
     n = 10  # a small structure: a few seconds to compile
     sa, sd = ([fit_closed_bspline(s.sample(400), n_ctrl=n) for s in view]
               for view in ellipsoid_views)
@@ -152,6 +197,22 @@ def test_the_compiled_estimator_gives_the_uncompiled_estimates(cache, ellipsoid_
         for name in ("rho_a", "rho_d", "kappa", "chi2"):
             assert getattr(res, name) == pytest.approx(getattr(ref, name), rel=1e-10, abs=1e-14)
         assert res.objective == pytest.approx(ref.objective, rel=1e-8, abs=1e-16)
+    # a fresh process with the libraries on disk: no NLP is built, the same estimates
+    problem.clear_cache()
+
+    def no_build(*args):
+        raise AssertionError("the NLP was built although its libraries are cached")
+
+    monkeypatch.setattr(estimator_module, "build_default", no_build)
+    est = EpipoleEstimator(2, options=EstimatorOptions(compiled=True))
+    cold = est.solve(sa, sd, PP)
+    warm = est.solve(sa, sd, PP, warm_start=cold)
+    assert est._problems[((n, n), (n, n))].compiled_solvers == {"cold", "sqp"}
+    for ref, res in zip(results[True], (cold, warm), strict=True):
+        assert res.success and res.warm == ref.warm
+        assert [s.iterations for s in res.starts] == [s.iterations for s in ref.starts]
+        for name in ("rho_a", "rho_d", "kappa", "chi2", "objective"):
+            assert getattr(res, name) == getattr(ref, name)
 
 
 def test_the_solver_table_replays_the_estimators_nlps_and_scores_them_against_the_truth():

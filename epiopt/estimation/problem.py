@@ -14,7 +14,8 @@ parameter ``p``. :data:`BUILD_COUNTS` counts constructions (tests check that a
 structure is built once). A problem built with ``compiled=True`` loads its solvers with
 compiled NLP functions (:mod:`epiopt.estimation.solvers`: C generated, compiled and
 cached on disk once per structure; the same iterates, in less time), or the uncompiled
-ones where that is not possible.
+ones where that is not possible; with its libraries on disk it is loaded without
+building the NLP's expressions (built on first use of :attr:`Problem.nlp`).
 """
 
 from __future__ import annotations
@@ -73,8 +74,6 @@ class Problem:
     ----------
     key : tuple
         The cache key ``(form, variant, n_ctrl_a, n_ctrl_d, options...)``.
-    nlp : dict
-        ``{"x", "p", "f", "g"}`` SX expressions.
     lbx, ubx, lbg, ubg : ndarray
         Default bounds (the caller may tighten ``lbx``/``ubx`` per solve).
     layout : dict
@@ -82,7 +81,6 @@ class Problem:
     """
 
     key: tuple
-    nlp: dict
     lbx: np.ndarray
     ubx: np.ndarray
     lbg: np.ndarray
@@ -100,8 +98,27 @@ class Problem:
     """When a list, every :meth:`run` appends its arguments to it (a dict of ``x0``,
     ``p``, ``lbx``, ``ubx``, ``lam_x0``, ``lam_g0``, ``warm``): the solver table
     (:func:`epiopt.estimation.solvers.record_path`) replays them."""
+    n_p: int = 0
+    """Number of NLP parameters."""
+    builder: Callable[[], tuple] | None = field(default=None, repr=False)
+    """Builds the NLP when it is first needed (a compiled problem loaded from the disk
+    cache never needs its expressions)."""
+    _nlp: dict | None = field(default=None, repr=False)
     _solvers: dict = field(default_factory=dict, repr=False)
-    _digest: str | None = field(default=None, repr=False)
+
+    @property
+    def nlp(self) -> dict:
+        """``{"x", "p", "f", "g"}`` SX expressions (built on first use)."""
+        if self._nlp is None:
+            if self.builder is None:
+                raise ValueError("this problem has neither its NLP nor a builder")
+            self._nlp = self.builder()[0]
+        return self._nlp
+
+    @property
+    def digest(self) -> str:
+        """:func:`~epiopt.estimation.solvers.structure_digest` of the problem's key."""
+        return compiled_solvers.structure_digest(self.key)
 
     @property
     def form(self) -> str:
@@ -109,15 +126,11 @@ class Problem:
 
     @property
     def n_x(self) -> int:
-        return int(self.nlp["x"].numel())
+        return int(self.lbx.size)
 
     @property
     def n_g(self) -> int:
-        return int(self.nlp["g"].numel())
-
-    @property
-    def n_p(self) -> int:
-        return int(self.nlp["p"].numel())
+        return int(self.lbg.size)
 
     def solver(self, warm: bool = False, sqp: bool = False) -> ca.Function:
         """The IPOPT solver, or the SQP warm solver (built on first use, then reused)."""
@@ -131,10 +144,9 @@ class Problem:
                 plugin, opts = "ipopt", self.warm_options if warm else self.cold_options
             name = f"epiopt_{self.form}_{which}"
             if self.compiled:
-                if self._digest is None:
-                    self._digest = compiled_solvers.nlp_digest(self.nlp)
-                solver, done = compiled_solvers.compiled_nlpsol(name, plugin, self.nlp, opts,
-                                                                digest=self._digest)
+                solver, done = compiled_solvers.compiled_nlpsol(
+                    name, plugin, lambda: self.nlp, opts, digest=self.digest,
+                    n_x=self.n_x)
                 if done:
                     self.compiled_solvers.add(which)
             else:
@@ -261,12 +273,22 @@ def get_problem(key: tuple, builder: Callable[[], tuple], cold_options: dict,
     cache_key = (full_key, bool(compiled))
     prob = _CACHE.get(cache_key)
     if prob is None:
-        nlp, lbx, ubx, lbg, ubg, layout = builder()
+        # a compiled problem whose library is cached on disk needs no expressions: its
+        # bounds and layout are read from the cache too (keyed by the structure alone)
+        known = compiled_solvers.load_structure(full_key) if compiled else None
+        nlp = None
+        if known is None:
+            nlp, lbx, ubx, lbg, ubg, layout = builder()
+            n_p = int(nlp["p"].numel())
+            if compiled:
+                compiled_solvers.save_structure(full_key, lbx, ubx, lbg, ubg, layout, n_p)
+        else:
+            lbx, ubx, lbg, ubg, layout, n_p = known
         unbounded = not (np.any(np.isfinite(lbx)) or np.any(np.isfinite(ubx)))
-        prob = Problem(full_key, nlp, np.asarray(lbx, float), np.asarray(ubx, float),
+        prob = Problem(full_key, np.asarray(lbx, float), np.asarray(ubx, float),
                        np.asarray(lbg, float), np.asarray(ubg, float), layout,
                        cold_options, warm_options, sqp if unbounded else None,
-                       compiled=bool(compiled))
+                       compiled=bool(compiled), n_p=n_p, builder=builder, _nlp=nlp)
         prob.solver(warm=False)
         BUILD_COUNTS[key[0]] += 1
         _CACHE[cache_key] = prob

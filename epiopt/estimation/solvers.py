@@ -13,10 +13,13 @@ of the general form with 48 control points per contour: about 0.25 ms instead of
 Compiling takes seconds (about 8 s per library with ``-O1`` for two contours per view of 48
 control points), so a library is compiled once per NLP and cached on disk, in
 :func:`cache_dir` (``$EPIOPT_CACHE``, else ``$XDG_CACHE_HOME/epiopt``, else
-``~/.cache/epiopt``), named by a digest of the NLP's expressions, the plugin, the options
-that shape its functions, the compiler command and the CasADi version: a fresh process
-loads it in about a millisecond instead of building the solver's derivatives (tens to
-hundreds of milliseconds).
+``~/.cache/epiopt``), named by a digest of the NLP's structure (:func:`structure_digest`:
+the problem's key, the code that writes its expressions, the CasADi version; computed
+without building the NLP), the plugin, the options that shape its functions and the
+compiler command. Beside the libraries the cache keeps each structure's bounds and
+layout (:func:`save_structure`): a fresh process loads a problem's solvers in a few
+milliseconds without building its expressions or the solver's derivatives (tens of
+milliseconds).
 
 Where no compiler is found (``$CC``, else ``gcc``, ``cc``, ``clang`` on the ``PATH``), or
 compiling or loading fails, :func:`compiled_nlpsol` returns the ordinary solver and
@@ -28,6 +31,7 @@ or ``EPIOPT_COMPILE=1`` in the environment: :func:`compile_requested`).
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import shlex
@@ -37,6 +41,7 @@ import tempfile
 import time
 import warnings
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,8 +53,9 @@ from .charts import rho_from_t
 
 __all__ = ["COMPILE_COUNTS", "COMPILE_FLAGS", "ENV_CACHE", "ENV_COMPILE", "FAILURE_DEG",
            "SOLVER_SPECS", "CompileWarning", "SolverSpec", "cache_dir", "compile_requested",
-           "compiled_nlpsol", "find_compiler", "library_path", "nlp_digest", "record_path",
-           "solver_table", "spec_options", "table_summary"]
+           "compiled_nlpsol", "find_compiler", "library_path", "load_structure", "nlp_digest",
+           "record_path", "save_structure", "solver_table", "spec_options",
+           "structure_digest", "table_summary"]
 
 #: Environment variable that switches the compiled solvers on ("1", "true", "yes", "on").
 ENV_COMPILE = "EPIOPT_COMPILE"
@@ -119,6 +125,95 @@ def nlp_digest(nlp: dict) -> str:
     return hashlib.sha256(fn.serialize().encode()).hexdigest()
 
 
+#: The package's modules whose code writes the estimator's NLP expressions (their text is
+#: part of :func:`structure_digest`: an edit of them makes new libraries).
+NLP_SOURCES = ("estimation/nlp.py", "estimation/paper.py", "contours.py", "tangents.py")
+_SOURCES_DIGEST: list[str] = []
+
+
+def _sources_digest() -> str:
+    if not _SOURCES_DIGEST:
+        root = Path(__file__).resolve().parent.parent
+        h = hashlib.sha256()
+        for rel in NLP_SOURCES:
+            h.update(rel.encode() + b"\0" + (root / rel).read_bytes())
+        _SOURCES_DIGEST.append(h.hexdigest())
+    return _SOURCES_DIGEST[0]
+
+
+def structure_digest(key: tuple) -> str:
+    """SHA-256 of an NLP's structure, computed without building it.
+
+    ``key`` is the problem's cache key (:func:`~epiopt.estimation.problem.get_problem`:
+    form, variant, numbers of control points, inner tangencies, solver options), which
+    names its expressions completely given the code that writes them
+    (:data:`NLP_SOURCES`, hashed) and the CasADi version. A fresh process finds the
+    compiled libraries of a structure by it before building anything.
+    """
+    text = repr((key, _sources_digest(), ca.__version__))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _structure_path(key: tuple) -> Path:
+    return (cache_dir() / f"casadi-{ca.__version__}"
+            / f"nlp-{structure_digest(key)[:24]}.json")
+
+
+def _encode(value):
+    if isinstance(value, slice):
+        return {"slice": [value.start, value.stop, value.step]}
+    if isinstance(value, tuple):
+        return {"tuple": [_encode(v) for v in value]}
+    if isinstance(value, np.ndarray):
+        return {"array": [float(v) for v in value.ravel()]}
+    return value
+
+
+def _decode(value):
+    if isinstance(value, dict):
+        if "slice" in value:
+            return slice(*value["slice"])
+        if "tuple" in value:
+            return tuple(_decode(v) for v in value["tuple"])
+        if "array" in value:
+            return np.asarray(value["array"], dtype=float)
+    return value
+
+
+def save_structure(key: tuple, lbx, ubx, lbg, ubg, layout: dict, n_p: int) -> bool:
+    """Keep an NLP's bounds, layout and parameter count in the cache folder, by its
+    :func:`structure_digest` (beside the compiled libraries); False when the folder is
+    not writable."""
+    path = _structure_path(key)
+    data = {"lbx": _encode(np.asarray(lbx, float)), "ubx": _encode(np.asarray(ubx, float)),
+            "lbg": _encode(np.asarray(lbg, float)), "ubg": _encode(np.asarray(ubg, float)),
+            "layout": {k: _encode(v) for k, v in layout.items()}, "n_p": int(n_p),
+            "key": repr(key)}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=".nlp-", delete=False,
+                                         suffix=".json") as fh:
+            json.dump(data, fh)
+        os.replace(fh.name, path)  # atomic: a concurrent process reads all of it or nothing
+    except OSError:
+        return False
+    return True
+
+
+def load_structure(key: tuple):
+    """``(lbx, ubx, lbg, ubg, layout, n_p)`` of :func:`save_structure`, or None when not
+    cached (or unreadable, or of another key)."""
+    try:
+        data = json.loads(_structure_path(key).read_text())
+        if data.get("key") != repr(key):
+            return None
+        arrays = [_decode(data[k]) for k in ("lbx", "ubx", "lbg", "ubg")]
+        layout = {k: _decode(v) for k, v in data["layout"].items()}
+        return (*arrays, layout, int(data["n_p"]))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def library_path(plugin: str, digest: str, opts: dict, compiler: list[str]) -> Path:
     """Where the library of an NLP (its :func:`nlp_digest`) and solver plugin is cached."""
     shaping = sorted((k, repr(v)) for k, v in opts.items()
@@ -157,8 +252,9 @@ def _compile(solver: ca.Function, plugin: str, path: Path, compiler: list[str]) 
     return ""
 
 
-def compiled_nlpsol(name: str, plugin: str, nlp: dict, opts: dict, *,
-                    digest: str | None = None) -> tuple[ca.Function, bool]:
+def compiled_nlpsol(name: str, plugin: str, nlp: dict | Callable[[], dict], opts: dict, *,
+                    digest: str | None = None, n_x: int | None = None
+                    ) -> tuple[ca.Function, bool]:
     """The solver ``nlpsol(name, plugin, nlp, opts)`` with compiled NLP functions.
 
     Loads the cached library of the NLP (:func:`library_path`), compiling it first when it
@@ -168,9 +264,13 @@ def compiled_nlpsol(name: str, plugin: str, nlp: dict, opts: dict, *,
     Parameters
     ----------
     name, plugin, nlp, opts
-        As for :func:`casadi.nlpsol` (``nlp`` of SX expressions).
+        As for :func:`casadi.nlpsol` (``nlp`` of SX expressions, or a function that
+        returns them: called only when they are needed, not when the library is cached).
     digest : str, optional
-        :func:`nlp_digest` of ``nlp`` when already known.
+        The digest naming the NLP's library: its :func:`structure_digest`, or by default
+        its :func:`nlp_digest`.
+    n_x : int, optional
+        The number of unknowns: a cached library of another size is not used.
 
     Returns
     -------
@@ -178,25 +278,39 @@ def compiled_nlpsol(name: str, plugin: str, nlp: dict, opts: dict, *,
     compiled : bool
         Whether ``solver`` runs compiled code.
     """
+    made: list[dict] = []
+
+    def expressions() -> dict:
+        if not made:
+            made.append(nlp() if callable(nlp) else nlp)
+        return made[0]
+
     compiler = find_compiler()
     if compiler is None:
         _warn_once("compiler", "no C compiler found ($CC, gcc, cc or clang)")
-        return ca.nlpsol(name, plugin, nlp, opts), False
-    path = library_path(plugin, digest or nlp_digest(nlp), opts, compiler)
+        return ca.nlpsol(name, plugin, expressions(), opts), False
+    path = library_path(plugin, digest or nlp_digest(expressions()), opts, compiler)
     plain = None
     if not path.is_file():
-        plain = ca.nlpsol(name, plugin, nlp, opts)
+        plain = ca.nlpsol(name, plugin, expressions(), opts)
         why = _compile(plain, plugin, path, compiler)
         if why:
             _warn_once("compile", why)
             return plain, False
     lib_opts = {k: v for k, v in opts.items() if k != "expand"}
     try:
-        return ca.nlpsol(name, plugin, str(path), lib_opts), True
+        solver = ca.nlpsol(name, plugin, str(path), lib_opts)
     except RuntimeError as exc:
         _warn_once("load", f"the compiled library {path} did not load "
                            f"({str(exc).strip().splitlines()[-1] if str(exc) else exc})")
-        return (plain if plain is not None else ca.nlpsol(name, plugin, nlp, opts)), False
+        return (plain if plain is not None else ca.nlpsol(name, plugin, expressions(),
+                                                          opts)), False
+    if n_x is not None and solver.size1_in("x0") != n_x:
+        _warn_once("size", f"the compiled library {path} has {solver.size1_in('x0')} "
+                           f"unknowns, not {n_x}")
+        return (plain if plain is not None else ca.nlpsol(name, plugin, expressions(),
+                                                          opts)), False
+    return solver, True
 
 
 # ----------------------------------------------------------------------------- solver table
@@ -376,7 +490,8 @@ def solver_table(recorded: dict, truths, fu: float, *, specs=SOLVER_SPECS, repea
                 opts = spec_options(spec, prob, warm=kind == "warm")
                 name = f"table_{spec.name.replace('-', '_')}_{kind}"
                 if spec.compiled:
-                    solvers[kind], done = compiled_nlpsol(name, spec.plugin, prob.nlp, opts)
+                    solvers[kind], done = compiled_nlpsol(name, spec.plugin, prob.nlp, opts,
+                                                          digest=prob.digest)
                     entry["compiled"] = entry["compiled"] and done
                 else:
                     solvers[kind] = ca.nlpsol(name, spec.plugin, prob.nlp, opts)
