@@ -23,6 +23,7 @@ from epiopt.estimation.labels import (
     label_objective,
     p_from_kappa,
     tangent_table,
+    tangent_tables,
 )
 from epiopt.geometry import circular_pose, inverse_displacements, relative_configuration
 from epiopt.tangents import conic_tangents
@@ -184,3 +185,35 @@ def test_p_from_kappa_is_the_label_scale_of_the_true_configuration():
     t_pp = math.acos(0.0)  # cos is not exactly 0 at pi/2 in floating point
     assert abs(p_from_kappa(1.0, t_pp, 0.0)) > 1e15
     assert p_from_kappa(-1.0, 0.0, 0.0) == -1.0
+
+
+def test_one_batch_of_both_views_gives_each_polygons_own_table():
+    """tangent_tables (every polygon of both views in one batch, one epipole per view)
+    against the exact conic tangents, and against tangent_table of each polygon alone."""
+    L = 320.0
+    poses = (circular_pose(math.radians(-30), 1.3), desired_pose())
+    conics = [SCENE.apparent_contours(p) for p in poses]
+    polys = [[scaled_points(c.sample(2000), PP, L) for c in view] for view in conics]
+    for rho_a, rho_d in ((-0.003, 0.002), (0.0, -0.001), (0.0015, 0.0)):
+        t = (float(t_from_rho(rho_a, L)), float(t_from_rho(rho_d, L)))
+        tabs = tangent_tables(polys[0], t[0], polys[1], t[1])
+        for view, (tab, rho) in enumerate(zip(tabs, (rho_a, rho_d), strict=True)):
+            assert tab.idx.shape == (1, len(polys[view]), 2) and not tab.inside.any()
+            np.testing.assert_array_equal(tab.t, [t[view]])
+            for k, conic in enumerate(conics[view]):
+                exact = (conic_tangents(conic.matrix, rho, PP).points - PP) / L
+                found = np.column_stack([tab.u[0, k], tab.v[0, k]])
+                dist = np.min(np.hypot(*(found[:, None, :] - exact[None, :, :])
+                                       .transpose(2, 0, 1)), axis=1) * L
+                assert np.all(dist < 0.2), dist
+                alone = tangent_table([polys[view][k]], [t[view]])
+                np.testing.assert_array_equal(tab.idx[0, k], alone.idx[0, 0])
+    # polygons of different sizes: each view on its own, the same tables
+    short = [p[::2] for p in polys[1]]
+    ta, td = tangent_tables(polys[0], 0.3, short, -0.2)
+    np.testing.assert_array_equal(ta.idx, tangent_table(polys[0], [0.3]).idx)
+    np.testing.assert_array_equal(td.idx, tangent_table(short, [-0.2]).idx)
+    # an epipole inside a contour of view d only
+    square = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]])
+    ta, td = tangent_tables([square + [0.5, 0.0]], -0.5 * math.pi, [square], -0.5 * math.pi)
+    assert not ta.inside[0, 0] and td.inside[0, 0]

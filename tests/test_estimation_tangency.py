@@ -193,3 +193,35 @@ def test_contour_set_evaluates_the_same_curves(ellipsoid_views):
         np.testing.assert_allclose(jet[0][i] * 320.0 + PP, sp.evaluate(si), atol=1e-9)
         np.testing.assert_allclose(jet[1][i] * 320.0, sp.evaluate(si, 1), rtol=1e-9, atol=1e-7)
         np.testing.assert_allclose(jet[2][i] * 320.0, sp.evaluate(si, 2), rtol=1e-9, atol=1e-5)
+
+
+def test_the_outer_points_and_their_derivatives_are_the_splines_and_kept_per_solution(mixed):
+    cs, sp = mixed
+    rng = np.random.default_rng(5)
+    s_a, s_d = rng.uniform(0, 1, (2, 2)), rng.uniform(0, 1, (2, 2))
+    jet = cs.outer_jet(s_a, s_d, 1)
+    assert jet.shape == (2, 8, 2)
+    s = np.concatenate([s_a.ravel(), s_d.ravel()])
+    for der in (0, 1):
+        ref = np.array([sp[c].evaluate(si, der) for c, si in zip(np.repeat(np.arange(4), 2), s,
+                                                                 strict=True)])
+        got = jet[der] * L + (np.asarray(PP) if der == 0 else 0.0)
+        np.testing.assert_allclose(got, ref, atol=1e-9)
+    assert cs.outer_points(s_a, s_d) is not None
+    np.testing.assert_array_equal(cs.outer_points(s_a, s_d), jet[0])
+    assert cs.outer_jet(s_a, s_d, 1).base is jet.base  # kept: not evaluated again
+    assert not cs.outer_points(s_a, s_d).flags.writeable
+    other = cs.outer_points(s_a + 0.01, s_d)
+    assert not np.array_equal(other, jet[0])
+
+
+def test_the_convexity_of_control_polygons_of_several_sizes_in_one_batch():
+    from epiopt.estimation.tangency import _convex_polygons
+
+    a = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ellipse = np.c_[3 * np.cos(a), np.sin(a)]
+    star = np.c_[np.cos(a), np.sin(a)] * np.where(np.arange(12) % 2, 1.0, 0.5)[:, None]
+    twice = np.c_[np.cos(2 * a), np.sin(2 * a)]          # every turn one sign, two turns
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]])
+    got = _convex_polygons([ellipse, star, square, twice, ellipse[::-1], square[::-1]])
+    np.testing.assert_array_equal(got, [True, False, True, False, True, True])

@@ -58,7 +58,7 @@ from .charts import (
     t_from_rho,
 )
 from .grid import grid_search
-from .labels import label_objective, p_from_kappa, tangent_table
+from .labels import label_objective, p_from_kappa, tangent_tables
 from .nlp import KAPPA_MAX, KAPPA_MIN, build_default
 from .options import EstimatorOptions
 from .orientation import orient_any
@@ -308,17 +308,24 @@ class EpipoleEstimator:
         s = d.cs.refine(c, s0, t, self.options.newton_steps, 0.5 / n).reshape(len(starts), -1)
         return [(row[: 2 * K].reshape(K, 2), row[2 * K:].reshape(K, 2)) for row in s]
 
-    def _point_start(self, d: _Data, t_a: float, t_d: float) -> tuple[GridStart | None, str]:
-        """The start at given epipole angles, or None and why it is infeasible."""
+    def _point_start(self, d: _Data, t_a: float, t_d: float, kappa: float | None = None
+                     ) -> tuple[GridStart | None, str]:
+        """The start at given epipole angles, or None and why it is infeasible.
+
+        ``kappa``: the start's ``kappa'`` when known (a warm start's); with one sign of
+        ``kappa'`` allowed the label objective is then not needed."""
         if self.symmetric:
             t_d = -t_a
-        ta = tangent_table(d.polys_a, [t_a])
-        td = tangent_table(d.polys_d, [t_d])
+        ta, td = tangent_tables(d.polys_a, t_a, d.polys_d, t_d)
         for view, tab in (("a", ta), ("d", td)):
             ins = np.flatnonzero(tab.inside[0])
             if ins.size:
                 return None, (f"the epipole guess lies inside contour {int(ins[0])} of view "
                               f"{view}: no epipolar tangent exists")
+        if kappa is not None and not self.symmetric and self.options.kappa_sign != 0:
+            sign = self.options.kappa_sign
+            idd = td.idx[0][:, ::-1] if sign < 0 else td.idx[0]
+            return GridStart(t_a, t_d, kappa, math.nan, ta.idx[0].copy(), idd.copy(), sign), ""
         best = None
         signs = (1, -1) if self.options.kappa_sign == 0 else (self.options.kappa_sign,)
         for sign in (1,) if self.symmetric else signs:
@@ -610,14 +617,17 @@ class EpipoleEstimator:
                          "previous solve failed): cold solve")
             return None
         t_a, t_d = float(t_from_rho(prev.rho_a, d.L)), float(t_from_rho(prev.rho_d, d.L))
-        start, why = self._point_start(d, t_a, t_d)
+        kappa = None
+        if not self.symmetric and math.isfinite(prev.kappa):
+            kappa = prev.kappa * math.cos(t_a) / math.cos(t_d)  # kappa' from p
+        start, why = self._point_start(d, t_a, t_d, kappa)
         if start is None:
             outcomes.append(StartOutcome({"rho_a": prev.rho_a, "rho_d": prev.rho_d,
                                           "origin": "warm"}, "screened", message=why))
             notes.append(f"warm start screened out ({why}): cold solve")
             return None
-        if not self.symmetric and math.isfinite(prev.kappa):
-            start.kappa = prev.kappa * math.cos(t_a) / math.cos(t_d)  # kappa' from p
+        if kappa is not None:
+            start.kappa = kappa
         (s_a, s_d), = self._start_tangents(d, [start])
         outcome, cand = self._run_start(prob, d, p, start, s_a, s_d, "warm", warm_state=state)
         outcomes.append(outcome)

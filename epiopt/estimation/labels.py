@@ -55,6 +55,7 @@ __all__ = [
     "label_objective",
     "p_from_kappa",
     "tangent_table",
+    "tangent_tables",
 ]
 
 
@@ -114,10 +115,12 @@ class TangentTable:
 
 def _polygon_tangents(polys: np.ndarray, t: np.ndarray):
     """Pencil-arc ends and inside test of polygons (P, M, 2) (scaled coordinates, one
-    number of vertices) for many t: ``(idx (N, P, 2), inside (N, P))``."""
+    number of vertices) for many t, (N,) or one per polygon (N, P): ``(idx (N, P, 2),
+    inside (N, P))``."""
     u, v = polys[None, :, :, 0], polys[None, :, :, 1]           # (1, P, M)
     m = polys.shape[1]
-    c, s = np.cos(t)[:, None, None], np.sin(t)[:, None, None]
+    tt = t[:, None, None] if t.ndim == 1 else t[..., None]      # or one t per polygon
+    c, s = np.cos(tt), np.sin(tt)
     D = c - s * u                                                # (N, P, M)
     phi = np.mod(np.arctan2(np.broadcast_to(v, D.shape), D), math.pi)
     order = np.argsort(phi, axis=-1)
@@ -161,6 +164,25 @@ def tangent_table(polys: list[np.ndarray], t) -> TangentTable:
         vs.append(poly[i2, 1])
     return TangentTable(t=t, idx=np.stack(idx, axis=1), u=np.stack(us, axis=1),
                         v=np.stack(vs, axis=1), inside=np.stack(inside, axis=1))
+
+
+def tangent_tables(polys_a: list[np.ndarray], t_a: float, polys_d: list[np.ndarray],
+                   t_d: float) -> tuple[TangentTable, TangentTable]:
+    """:func:`tangent_table` of both views at one epipole each (``t_a``, ``t_d``), in one
+    batch when every polygon has the same number of vertices."""
+    polys = [*polys_a, *polys_d]
+    if len({np.shape(p) for p in polys}) != 1:
+        return tangent_table(polys_a, [t_a]), tangent_table(polys_d, [t_d])
+    stack = np.stack([np.asarray(p, dtype=float) for p in polys])       # (2K, M, 2)
+    K = len(polys_a)
+    t = np.array([[t_a] * K + [t_d] * len(polys_d)], dtype=float)      # (1, 2K)
+    idx, inside = _polygon_tangents(stack, t)
+    k = np.arange(len(polys))[None, :, None]
+    u, v = stack[k, idx, 0], stack[k, idx, 1]
+    return (TangentTable(np.array([float(t_a)]), idx[:, :K], u[:, :K], v[:, :K],
+                         inside[:, :K]),
+            TangentTable(np.array([float(t_d)]), idx[:, K:], u[:, K:], v[:, K:],
+                         inside[:, K:]))
 
 
 def calibrated_kappa(t_a, t_d, phi: float, kappa_sign: int = 1) -> np.ndarray:

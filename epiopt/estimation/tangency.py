@@ -88,16 +88,21 @@ class ContourSet:
 
     def outer_points(self, s_a, s_d) -> np.ndarray:
         """Scaled centred tangency points (4K, 2) of ``s_a``, ``s_d`` (K, 2): contour by
-        contour, view a first (:meth:`jet` of order 0). The last ones asked for are kept:
-        the checks of one solution (:meth:`outer_problems`, :meth:`pairing_sign`, the
-        orientation) evaluate them once."""
+        contour, view a first (:meth:`jet` of order 0; the first derivatives are kept with
+        them for the statistics of the same solution)."""
+        return self.outer_jet(s_a, s_d, 1)[0]
+
+    def outer_jet(self, s_a, s_d, order: int = 1) -> np.ndarray:
+        """:meth:`jet` (order + 1, 4K, 2) of the tangency points of ``s_a``, ``s_d``
+        (K, 2), contour by contour, view a first. The last points asked for are kept: the
+        checks and statistics of one solution evaluate them once."""
         s = np.concatenate([np.ravel(s_a), np.ravel(s_d)]).astype(float)
         key = s.tobytes()
-        if self._outer is None or self._outer[0] != key:
-            x = self.jet(np.repeat(np.arange(2 * self.K), 2), s, 0)[0]
+        if self._outer is None or self._outer[0] != key or len(self._outer[1]) <= order:
+            x = self.jet(np.repeat(np.arange(2 * self.K), 2), s, order)
             x.flags.writeable = False
             self._outer = (key, x)
-        return self._outer[1]
+        return self._outer[1][: order + 1]
 
     def refine(self, c, s0, t, iterations: int = 3, max_step: float = 0.02) -> np.ndarray:
         """Newton steps on the tangency condition ``g(s) = 0`` for many points at once.

@@ -160,8 +160,10 @@ def _residuals(cs, variant, th, phi, kappa_sign, sigma_a, sigma_d, s_a, s_d, inn
         sa_all = np.concatenate([sa_all, np.ravel(inner[1])])
         sd_all = np.concatenate([sd_all, np.ravel(inner[2])])
     n_pts = obj.size
-    c = np.concatenate([obj, obj + K])
-    jet = cs.jet(c, np.concatenate([sa_all, sd_all]), 1)
+    if n_pts == 2 * K:  # the outer tangency points alone (kept by the contour set)
+        jet = cs.outer_jet(sa_all, sd_all, 1)
+    else:
+        jet = cs.jet(np.concatenate([obj, obj + K]), np.concatenate([sa_all, sd_all]), 1)
     x, dx = jet[0], jet[1]
     n = np.column_stack([dx[:, 1], -dx[:, 0]])
     n /= np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-300)[:, None]
