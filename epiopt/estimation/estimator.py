@@ -40,21 +40,17 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ..contours import ClosedBSpline
 from ..errors import EstimationError
 from ..tangents import label_denominator
 from . import inputs
 from .charts import (
     angle_distance_deg,
     canonical_t,
-    pixel_scale,
     rho_from_t,
-    scaled_points,
     t_from_rho,
 )
 from .grid import grid_search
@@ -68,44 +64,13 @@ from .result import EstimationResult, Prior, StartOutcome, implied_focal
 from .selection import Candidate, choose, cluster
 from .solvers import compile_requested
 from .starts import GridStart, grid_starts
-from .tangency import ContourSet
-from .uncertainty import chi2_quantile, contour_noise, statistics, weighted_residuals
+from .uncertainty import chi2_quantile, statistics, weighted_residuals
+from .views import SolveData, identical_views, prepare_views
 
 __all__ = ["METHODS", "EpipoleEstimator"]
 
 #: The estimation methods of ``EpipoleEstimator(method=...)``.
 METHODS = ("nlp", "paper", "grid")
-
-
-def _polyline_distance(points: np.ndarray, closed: np.ndarray) -> np.ndarray:
-    """Distance (pixels) of each point to the closed polygon through ``closed``."""
-    q0 = closed
-    q1 = np.roll(closed, -1, axis=0)
-    seg = q1 - q0                                              # (M, 2)
-    rel = points[:, None, :] - q0[None, :, :]                  # (N, M, 2)
-    len2 = np.maximum((seg * seg).sum(-1), 1e-300)
-    t = np.clip((rel * seg[None]).sum(-1) / len2, 0.0, 1.0)
-    foot = rel - t[..., None] * seg[None]
-    return np.sqrt((foot * foot).sum(-1)).min(axis=1)
-
-
-@dataclass
-class _Data:
-    """Per-solve data shared by the steps of a solve."""
-
-    splines_a: list[ClosedBSpline]
-    splines_d: list[ClosedBSpline]
-    pp: tuple[float, float]
-    focal: float | None
-    L: float
-    phi: float
-    samples_a: list[np.ndarray]
-    samples_d: list[np.ndarray]
-    polys_a: list[np.ndarray]
-    polys_d: list[np.ndarray]
-    cs: ContourSet
-    noise_a: list[float]
-    noise_d: list[float]
 
 
 class EpipoleEstimator:
@@ -206,12 +171,12 @@ class EpipoleEstimator:
         return prob
 
     # ------------------------------------------------------------------ encoding
-    def _params(self, d: _Data) -> np.ndarray:
+    def _params(self, d: SolveData) -> np.ndarray:
         parts = [s.coefficients for s in d.splines_a] + [s.coefficients for s in d.splines_d]
         tail = [d.pp[0], d.pp[1]] if self.form == "paper" else [d.pp[0], d.pp[1], d.L, d.phi]
         return np.concatenate([*parts, np.asarray(tail, dtype=float)])
 
-    def _encode(self, d: _Data, t_a: float, t_d: float, kappa: float,
+    def _encode(self, d: SolveData, t_a: float, t_d: float, kappa: float,
                 s_a: np.ndarray, s_d: np.ndarray, inner=None) -> np.ndarray:
         """Solution vector from epipole angles, ``kappa'`` and tangency parameters."""
         if self.form == "paper":
@@ -226,7 +191,7 @@ class EpipoleEstimator:
         tail = [] if inner is None else [np.ravel(inner[1]), np.ravel(inner[2])]
         return np.concatenate([np.asarray(head, float), np.ravel(s_a), np.ravel(s_d), *tail])
 
-    def _decode(self, prob: Problem, d: _Data, x: np.ndarray):
+    def _decode(self, prob: Problem, d: SolveData, x: np.ndarray):
         """``(t_a, t_d, kappa', s_a (K, 2), s_d (K, 2))`` from a solution vector.
 
         Angles are returned in the canonical chart ``[-pi/2, pi/2)``; ``kappa'`` changes
@@ -255,7 +220,7 @@ class EpipoleEstimator:
             kappa = -kappa
         return float(ca_), float(cd_), float(kappa), s_a, s_d
 
-    def _pencil(self, d: _Data, t: float, splines, s: np.ndarray):
+    def _pencil(self, d: SolveData, t: float, splines, s: np.ndarray):
         """``(v, D)`` (scaled) of the tangency points of one view, (K, 2) each."""
         v = np.empty_like(s)
         D = np.empty_like(s)
@@ -265,7 +230,7 @@ class EpipoleEstimator:
             D[k] = label_denominator(x[:, 0], math.cos(t), math.sin(t))
         return v, D
 
-    def _labels(self, d: _Data, t: float, splines, s: np.ndarray) -> np.ndarray:
+    def _labels(self, d: SolveData, t: float, splines, s: np.ndarray) -> np.ndarray:
         """Labels ``eta = v / (1 - rho u)`` (pixels, centred; :doc:`/geometry`, "Labels")."""
         v, D = self._pencil(d, t, splines, s)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -280,7 +245,7 @@ class EpipoleEstimator:
         return float(a @ b / den) if den > 0 else math.nan
 
     # ------------------------------------------------------------------ checks
-    def _solution_problems(self, d: _Data, t_a: float, t_d: float, s_a, s_d) -> str:
+    def _solution_problems(self, d: SolveData, t_a: float, t_d: float, s_a, s_d) -> str:
         if not (math.isfinite(t_a) and math.isfinite(t_d)
                 and np.all(np.isfinite(s_a)) and np.all(np.isfinite(s_d))):
             return "non-finite solution"
@@ -295,7 +260,7 @@ class EpipoleEstimator:
         return o.max_objective, o.objective_floor
 
     # ------------------------------------------------------------------ starts
-    def _start_tangents(self, d: _Data, starts: list[GridStart]):
+    def _start_tangents(self, d: SolveData, starts: list[GridStart]):
         """Refined tangency parameters ``(s_a, s_d)`` (K, 2) of every start, batched."""
         if not starts:
             return []
@@ -308,7 +273,7 @@ class EpipoleEstimator:
         s = d.cs.refine(c, s0, t, self.options.newton_steps, 0.5 / n).reshape(len(starts), -1)
         return [(row[: 2 * K].reshape(K, 2), row[2 * K:].reshape(K, 2)) for row in s]
 
-    def _point_start(self, d: _Data, t_a: float, t_d: float, kappa: float | None = None
+    def _point_start(self, d: SolveData, t_a: float, t_d: float, kappa: float | None = None
                      ) -> tuple[GridStart | None, str]:
         """The start at given epipole angles, or None and why it is infeasible.
 
@@ -338,7 +303,7 @@ class EpipoleEstimator:
         return best, ""
 
     # ------------------------------------------------------------------ running
-    def _run_start(self, prob: Problem, d: _Data, p: np.ndarray, start: GridStart,
+    def _run_start(self, prob: Problem, d: SolveData, p: np.ndarray, start: GridStart,
                    s_a: np.ndarray, s_d: np.ndarray, origin: str,
                    warm_state: dict | None = None) -> tuple[StartOutcome, Candidate | None]:
         """One start: the outer tangents first; then (the default form) the inner
@@ -402,7 +367,7 @@ class EpipoleEstimator:
         cand.state["base_key"] = prob.key  # the structure a warm start begins with
         return outcome, cand
 
-    def _consensus(self, d: _Data, st: dict):
+    def _consensus(self, d: SolveData, st: dict):
         """The inner tangency pairs at a solution whose weighted residuals there are
         within ``inner_outlier_sigma`` (the worst ones dropped first)."""
         o = self.options
@@ -422,20 +387,20 @@ class EpipoleEstimator:
             s_ai, s_di = s_ai[keep], s_di[keep]
         return (), np.empty(0), np.empty(0)
 
-    def _inner_fit(self, d: _Data, st: dict) -> bool:
+    def _inner_fit(self, d: SolveData, st: dict) -> bool:
         """Every inner tangency pair of a solution fits there within the noise."""
         w = weighted_residuals(d.cs, self.variant, st["t_a"], st["t_d"], st["kappa_prime"],
                                st["s_a"], st["s_d"], sigma_a=d.noise_a, sigma_d=d.noise_d,
                                phi=d.phi, inner=st["inner"])
         return w is not None and np.abs(w[2 * d.cs.K:]).max() <= self.options.inner_outlier_sigma
 
-    def _inner_at(self, d: _Data, t_a: float, t_d: float, kappa: float):
+    def _inner_at(self, d: SolveData, t_a: float, t_d: float, kappa: float):
         o = self.options
         return d.cs.inner_pairs(t_a, t_d, kappa, n_dense=o.inner_samples,
                                 min_depth_px=o.inner_min_depth_px,
                                 match_deg=o.inner_match_deg, newton_steps=o.newton_steps)
 
-    def _run_one(self, prob: Problem, d: _Data, p: np.ndarray, start: GridStart,
+    def _run_one(self, prob: Problem, d: SolveData, p: np.ndarray, start: GridStart,
                  s_a: np.ndarray, s_d: np.ndarray, origin: str, warm_state: dict | None,
                  kappa0: float, inner=None) -> tuple[StartOutcome, Candidate | None]:
         x0 = self._encode(d, start.t_a, start.t_d, kappa0, s_a, s_d, inner)
@@ -492,48 +457,10 @@ class EpipoleEstimator:
         return outcome, Candidate(-1, rho_a, rho_d, p_kappa, out.f, state)
 
     # ------------------------------------------------------------------ solve
-    def _prepare(self, splines_a, splines_d, principal_point, focal, image_shapes) -> _Data:
-        inputs.check_image_shapes(image_shapes)
-        pp = inputs.check_principal_point(principal_point)
-        focal = inputs.check_focal(focal, required=self.calibrated)
-        sa, sd = inputs.prepare_splines(splines_a, splines_d, self.n_objects)
-        n = self.options.n_samples
-        samples_a = [s.sample(n) for s in sa]
-        samples_d = [s.sample(n) for s in sd]
-        inputs.check_identifiable(samples_a, samples_d, pp[1], self.variant,
-                                  self.options.horizon_symmetry_tol)
-        L = pixel_scale(pp, samples_a + samples_d, focal=focal, scale=self.options.scale)
-        phi = focal / L if focal is not None else 1.0
-        polys_a = [scaled_points(p, pp, L) for p in samples_a]
-        polys_d = [scaled_points(p, pp, L) for p in samples_d]
-        cs = ContourSet(sa, sd, samples_a, samples_d, pp, L)
-        o = self.options
-        noise_a = [contour_noise(s, floor_px=o.noise_floor_px, factor=o.noise_factor)
-                   for s in sa]
-        noise_d = [contour_noise(s, floor_px=o.noise_floor_px, factor=o.noise_factor)
-                   for s in sd]
-        return _Data(sa, sd, pp, focal, L, phi, samples_a, samples_d, polys_a, polys_d, cs,
-                     noise_a, noise_d)
-
-    def _identical_views(self, d: _Data) -> str:
-        """Why the two views are the same within the contour noise, or ""."""
-        sig = self.options.identical_views_sigma
-        lims = [sig * math.hypot(na, nd) for na, nd in zip(d.noise_a, d.noise_d, strict=True)]
-        for pa, pd, lim in zip(d.samples_a, d.samples_d, lims, strict=True):
-            # a quick necessary condition: identical contours have the same extent
-            if np.max(np.abs(pa.min(axis=0) - pd.min(axis=0))) > lim + 1.0 or \
-                    np.max(np.abs(pa.max(axis=0) - pd.max(axis=0))) > lim + 1.0:
-                return ""
-        worst = 0.0
-        for pa, pd, lim in zip(d.samples_a, d.samples_d, lims, strict=True):
-            dist = max(_polyline_distance(pa, pd).max(), _polyline_distance(pd, pa).max())
-            if dist > lim:
-                return ""
-            worst = max(worst, dist)
-        return (f"the two views are identical within the contour noise (every contour of "
-                f"view a lies within {worst:.3g} px of its counterpart in view d, "
-                f"{self.options.identical_views_sigma:g} noise standard deviations allow "
-                "that much): no measurable baseline, no epipoles")
+    def _prepare(self, splines_a, splines_d, principal_point, focal, image_shapes) -> SolveData:
+        return prepare_views(splines_a, splines_d, principal_point, focal, image_shapes,
+                             n_objects=self.n_objects, variant=self.variant,
+                             calibrated=self.calibrated, options=self.options)
 
     def solve(self, splines_a, splines_d, principal_point, *, focal: float | None = None,
               warm_start: EstimationResult | None = None, prior: Prior | None = None,
@@ -586,7 +513,8 @@ class EpipoleEstimator:
                                n_samples=self.options.grid_samples, prior=prior,
                                options=self.options, image_shapes=image_shapes)
         d = self._prepare(splines_a, splines_d, principal_point, focal, image_shapes)
-        same = self._identical_views(d) if self.options.refuse_identical_views else ""
+        same = (identical_views(d, self.options.identical_views_sigma)
+                if self.options.refuse_identical_views else "")
         if same:
             res = EstimationResult.failed(same, [], method=self.method, variant=self.variant,
                                           principal_point=d.pp, scale=d.L,
@@ -720,7 +648,7 @@ class EpipoleEstimator:
                             chosen_by=choice.chosen_by, notes=notes)
 
     # ------------------------------------------------------------------ assessment
-    def _focal_guess(self, d: _Data, m, prior: Prior | None) -> float:
+    def _focal_guess(self, d: SolveData, m, prior: Prior | None) -> float:
         """The focal length (pixels) to reconstruct a minimum with: the known one, the one
         the minimum implies, the prior's range's geometric mean, or the pixel scale."""
         if d.focal is not None:
@@ -732,7 +660,7 @@ class EpipoleEstimator:
             return math.sqrt(prior.focal_range[0] * prior.focal_range[1])
         return d.L
 
-    def _focal_candidates(self, d: _Data, fu: float, prior: Prior | None) -> list[float]:
+    def _focal_candidates(self, d: SolveData, fu: float, prior: Prior | None) -> list[float]:
         """Focal lengths (pixels) under which a minimum may be a real camera's motion.
 
         The known focal length alone; otherwise the best guess first, then a spread of
@@ -747,13 +675,13 @@ class EpipoleEstimator:
             out = [f for f in out if lo <= f <= hi] + [lo, hi]
         return out
 
-    def _tangency_points(self, d: _Data, s_a, s_d) -> tuple[np.ndarray, np.ndarray]:
+    def _tangency_points(self, d: SolveData, s_a, s_d) -> tuple[np.ndarray, np.ndarray]:
         """Tangency points of both views, pixels centred on the principal point."""
         K = d.cs.K
         x = d.cs.outer_points(s_a, s_d) * d.L
         return x[: 2 * K], x[2 * K:]
 
-    def _assess(self, d: _Data, minima, prior: Prior | None) -> None:
+    def _assess(self, d: SolveData, minima, prior: Prior | None) -> None:
         """Statistics and orientation of every minimum.
 
         Sets ``chi2``, ``dof``, ``std_deg`` (:func:`.uncertainty.statistics`: the
@@ -793,7 +721,7 @@ class EpipoleEstimator:
             if orientation is None:
                 m.rejected = why
 
-    def _focal_std(self, d: _Data, st: dict, cov: np.ndarray) -> float:
+    def _focal_std(self, d: SolveData, st: dict, cov: np.ndarray) -> float:
         """First-order std (pixels) of the implied focal length, from the covariance of
         ``(t_a, t_d, kappa')`` (central differences of :func:`.result.implied_focal`)."""
         x0 = np.array([st["t_a"], st["t_d"], st["kappa_prime"]], dtype=float)
@@ -853,7 +781,7 @@ class EpipoleEstimator:
                 "model)")
 
     # ------------------------------------------------------------------ results
-    def _result(self, d: _Data, m, minima, outcomes, *, ambiguous, chosen_by, notes):
+    def _result(self, d: SolveData, m, minima, outcomes, *, ambiguous, chosen_by, notes):
         state = m.state or {}
         tangents = {}
         if "s_a" in state:
