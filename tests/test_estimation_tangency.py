@@ -225,3 +225,25 @@ def test_the_convexity_of_control_polygons_of_several_sizes_in_one_batch():
     square = np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]])
     got = _convex_polygons([ellipse, star, square, twice, ellipse[::-1], square[::-1]])
     np.testing.assert_array_equal(got, [True, False, True, False, True, True])
+
+
+def test_a_splines_convexity_is_found_once(monkeypatch):
+    from epiopt.estimation import tangency as tangency_module
+
+    a = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    convex = fit_closed_bspline(_ellipse(60, 150, 25, 12, 0.4), n_ctrl=12)
+    bean = fit_closed_bspline(np.c_[160 + 40 * np.cos(a), 120 + 25 * np.sin(a)
+                                    - 14 * np.cos(a) ** 2], n_ctrl=16)   # a dent on top
+    batches = []
+    real = tangency_module._convex_polygons
+    monkeypatch.setattr(tangency_module, "_convex_polygons",
+                        lambda polys: batches.append(len(polys)) or real(polys))
+    first = ContourSet([convex], [bean], [convex.sample(M)], [bean.sample(M)], PP, L)
+    again = ContourSet([bean], [convex], [bean.sample(M)], [convex.sample(M)], PP, L)
+    np.testing.assert_array_equal(first.convex, [True, False])
+    np.testing.assert_array_equal(again.convex, [False, True])
+    assert batches == [2]  # the second set's splines were known
+    other = fit_closed_bspline(_ellipse(80, 150, 25, 12, 0.4), n_ctrl=12)
+    third = ContourSet([other], [bean], [other.sample(M)], [bean.sample(M)], PP, L)
+    np.testing.assert_array_equal(third.convex, [True, False])
+    assert batches == [2, 1]

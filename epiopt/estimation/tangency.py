@@ -11,6 +11,7 @@ orientation of the tangent correspondence. Coordinates are the scaled centred on
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 
@@ -54,7 +55,7 @@ class ContourSet:
         self.samples = P
         self.size = np.hypot(*(P.max(axis=1) - P.min(axis=1)).T)  # (2K,)
         self._dense: dict = {}  # dense samples of the inner-tangency search, per contour
-        self.convex = _convex_polygons([sp.ctrl for sp in self.splines])
+        self.convex = _spline_convexity(self.splines)
         """Per contour: its control polygon is convex, so is the curve (a B-spline's
         variation diminishing property): no inner tangency from any epipole."""
         self._outer: tuple | None = None  # the last outer tangency points evaluated
@@ -357,6 +358,28 @@ class ContourSet:
                         return (f"object {k}: the inner tangencies lost their order in the "
                                 "pencil")
         return ""
+
+
+#: Convexity of the control polygons of splines seen before (a spline does not change;
+#: the desired view's contours come back at every frame of a loop).
+_CONVEX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _spline_convexity(splines) -> np.ndarray:
+    """(P,) bool: each spline's control polygon is convex (:func:`_convex_polygons`)."""
+    out = np.zeros(len(splines), dtype=bool)
+    todo = []
+    for i, sp in enumerate(splines):
+        known = _CONVEX.get(sp)
+        if known is None:
+            todo.append(i)
+        else:
+            out[i] = known
+    if todo:
+        out[todo] = _convex_polygons([splines[i].ctrl for i in todo])
+        for i in todo:
+            _CONVEX[splines[i]] = bool(out[i])
+    return out
 
 
 def _convex_polygons(polys) -> np.ndarray:
