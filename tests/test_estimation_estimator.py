@@ -15,6 +15,7 @@ from factories import desired_pose, estimate_error, estimation_scene, exact_spli
 from epiopt.estimation import EpipoleEstimator, EstimationResult, EstimatorOptions
 from epiopt.geometry import circular_pose, inverse_displacements
 from epiopt.scene import Ellipsoid, Scene
+from epiopt.tangents import conic_tangents
 
 CAM = paper_camera()
 PP = CAM.principal_point
@@ -118,3 +119,25 @@ def test_symmetric_decode_gives_exactly_opposite_epipoles():
     t_a, t_d, kappa, _, _ = est._decode(prob, None, x)
     assert t_d == -t_a and kappa == 1.0
     assert t_a == float(canonical_t(x0))
+
+
+@pytest.mark.parametrize("form", ["nlp", "paper"])
+def test_the_results_labels_are_those_of_its_tangency_points(form):
+    """``tangents["labels_a"]`` against the labels of the tangency points evaluated by
+    scipy (ClosedBSpline.evaluate) and against the exact conic's tangents' labels."""
+    a, d = circular_pose(math.radians(-35), 1.3), desired_pose()
+    sa, sd = exact_splines(SCENE, a), exact_splines(SCENE, d)
+    est = EpipoleEstimator(2, method=form)
+    cold = est.solve(sa, sd, PP)
+    for res in (cold, est.solve(sa, sd, PP, warm_start=cold)):
+        assert res.success
+        for view, splines, rho in (("a", sa, res.rho_a), ("d", sd, res.rho_d)):
+            s = res.tangents[view]
+            x = np.stack([sp.evaluate(s[k]) for k, sp in enumerate(splines)]) - np.asarray(PP)
+            ref = x[..., 1] / (1.0 - rho * x[..., 0])                  # eta = v / (1 - rho u)
+            np.testing.assert_allclose(res.tangents[f"labels_{view}"], ref, rtol=1e-9,
+                                       atol=1e-9)
+            exact = [np.sort(conic_tangents(c.matrix, rho, PP).labels)
+                     for c in SCENE.apparent_contours(a if view == "a" else d)]
+            np.testing.assert_allclose(np.sort(res.tangents[f"labels_{view}"], axis=1), exact,
+                                       atol=0.05)

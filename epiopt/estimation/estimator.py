@@ -230,12 +230,6 @@ class EpipoleEstimator:
             D[k] = label_denominator(x[:, 0], math.cos(t), math.sin(t))
         return v, D
 
-    def _labels(self, d: SolveData, t: float, splines, s: np.ndarray) -> np.ndarray:
-        """Labels ``eta = v / (1 - rho u)`` (pixels, centred; :doc:`/geometry`, "Labels")."""
-        v, D = self._pencil(d, t, splines, s)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return d.L * v * math.cos(t) / D
-
     def _fit_kappa(self, d, t_a, t_d, s_a, s_d) -> float:
         """``kappa'`` that best maps the labels of a onto those of d (least squares)."""
         va, Da = self._pencil(d, t_a, d.splines_a, s_a)
@@ -786,9 +780,15 @@ class EpipoleEstimator:
         tangents = {}
         if "s_a" in state:
             s_a, s_d = np.mod(state["s_a"], 1.0), np.mod(state["s_d"], 1.0)
-            tangents = {"a": s_a, "d": s_d,
-                        "labels_a": self._labels(d, state["t_a"], d.splines_a, s_a),
-                        "labels_d": self._labels(d, state["t_d"], d.splines_d, s_d)}
+            # the labels of the tangency points the solution's checks evaluated (kept by
+            # the contour set; the same curve as ClosedBSpline.evaluate)
+            x = d.cs.outer_points(state["s_a"], state["s_d"]).reshape(2, -1, 2, 2)
+            labels = []
+            for view, t in enumerate((state["t_a"], state["t_d"])):
+                D = label_denominator(x[view, ..., 0], math.cos(t), math.sin(t))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    labels.append(d.L * x[view, ..., 1] * math.cos(t) / D)
+            tangents = {"a": s_a, "d": s_d, "labels_a": labels[0], "labels_d": labels[1]}
             objs, s_ai, s_di = state.get("inner", ((), np.empty(0), np.empty(0)))
             tangents.update({"inner_objects": np.asarray(objs, dtype=int),
                              "inner_a": np.mod(s_ai, 1.0), "inner_d": np.mod(s_di, 1.0)})
