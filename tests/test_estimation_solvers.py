@@ -259,3 +259,12 @@ def test_sqp_first_cold_starts_reach_the_ipopt_estimate(monkeypatch, ellipsoid_v
     assert [s.iterations for s in res.starts] != [s.iterations for s in ref.starts]
     with pytest.raises(EstimationError, match="cold_sqp must be a bool"):
         EstimatorOptions(cold_sqp=1)
+
+
+def test_a_layout_json_cannot_hold_is_not_cached(cache):
+    key = ("nlp", "general", (4, 4), (4, 4))
+    layout = {"K": np.int64(2), "n_terms": np.float64(3.0)}
+    assert solvers.save_structure(key, [0.0], [1.0], [], [], layout, 1)
+    assert solvers.load_structure(key)[4] == {"K": 2, "n_terms": 3.0}
+    assert not solvers.save_structure(key, [0.0], [1.0], [], [], {"f": object()}, 1)
+    assert not list(cache.rglob(".nlp-*"))  # no partial file left

@@ -166,6 +166,10 @@ def _encode(value):
         return {"tuple": [_encode(v) for v in value]}
     if isinstance(value, np.ndarray):
         return {"array": [float(v) for v in value.ravel()]}
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
     return value
 
 
@@ -190,10 +194,14 @@ def save_structure(key: tuple, lbx, ubx, lbg, ubg, layout: dict, n_p: int) -> bo
             "layout": {k: _encode(v) for k, v in layout.items()}, "n_p": int(n_p),
             "key": repr(key)}
     try:
+        text = json.dumps(data)
+    except (TypeError, ValueError):  # a layout JSON cannot hold: not cached
+        return False
+    try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=".nlp-", delete=False,
                                          suffix=".json") as fh:
-            json.dump(data, fh)
+            fh.write(text)
         os.replace(fh.name, path)  # atomic: a concurrent process reads all of it or nothing
     except OSError:
         return False
