@@ -127,3 +127,23 @@ def test_ipopt_options_prefix_the_extra_options():
     assert opts["ipopt.linear_solver"] == "mumps" and opts["ipopt.mu_init"] == 0.1
     assert opts["expand"] is False and opts["ipopt.warm_start_init_point"] == "yes"
     assert "ipopt.warm_start_init_point" not in problem.ipopt_options(7, 1e-9, {}, warm=False)
+
+
+def test_the_solvers_skip_the_parameters_multipliers_with_the_same_iterates():
+    nlp = quadratic()[0]
+    for opts, plugin in ((problem.ipopt_options(50, 1e-10, {}, warm=False), "ipopt"),
+                         (problem.ipopt_options(20, 1e-10, {}, warm=True), "ipopt"),
+                         (problem.sqp_options(20, 1e-10), "sqpmethod")):
+        assert opts["calc_lam_p"] is False
+        with_lam_p = {**opts, "calc_lam_p": True}
+        fast, ref = ca.nlpsol("a", plugin, nlp, opts), ca.nlpsol("b", plugin, nlp, with_lam_p)
+        args = {"x0": [0.3, -2.0], "p": [3.0, -1.0], "lbg": 0.0, "ubg": 0.0}
+        got, want = fast(**args), ref(**args)
+        for key in ("x", "f", "lam_x", "lam_g"):
+            np.testing.assert_array_equal(np.array(got[key]), np.array(want[key]))
+        assert fast.stats()["iter_count"] == ref.stats()["iter_count"]
+        np.testing.assert_allclose(np.array(got["x"]).ravel(), projection([3.0, -1.0]),
+                                   atol=1e-8)
+        # the reference computes the multipliers of p: |d f / d p| = |2 (x - p)| = |p0 + p1 - 1|
+        np.testing.assert_allclose(np.abs(np.array(want["lam_p"])).ravel(), [1.0, 1.0],
+                                   atol=1e-8)
