@@ -28,7 +28,8 @@ or the paper's football and ball, often leave a second exact solution, which is
 reported as ambiguity.
 
 Modules, down the road of a solve: :mod:`~.options` (:class:`EstimatorOptions`),
-:mod:`~.inputs` (checks, identifiability), :mod:`~.charts` (the epipole angle chart
+:mod:`~.inputs` (checks, identifiability), :mod:`~.views` (the two views of a solve
+prepared once), :mod:`~.charts` (the epipole angle chart
 ``tan t = L rho`` and the scale ``L``), :mod:`~.labels` (polygon tangents on grids of
 epipoles and the label objective), :mod:`~.starts` (the IPOPT starts from a coarse
 grid), :mod:`~.tangency` (tangency points on the splines: Newton refinement and the
