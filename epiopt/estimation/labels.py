@@ -55,6 +55,7 @@ __all__ = [
     "label_objective",
     "p_from_kappa",
     "tangent_table",
+    "tangent_tables",
 ]
 
 
@@ -112,43 +113,76 @@ class TangentTable:
                             self.inside[rows])
 
 
-def _polygon_tangents(poly: np.ndarray, t: np.ndarray):
-    """Pencil-arc ends and inside test of one polygon (scaled coordinates) for many t."""
-    u, v = poly[:, 0], poly[:, 1]
-    m = poly.shape[0]
-    c, s = np.cos(t)[:, None], np.sin(t)[:, None]
-    D = c - s * u[None, :]                                   # (N, M)
+def _polygon_tangents(polys: np.ndarray, t: np.ndarray):
+    """Pencil-arc ends and inside test of polygons (P, M, 2) (scaled coordinates, one
+    number of vertices) for many t, (N,) or one per polygon (N, P): ``(idx (N, P, 2),
+    inside (N, P))``."""
+    u, v = polys[None, :, :, 0], polys[None, :, :, 1]           # (1, P, M)
+    m = polys.shape[1]
+    tt = t[:, None, None] if t.ndim == 1 else t[..., None]      # or one t per polygon
+    c, s = np.cos(tt), np.sin(tt)
+    D = c - s * u                                                # (N, P, M)
     phi = np.mod(np.arctan2(np.broadcast_to(v, D.shape), D), math.pi)
-    order = np.argsort(phi, axis=1)
-    ps = np.take_along_axis(phi, order, axis=1)
+    order = np.argsort(phi, axis=-1)
+    ps = np.take_along_axis(phi, order, axis=-1)
     gaps = np.empty_like(ps)
-    gaps[:, :-1] = ps[:, 1:] - ps[:, :-1]
-    gaps[:, -1] = ps[:, 0] + math.pi - ps[:, -1]
-    g = np.argmax(gaps, axis=1)
-    rows = np.arange(len(t))
-    end = order[rows, g]
-    start = order[rows, (g + 1) % m]
+    gaps[..., :-1] = ps[..., 1:] - ps[..., :-1]
+    gaps[..., -1] = ps[..., 0] + math.pi - ps[..., -1]
+    g = np.argmax(gaps, axis=-1)[..., None]                      # (N, P, 1)
+    end = np.take_along_axis(order, g, axis=-1)[..., 0]
+    start = np.take_along_axis(order, (g + 1) % m, axis=-1)[..., 0]
     # Winding number of the polygon about e: directions sin(t) x - cos(t) (0, 0)... that
     # is (s u - c, s v) = (-D, s v), parallel to x - e for a finite epipole.
-    dx, dy = -D, s * v[None, :]
-    dx2, dy2 = np.roll(dx, -1, axis=1), np.roll(dy, -1, axis=1)
+    dx, dy = -D, s * v
+    dx2 = np.concatenate([dx[..., 1:], dx[..., :1]], axis=-1)   # the next vertex's
+    dy2 = np.concatenate([dy[..., 1:], dy[..., :1]], axis=-1)
     turn = np.arctan2(dx * dy2 - dy * dx2, dx * dx2 + dy * dy2)
-    inside = np.abs(turn.sum(axis=1)) > math.pi
-    return np.stack([start, end], axis=1), inside
+    inside = np.abs(turn.sum(axis=-1)) > math.pi
+    return np.stack([start, end], axis=-1), inside
 
 
 def tangent_table(polys: list[np.ndarray], t) -> TangentTable:
-    """Outer tangents of every polygon (scaled coordinates) from every epipole angle t."""
+    """Outer tangents of every polygon (scaled coordinates) from every epipole angle t.
+
+    Polygons of one number of vertices are done in one batch (the estimator's: every
+    contour sampled alike)."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
+    if len({np.shape(p) for p in polys}) == 1:
+        stack = np.stack([np.asarray(p, dtype=float) for p in polys])   # (K, M, 2)
+        idx, inside = _polygon_tangents(stack, t)
+        k = np.arange(len(polys))[None, :, None]
+        return TangentTable(t=t, idx=idx, u=stack[k, idx, 0], v=stack[k, idx, 1],
+                            inside=inside)
     idx, inside, us, vs = [], [], [], []
     for poly in polys:
-        i2, ins = _polygon_tangents(poly, t)
+        poly = np.asarray(poly, dtype=float)
+        i2, ins = _polygon_tangents(poly[None], t)
+        i2, ins = i2[:, 0], ins[:, 0]
         idx.append(i2)
         inside.append(ins)
         us.append(poly[i2, 0])
         vs.append(poly[i2, 1])
     return TangentTable(t=t, idx=np.stack(idx, axis=1), u=np.stack(us, axis=1),
                         v=np.stack(vs, axis=1), inside=np.stack(inside, axis=1))
+
+
+def tangent_tables(polys_a: list[np.ndarray], t_a: float, polys_d: list[np.ndarray],
+                   t_d: float) -> tuple[TangentTable, TangentTable]:
+    """:func:`tangent_table` of both views at one epipole each (``t_a``, ``t_d``), in one
+    batch when every polygon has the same number of vertices."""
+    polys = [*polys_a, *polys_d]
+    if len({np.shape(p) for p in polys}) != 1:
+        return tangent_table(polys_a, [t_a]), tangent_table(polys_d, [t_d])
+    stack = np.stack([np.asarray(p, dtype=float) for p in polys])       # (2K, M, 2)
+    K = len(polys_a)
+    t = np.array([[t_a] * K + [t_d] * len(polys_d)], dtype=float)      # (1, 2K)
+    idx, inside = _polygon_tangents(stack, t)
+    k = np.arange(len(polys))[None, :, None]
+    u, v = stack[k, idx, 0], stack[k, idx, 1]
+    return (TangentTable(np.array([float(t_a)]), idx[:, :K], u[:, :K], v[:, :K],
+                         inside[:, :K]),
+            TangentTable(np.array([float(t_d)]), idx[:, K:], u[:, K:], v[:, K:],
+                         inside[:, K:]))
 
 
 def calibrated_kappa(t_a, t_d, phi: float, kappa_sign: int = 1) -> np.ndarray:

@@ -11,6 +11,7 @@ orientation of the tangent correspondence. Coordinates are the scaled centred on
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 
@@ -54,9 +55,10 @@ class ContourSet:
         self.samples = P
         self.size = np.hypot(*(P.max(axis=1) - P.min(axis=1)).T)  # (2K,)
         self._dense: dict = {}  # dense samples of the inner-tangency search, per contour
-        self.convex = np.array([_convex_polygon(sp.ctrl) for sp in self.splines])
+        self.convex = _spline_convexity(self.splines)
         """Per contour: its control polygon is convex, so is the curve (a B-spline's
         variation diminishing property): no inner tangency from any epipole."""
+        self._outer: tuple | None = None  # the last outer tangency points evaluated
 
     def jet(self, c, s, order: int = 2) -> np.ndarray:
         """Scaled centred point and derivatives of contours ``c`` at ``s``: (order + 1, P, 2).
@@ -84,6 +86,24 @@ class ContourSet:
         if order >= 2:
             out[2] *= n * n / self.L
         return out
+
+    def outer_points(self, s_a, s_d) -> np.ndarray:
+        """Scaled centred tangency points (4K, 2) of ``s_a``, ``s_d`` (K, 2): contour by
+        contour, view a first (:meth:`jet` of order 0; the first derivatives are kept with
+        them for the statistics of the same solution)."""
+        return self.outer_jet(s_a, s_d, 1)[0]
+
+    def outer_jet(self, s_a, s_d, order: int = 1) -> np.ndarray:
+        """:meth:`jet` (order + 1, 4K, 2) of the tangency points of ``s_a``, ``s_d``
+        (K, 2), contour by contour, view a first. The last points asked for are kept: the
+        checks and statistics of one solution evaluate them once."""
+        s = np.concatenate([np.ravel(s_a), np.ravel(s_d)]).astype(float)
+        key = s.tobytes()
+        if self._outer is None or self._outer[0] != key or len(self._outer[1]) <= order:
+            x = self.jet(np.repeat(np.arange(2 * self.K), 2), s, order)
+            x.flags.writeable = False
+            self._outer = (key, x)
+        return self._outer[1][: order + 1]
 
     def refine(self, c, s0, t, iterations: int = 3, max_step: float = 0.02) -> np.ndarray:
         """Newton steps on the tangency condition ``g(s) = 0`` for many points at once.
@@ -121,10 +141,9 @@ class ContourSet:
         """
         K = self.K
         c = np.repeat(np.arange(2 * K), 2)
-        s = np.concatenate([np.ravel(s_a), np.ravel(s_d)])
         t = np.concatenate([np.full(2 * K, t_a), np.full(2 * K, t_d)])
         ce, se = np.cos(t), np.sin(t)
-        x = self.jet(c, s, 0)[0]                                    # (4K, 2)
+        x = self.outer_points(s_a, s_d)                             # (4K, 2)
         if not np.all(np.isfinite(x)):
             return "non-finite tangency point"
         sep = np.hypot(*(x[0::2] - x[1::2]).T) / self.size          # (2K,)
@@ -158,10 +177,8 @@ class ContourSet:
         every object (``kappa' < 0``), 0 when the objects disagree.
         """
         K = self.K
-        c = np.repeat(np.arange(2 * K), 2)
-        s = np.concatenate([np.ravel(s_a), np.ravel(s_d)])
         t = np.concatenate([np.full(2 * K, t_a), np.full(2 * K, t_d)])
-        x = self.jet(c, s, 0)[0]
+        x = self.outer_points(s_a, s_d)
         phi = np.mod(np.arctan2(x[:, 1], np.cos(t) - np.sin(t) * x[:, 0]), math.pi)
         cen = self.samples.mean(axis=1)                             # (2K, 2)
         tc = np.concatenate([np.full(K, t_a), np.full(K, t_d)])
@@ -343,15 +360,45 @@ class ContourSet:
         return ""
 
 
-def _convex_polygon(q: np.ndarray) -> bool:
-    """A closed polygon (n, 2) that is convex and simple: every turn of one sign, one
-    full turn in all."""
-    e = np.roll(q, -1, axis=0) - q
-    e2 = np.roll(e, -1, axis=0)
-    cross = e[:, 0] * e2[:, 1] - e[:, 1] * e2[:, 0]
-    turn = np.arctan2(cross, np.sum(e * e2, axis=1))
-    return bool((np.all(cross > 0) or np.all(cross < 0))
-                and abs(abs(turn.sum()) - 2 * math.pi) < 1e-6)
+#: Convexity of the control polygons of splines seen before (a spline does not change;
+#: the desired view's contours come back at every frame of a loop).
+_CONVEX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _spline_convexity(splines) -> np.ndarray:
+    """(P,) bool: each spline's control polygon is convex (:func:`_convex_polygons`)."""
+    out = np.zeros(len(splines), dtype=bool)
+    todo = []
+    for i, sp in enumerate(splines):
+        known = _CONVEX.get(sp)
+        if known is None:
+            todo.append(i)
+        else:
+            out[i] = known
+    if todo:
+        out[todo] = _convex_polygons([splines[i].ctrl for i in todo])
+        for i in todo:
+            _CONVEX[splines[i]] = bool(out[i])
+    return out
+
+
+def _convex_polygons(polys) -> np.ndarray:
+    """(P,) bool: each closed polygon (n, 2) is convex and simple (every turn of one
+    sign, one full turn in all); polygons of one size in one batch."""
+    out = np.zeros(len(polys), dtype=bool)
+    sizes: dict[int, list[int]] = {}
+    for i, q in enumerate(polys):
+        sizes.setdefault(len(q), []).append(i)
+    for rows in sizes.values():
+        q = np.stack([np.asarray(polys[i], dtype=float) for i in rows])   # (G, n, 2)
+        e = np.concatenate([q[:, 1:], q[:, :1]], axis=1) - q
+        e2 = np.concatenate([e[:, 1:], e[:, :1]], axis=1)
+        cross = e[..., 0] * e2[..., 1] - e[..., 1] * e2[..., 0]
+        turn = np.arctan2(cross, np.sum(e * e2, axis=-1))
+        out[rows] = ((np.all(cross > 0, axis=1) | np.all(cross < 0, axis=1))
+                     & (np.abs(np.abs(turn.sum(axis=1)) - 2 * math.pi) < 1e-6))
+    return out
+
 
 def match_inner(phi_a, side_a, phi_d, side_d, kappa: float, tol: float) -> list[tuple]:
     """Correspondence of the inner tangencies of one object in views a and d.
