@@ -28,7 +28,12 @@ reported "not available", not run.
 The MPC's rows coast over failed frames (``CONTROLLER_EXTRA``: ``on_failure = "coast"``,
 the MPC planning on from the odometry pose to the tracked goal for at most
 ``max_failed_frames`` frames); added after the session-5 runs, whose MPC rows stopped on
-every failed frame (``"stop"``), the set unchanged.
+every failed frame (``"stop"``), the set unchanged. The loop itself changed after the
+first full runs, the set, its settings and the targets unchanged (README, "Optimal
+servoing"): the survey before the goal is established, the uncertain frames, the
+margins and the moments' goal (session 6: images 97 / 79 of 100, holonomic / unicycle),
+and the goal located from the objects (session 7: 99 / 97), whose extent std (0.15 px)
+and the unicycle's survey direction were chosen on study runs of this set.
 
 Targets (the issue's; fixed before the first run; reported met / missed, not asserted):
 
