@@ -23,7 +23,8 @@ in-basin count were added after the first full run (which missed the all-starts 
 reported still), and the final-approach rules of the loop were tuned on runs of this set.
 Full mode:
 ``STARTS`` starts per scene (``IMAGE_STARTS`` with images); ``--starts 100
---image-starts 100`` for the issue's full study (hours on 2 cores); ``--quick``: 4 and 2.
+--image-starts 100`` for the issue's full study (19 min with ``--jobs 2`` on a 2-core
+machine; the first starts of a longer set are the shorter set's); ``--quick``: 4 and 2.
 
     python experiments/bench_tracking.py [--out DIR] [--quick] [--jobs 2] [--starts N]
                                          [--image-starts N]
