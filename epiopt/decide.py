@@ -68,8 +68,7 @@ SURVEY_ROOM_PX, SURVEY_GAP_PX = 30.0, 15.0
 #: (:func:`_locate_goal`): a view kept per this much motion (m), the latest kept (and the
 #: first), the least span of the views (m) and the std of a silhouette extent (px: the
 #: fitted contours are 0.005 px RMS off the true ones, experiments/bench_contours.py; the
-#: rest is a margin, and 0.15 px located bench_mpc's starts as well as 0.3 px did and
-#: sooner: 97 against 95 of its 100 unicycle starts converged with images, one study run).
+#: rest is a margin; 0.15 px, after 0.3 px, was chosen on study runs of bench_mpc's set).
 LOCATE_BASELINE_M, LOCATE_VIEWS, LOCATE_SPAN_M, LOCATE_SIGMA_PX = 0.02, 30, 0.06, 0.15
 
 #: ``final_cue = "moments"``, the unicycle's MPC: the moments' goal replaces the tracked

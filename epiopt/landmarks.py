@@ -117,21 +117,9 @@ def tangent_circle(views, u0: float, fu: float) -> tuple[np.ndarray, float]:
         with fewer than two views, or when the rays do not determine a circle in front
         of the cameras (parallel views, a negative radius).
     """
-    rows, rhs = [], []
-    for pose, u_left, u_right in views:
-        if not u_left < u_right:
-            raise DegenerateGeometryError(f"a silhouette's left edge ({u_left:g} px) is not "
-                                          f"left of its right edge ({u_right:g} px)")
-        for u, side in ((u_left, -1.0), (u_right, 1.0)):
-            o, d = column_ray(pose, u, u0, fu)
-            # the line's normal towards the object: (d_y, -d_x) points to the right of the
-            # ray; the object lies right of the left edge and left of the right edge
-            n = -side * np.array([d[1], -d[0]])
-            rows.append([n[0], n[1], -1.0])
-            rhs.append(float(n @ o))
-    if len(rows) < 4:
+    A, b = _edge_lines(views, u0, fu)
+    if len(b) < 4:
         raise DegenerateGeometryError("a tangent circle needs the edges of two views")
-    A, b = np.array(rows), np.array(rhs)
     if np.linalg.matrix_rank(A, tol=1e-9) < 3:
         raise DegenerateGeometryError("the silhouette edges do not determine a circle "
                                       "(parallel views)")
@@ -151,10 +139,12 @@ def _edge_lines(views, u0: float, fu: float) -> tuple[np.ndarray, np.ndarray]:
                                           f"left of its right edge ({u_right:g} px)")
         for u, side in ((u_left, -1.0), (u_right, 1.0)):
             o, d = column_ray(pose, u, u0, fu)
+            # the line's normal towards the object: (d_y, -d_x) points to the right of the
+            # ray; the object lies right of the left edge and left of the right edge
             n = -side * np.array([d[1], -d[0]])
             rows.append([n[0], n[1], -1.0])
             rhs.append(float(n @ o))
-    return np.array(rows), np.array(rhs)
+    return np.array(rows).reshape(-1, 3), np.array(rhs)
 
 
 def locate_object(views, u0: float, v0: float, fu: float, fv: float, sigma_px: float,

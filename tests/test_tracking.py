@@ -240,11 +240,8 @@ def test_probing_that_cannot_decide_stops_with_a_reason():
     assert travelled <= params.probe_distance_m + 1e-9
 
 
-def test_the_fit_jacobian_matches_finite_differences():
-    tracker = GoalTracker(FU)
-    for k in range(5):
-        pose = g.circular_pose(math.radians(-40.0 + 4.0 * k), 1.0)
-        tracker.update((pose.x, pose.y, pose.alpha), *_rho(pose), std_deg=(0.1, 0.2))
+def _assert_jacobian(tracker):
+    """The fit's Jacobian against central differences of its residuals."""
     x = np.array([0.9, 0.1, 3.0])
     J = tracker._jacobian(x)
     num = np.zeros_like(J)
@@ -253,6 +250,14 @@ def test_the_fit_jacobian_matches_finite_differences():
         e[i] = 1e-7
         num[:, i] = (tracker._residuals(x + e) - tracker._residuals(x - e)) / 2e-7
     np.testing.assert_allclose(J, num, rtol=1e-5, atol=1e-5 * np.abs(J).max())
+
+
+def test_the_fit_jacobian_matches_finite_differences():
+    tracker = GoalTracker(FU)
+    for k in range(5):
+        pose = g.circular_pose(math.radians(-40.0 + 4.0 * k), 1.0)
+        tracker.update((pose.x, pose.y, pose.alpha), *_rho(pose), std_deg=(0.1, 0.2))
+    _assert_jacobian(tracker)
 
 
 @pytest.mark.parametrize("key, value", [("v_max", 0.0), ("v_max", -1.0), ("omega_max", 0.0),
@@ -362,14 +367,7 @@ def test_a_goal_located_from_the_objects_fixes_the_distance_one_frame_cannot():
     flipped.locate(p, located + [0, 0, math.pi], cov)
     assert abs(math.remainder(flipped.goal().goal[2] - located[2] - math.pi, 2 * math.pi)) \
         < 1e-9
-    x = np.array([0.9, 0.1, 3.0])
-    J = tracker._jacobian(x)
-    num = np.zeros_like(J)
-    for i in range(3):
-        e = np.zeros(3)
-        e[i] = 1e-7
-        num[:, i] = (tracker._residuals(x + e) - tracker._residuals(x - e)) / 2e-7
-    np.testing.assert_allclose(J, num, rtol=1e-5, atol=1e-5 * np.abs(J).max())
+    _assert_jacobian(tracker)
 
 
 def test_a_located_track_carries_poorly_determined_frames_on_its_prediction():
