@@ -13,6 +13,8 @@ ambiguity flag).
                                :mod:`~epiopt.estimation.nlp`) and the paper's Eq. (9)
                                and Eq. (11) forms in ``w`` (:mod:`~.paper`)
 :func:`grid_search`            the grid-search baseline on polygon contours (:mod:`~.grid`)
+:func:`estimate_horizon`       the horizon row ``v0`` from the two views, by profiling an
+                               estimator's residual over it (:mod:`~.horizon`)
 :class:`Prior`                 prior knowledge that chooses among ambiguous minima
 =============================  ========================================================
 
@@ -37,13 +39,15 @@ outer-tangent check), :mod:`~.nlp`, :mod:`~.paper` and :mod:`~.problem` (the NLP
 their solvers), :mod:`~.solvers` (the solvers compiled and cached on disk; the solver
 table), :mod:`~.selection` (distinct minima, ambiguity, priors),
 :mod:`~.result` (the records), :mod:`~.estimator` and :mod:`~.grid` (the two
-estimators), :mod:`~.plotting` (figures of a result).
+estimators), :mod:`~.horizon` (one intrinsic from the views), :mod:`~.plotting` (figures
+of a result).
 """
 
 from __future__ import annotations
 
 from .estimator import METHODS, EpipoleEstimator
 from .grid import grid_search
+from .horizon import HorizonEstimate, estimate_horizon
 from .inputs import MIN_OBJECTS, UNKNOWNS
 from .options import EstimatorOptions
 from .problem import BUILD_COUNTS
@@ -57,8 +61,10 @@ __all__ = [
     "EpipoleEstimator",
     "EstimationResult",
     "EstimatorOptions",
+    "HorizonEstimate",
     "Minimum",
     "Prior",
     "StartOutcome",
+    "estimate_horizon",
     "grid_search",
 ]
