@@ -10,6 +10,7 @@ its loops: parameters, the supervisor, the track, the recorder and the stop rule
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -277,7 +278,16 @@ class _Run:
         self.scenario = scenario
         self.p: ServoParams = scenario.params
         self.c: ControlParams = scenario.params.control
+        #: the camera the robot's computations assume (the tracker, the predicted epipoles,
+        #: the laws' constants, the MPC): the scenario's, its focal lengths scaled by
+        #: ``1 + focal_error`` for the vision pipelines; :attr:`true_camera` is the
+        #: scenario's (the geometry, the exact epipoles of the records)
+        self.true_camera = scenario.camera
         self.camera = scenario.camera
+        if self.p.focal_error and self.p.measurement in ("contours", "image"):
+            k = 1.0 + self.p.focal_error
+            self.camera = dataclasses.replace(scenario.camera, fu=scenario.camera.fu * k,
+                                              fv=scenario.camera.fv * k)
         self.options = options
         self.aligned_tol = (self.c.aligned_tol_px if self.c.aligned_tol_px is not None
                             else 1e-3 * self.camera.fu)
@@ -345,6 +355,7 @@ class _Run:
         self.located = False  # ... the goal has been located from them
         self.located_rows: np.ndarray | None = None  # ... the objects located from them
         self.mpc_margins: tuple | None = None  # their margins (far, near the goal), deg
+        self.horizon: dict | None = None  # horizon = "estimate": the estimate's to_dict
 
     # integrators and outputs ----------------------------------------
     def _smooth(self, continuous: bool) -> bool:
@@ -404,9 +415,10 @@ class _Run:
                         f"{self.p.max_excursion_m:g} m ({self.leash:.3g} m)")
 
     def ideal_measure(self, s: np.ndarray) -> tuple[float, float] | None:
-        """Exact ``(rho_a, rho_d)`` at a state (None at the goal itself)."""
+        """Exact ``(rho_a, rho_d)`` at a state (None at the goal itself): the true camera's."""
         try:
-            return geo.inverse_displacements(self.camera, PlanarPose(*s[:3]), self.p.desired)
+            return geo.inverse_displacements(self.true_camera, PlanarPose(*s[:3]),
+                                             self.p.desired)
         except DegenerateGeometryError:
             return None
 

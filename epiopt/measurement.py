@@ -243,7 +243,10 @@ class ContourMeasurement:
     The stages are attributes of ``views`` (``render``, ``extract``, ``match``, ``fit``)
     and ``estimator.solve``, so that a caller can wrap them, for example to time them
     (``experiments/bench_servo.py``); ``principal_point`` is the one the pipeline
-    assumes, ``(u0 + principal_point_error_px, v0)``. Every frame whose contours were
+    assumes, ``(u0 + principal_point_error_px, v0 + principal_point_error_v_px)`` (its
+    ``v0`` replaced by :meth:`estimate_horizon`), and ``focal`` the focal lengths
+    ``(fu, fv) (1 + focal_error)`` (the calibrated estimator's, the tracker's and the
+    final approach's). Every frame whose contours were
     fitted has ``details["moments"]``, the objects' image moments ``[A px^2, u px, v px]``
     (:func:`epiopt.moments.spline_moments`), also when the estimate failed; the desired
     image's are :attr:`moments_d` (an array, rows in the same order).
@@ -266,15 +269,23 @@ class ContourMeasurement:
     def __init__(self, scene, desired: PlanarPose, *, n_ctrl: int | None = None,
                  n_points: int = 256, check_visibility: bool = True,
                  estimator_kwargs: dict | None = None,
-                 principal_point_error_px: float = 0.0, **view_options) -> None:
+                 principal_point_error_px: float = 0.0,
+                 principal_point_error_v_px: float = 0.0, focal_error: float = 0.0,
+                 **view_options) -> None:
         if scene is None:
             raise ScenarioError(f"the {self.name} measurement needs a scene with objects")
         self.scene = scene
         self.n_ctrl = n_ctrl
         self.check_visibility = check_visibility
-        # the principal point the robot assumes: off by principal_point_error_px in u0
-        u0, v0 = scene.camera.principal_point
-        self.principal_point = (u0 + float(principal_point_error_px), v0)
+        # the intrinsics the robot assumes: the principal point off by the errors given,
+        # the focal lengths scaled by 1 + focal_error
+        cam = scene.camera
+        u0, v0 = cam.principal_point
+        self.principal_point = (u0 + float(principal_point_error_px),
+                                v0 + float(principal_point_error_v_px))
+        self.focal = (cam.fu * (1.0 + float(focal_error)), cam.fv * (1.0 + float(focal_error)))
+        #: the horizon row estimated by :meth:`estimate_horizon` (None: the given one)
+        self.horizon = None
         try:
             self.views = ReferenceContours(scene, desired, source=self.source, n_ctrl=n_ctrl,
                                            n_points=n_points,
@@ -316,6 +327,7 @@ class ContourMeasurement:
         if prev is not None and not all(v <= self.warm_std_deg for v in prev.std_deg):
             prev = None  # a poorly determined estimate may be a wrong minimum: search again
         res = self.estimator.solve(splines_a, self.splines_d, self.principal_point,
+                                   focal=self.focal[0] if self.estimator.calibrated else None,
                                    warm_start=prev)
         dt = time.perf_counter() - t0
         if not res.success:
@@ -340,6 +352,35 @@ class ContourMeasurement:
         meas = self._measure(pose)
         meas.details["frame_time_s"] = time.perf_counter() - t0 - self._render_s
         return meas
+
+    def estimate_horizon(self, pose: PlanarPose):
+        """Estimate the horizon row ``v0`` from the view at ``pose`` and the desired view
+        (:func:`epiopt.estimation.horizon.estimate_horizon`, with the calibrated variant at
+        the focal length the robot assumes: the general variant leaves no redundancy for
+        it with two objects) and use it from now on when it succeeds.
+
+        Returns the :class:`~epiopt.estimation.horizon.HorizonEstimate`, or a reason (str)
+        when the view has no usable contours."""
+        from .estimation.horizon import estimate_horizon
+
+        try:
+            splines_a = self.views.fit(self.views.points(pose), self.n_ctrl, "actual")
+        except EpioptError as exc:
+            return f"contours: {exc}"
+        est = self.estimator
+        if not est.calibrated:
+            est = EpipoleEstimator(len(self.scene.objects), calibrated=True,
+                                   n_ctrl=self.n_ctrl, options=est.options)
+        try:
+            h = estimate_horizon(est, splines_a, self.splines_d, self.principal_point,
+                                 focal=self.focal[0])
+        except EpioptError as exc:
+            return f"estimator: {exc}"
+        if h.success:
+            self.horizon = h
+            self.principal_point = (self.principal_point[0], h.v0)
+            self.previous = None  # estimates at the old row are no warm start
+        return h
 
     def _edges(self, pose: PlanarPose, points) -> list[list[float]]:
         """The silhouette extents of a view: of the exact conics (``source = "exact"``),
@@ -386,6 +427,13 @@ class ImageMeasurement(ContourMeasurement):
                          seed=seed, **kwargs)
 
 
+def _assumed(p) -> dict:
+    """The errors of the intrinsics the vision pipeline assumes, from the servo keys."""
+    return {"principal_point_error_px": p.principal_point_error_px,
+            "principal_point_error_v_px": p.principal_point_error_v_px,
+            "focal_error": p.focal_error}
+
+
 def make_measurement(name: str, scenario: Scenario) -> MeasurementModel:
     """The measurement model a scenario names (``"ideal-sampled"``, ``"contours"``, ``"image"``)."""
     p = scenario.params
@@ -397,13 +445,11 @@ def make_measurement(name: str, scenario: Scenario) -> MeasurementModel:
     if name == "contours":
         return ContourMeasurement(scenario.scene, p.desired, n_ctrl=p.n_ctrl,
                                   check_visibility=p.check_visibility,
-                                  estimator_kwargs=p.estimator,
-                                  principal_point_error_px=p.principal_point_error_px)
+                                  estimator_kwargs=p.estimator, **_assumed(p))
     if name == "image":
         return ImageMeasurement(scenario.scene, p.desired, n_ctrl=p.n_ctrl,
                                 check_visibility=p.check_visibility,
                                 supersample=p.render_supersample,
                                 noise_sigma=p.render_noise_sigma, seed=p.seed,
-                                estimator_kwargs=p.estimator,
-                                principal_point_error_px=p.principal_point_error_px)
+                                estimator_kwargs=p.estimator, **_assumed(p))
     raise ScenarioError(f"unknown measurement {name!r}")

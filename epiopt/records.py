@@ -239,6 +239,9 @@ class ServoResult:
         The track's last estimate of the goal in the odometry frame
         (:meth:`epiopt.tracking.TrackedGoal.to_dict`: ``goal = [X m, Y m, A deg]``, its
         standard deviations, frames used); None without tracking.
+    horizon : dict or None
+        ``horizon = "estimate"``: the horizon row estimated before the loop
+        (:meth:`epiopt.estimation.horizon.HorizonEstimate.to_dict`); None otherwise.
     """
 
     times: np.ndarray
@@ -266,6 +269,7 @@ class ServoResult:
     measurement: str = ""
     wall_time_s: float = 0.0
     tracked_goal: dict | None = None
+    horizon: dict | None = None
 
     @property
     def final_pose(self) -> np.ndarray:
@@ -308,6 +312,8 @@ class ServoResult:
             "wall_time_s": self.wall_time_s,
             "tracked_goal": self.tracked_goal,
         }
+        if self.horizon is not None:  # horizon = "estimate" only
+            d["horizon"] = self.horizon
         if trajectory:
             d["trajectory"] = {
                 "t": self.times.tolist(),

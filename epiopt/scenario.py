@@ -41,8 +41,8 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
 * the run: ``measurement``, ``frame_rate_hz``, ``duration_s``, ``output_rate_hz``,
   ``tol_position_m``, ``tol_heading_deg``, ``max_distance_m``, ``stop_on_converged``;
 * the sampled loop: ``latency_s``, ``pixel_noise_px``, ``principal_point_error_px``,
-  ``seed``, ``on_failure``, ``max_failed_frames``, ``check_visibility``,
-  ``max_excursion_m``;
+  ``principal_point_error_v_px``, ``focal_error``, ``horizon``, ``seed``, ``on_failure``,
+  ``max_failed_frames``, ``check_visibility``, ``max_excursion_m``;
 * tracking (sampled loops): ``tracking``, ``tracker``, ``max_gated_frames``,
   ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``), ``final_cue``
   (``"goal"``: the final approach drives to the tracked goal; ``"moments"``: it servoes
@@ -135,6 +135,14 @@ _POSITIVE = tables.real(positive=True)
 _NONNEG = tables.real(nonneg=True)
 
 
+def _focal_error(value):
+    """A relative focal-length error: a number in (-1, 1)."""
+    v = tables.real()(value)
+    if not -1.0 < v < 1.0:
+        raise tables.Invalid(f"must be a fraction in (-1, 1) such as 0.05, got {v}")
+    return v
+
+
 @dataclass(frozen=True)
 class ServoParams:
     """Everything about one closed-loop run except the camera and the scene.
@@ -166,6 +174,15 @@ class ServoParams:
         0.0, doc="epipole direction noise, pixels at the principal point", check=_NONNEG)
     principal_point_error_px: float = tables.param(
         0.0, doc="error of the assumed u0, pixels", check=tables.real())
+    principal_point_error_v_px: float = tables.param(
+        0.0, doc="error of the assumed v0 (the horizon row), pixels (contours, image)",
+        check=tables.real())
+    focal_error: float = tables.param(
+        0.0, doc="relative error of the focal length the robot assumes (contours, image)",
+        check=_focal_error)
+    horizon: str = tables.param(
+        "given", doc='the horizon row v0: "given" or "estimate" (from the first frame)',
+        check=tables.choice(("given", "estimate")))
     seed: int | None = tables.param(0, doc="seed of the measurement noise",
                                     check=tables.optional(tables.integer()))
     tol_position_m: float = tables.param(1e-3, doc="convergence tolerance on the position, m",

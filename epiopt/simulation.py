@@ -81,7 +81,8 @@ the human-readable :attr:`ServoResult.reason` with the time.
   infinite (``EPIPOLE_AT_PRINCIPAL_POINT``) or NaN (``NAN_MEASUREMENT``) measurement
   stop the run (no law is defined there).
 * An integrator failure (``INTEGRATOR_FAILED``, or ``EPIPOLE_AT_PRINCIPAL_POINT`` when
-  the last state it reached has an epipole there), a non-finite state (``NON_FINITE``)
+  the last state it reached has an epipole there: in the tracked loop, an epipole
+  predicted from the tracked goal), a non-finite state (``NON_FINITE``)
   or a distance to the goal above ``max_distance_m`` (``DIVERGED``) stop the run.
 * The goal not reached within ``duration_s``: the run completes (``COMPLETED``, or
   ``STALLED`` when the robot is at rest) with ``converged = False`` and the final
@@ -103,6 +104,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import geometry as geo
 from .decide import (  # noqa: F401  (the constants: importable from here)
     _IDLE,
     APPROACH_STD,
@@ -113,7 +115,7 @@ from .decide import (  # noqa: F401  (the constants: importable from here)
     _decide,
     _unicycle_bearings,
 )
-from .errors import EpioptError, ScenarioError
+from .errors import DegenerateGeometryError, EpioptError, ScenarioError
 from .geometry import PlanarPose
 from .loop import (  # noqa: F401  (STATE_NAMES, _integrator: importable from here)
     _P,
@@ -226,14 +228,22 @@ def _continuous_loop(run: _Run, bar) -> StopKind | None:
 
 
 def _locate_failure(run: _Run, phase: str, s0: np.ndarray, t0: float, dt: float,
-                    exc: _Stop) -> _Stop:
-    """Bisect a failed step for the last time the integrator still reaches (to dt / 4096)."""
+                    exc: _Stop, pv: np.ndarray | None = None,
+                    goal: tuple | None = None) -> _Stop:
+    """Bisect a failed step for the last time the integrator still reaches (to dt / 4096).
+
+    ``pv`` and ``goal``: the sampled loop's parameters and, for a step on the predicted
+    epipoles, the tracked goal they are predicted from (the continuous loop's are
+    ``run.pvec`` and the true goal). A predicted epipole at the principal point ends the
+    run with ``EPIPOLE_AT_PRINCIPAL_POINT`` and says so (the laws are undefined there)."""
     lo, s_lo = 0.0, None
     hi = 1.0
+    continuous = pv is None or goal is not None
+    pv = run.pvec if pv is None else pv
     for _ in range(12):
         mid = 0.5 * (lo + hi)
         try:
-            s_mid = run.integrate(phase, True, s0, run.pvec, mid * dt, 1, t0)[:, 0]
+            s_mid = run.integrate(phase, continuous, s0, pv, mid * dt, 1, t0)[:, 0]
         except _Stop:
             hi = mid
             continue
@@ -243,6 +253,22 @@ def _locate_failure(run: _Run, phase: str, s0: np.ndarray, t0: float, dt: float,
     t_fail = t0 + lo * dt
     hint = ""
     kind = StopKind.INTEGRATOR_FAILED
+    if goal is not None:
+        try:
+            m = geo.inverse_displacements(run.camera, PlanarPose(*s_lo[:3]), PlanarPose(*goal))
+        except DegenerateGeometryError:
+            m = None
+        if m is not None and not any(math.isnan(v) for v in m):
+            de = [1.0 / v if v != 0 else math.inf for v in m]
+            if min(abs(d) for d in de) < 0.05 * run.camera.fu:
+                return _Stop(t_fail, StopKind.EPIPOLE_AT_PRINCIPAL_POINT,
+                             f"a predicted epipole reached the principal point at t = "
+                             f"{t_fail:.6g} s ({phase} phase; de_a = {de[0]:.3g} px, de_d = "
+                             f"{de[1]:.3g} px from the tracked goal): the other centre is on "
+                             "this camera's optical axis, where m_a and m_s are infinite and "
+                             "the laws undefined", s_lo)
+        return _Stop(t_fail, kind, f"the integrator failed at t = {t_fail:.6g} s ({phase} "
+                     "phase, on the predicted epipoles)", s_lo)
     m = run.ideal_measure(s_lo)
     if m is not None and not any(math.isnan(v) for v in m):
         de = [1.0 / v if v != 0 else math.inf for v in m]
@@ -399,7 +425,15 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
                 for j in range(1, opt.substeps + 1):
                     rec.sample(t + (te - t) * j / opt.substeps, s, "idle", (0.0, 0.0, 0.0))
             else:
-                out = run.integrate(phase_now, predicted, s, pv, te - t, opt.substeps, t)
+                try:
+                    out = run.integrate(phase_now, predicted, s, pv, te - t, opt.substeps, t)
+                except _Stop as exc:  # say where, and why when an epipole is to blame
+                    stop = _locate_failure(run, phase_now, s, t, te - t, exc, pv,
+                                           active.goal if predicted else None)
+                    if stop.state is not None and stop.t > t:  # the last state reached
+                        rec.sample(stop.t, stop.state, phase_now,
+                                   run.outputs(phase_now, predicted, stop.state, pv)[:3])
+                    raise stop from None
                 for j in range(opt.substeps):
                     tj = t + (te - t) * (j + 1) / opt.substeps
                     run.check_state(tj, out[:, j])
@@ -536,6 +570,8 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
         raise ScenarioError('[servo] robot = "unicycle" needs tracking = "predict" or "gate" '
                             'in a sampled loop (its last step needs the goal\'s depth)')
     run = _Run(scenario, options or IntegratorOptions(), sampled)
+    if sampled and p.horizon == "estimate":
+        _estimate_horizon(run, model)
     run.moments = MomentsServo.for_model(model, run.camera, run.c.approach_gain) \
         if sampled and p.final_cue_in_use == "moments" and (
             p.final_cue or hasattr(model, "moments_d")) else None
@@ -592,6 +628,28 @@ def simulate_scenario(item: dict) -> dict:
         "control": {k: v for k, v in vars(p.control).items() if k != "extra"},
     }
     return out
+
+
+def _estimate_horizon(run: _Run, model) -> None:
+    """``horizon = "estimate"``: the horizon row from the first frame and the desired
+    view (:meth:`epiopt.measurement.ContourMeasurement.estimate_horizon`), before the
+    loop starts; the given row is kept, with an event, when it cannot be estimated."""
+    fn = getattr(model, "estimate_horizon", None)
+    if fn is None:
+        raise ScenarioError('[servo] horizon = "estimate" needs the contours or image '
+                            "measurement (a model with estimate_horizon)")
+    h = fn(run.p.initial)
+    if isinstance(h, str):
+        run.rec.event(0.0, "horizon", f"the horizon row was not estimated ({h}); the "
+                      "given v0 is used")
+        return
+    run.horizon = h.to_dict()
+    if h.success:
+        run.rec.event(0.0, "horizon", f"horizon row v0 = {h.v0:.2f} +- {h.std_px:.2f} px "
+                      f"from the first frame (given {h.v0_given:.2f} px)")
+    else:
+        run.rec.event(0.0, "horizon", f"the horizon row was not estimated ({h.reason}); "
+                      "the given v0 is used")
 
 
 def _finish(run: _Run, stop: _Stop | None, early: StopKind | None, loop: str,
@@ -657,4 +715,4 @@ def _finish(run: _Run, stop: _Stop | None, early: StopKind | None, loop: str,
         desired=desired, tolerances=tol, name=run.scenario.name, measurement=measurement,
         wall_time_s=wall,
         tracked_goal=run.track.tracker.goal().to_dict()
-        if run.track is not None and run.track.started else None)
+        if run.track is not None and run.track.started else None, horizon=run.horizon)

@@ -35,6 +35,7 @@ from epiopt import geometry as g
 from epiopt import simulation as sim
 from epiopt.control import ControlParams
 from epiopt.scenario import PAPER_LOOP, Scenario, ServoParams, load_scenario, scenario_from_dict
+from epiopt.scene import load_scene
 from epiopt.simulation import Frame, StopKind, simulate
 
 DESIRED = g.circular_pose(0.0)  # (1, 0) looking at the origin
@@ -311,6 +312,26 @@ def test_integrator_failure_is_reported_with_its_time():
     assert_finite(res)
     # the integrator failed because an epipole reached the principal point
     assert res.stop_kind is StopKind.EPIPOLE_AT_PRINCIPAL_POINT
+
+
+def test_a_predicted_epipole_at_the_principal_point_ends_the_tracked_run_cleanly():
+    """A start of bench_tracking's set (default scene, seed 41001, run 52) whose tracked
+    goal's centre crosses the camera's optical axis in the unknown-radius phase: the
+    predicted epipole (inside the integrator) goes to infinity. The run stops there with
+    the reason, not with "the integrator failed"; the exact geometry agrees."""
+    sc = load_scenario("exp_general_motion").replace(
+        scene=load_scene("default"), measurement="ideal-sampled", tracking="predict",
+        on_failure="stop", stop_on_converged=True, duration_s=10.0,
+        initial=PlanarPose.from_degrees(1.41754, -0.06315, 165.38845))
+    res = simulate(sc, quiet=True)
+    assert res.stop_kind is StopKind.EPIPOLE_AT_PRINCIPAL_POINT
+    assert "predicted epipole reached the principal point" in res.reason
+    assert "integrator failed" not in res.reason
+    assert res.times[-1] == pytest.approx(res.stop_time_s)
+    assert_finite(res)
+    # the true goal's centre is on the optical axis there too (the tracked goal is exact)
+    x, z = g.baseline_in_camera(PlanarPose(*res.poses[-1]), sc.params.desired)[0]
+    assert abs(x / z) < 1e-3
 
 
 def test_divergence_bound():
