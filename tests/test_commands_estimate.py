@@ -308,3 +308,49 @@ def test_a_principal_point_outside_the_images_is_refused(tmp_path):
         assert out.returncode == 2, (pp, out.stdout[-300:])
         assert out.stderr.count("\n") == 1 and "--principal-point" in out.stderr
         assert "outside the 320x240 image" in out.stderr
+
+
+def test_the_horizon_row_is_estimated_from_the_command_line(tmp_path):
+    """A principal point given 4 px low: --estimate-horizon finds the renderer's v0 and
+    the estimate at it is as accurate as with the right row; without the flag it is not."""
+    import cv2
+
+    from epiopt.rendering import render
+
+    scene = default_scene()
+    cam, (ra, rd) = pose_pair_truth(ACTUAL_2, DESIRED)
+    for name, pose in (("a.png", ACTUAL_2), ("d.png", DESIRED)):
+        img = render(scene, PlanarPose.from_degrees(*(float(x) for x in pose)), dtype=np.uint8)
+        cv2.imwrite(str(tmp_path / name), img)
+    args = ("--images", str(tmp_path / "a.png"), str(tmp_path / "d.png"),
+            "--principal-point", str(cam.u0), str(cam.v0 + 4), "--focal", str(cam.fu))
+    out = run_cli(*args, "--estimate-horizon", "--json")
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["horizon"]["success"] and d["horizon"]["v0_given"] == cam.v0 + 4
+    assert abs(d["horizon"]["v0"] - cam.v0) < 0.5
+    assert d["principal_point"] == [cam.u0, d["horizon"]["v0"]]
+    assert d["input"]["principal_point"] == [cam.u0, cam.v0 + 4]  # what the user gave
+    err = max(angle_error_deg(d["rho_a"], ra, cam.fu), angle_error_deg(d["rho_d"], rd, cam.fu))
+    assert err < 1.5
+    summary = run_cli(*args, "--estimate-horizon", "--accept-ambiguous").stdout
+    assert "horizon row: v0 = " in summary and "estimated" in summary
+    without = json.loads(run_cli(*args, "--json", "--accept-ambiguous").stdout)
+    assert "horizon" not in without
+    assert max(angle_error_deg(without["rho_a"], ra, cam.fu),
+               angle_error_deg(without["rho_d"], rd, cam.fu)) > 3 * max(err, 0.3)
+
+
+def test_the_horizon_row_needs_the_focal_length(tmp_path):
+    import cv2
+
+    from epiopt.rendering import render
+
+    scene = default_scene()
+    cam, _ = pose_pair_truth(ACTUAL_2, DESIRED)
+    for name, pose in (("a.png", ACTUAL_2), ("d.png", DESIRED)):
+        img = render(scene, PlanarPose.from_degrees(*(float(x) for x in pose)), dtype=np.uint8)
+        cv2.imwrite(str(tmp_path / name), img)
+    out = run_cli("--images", str(tmp_path / "a.png"), str(tmp_path / "d.png"),
+                  "--principal-point", str(cam.u0), str(cam.v0), "--estimate-horizon")
+    assert out.returncode == 2 and "--focal" in out.stderr

@@ -16,7 +16,9 @@ Methods: nlp (default; the package's form, homogeneous epipoles), grid (grid
 search), paper-eq9 (the paper's symmetric form, p = 1), paper-eq11 (the paper's
 general form). --calibrated uses the focal length (the scene's camera, or --focal FU
 for images). --noise adds Gaussian noise (pixels) to every contour point before the
-B-spline fit.
+B-spline fit. --estimate-horizon first estimates the image row v0 of the horizon (where
+both epipoles lie) from the two views and uses it: a v0 off by 2 px moves the
+uncalibrated epipoles by degrees (the JSON's "horizon").
 
 Output: a short summary, or with --json one JSON object (rho_a, rho_d in 1/pixel,
 m_a, m_s, e_a, e_d as pixel pairs or null at infinity, success, reason, time_s, and
@@ -150,6 +152,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      "grid (paper-eq9 implies it)")
     est.add_argument("--grid-resolution", type=_positive, default=0.25, metavar="DEG",
                      help="grid step of --method grid, degrees (default: %(default)s)")
+    est.add_argument("--estimate-horizon", action="store_true",
+                     help="estimate the horizon row v0 from the two views first and use it "
+                     "(epiopt.estimation.horizon: the calibrated variant at the focal length, "
+                     "so it needs --focal with --images, and two objects or more)")
     pri = parser.add_argument_group("priors and verdict (the same as epiopt.estimation.Prior)")
     pri.add_argument("--focal-range", nargs=2, type=_positive, metavar=("LO", "HI"),
                      help="the focal length lies in [LO, HI] pixels: minima implying another "
@@ -373,6 +379,20 @@ def _prior(args: argparse.Namespace):
     return Prior(theta_sign=args.theta_sign, focal_range=lo_hi, previous=prev)
 
 
+def _horizon(inputs: EstimateInputs):
+    """``--estimate-horizon``: the horizon row from the two views (the calibrated variant
+    at the focal length of the scene or of ``--focal``)."""
+    from ..estimation import EpipoleEstimator, estimate_horizon
+
+    fu = inputs.focal if inputs.focal is not None else inputs.camera_fu
+    if fu is None:
+        raise EstimationError("--estimate-horizon needs the focal length: give --focal FU "
+                              "(pixels)")
+    est = EpipoleEstimator(len(inputs.splines_a), calibrated=True)
+    return estimate_horizon(est, inputs.splines_a, inputs.splines_d, inputs.principal_point,
+                            focal=fu, image_shapes=inputs.image_shapes)
+
+
 def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
     """Run one estimate from parsed options.
 
@@ -385,7 +405,11 @@ def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
     """
     inputs = prepare_inputs(args)
     est = _estimator(args, len(inputs.splines_a))
-    result = est.solve(inputs.splines_a, inputs.splines_d, inputs.principal_point,
+    horizon = _horizon(inputs) if args.estimate_horizon else None
+    pp = inputs.principal_point
+    if horizon is not None and horizon.success:
+        pp = (pp[0], horizon.v0)
+    result = est.solve(inputs.splines_a, inputs.splines_d, pp,
                        focal=inputs.focal, image_shapes=inputs.image_shapes,
                        prior=_prior(args))
     payload = result.to_dict()
@@ -394,6 +418,8 @@ def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
                         "principal_point": list(inputs.principal_point),
                         "image_size": list(inputs.image_size),
                         "n_objects": len(inputs.splines_a)}
+    if horizon is not None:
+        payload["horizon"] = horizon.to_dict()
     if inputs.truth is not None:
         truth = dict(inputs.truth)
         fu = inputs.camera_fu
@@ -437,6 +463,12 @@ def format_summary(payload: dict) -> str:
         lines.append("  implied focal length: "
                      + ("undetermined" if f is None else "imaginary (no real camera fits)"
                         if f < 0 else f"{f:.4g} px"))
+    hz = payload.get("horizon")
+    if hz is not None:
+        lines.append(f"  horizon row: v0 = {hz['v0']:.2f} +- {hz['std_px']:.2g} px, estimated "
+                     f"(given {hz['v0_given']:.2f} px)" if hz["success"] else
+                     f"  horizon row not estimated ({hz['reason']}); the given "
+                     f"v0 = {hz['v0_given']:.2f} px is used")
     std = payload.get("std_deg") or [None, None]
     if std[0] is not None:
         lines.append(f"  uncertainty: baseline direction +- {num(std[0], '.3g')} deg (a), "
