@@ -1,22 +1,47 @@
-"""New figure: robustness of vision-in-the-loop servoing to pixel noise and principal-point error.
+"""New figure: robustness of the vision loop to noise, principal point, latency and focal length.
 
 A seeded Monte Carlo over the paper's two experiments with rendered images (scenarios
-``exp_circular_known`` and ``exp_general_motion``, 2.5 frames/s, 300 s) in cells of
-image noise (``noise_sigma`` of :func:`epiopt.rendering.render`, [0, 1] grey levels, a
-fresh draw per frame) x principal-point error (the pipeline assumes ``(u0, v0) + e (cos
-a, sin a)`` px, the directions ``a`` of a cell's runs spread over half a turn).
-``RUNS_PER_CELL`` runs per cell (one for the deterministic noise-free, error-free cell);
-``--quick``: noise {0, 0.04} x error {0, 5} px, 20 s runs. Each run records its outcome,
-final errors, failed frames, the heading equivalent ``fu |dm_s|`` of the ``m_s`` error
-at every frame and the epipole direction errors while the heading error is above 5 deg.
-A run is a success when it ends normally within 1 cm and 0.5 deg. Draws
-``robustness.png``; the numbers go to ``data.json``.
+``exp_general_motion`` and ``exp_circular_known``, 2.5 frames/s, 300 s, each run ended
+once converged), ``RUNS_PER_CELL`` runs per cell (``--runs``; one for a cell without
+noise or principal-point error, which is deterministic):
+
+* the grid: image noise (``noise_sigma`` of :func:`epiopt.rendering.render`, [0, 1] grey
+  levels, a fresh draw per frame) x principal-point error (the pipeline assumes
+  ``(u0, v0) + e (cos a, sin a)`` px, servo keys ``principal_point_error_px`` and
+  ``principal_point_error_v_px``; the directions ``a`` of a cell's runs spread over a
+  full turn from a seeded offset);
+* one frame of latency (``latency_s = 0.4`` s) at the grid's corners (noise 0 and 0.04,
+  error 0 and 5 px);
+* the general experiment's calibrated variant (``estimator = {calibrated = true}``) with a
+  focal-length error (``focal_error`` -10 % and +10 %: the estimator, the tracker and
+  the final approach assume ``fu (1 + error)``) at noise 0.02 and a 2 px error.
+
+The loop of every run is the package's (fixed before the first run of this set): the
+general experiment with the tracked loop (``tracking = "predict"``, the velocity
+limits, the 0.2 m leash), coasting on the track through a failed frame (``on_failure =
+"coast"``, at most 5 in a row: the football's image is 9 px from the border in the
+desired view, and near the goal a noisy frame's heading error pushes it out) and the
+horizon row estimated from the first frame (``horizon = "estimate"``,
+:mod:`epiopt.estimation.horizon`); the circular one with its scenario's loop (the
+symmetric estimator of Eq. (9) assumes the camera on the circle, which the tracked loop's
+probing leaves) and the given horizon row (one object: no redundant condition for it).
+Session 7's study ran the paper's loop (measurements held, no limits, the given
+principal point) with one run per cell: the general experiment failed in every cell
+with noise or a principal-point error (README).
+
+A run is a success when it ends within 1 cm and 0.5 deg. Each run records its outcome,
+final errors, failed frames, the horizon row's error, its largest distance from the goal
+and speed, the heading equivalent ``fu |dm_s|`` of the ``m_s`` error at every frame and
+the epipole direction errors while the heading error is above 5 deg. Target (issue 11,
+reported, not asserted): >= 95 % success in every cell. Draws ``robustness.png``; the
+numbers go to ``data.json``.
 
 Self-checks: every run ends with a reason and finite final errors; full mode: the
-noise-free, error-free runs of both experiments converge. The other cells are measured,
-not asserted.
+deterministic cells (no noise, no principal-point error) converge. ``--quick``: the grid's
+corners, one run each, 20 s runs.
 
     python experiments/newfig_robustness.py [--out figures/robustness] [--quick] [--jobs 2]
+                                            [--runs N]
 """
 
 from __future__ import annotations
@@ -26,39 +51,52 @@ import math
 import numpy as np
 from _common import check, executor_from, finite, plt, print_table, run, save_figure
 
+from epiopt.control import SAMPLED_LIMITS
 from epiopt.parallel import parallel_map
 
 #: This script's entry in the registry of `epiopt reproduce` (see epiopt.registry).
 FIGURE = {"key": "robustness", "paper": False, "order": 40, "figures": [
-    ["robustness", "Monte Carlo of contour noise and principal-point error: epipole and "
-                   "servoing errors"]]}
+    ["robustness", "Monte Carlo of image noise, principal-point error, latency and "
+                   "focal-length error: success rates and errors"]]}
 
 EXPERIMENTS = ("exp_general_motion", "exp_circular_known")
 NOISE = (0.0, 0.02, 0.04)
 PP_ERROR_PX = (0.0, 2.0, 5.0)
-RUNS_PER_CELL = 1  # per cell and experiment; raise it for a larger study (--jobs, Dask)
+LATENCY_S = 0.4  # one frame at 2.5 frames/s
+FOCAL_ERRORS = (-0.1, 0.1)
+FOCAL_CELL = {"noise": 0.02, "pp_error_px": 2.0}
+RUNS_PER_CELL = 20
 QUICK = {"noise": (0.0, 0.04), "pp": (0.0, 5.0), "runs": 1, "duration_s": 20.0}
 SEED = 20240531
 CONDITIONED_HEADING_DEG = 5.0
+LEASH_M = 0.2
+#: each experiment's loop (besides the cell's errors): see the module docstring
+LOOPS = {
+    "exp_general_motion": {"tracking": "predict", "on_failure": "coast", "v_max": None,
+                           "omega_max": None, "max_excursion_m": LEASH_M,
+                           "horizon": "estimate"},
+    "exp_circular_known": {"horizon": "given"},
+}
+TARGET = 0.95
 
 
 def run_one(item: dict) -> dict:
     """One Monte Carlo run (picklable work item)."""
-    from epiopt.measurement import ImageMeasurement, make_measurement
     from epiopt.scenario import load_scenario
     from epiopt.simulation import simulate
 
-    scenario = load_scenario(item["scenario"]).replace(
-        render_noise_sigma=item["noise"], seed=item["seed"], **item["overrides"])
-    model = make_measurement("image", scenario)
-    if not isinstance(model, ImageMeasurement) or len(model.principal_point) != 2:
-        raise TypeError("the image measurement has no principal_point to perturb")
-    u0, v0 = scenario.camera.principal_point
     e, a = item["pp_error_px"], item["pp_angle_rad"]
-    # [servo] principal_point_error_px shifts u0 only; this study errs in a direction
-    # (u0 and v0): set the principal point the pipeline assumes
-    model.principal_point = (u0 + e * math.cos(a), v0 + e * math.sin(a))
-    res = simulate(scenario, measurement=model)
+    du, dv = e * math.cos(a), e * math.sin(a)
+    over = dict(LOOPS[item["scenario"]], measurement="image",
+                stop_on_converged=True, render_noise_sigma=item["noise"], seed=item["seed"],
+                principal_point_error_px=du, principal_point_error_v_px=dv,
+                latency_s=item["latency_s"], focal_error=item["focal_error"],
+                **item["overrides"])
+    scenario = load_scenario(item["scenario"])
+    if item["calibrated"]:
+        over["estimator"] = dict(scenario.params.estimator, calibrated=True)
+    scenario = scenario.replace(**over)
+    res = simulate(scenario, quiet=True)
     d = res.to_dict()
     cam, desired = scenario.camera, scenario.params.desired
     ms_err, dir_err = [], []
@@ -75,15 +113,25 @@ def run_one(item: dict) -> dict:
     tol = d["tolerances"]
     ok = bool(d["success"] and d["position_error_m"] <= tol["position_m"]
               and d["orientation_error_deg"] <= tol["heading_deg"])
-    return {**{k: item[k] for k in ("scenario", "noise", "pp_error_px", "pp_angle_rad",
-                                    "seed", "run")},
-            "pp_error_uv_px": [e * math.cos(a), e * math.sin(a)],
+    hz = d.get("horizon") or {}
+    v_err = (hz["v0"] - cam.principal_point[1]) if hz.get("success") else None
+    start = float(res.position_errors[0])
+    u = np.asarray(res.controls, dtype=float)
+    return {**{k: item[k] for k in ("scenario", "cell", "noise", "pp_error_px",
+                                    "pp_angle_rad", "latency_s", "focal_error",
+                                    "calibrated", "seed", "run")},
+            "pp_error_uv_px": [du, dv],
             "success": ok, "ended_normally": d["success"], "converged": d["converged"],
             "position_error_m": d["position_error_m"],
             "orientation_error_deg": d["orientation_error_deg"],
             "failed_frames": d["failed_frames"], "frames": d["frames"],
             "stop_time_s": d["stop_time_s"], "stop_kind": d["stop_kind"],
             "reason": d["reason"],
+            "horizon_error_px": v_err, "horizon_std_px": hz.get("std_px"),
+            "start_distance_m": start,
+            "max_distance_m": float(np.max(res.position_errors)),
+            "max_speed_m_s": float(np.max(np.hypot(u[:, 0], u[:, 1]))) if len(u) else 0.0,
+            "max_turn_rate_rad_s": float(np.max(np.abs(u[:, 2]))) if len(u) else 0.0,
             "m_s_error_deg": {"median": float(np.median(ms_err)) if ms_err else None,
                               "max": float(np.max(ms_err)) if ms_err else None},
             "direction_error_deg": {"median": float(np.median(dir_err)) if dir_err else None,
@@ -92,154 +140,214 @@ def run_one(item: dict) -> dict:
             "wall_time_s": d["wall_time_s"]}
 
 
-def work_items(quick: bool) -> list[dict]:
-    rng = np.random.default_rng(SEED)
+def cell_list(quick: bool) -> list[dict]:
+    """Every cell: ``kind`` "grid", "latency" or "focal" and its errors."""
     noise = QUICK["noise"] if quick else NOISE
     pp = QUICK["pp"] if quick else PP_ERROR_PX
-    n = QUICK["runs"] if quick else RUNS_PER_CELL
-    overrides = {"duration_s": QUICK["duration_s"]} if quick else {}
-    items = []
+    out = []
     for name in EXPERIMENTS:  # the costlier experiment first: better load balance
         for s in noise:
             for e in pp:
-                runs = 1 if (s == 0.0 and e == 0.0) else n
-                offset = float(rng.uniform(0.0, 2.0 * math.pi))
-                for k in range(runs):
-                    items.append({"scenario": name, "noise": s, "pp_error_px": e,
-                                  "pp_angle_rad": (offset + math.pi * k / runs)
-                                  % (2.0 * math.pi),
-                                  "seed": int(rng.integers(2**31)), "run": k,
-                                  "overrides": overrides})
-    return items
+                out.append({"scenario": name, "kind": "grid", "noise": s, "pp_error_px": e,
+                            "latency_s": 0.0, "focal_error": 0.0, "calibrated": False})
+        if quick:
+            continue
+        for s in (NOISE[0], NOISE[-1]):
+            for e in (PP_ERROR_PX[0], PP_ERROR_PX[-1]):
+                out.append({"scenario": name, "kind": "latency", "noise": s,
+                            "pp_error_px": e, "latency_s": LATENCY_S, "focal_error": 0.0,
+                            "calibrated": False})
+        if name == "exp_general_motion":
+            for fe in FOCAL_ERRORS:
+                out.append({"scenario": name, "kind": "focal", **FOCAL_CELL,
+                            "latency_s": 0.0, "focal_error": fe, "calibrated": True})
+    for k, c in enumerate(out):
+        c["cell"] = k
+    return out
 
 
-def cells(runs: list[dict]) -> list[dict]:
+def work_items(quick: bool, runs_per_cell: int) -> tuple[list[dict], list[dict]]:
+    rng = np.random.default_rng(SEED)
+    n = QUICK["runs"] if quick else runs_per_cell
+    overrides = {"duration_s": QUICK["duration_s"]} if quick else {}
+    cells, items = cell_list(quick), []
+    for c in cells:
+        runs = 1 if (c["noise"] == 0.0 and c["pp_error_px"] == 0.0) else n
+        offset = float(rng.uniform(0.0, 2.0 * math.pi))
+        c["runs"] = runs
+        for k in range(runs):
+            items.append({**{key: c[key] for key in ("scenario", "cell", "noise",
+                                                     "pp_error_px", "latency_s",
+                                                     "focal_error", "calibrated")},
+                          "pp_angle_rad": (offset + 2.0 * math.pi * k / runs) % (2 * math.pi),
+                          "seed": int(rng.integers(2**31)), "run": k,
+                          "overrides": overrides})
+    return cells, items
+
+
+def summarise(cells: list[dict], runs: list[dict]) -> list[dict]:
     out = []
-    keys = sorted({(r["scenario"], r["noise"], r["pp_error_px"]) for r in runs})
-    for name, s, e in keys:
-        rs = [r for r in runs if (r["scenario"], r["noise"], r["pp_error_px"]) == (name, s, e)]
+    for c in cells:
+        rs = [r for r in runs if r["cell"] == c["cell"]]
         pos = finite([r["position_error_m"] for r in rs])
         head = finite([r["orientation_error_deg"] for r in rs])
-        ms = finite([r["m_s_error_deg"]["median"] for r in rs])
-        de = finite([r["direction_error_deg"]["median"] for r in rs])
-        out.append({"scenario": name, "noise": s, "pp_error_px": e, "runs": len(rs),
+        hz = np.abs(finite([r["horizon_error_px"] for r in rs]))
+        out.append({**c, "runs": len(rs),
                     "success_rate": sum(r["success"] for r in rs) / len(rs),
                     "position_error_m": {"median": float(np.nanmedian(pos)),
                                          "max": float(np.nanmax(pos))},
                     "orientation_error_deg": {"median": float(np.nanmedian(head)),
                                               "max": float(np.nanmax(head))},
-                    "m_s_error_deg_median": float(np.nanmedian(ms)),
-                    "direction_error_deg_median": float(np.nanmedian(de))
-                    if np.isfinite(de).any() else None,
+                    "horizon_error_px_max": float(np.nanmax(hz)) if np.isfinite(hz).any()
+                    else None,
+                    "horizon_failed": int(np.sum(~np.isfinite(hz))),
+                    "m_s_error_deg_median": json_median(
+                        [r["m_s_error_deg"]["median"] for r in rs]),
                     "failed_frames": int(sum(r["failed_frames"] for r in rs)),
-                    "stopped": sum(not r["ended_normally"] for r in rs)})
+                    "stopped": sum(not r["ended_normally"] for r in rs),
+                    "max_excursion_m": float(max(r["max_distance_m"] - r["start_distance_m"]
+                                                 for r in rs))})
     return out
 
 
+def json_median(values) -> float | None:
+    v = finite(values)
+    return float(np.nanmedian(v)) if np.isfinite(v).any() else None
+
+
+def label(c: dict) -> str:
+    if c["kind"] == "latency":
+        return f"latency {c['latency_s']:g} s"
+    if c["kind"] == "focal":
+        return f"calibrated, focal {c['focal_error']:+.0%}"
+    return "grid"
+
+
 def compute(args) -> dict:
-    items = work_items(args.quick)
+    cells, items = work_items(args.quick, args.runs)
     with executor_from(args) as ex:
         runs = parallel_map(run_one, items, executor=ex, progress=not args.quiet,
                             desc="robustness")
-    table = cells(runs)
-    print_table({"experiment": "{}", "noise": "{:.3f}", "pp px": "{:.1f}", "runs": "{}",
-                 "success": "{:.2f}", "pos err m (med/max)": "{}",
-                 "head deg (med/max)": "{}", "dm_s deg": "{:.3f}", "dir deg": "{:.3f}",
-                 "failed": "{}"},
-                [[c["scenario"], c["noise"], c["pp_error_px"], c["runs"], c["success_rate"],
+    table = summarise(cells, runs)
+    print_table({"experiment": "{}", "cell": "{}", "noise": "{:.3f}", "pp px": "{:.1f}",
+                 "runs": "{}", "success": "{:.2f}", "pos err m (med/max)": "{}",
+                 "head deg (med/max)": "{}", "|dv0| px max": "{}", "stopped": "{}"},
+                [[c["scenario"], label(c), c["noise"], c["pp_error_px"], c["runs"],
+                  c["success_rate"],
                   f"{c['position_error_m']['median']:.2e}/{c['position_error_m']['max']:.2e}",
                   f"{c['orientation_error_deg']['median']:.3f}/"
-                  f"{c['orientation_error_deg']['max']:.3f}", c["m_s_error_deg_median"],
-                  c["direction_error_deg_median"], c["failed_frames"]] for c in table])
+                  f"{c['orientation_error_deg']['max']:.3f}",
+                  "-" if c["horizon_error_px_max"] is None
+                  else f"{c['horizon_error_px_max']:.2f}", c["stopped"]] for c in table])
+    missed = [c for c in table if c["success_rate"] < TARGET]
+    print(f"cells below the {TARGET:.0%} target: {len(missed)} of {len(table)}")
     for r in runs:
         if not r["success"]:
-            print(f"  not a success: {r['scenario']} noise {r['noise']} pp {r['pp_error_px']} "
-                  f"px run {r['run']}: {r['reason']}")
+            print(f"  not a success: {r['scenario']} cell {r['cell']} noise {r['noise']} pp "
+                  f"{r['pp_error_px']} px latency {r['latency_s']} s focal "
+                  f"{r['focal_error']:+g} run {r['run']}: {r['reason']}")
     return {"runs": runs, "cells": table, "noise": list(QUICK["noise"] if args.quick else NOISE),
             "pp_error_px": list(QUICK["pp"] if args.quick else PP_ERROR_PX),
-            "experiments": list(EXPERIMENTS), "seed": SEED,
+            "latency_s": LATENCY_S, "focal_errors": list(FOCAL_ERRORS),
+            "experiments": list(EXPERIMENTS), "seed": SEED, "target": TARGET,
+            "runs_per_cell": QUICK["runs"] if args.quick else args.runs,
+            "leash_m": LEASH_M, "limits": list(SAMPLED_LIMITS), "loops": LOOPS,
             "noise_units": "grey levels of the [0, 1] image (contrast 0.6; 1/255 = one "
                            "8-bit level)"}
 
 
+def _rate_map(ax, data: dict, name: str, kind: str) -> None:
+    noise, pp = data["noise"], data["pp_error_px"]
+    cs = {(c["noise"], c["pp_error_px"]): c for c in data["cells"]
+          if c["scenario"] == name and c["kind"] == kind}
+    rate = np.full((len(pp), len(noise)), np.nan)
+    for i, e in enumerate(pp):
+        for j, s in enumerate(noise):
+            c = cs.get((s, e))
+            if c is None:
+                continue
+            rate[i, j] = c["success_rate"]
+            n = c["runs"]
+            ax.text(j, i, f"{c['success_rate']:.0%}\n{n} run{'' if n == 1 else 's'}",
+                    ha="center", va="center", fontsize=7)
+    ax.imshow(np.ma.masked_invalid(rate), vmin=0, vmax=1, cmap="RdYlGn", origin="lower",
+              aspect="auto")
+    ax.set_xticks(range(len(noise)), [f"{s:g}" for s in noise])
+    ax.set_yticks(range(len(pp)), [f"{e:g}" for e in pp])
+    ax.set_xlabel("pixel noise sigma (grey levels, contrast 0.6)")
+    ax.set_ylabel("principal-point error (px)")
+    ax.grid(False)
+
+
 def plot(data: dict, out) -> None:
-    names, noise, pp = data["experiments"], data["noise"], data["pp_error_px"]
-    fig, axes = plt.subplots(len(names), 4, figsize=(17, 3.6 * len(names)),
+    names = data["experiments"]
+    fig, axes = plt.subplots(len(names), 4, figsize=(17, 3.8 * len(names)),
                              constrained_layout=True, squeeze=False)
     for row, name in enumerate(names):
         short = name.replace("exp_", "").replace("_", " ")
-        cs = {(c["noise"], c["pp_error_px"]): c for c in data["cells"] if c["scenario"] == name}
-        rate = np.array([[cs[(s, e)]["success_rate"] for s in noise] for e in pp])
         ax = axes[row, 0]
-        im = ax.imshow(rate, vmin=0, vmax=1, cmap="RdYlGn", origin="lower", aspect="auto")
-        for i, e in enumerate(pp):
-            for j, s in enumerate(noise):
-                c = cs[(s, e)]
-                n = c["runs"]
-                ax.text(j, i, f"{c['success_rate']:.0%}\n{n} run{'' if n == 1 else 's'}",
-                        ha="center", va="center", fontsize=7)
-        ax.set_xticks(range(len(noise)), [f"{s:g}" for s in noise])
-        ax.set_yticks(range(len(pp)), [f"{e:g}" for e in pp])
-        ax.set_xlabel("pixel noise sigma (grey levels, contrast 0.6)")
-        ax.set_ylabel("principal-point error (px)")
-        ax.set_title(f"{short}: success rate (final <= 1 cm, 0.5 deg)", fontsize=8)
-        ax.grid(False)
-        fig.colorbar(im, ax=ax, shrink=0.8)
-        for col, key, label in ((1, "orientation_error_deg", "final heading error (deg)"),
-                                (2, "m_s_error_deg", r"median $f_u |\delta m_s|$ (deg)")):
-            ax = axes[row, col]
-            for k, e in enumerate(pp):
-                rs = [r for r in data["runs"] if r["scenario"] == name
-                      and r["pp_error_px"] == e]
-                xs = np.array([noise.index(r["noise"]) for r in rs], dtype=float)
-                xs = xs + 0.08 * (k - (len(pp) - 1) / 2)
-                if key == "m_s_error_deg":
-                    ys = finite([r[key]["median"] for r in rs])
-                else:
-                    ys = finite([r[key] for r in rs])
-                ax.semilogy(xs, np.maximum(ys, 1e-5), "o", ms=4, mfc="none",
-                            label=f"pp error {e:g} px")
-            if key == "orientation_error_deg":
-                ax.axhline(0.5, color="0.5", ls=":", lw=0.8)
-            ax.set_xticks(range(len(noise)), [f"{s:g}" for s in noise])
-            ax.set_xlabel("pixel noise sigma (grey levels)")
-            ax.set_ylabel(label)
-            ax.legend(fontsize=7)
-            ax.set_title(f"{short}: {label}, every run", fontsize=8)
+        _rate_map(ax, data, name, "grid")
+        ax.set_title(f"{short}: success rate (final <= 1 cm, 0.5 deg), no latency",
+                     fontsize=8)
+        ax = axes[row, 1]
+        _rate_map(ax, data, name, "latency")
+        ax.set_title(f"{short}: success rate, latency {data['latency_s']:g} s (one frame)"
+                     + ("" if not any(c["kind"] == "latency" for c in data["cells"])
+                        else ", at the corners"), fontsize=8)
+        ax = axes[row, 2]
+        cells = [c for c in data["cells"] if c["scenario"] == name]
+        for k, c in enumerate(cells):
+            rs = [r for r in data["runs"] if r["cell"] == c["cell"]]
+            ys = np.maximum(finite([r["orientation_error_deg"] for r in rs]), 1e-5)
+            ok = np.array([r["success"] for r in rs], dtype=bool)
+            xs = np.full(len(ys), k, dtype=float)
+            ax.semilogy(xs[ok], ys[ok], "o", ms=3, mfc="none", color="C0")
+            ax.semilogy(xs[~ok], ys[~ok], "x", ms=4, color="C3")
+        ax.axhline(0.5, color="0.5", ls=":", lw=0.8)
+        ax.set_xticks(range(len(cells)),
+                      [f"{c['noise']:g}/{c['pp_error_px']:g}"
+                       + {"grid": "", "latency": " L", "focal": f" f{c['focal_error']:+.0%}"}
+                       [c["kind"]] for c in cells], rotation=90, fontsize=6)
+        ax.set_xlabel("cell: noise / pp error px (L: latency; f: calibrated, focal error)")
+        ax.set_ylabel("final heading error (deg)")
+        ax.set_title(f"{short}: final heading error, every run (x: not a success)",
+                     fontsize=8)
         ax = axes[row, 3]
-        rs = [r for r in data["runs"] if r["scenario"] == name and r["pp_error_px"] > 0]
-        du = np.abs(finite([r["pp_error_uv_px"][0] for r in rs]))
-        dv = np.abs(finite([r["pp_error_uv_px"][1] for r in rs]))
-        head = np.maximum(finite([r["orientation_error_deg"] for r in rs]), 1e-5)
-        ok = np.array([r["success"] for r in rs], dtype=bool)
-        sc = ax.scatter(du, dv, c=np.log10(head), cmap="viridis", vmin=-2, vmax=2,
-                        marker="o", s=28, edgecolors=np.where(ok, "k", "r"))
-        fig.colorbar(sc, ax=ax, shrink=0.8, label="log10 final heading error (deg)")
-        lim = max(pp) * 1.08 + 0.1
-        ax.set_xlim(-0.1, lim)
-        ax.set_ylim(-0.1, lim)
-        ax.set_aspect("equal")
-        ax.set_xlabel("|u0 error| (px)")
-        ax.set_ylabel("|v0 error| (px)")
-        ax.set_title(f"{short}: final heading error by principal-point error\n"
-                     "(red edge: not a success)", fontsize=8)
+        rs = [r for r in data["runs"] if r["scenario"] == name]
+        e = finite([r["horizon_error_px"] for r in rs])
+        given = finite([r["pp_error_uv_px"][1] for r in rs])
+        ax.plot(given, e, "o", ms=3, mfc="none")
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        if not np.isfinite(e).any():
+            ax.text(0.5, 0.5, f"horizon = \"{LOOPS[name].get('horizon', 'given')}\": "
+                    "the given row is used\n(one object: no spare condition to estimate it)",
+                    transform=ax.transAxes, ha="center", va="center", fontsize=8)
+        ax.set_xlabel("error of the given v0 (px)")
+        ax.set_ylabel("error of the estimated v0 (px)")
+        ax.set_title(f"{short}: the horizon row estimated from the first frame", fontsize=8)
     save_figure(fig, out, "robustness")
 
 
 def checks(data: dict) -> None:
     for r in data["runs"]:
-        check(isinstance(r["reason"], str) and r["reason"] != "",
-              f"run {r['scenario']} noise {r['noise']} pp {r['pp_error_px']}: no reason")
+        where = (f"run {r['scenario']} cell {r['cell']} noise {r['noise']} pp "
+                 f"{r['pp_error_px']}")
+        check(isinstance(r["reason"], str) and r["reason"] != "", f"{where}: no reason")
         check(r["position_error_m"] is not None and math.isfinite(r["position_error_m"]),
-              f"run {r['scenario']} noise {r['noise']} pp {r['pp_error_px']}: non-finite "
-              f"final error ({r['reason']})")
+              f"{where}: non-finite final error ({r['reason']})")
     if data["quick"]:
         return
     for c in data["cells"]:
         if c["noise"] == 0.0 and c["pp_error_px"] == 0.0:
             check(c["success_rate"] == 1.0,
-                  f"{c['scenario']}, no pixel noise and no principal-point error: the run "
-                  "did not converge to 1 cm and 0.5 deg")
+                  f"{c['scenario']} ({label(c)}), no pixel noise and no principal-point "
+                  "error: the run did not converge to 1 cm and 0.5 deg")
+
+
+def options(parser) -> None:
+    parser.add_argument("--runs", type=int, default=RUNS_PER_CELL, metavar="N",
+                        help="runs per cell with noise or an error (default: %(default)s)")
+
 
 if __name__ == "__main__":
-    run(compute, plot, checks, __doc__)
+    run(compute, plot, checks, __doc__, options=options)

@@ -89,8 +89,9 @@ class HorizonEstimate:
 
 
 def _relaxed(estimator):
-    """A copy of ``estimator`` that returns its best minimum whatever its verdict (the
-    profile needs the residual of rows that do not fit)."""
+    """A shallow copy of ``estimator`` that returns its best minimum whatever its verdict
+    (the profile needs the residual of rows that do not fit). It shares the problems
+    already built (``copy.copy`` would drop them, as for another process)."""
     opts = dataclasses.replace(estimator.options, accept_ambiguous=True, check_fit=False,
                                max_std_deg=math.inf)
     twin = type(estimator).__new__(type(estimator))
