@@ -80,6 +80,12 @@ GUIDE_DEG = 5.0
 #: of the velocity limits.
 MOMENTS_SMALL_COMMAND = 0.25
 
+#: ``final_cue = "moments"``, the paper's laws: the moments also take over once the view
+#: is this close to the desired image, whatever the tracked goal says (its estimate
+#: carries the estimator's bias near the goal, centimetres and degrees): every object's
+#: centroid within this many pixels of the desired one and its size within this fraction.
+IMAGE_NEAR_PX, IMAGE_NEAR_SIZE = 25.0, 0.03
+
 
 class _Command(NamedTuple):
     """A command decided at a frame: the phase, the held measurement, and (tracking =
@@ -170,6 +176,12 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
             # notes of epiopt.control): once the heading is the tracked goal's, drive to it
             stalled = phase != "translation" and std <= APPROACH_STD * d and abs(
                 math.remainder(s[2] - goal[2], 2 * math.pi)) <= math.radians(STALL_DEG)
+            if not (run.approaching or stalled or (d <= near and std <= APPROACH_STD * near)) \
+                    and _image_near(run, meas):  # the images agree: the moments' basin
+                engaged = _engage_moments(run, t, s, meas)
+                if engaged is not None:
+                    run.approaching = True
+                    return engaged, dec
             if run.approaching or stalled or (d <= near and std <= APPROACH_STD * near):
                 if not run.approaching:
                     run.rec.event(t, "phase", "final approach to the tracked goal starts "
@@ -222,6 +234,21 @@ def _engage_moments(run: _Run, t: float, s: np.ndarray, meas: Measurement):
                       f"{math.hypot(s[0] - goal[0], s[1] - goal[1]):.3g} m from the tracked "
                       "goal")
     return command
+
+
+def _image_near(run: _Run, meas: Measurement) -> bool:
+    """``final_cue = "moments"``: the frame's moments within :data:`IMAGE_NEAR_PX` and
+    :data:`IMAGE_NEAR_SIZE` of the desired image's, object by object."""
+    moments = meas.details.get("moments")
+    if run.moments is None or moments is None:
+        return False
+    m = np.asarray(moments, dtype=float).reshape(-1, 3)
+    if m.shape != run.moments.desired.shape:
+        return False
+    e = run.moments.error(m).reshape(-1, 3)
+    g = run.moments.s_star.reshape(-1, 3)[:, 2]
+    return bool(np.all(np.abs(e[:, :2]) <= IMAGE_NEAR_PX)
+                and np.all(np.abs(e[:, 2]) <= IMAGE_NEAR_SIZE * g))
 
 
 def _moments_command(run: _Run, s: np.ndarray, meas: Measurement) -> _Command | None:

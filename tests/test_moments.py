@@ -213,3 +213,31 @@ def test_the_moments_goal_is_the_desired_pose_to_second_order():
         errors.append(err)
     # second order: halving the offset divides the step's error by about four
     assert errors[1] < 0.35 * errors[0] and errors[2] < 0.35 * errors[1], errors
+
+
+@pytest.mark.parametrize("offset, near", [
+    ((0.0, 0.0, 0.0), True),          # the desired view itself
+    ((0.02, -0.01, -2.0), True),      # 2.2 cm, 2 deg: centroids ~15 px, sizes ~2 % off
+    ((0.03, -0.02, -3.0), False),     # the near-goal start above: the football 3.5 % small
+    ((0.0, 0.0, -6.0), False),        # turned 6 deg: the centroids move ~45 px
+    ((-0.15, 0.0, 0.0), False),       # 15 cm nearer the objects: sizes ~9 % larger
+])
+def test_the_moments_take_over_where_the_view_is_close_to_the_desired_image(near_goal, offset,
+                                                                            near):
+    """:func:`epiopt.decide._image_near` on the exact contours' moments: within 25 px and
+    3 % of the desired image's, object by object (the reference: the poses' offsets from
+    the goal, turned into pixels by the camera)."""
+    from epiopt.decide import _image_near
+    from epiopt.loop import _Run
+    from epiopt.measurement import Measurement
+    from epiopt.simulation import IntegratorOptions
+
+    model = make_measurement("contours", near_goal)
+    run = _Run(near_goal, IntegratorOptions(), sampled=True)
+    run.moments = MomentsServo.for_model(model, run.camera, 0.5)
+    d = near_goal.params.desired
+    dx, dy, da = offset
+    pose = PlanarPose(d.x + dx, d.y + dy, d.alpha + math.radians(da))
+    meas = model.measure(pose)
+    assert _image_near(run, meas) is near
+    assert not _image_near(run, Measurement.failure("no contours"))  # no moments: never
