@@ -16,7 +16,10 @@ noise or principal-point error, which is deterministic):
   focal-length error (``focal_error`` -10 % and +10 %: the estimator, the tracker and
   the final approach assume ``fu (1 + error)``) at noise 0.02 and a 2 px error.
 
-The loop of every run is the package's (fixed before the first run of this set): the
+The loop of every run is the package's (fixed before the first run of this set, which
+missed the target in 14 of 28 cells; the hand-over of the final approach to the image
+moments near the desired image, ``epiopt.decide.IMAGE_NEAR_PX``, was then developed on
+runs of other seeds, and the set run again with it: README, Robustness): the
 general experiment with the tracked loop (``tracking = "predict"``, the velocity
 limits, the 0.2 m leash), coasting on the track through a failed frame (``on_failure =
 "coast"``, at most 5 in a row: the football's image is 9 px from the border in the
