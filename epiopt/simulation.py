@@ -251,33 +251,34 @@ def _locate_failure(run: _Run, phase: str, s0: np.ndarray, t0: float, dt: float,
     if s_lo is None:
         return exc
     t_fail = t0 + lo * dt
-    hint = ""
-    kind = StopKind.INTEGRATOR_FAILED
-    if goal is not None:
+    if goal is not None:  # the epipoles the integrator predicted, from the tracked goal
         try:
             m = geo.inverse_displacements(run.camera, PlanarPose(*s_lo[:3]), PlanarPose(*goal))
         except DegenerateGeometryError:
             m = None
-        if m is not None and not any(math.isnan(v) for v in m):
-            de = [1.0 / v if v != 0 else math.inf for v in m]
-            if min(abs(d) for d in de) < 0.05 * run.camera.fu:
-                return _Stop(t_fail, StopKind.EPIPOLE_AT_PRINCIPAL_POINT,
-                             f"a predicted epipole reached the principal point at t = "
-                             f"{t_fail:.6g} s ({phase} phase; de_a = {de[0]:.3g} px, de_d = "
-                             f"{de[1]:.3g} px from the tracked goal): the other centre is on "
-                             "this camera's optical axis, where m_a and m_s are infinite and "
-                             "the laws undefined", s_lo)
-        return _Stop(t_fail, kind, f"the integrator failed at t = {t_fail:.6g} s ({phase} "
-                     "phase, on the predicted epipoles)", s_lo)
-    m = run.ideal_measure(s_lo)
+    else:
+        m = run.ideal_measure(s_lo)
+    de = None
     if m is not None and not any(math.isnan(v) for v in m):
         de = [1.0 / v if v != 0 else math.inf for v in m]
-        hint = (f"; last reached t = {t_fail:.6g} s with de_a = {de[0]:.3g} px, "
-                f"de_d = {de[1]:.3g} px")
-        if min(abs(d) for d in de) < 0.05 * run.camera.fu:
-            kind = StopKind.EPIPOLE_AT_PRINCIPAL_POINT  # what made the integrator fail
-            hint += (" (an epipole at the principal point: the other centre is on this "
-                     "camera's optical axis, where m_a and m_s are infinite)")
+    at_pp = de is not None and min(abs(d) for d in de) < 0.05 * run.camera.fu
+    if goal is not None:
+        if at_pp:
+            return _Stop(t_fail, StopKind.EPIPOLE_AT_PRINCIPAL_POINT,
+                         f"a predicted epipole reached the principal point at t = "
+                         f"{t_fail:.6g} s ({phase} phase; de_a = {de[0]:.3g} px, de_d = "
+                         f"{de[1]:.3g} px from the tracked goal): the other centre is on "
+                         "this camera's optical axis, where m_a and m_s are infinite and "
+                         "the laws undefined", s_lo)
+        return _Stop(t_fail, StopKind.INTEGRATOR_FAILED, f"the integrator failed at t = "
+                     f"{t_fail:.6g} s ({phase} phase, on the predicted epipoles)", s_lo)
+    hint = "" if de is None else (f"; last reached t = {t_fail:.6g} s with de_a = "
+                                  f"{de[0]:.3g} px, de_d = {de[1]:.3g} px")
+    kind = StopKind.INTEGRATOR_FAILED
+    if at_pp:
+        kind = StopKind.EPIPOLE_AT_PRINCIPAL_POINT  # what made the integrator fail
+        hint += (" (an epipole at the principal point: the other centre is on this "
+                 "camera's optical axis, where m_a and m_s are infinite)")
     return _Stop(t_fail, kind,
                  f"the integrator failed at t = {t_fail:.6g} s ({phase} phase){hint}", s_lo)
 

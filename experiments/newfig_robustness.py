@@ -39,7 +39,8 @@ the epipole direction errors while the heading error is above 5 deg. Target (iss
 reported, not asserted): >= 95 % success in every cell. Draws ``robustness.png``; the
 numbers go to ``data.json``.
 
-Self-checks: every run ends with a reason and finite final errors; full mode: the
+Self-checks: every run ends with a reason and finite final errors; every tracked run
+within its start distance + the leash and within the velocity limits; full mode: the
 deterministic cells (no noise, no principal-point error) converge. ``--quick``: the grid's
 corners, one run each, 20 s runs.
 
@@ -338,6 +339,13 @@ def checks(data: dict) -> None:
         check(isinstance(r["reason"], str) and r["reason"] != "", f"{where}: no reason")
         check(r["position_error_m"] is not None and math.isfinite(r["position_error_m"]),
               f"{where}: non-finite final error ({r['reason']})")
+        if "max_excursion_m" in data["loops"][r["scenario"]]:  # the tracked loop's rules
+            v_max, w_max = data["limits"]
+            check(r["max_distance_m"] - r["start_distance_m"] <= data["leash_m"] + 1e-9,
+                  f"{where}: beyond its start distance + {data['leash_m']} m")
+            check(r["max_speed_m_s"] <= v_max * (1 + 1e-9)
+                  and r["max_turn_rate_rad_s"] <= w_max * (1 + 1e-9),
+                  f"{where}: a command beyond the velocity limits")
     if data["quick"]:
         return
     for c in data["cells"]:

@@ -379,16 +379,17 @@ def _prior(args: argparse.Namespace):
     return Prior(theta_sign=args.theta_sign, focal_range=lo_hi, previous=prev)
 
 
-def _horizon(inputs: EstimateInputs):
+def _horizon(inputs: EstimateInputs, est):
     """``--estimate-horizon``: the horizon row from the two views (the calibrated variant
-    at the focal length of the scene or of ``--focal``)."""
+    at the focal length of the scene or of ``--focal``: ``est`` itself when it is that)."""
     from ..estimation import EpipoleEstimator, estimate_horizon
 
     fu = inputs.focal if inputs.focal is not None else inputs.camera_fu
     if fu is None:
         raise EstimationError("--estimate-horizon needs the focal length: give --focal FU "
                               "(pixels)")
-    est = EpipoleEstimator(len(inputs.splines_a), calibrated=True)
+    if not (est.calibrated and est.method == "nlp"):
+        est = EpipoleEstimator(len(inputs.splines_a), calibrated=True)
     return estimate_horizon(est, inputs.splines_a, inputs.splines_d, inputs.principal_point,
                             focal=fu, image_shapes=inputs.image_shapes)
 
@@ -405,7 +406,7 @@ def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
     """
     inputs = prepare_inputs(args)
     est = _estimator(args, len(inputs.splines_a))
-    horizon = _horizon(inputs) if args.estimate_horizon else None
+    horizon = _horizon(inputs, est) if args.estimate_horizon else None
     pp = inputs.principal_point
     if horizon is not None and horizon.success:
         pp = (pp[0], horizon.v0)

@@ -6,7 +6,7 @@ the epipoles there (``(cos t, 0, sin t)`` in the camera frame about the principa
 given), so an error in the ``v0`` a user gives tilts every epipolar line that passes
 through the epipole and the tangents of the two views no longer correspond: on the
 general experiment's first frame a ``v0`` off by 2 px moves the uncalibrated estimate
-by about 20 deg (``tests/test_horizon.py``), while the same error in ``u0`` moves it by
+by more than 10 deg (``tests/test_horizon.py``), while the same error in ``u0`` moves it by
 ``du / fu`` rad, the yaw that a shifted ``u0`` stands for.
 
 The shift is visible: the best minimum's weighted residual ``chi2`` rises with the
