@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -53,6 +54,7 @@ from .charts import (
     rho_from_t,
     t_from_rho,
 )
+from .focal import profile_focal
 from .grid import grid_search
 from .labels import label_objective, p_from_kappa, tangent_tables
 from .nlp import KAPPA_MAX, KAPPA_MIN, build_default
@@ -122,6 +124,7 @@ class EpipoleEstimator:
         if not isinstance(self.options, EstimatorOptions):
             raise EstimationError("options must be an EstimatorOptions")
         self._problems: dict[tuple, Problem] = {}
+        self._twins: dict[float, EpipoleEstimator] = {}  # calibrated, for module focal
         if n_ctrl is not None and method != "grid":
             if isinstance(n_ctrl, bool) or int(n_ctrl) != n_ctrl or int(n_ctrl) < 4:
                 raise EstimationError(f"n_ctrl must be an integer >= 4, got {n_ctrl!r}")
@@ -137,6 +140,7 @@ class EpipoleEstimator:
         # per process) on the first solve there.
         state = self.__dict__.copy()
         state["_problems"] = {}
+        state["_twins"] = {}
         return state
 
     # ------------------------------------------------------------------ problems
@@ -620,6 +624,8 @@ class EpipoleEstimator:
         self._assess(d, [m for m in minima if not m.rejected], prior)
         minima = self._merge(minima)
         kept = [m for m in minima if not m.rejected]
+        if self.variant == "general":
+            profile_focal(kept, prior, lambda ra, rd, f: self._calibrated_fit(d, ra, rd, f))
         if not kept:
             reasons = "; ".join(sorted({m.rejected for m in minima}))
             return self._failure(d, minima, outcomes, notes,
@@ -714,6 +720,22 @@ class EpipoleEstimator:
             m.orientation = orientation
             if orientation is None:
                 m.rejected = why
+
+    def _calibrated_fit(self, d: SolveData, rho_a: float, rho_d: float, focal: float):
+        """The candidate minima ``[(psi_deg, chi2)]`` of the calibrated variant at ``focal``
+        from one start at ``(rho_a, rho_d)``, same scale ``L`` (:mod:`.focal`)."""
+        twin = self._twins.get(d.L)
+        if twin is None:
+            o = replace(self.options, scale=d.L, check_fit=False, accept_ambiguous=True,
+                        max_std_deg=math.inf, refuse_identical_views=False)
+            twin = self._twins[d.L] = EpipoleEstimator(self.n_objects, calibrated=True,
+                                                       options=o)
+        try:
+            res = twin.solve(d.splines_a, d.splines_d, d.pp, focal=focal,
+                             starts=[(rho_a, rho_d)])
+        except EstimationError:
+            return []
+        return [(m.psi_deg, m.chi2) for m in res.candidates] if res.success else []
 
     def _focal_std(self, d: SolveData, st: dict, cov: np.ndarray) -> float:
         """First-order std (pixels) of the implied focal length, from the covariance of

@@ -151,6 +151,12 @@ class Minimum:
         First-order standard deviation of :attr:`focal_implied`, pixels (NaN where not
         assessed or undetermined): a focal-length prior discards the minimum only if
         its range is more than two of them away.
+    focal_profile : (float, float)
+        ``(focal, chi2)``: the calibrated fit in this minimum's valley at a focal length a
+        prior or another minimum makes plausible, when its implied focal length is
+        imaginary or outside the prior's range (:mod:`epiopt.estimation.focal`); the
+        minimum stays a candidate when ``chi2`` is not significantly worse than its
+        own. ``(nan, nan)``: not tested, or no fit stayed in the valley.
     n_inner : int
         Pairs of corresponding inner tangencies (non-convex contours) among its
         residuals, besides the outer tangents.
@@ -169,6 +175,7 @@ class Minimum:
     orientation: Any = None
     rejected: str = ""
     focal_std: float = math.nan
+    focal_profile: tuple[float, float] = (math.nan, math.nan)
     n_inner: int = 0
 
     @property
@@ -188,7 +195,8 @@ class Minimum:
             "focal_implied": self.focal_implied, "chi2": self.chi2, "dof": self.dof,
             "std_deg": self.std_deg, "theta_deg": self.theta_deg,
             "orientation": self.orientation, "rejected": self.rejected,
-            "focal_std": self.focal_std, "n_inner": self.n_inner,
+            "focal_std": self.focal_std, "focal_profile": self.focal_profile,
+            "n_inner": self.n_inner,
         })
 
 

@@ -22,7 +22,10 @@ focal length lies outside it. Without a prior the best objective wins.
 Before any prior, minima that imply an imaginary focal length (``fu^2 < 0``, see
 :func:`~epiopt.estimation.result.implied_focal`: no real pinhole camera on a planar
 motion gives those label scales) are discarded when another minimum is real or leaves
-the focal length undetermined.
+the focal length undetermined. Neither that nor ``focal_range`` discards a minimum
+whose calibrated fit at a plausible focal length is not significantly worse than its
+own (:attr:`Minimum.focal_profile`, :mod:`epiopt.estimation.focal`: near the symmetric
+configurations the implied focal length is a ratio of two vanishing numbers).
 """
 
 from __future__ import annotations
@@ -97,6 +100,18 @@ def _chi2_limit(level: float) -> float:
     return chi2_quantile(level, 1)
 
 
+def _focal_fits(level: float | None, margin: float):
+    """``fits(m)``: whether a minimum's calibrated fit at a plausible focal length
+    (:attr:`Minimum.focal_profile`, :mod:`epiopt.estimation.focal`) is not significantly
+    worse than the minimum (the ambiguity test's limit); False untested or without a
+    chi-square level."""
+    def fits(m: Minimum) -> bool:
+        chi2 = m.focal_profile[1]
+        return (level is not None and math.isfinite(chi2) and math.isfinite(m.chi2)
+                and chi2 - m.chi2 <= margin * _chi2_limit(level))
+    return fits
+
+
 def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
            ambiguity_factor: float, floor: float, max_objective: float,
            level: float | None = None, margin: float = 1.0,
@@ -132,7 +147,8 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
     if not eligible:
         return Choice(None, False, "objective", "", rejected)
     notes = []
-    real = [m for m in eligible if not m.focal_implied < 0]
+    focal_fits = _focal_fits(level, margin)
+    real = [m for m in eligible if not m.focal_implied < 0 or focal_fits(m)]
     if real and len(real) < len(eligible):
         notes.append(f"discarded {len(eligible) - len(real)} minima implying an imaginary "
                      "focal length")
@@ -144,7 +160,7 @@ def choose(minima: list[Minimum], prior: Prior | None, scale: float, *,
         def in_range(m: Minimum) -> bool:
             f = m.focal_implied
             tol = 2.0 * m.focal_std if math.isfinite(m.focal_std) else 0.0
-            return math.isnan(f) or lo - tol <= f <= hi + tol
+            return math.isnan(f) or lo - tol <= f <= hi + tol or focal_fits(m)
 
         kept = [m for m in eligible if in_range(m)]
         if not kept:
