@@ -183,6 +183,13 @@ class ClosedBSpline:
         parameters; set by :func:`fit_closed_bspline`, ``None`` otherwise.
     data_parameters : array_like, optional
         The spline parameters ``s_i`` of the fitted data points (chord length).
+    noise_floor_px : float, optional
+        A lower bound (pixels) of the curve's error along its normal that the fit
+        residual does not show: the systematic error of the points' source, such as the
+        sub-pixel edges of a rendered image (:data:`epiopt.imaging.EDGE_NOISE_PX`),
+        which is smooth along the contour and followed by the fit. Used by the
+        estimator's noise model (:func:`epiopt.estimation.uncertainty.contour_noise`);
+        ``None``: none known.
 
     Notes
     -----
@@ -193,7 +200,8 @@ class ClosedBSpline:
 
     degree: int = DEGREE
 
-    def __init__(self, ctrl, rms_residual: float | None = None, data_parameters=None):
+    def __init__(self, ctrl, rms_residual: float | None = None, data_parameters=None,
+                 noise_floor_px: float | None = None):
         ctrl = np.array(ctrl, dtype=float)
         if ctrl.ndim != 2 or ctrl.shape[1] != 2:
             raise ContourError(f"control points must have shape (N, 2), got {ctrl.shape}")
@@ -207,6 +215,10 @@ class ClosedBSpline:
         ctrl.setflags(write=False)
         self._ctrl = ctrl
         self.rms_residual = None if rms_residual is None else float(rms_residual)
+        if noise_floor_px is not None and not (math.isfinite(noise_floor_px)
+                                               and noise_floor_px >= 0):
+            raise ContourError(f"noise_floor_px must be a number >= 0, got {noise_floor_px!r}")
+        self.noise_floor_px = None if noise_floor_px is None else float(noise_floor_px)
         if data_parameters is not None:
             data_parameters = np.array(data_parameters, dtype=float)
             data_parameters.setflags(write=False)
@@ -518,7 +530,8 @@ def _choose(p, u, ladder, rms_target, noise_factor, every: bool = True):
 
 
 def fit_closed_bspline(points, n_ctrl: int | None = None,
-                       smoothing: float | str | None = None) -> ClosedBSpline:
+                       smoothing: float | str | None = None, *,
+                       noise_floor_px: float | None = None) -> ClosedBSpline:
     """Fit a closed cubic B-spline with uniform knots to an ordered closed polygon.
 
     Parameters
@@ -540,6 +553,9 @@ def fit_closed_bspline(points, n_ctrl: int | None = None,
         level estimated as in :func:`choose_n_ctrl`. (With chord-length parameters the
         residual measures the noise normal to the contour: the tangential part is
         absorbed by the parametrisation.)
+    noise_floor_px : float, optional
+        The points' source's error that the residual does not show
+        (:attr:`ClosedBSpline.noise_floor_px`), kept on the spline.
 
     Returns
     -------
@@ -594,7 +610,8 @@ def fit_closed_bspline(points, n_ctrl: int | None = None,
             ctrl = _smooth_fit(p, u, n_ctrl, target)
             ssr = float(np.sum((ClosedBSpline(ctrl).evaluate(u[:-1]) - p) ** 2))
 
-    spline = ClosedBSpline(ctrl, rms_residual=math.sqrt(ssr / m), data_parameters=u[:-1])
+    spline = ClosedBSpline(ctrl, rms_residual=math.sqrt(ssr / m), data_parameters=u[:-1],
+                           noise_floor_px=noise_floor_px)
     if not spline.area > 0.0:
         raise ContourError(
             f"fitted spline has non-positive area {spline.area:.3g} px^2: the contour is "

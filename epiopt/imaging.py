@@ -55,10 +55,23 @@ from .errors import ContourError
 from .geometry import signed_area
 
 __all__ = [
+    "EDGE_NOISE_PX",
     "Contours",
     "extract_contours",
     "match_contours",
 ]
+
+
+#: The error (pixels, RMS along the normal) of a B-spline fitted to the contour this
+#: module extracts from a noise-free rendered image, against the exact conic:
+#: ``figures/bench_contours`` (``python experiments/bench_contours.py``, the default
+#: method: 0.0050 px RMS, 0.029 px at most, over 20 contours of 10 poses). The error is
+#: smooth along the contour (the sub-pixel edge's bias grows with its curvature), so the
+#: fit follows it and its residual does not show it: a small sphere's fit leaves 0.002 px
+#: where the curve is 0.012 px off. Image pipelines put it on their splines
+#: (:attr:`epiopt.contours.ClosedBSpline.noise_floor_px`) as the least contour noise of
+#: the estimator's weights.
+EDGE_NOISE_PX = 0.005
 
 
 # --------------------------------------------------------------------------- extraction

@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -46,7 +47,7 @@ import numpy as np
 from .contours import ClosedBSpline, fit_closed_bspline
 from .errors import ContourError, EpioptError
 from .geometry import PlanarPose
-from .imaging import Contours, extract_contours, match_contours
+from .imaging import EDGE_NOISE_PX, Contours, extract_contours, match_contours
 from .rendering import render
 from .scene import Scene
 
@@ -342,7 +343,8 @@ def perturb_points(points: Sequence[np.ndarray], sigma: float, rng: np.random.Ge
 
 
 def fit_splines(points: Sequence[np.ndarray], n_ctrl: int | None = None,
-                view: str = "actual") -> list[ClosedBSpline]:
+                view: str = "actual", *, noise_floor_px: float | None = None,
+                ) -> list[ClosedBSpline]:
     """Closed B-splines of one view's contours (:func:`epiopt.contours.fit_closed_bspline`).
 
     Parameters
@@ -353,6 +355,10 @@ def fit_splines(points: Sequence[np.ndarray], n_ctrl: int | None = None,
         Control points of every spline; chosen from the data when None.
     view : str
         The view's name, for messages.
+    noise_floor_px : float, optional
+        The points' source's error the fit residual does not show, kept on every spline
+        (:attr:`~epiopt.contours.ClosedBSpline.noise_floor_px`;
+        :data:`epiopt.imaging.EDGE_NOISE_PX` for contours extracted from images).
 
     Raises
     ------
@@ -362,7 +368,7 @@ def fit_splines(points: Sequence[np.ndarray], n_ctrl: int | None = None,
     out = []
     for k, p in enumerate(points):
         try:
-            out.append(fit_closed_bspline(p, n_ctrl=n_ctrl))
+            out.append(fit_closed_bspline(p, n_ctrl=n_ctrl, noise_floor_px=noise_floor_px))
         except ContourError as exc:
             raise ContourError(f"contour {k} of the {view} view: {exc}") from None
     return out
@@ -422,13 +428,17 @@ class TwoViewContours:
         """Closed B-splines of both views, optionally after Gaussian point noise.
 
         The noise (pixels, :func:`perturb_points`) is drawn from ``rng`` for the actual
-        view's contours, then the desired view's.
+        view's contours, then the desired view's. Contours extracted from images (with
+        :attr:`images`) carry the extractor's error as their splines' noise floor
+        (:data:`epiopt.imaging.EDGE_NOISE_PX`).
         """
         pa, pd = self.points_a, self.points_d
         if noise_px > 0:
             gen = np.random.default_rng(rng)
             pa, pd = perturb_points(pa, noise_px, gen), perturb_points(pd, noise_px, gen)
-        sa, sd = fit_splines(pa, n_ctrl, "actual"), fit_splines(pd, n_ctrl, "desired")
+        floor = None if self.images is None else EDGE_NOISE_PX
+        sa = fit_splines(pa, n_ctrl, "actual", noise_floor_px=floor)
+        sd = fit_splines(pd, n_ctrl, "desired", noise_floor_px=floor)
         info = {**self.info, "points": [[len(p) for p in pa], [len(p) for p in pd]],
                 "n_ctrl": [[s.n_ctrl for s in sa], [s.n_ctrl for s in sd]],
                 "fit_rms_px": [[s.rms_residual for s in sa], [s.rms_residual for s in sd]]}
@@ -578,7 +588,8 @@ class ReferenceContours:
         self.supersample, self.noise_sigma, self.rule = supersample, noise_sigma, rule
         self.rng = np.random.default_rng(seed)
         self.render, self.extract, self.match = render, extract_contours, match_contours
-        self.fit = fit_splines
+        self.fit = (fit_splines if source == "exact"
+                    else partial(fit_splines, noise_floor_px=EDGE_NOISE_PX))
         self.points_d = self._points(desired)
         self.splines_d = self.fit(self.points_d, self.n_ctrl, "desired")
 

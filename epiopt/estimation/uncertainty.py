@@ -71,17 +71,21 @@ def contour_noise(spline, *, floor_px: float, factor: float) -> float:
     """Standard deviation (pixels) of a fitted contour's error along its normal.
 
     ``sigma = max(floor, factor * rms)`` with ``rms`` the fit's RMS residual
-    (:attr:`ClosedBSpline.rms_residual`). The errors of contour points found on a smoothed
-    image are correlated along the contour and partly systematic (the sub-pixel edge
-    bias), so the fit does not average them away: the curve's error is of the order of
-    the residual itself, not of ``rms sqrt(n_ctrl / m)`` as for independent noise;
-    ``factor`` is calibrated on rendered images (``EstimatorOptions.noise_factor``). A
-    spline made without a fit (no residual) has the floor.
+    (:attr:`ClosedBSpline.rms_residual`) and ``floor`` the larger of ``floor_px`` and the
+    spline's own :attr:`~epiopt.contours.ClosedBSpline.noise_floor_px` (the error of its
+    points' source that the residual does not show: the sub-pixel edges of an image).
+    The errors of contour points found on a smoothed image are correlated along the
+    contour and partly systematic (the sub-pixel edge bias), so the fit does not average
+    them away: the curve's error is of the order of the residual itself, not of
+    ``rms sqrt(n_ctrl / m)`` as for independent noise; ``factor`` is calibrated on
+    rendered images (``EstimatorOptions.noise_factor``). A spline made without a fit
+    (no residual) has the floor.
     """
+    floor = max(float(floor_px), getattr(spline, "noise_floor_px", None) or 0.0)
     rms = getattr(spline, "rms_residual", None)
     if rms is None or not math.isfinite(rms):
-        return float(floor_px)
-    return float(max(floor_px, factor * rms))
+        return floor
+    return float(max(floor, factor * rms))
 
 
 @dataclass
