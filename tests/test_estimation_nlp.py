@@ -112,6 +112,27 @@ def test_calibrated_recovers_exact_epipoles(phi, r):
     assert min_estimate_error(one, truth) < 0.01
 
 
+def test_a_fit_without_a_spare_condition_is_not_vouched_for():
+    """One ellipsoid with the focal length: two tangent equations for two unknowns. From
+    the true epipoles alone the solve finds the truth, a single exact minimum, and still
+    fails: a wrong root would fit the contours as exactly."""
+    a, d = circular_pose(math.radians(-30), 1.2), desired_pose()
+    truth = inverse_displacements(CAM, a, d)
+    sa, sd = exact_splines(SCENE, a)[:1], exact_splines(SCENE, d)[:1]
+    res = EpipoleEstimator(1, calibrated=True).solve(sa, sd, PP, focal=CAM.fu,
+                                                     starts=[truth])
+    assert len(res.candidates) == 1 and not res.ambiguous and res.dof == 0
+    assert estimate_error(res, truth) < 0.01
+    assert not res.success and "no spare condition" in res.reason
+    best = EpipoleEstimator(1, calibrated=True, options=EstimatorOptions(
+        accept_ambiguous=True)).solve(sa, sd, PP, focal=CAM.fu, starts=[truth])
+    assert best.success and estimate_error(best, truth) < 0.01
+    # two objects: one spare condition, the same start vouched for
+    two = EpipoleEstimator(2, calibrated=True).solve(
+        exact_splines(SCENE, a), exact_splines(SCENE, d), PP, focal=CAM.fu, starts=[truth])
+    assert two.success and two.dof == 2
+
+
 @pytest.mark.parametrize("scene,phi", [
     ("one", -60.0), ("one", -20.0), ("one", -2.0), ("one", -0.2), ("one", 5.0),
     ("two", -50.0), ("two", -20.0), ("two", -2.0), ("two", -0.2),

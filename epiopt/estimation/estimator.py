@@ -818,6 +818,14 @@ class EpipoleEstimator:
         if ambiguous and not success:
             notes = [*notes, "not used: the images do not decide between the candidates "
                      "(EstimatorOptions.accept_ambiguous returns the best one)"]
+        if math.isfinite(m.chi2) and m.dof < 1 and not self.options.accept_ambiguous:
+            success = False
+            notes = [*notes, ("not used: the contours give no spare condition (as many "
+                              "equations as unknowns, 0 degrees of freedom): every solution "
+                              "fits them exactly, so a wrong one cannot be told from the "
+                              "truth (more objects, or the inner tangencies of non-convex "
+                              "contours, make the fit testable; "
+                              "EstimatorOptions.accept_ambiguous returns it anyway)")]
         if math.isfinite(m.chi2):  # assessed: its uncertainty is known
             worst = max(m.std_deg)
             if not worst <= self.options.max_std_deg:  # NaN: undetermined

@@ -111,7 +111,10 @@ class EstimatorOptions:
     no limit."""
     accept_ambiguous: bool = False
     """Return the best candidate of an ambiguous estimate with ``success = True`` (still
-    flagged ``ambiguous``, every candidate in the result) instead of failing."""
+    flagged ``ambiguous``, every candidate in the result) instead of failing; likewise
+    an estimate whose fit has no spare condition (0 degrees of freedom: one object
+    calibrated without inner tangencies), which otherwise fails, since a wrong solution
+    fits such contours as exactly as the truth."""
     check_fit: bool = True
     """Fail an estimate whose best minimum does not fit within the noise (``fit_level``)."""
     refuse_identical_views: bool = True
