@@ -133,6 +133,10 @@ _NONNEG = tables.real(nonneg=True)
 
 #: IPOPT statuses that give a usable command.
 _OK_STATUS = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+#: Largest violation of a constraint or bound of the last iterate of a solve that reached
+#: its iteration limit for its command to be used: 0.1 mm (1e-4 rad) in the predicted
+#: poses, a hundredth of the loop's position tolerance (the limits and the view hold).
+_FEASIBLE_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -202,7 +206,11 @@ class MpcResult:
         The solver's return status (``"Solve_Succeeded"``, ...).
     success : bool
         The command is usable (the solver converged, to its tolerance or its acceptable
-        level, with a finite solution).
+        level, with a finite solution; or, warm-started from the last frame's plan, it
+        reached its iteration limit at an iterate that satisfies every constraint and
+        bound: a real-time MPC acts on a feasible continuation of a converged plan, and
+        the next frame plans again; near the goal the unicycle's lateral centimetre is
+        where IPOPT runs out of iterations). A cold solve cut short is a failure.
     slack : float
         Largest slack of the field-of-view (and leash) constraints, metres (0: all hold).
     cost : float
@@ -834,6 +842,11 @@ class MpcController:
             return MpcResult(tuple([0.0] * n_u), np.full((N + 1, 3), np.nan),
                              np.full((N, n_u), np.nan), dt, 0, status, False, math.nan)
         w = np.array(sol["x"]).ravel()
+        if not ok and status == "Maximum_Iterations_Exceeded" and lam_x is not None:
+            # warm-started from a plan that converged: its feasible continuation is usable
+            g = np.array(sol["g"]).ravel()
+            ok = bool(max(np.max(pr.lbg - g), np.max(g - pr.ubg), np.max(pr.lbx - w),
+                          np.max(w - pr.ubx)) <= _FEASIBLE_TOL)
         ok = ok and bool(np.all(np.isfinite(w)))
         _, i_u, i_s, _ = _layout(3, n_u, N)
         gap_slack = float(np.max(w[i_s + N:], initial=0.0))

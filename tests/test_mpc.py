@@ -400,3 +400,35 @@ def test_a_model_with_the_camera_inside_an_object_still_solves(radius):
     assert r.success, r.status
     assert np.all(np.isfinite(r.path)) and r.slack > 0.1
     assert math.isfinite(ctl.view_violation([0.0, 0.3, math.pi]))
+
+
+def test_a_solve_stopped_by_its_iteration_limit_acts_only_on_a_feasible_plan():
+    """The unicycle 1.3 cm beside the goal (where bench_mpc's image runs ran out of
+    iterations). Warm-started from a converged plan, a solve cut short by its iteration
+    limit is used when its plan satisfies the constraints: its first predicted pose is
+    then the held motion of its first command (CVODES), its commands within the limits.
+    A cold solve cut short is a failure (zero command), feasible or not."""
+    scene = load_scene("default")
+    start, goal = np.array([1.0063, -0.0112, 3.116]), np.array([0.9993, 0.0003, 3.1418])
+    used = 0
+    for k in (2, 4, 8):
+        ctl = MpcController("unicycle", scene.camera, PERIOD, LIMITS, object_circles(scene),
+                            options=MpcOptions(max_iter=k))
+        cold = ctl.solve(start, goal)
+        assert cold.status == "Maximum_Iterations_Exceeded"
+        assert not cold.success and cold.command == (0.0, 0.0)
+        full = MpcController("unicycle", scene.camera, PERIOD, LIMITS, object_circles(scene))
+        assert full.solve(start - [0.002, -0.002, 0.0], goal).success
+        full.options = MpcOptions(max_iter=k)
+        full.problem = ctl.problem                           # the same NLP, cut at k
+        r = full.solve(start, goal)                          # warm from the converged plan
+        if r.status != "Maximum_Iterations_Exceeded":
+            continue
+        if r.success:
+            used += 1
+            assert np.allclose(r.path[1], _exact_step("unicycle", start, r.command, PERIOD),
+                               atol=1e-3)
+            assert np.all(np.abs(r.commands) <= np.array(LIMITS) + 1e-6)
+        else:
+            assert r.command == (0.0, 0.0)
+    assert used >= 1
