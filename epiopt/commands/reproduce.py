@@ -31,6 +31,10 @@ from ..errors import EpioptError
 from ..parallel import require_dask
 from .outputs import check_output_folder
 
+#: Default of ``--timeout``, seconds: a hung figure script is stopped after it (the longest
+#: figure, the robustness study, takes about an hour on one core).
+TIMEOUT_S = 4 * 3600.0
+
 
 def _jobs(text: str) -> int:
     """``--jobs``: a whole number, 0 for all cores."""
@@ -98,9 +102,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rtol", type=float, default=verify.RTOL, metavar="R",
                         help="with --verify: relative tolerance of a number (default: "
                         f"%(default)g; absolute {verify.ATOL:g})")
-    parser.add_argument("--timeout", type=_seconds, default=1800.0, metavar="SECONDS",
+    parser.add_argument("--timeout", type=_seconds, default=TIMEOUT_S, metavar="SECONDS",
                         help="stop a figure script after this long and report it "
-                        "(default: %(default)g)")
+                        "(default: %(default)g, 4 h: the robustness study at its full "
+                        "size takes about 32 min on 2 cores and an hour on one, as when "
+                        "it shares the machine with another figure)")
 
 
 def run(args: argparse.Namespace) -> int:
