@@ -98,7 +98,10 @@ class EstimatorOptions:
     a normal law's, hence the extreme level)."""
     noise_floor_px: float = 1e-4
     """Smallest contour noise (pixels) of the weights and the uncertainty (a spline that
-    fits its points to rounding still has this much)."""
+    fits its points to rounding still has this much). A spline's own
+    :attr:`~epiopt.contours.ClosedBSpline.noise_floor_px` raises it for that contour: the
+    image pipelines set the extractor's error there
+    (:data:`epiopt.imaging.EDGE_NOISE_PX`)."""
     noise_factor: float = 0.7
     """Contour noise as a multiple of a fit's RMS residual
     (:func:`epiopt.estimation.uncertainty.contour_noise`): the errors of contour points
