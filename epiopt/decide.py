@@ -176,13 +176,13 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
             # notes of epiopt.control): once the heading is the tracked goal's, drive to it
             stalled = phase != "translation" and std <= APPROACH_STD * d and abs(
                 math.remainder(s[2] - goal[2], 2 * math.pi)) <= math.radians(STALL_DEG)
-            if not (run.approaching or stalled or (d <= near and std <= APPROACH_STD * near)) \
-                    and _image_near(run, meas):  # the images agree: the moments' basin
-                engaged = _engage_moments(run, t, s, meas)
+            close = d <= near and std <= APPROACH_STD * near
+            if not (run.approaching or stalled or close) and _image_near(run, meas):
+                engaged = _engage_moments(run, t, s, meas)  # the images agree: their basin
                 if engaged is not None:
                     run.approaching = True
                     return engaged, dec
-            if run.approaching or stalled or (d <= near and std <= APPROACH_STD * near):
+            if run.approaching or stalled or close:
                 if not run.approaching:
                     run.rec.event(t, "phase", "final approach to the tracked goal starts "
                                   f"{d:.3g} m from it")
@@ -190,7 +190,7 @@ def _decide(run: _Run, t: float, s: np.ndarray, meas: Measurement):
                 command = _Command("approach", rho_a, rho_d, goal)
                 if run.moments is not None:  # final_cue = "moments": frames keep coming
                     return _engage_moments(run, t, s, meas) or command, dec
-                if d <= near and std <= APPROACH_STD * near:  # on odometry from here
+                if close:  # on odometry from here
                     run.approach = command
         return command, dec
     if dec.status in ("ambiguous", "probing") and run.track.probing:

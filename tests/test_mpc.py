@@ -419,7 +419,6 @@ def test_a_solve_stopped_by_its_iteration_limit_acts_only_on_a_feasible_plan():
         assert not cold.success and cold.command == (0.0, 0.0)
         full = MpcController("unicycle", scene.camera, PERIOD, LIMITS, object_circles(scene))
         assert full.solve(start - [0.002, -0.002, 0.0], goal).success
-        full.options = MpcOptions(max_iter=k)
         full.problem = ctl.problem                           # the same NLP, cut at k
         r = full.solve(start, goal)                          # warm from the converged plan
         if r.status != "Maximum_Iterations_Exceeded":
