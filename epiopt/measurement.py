@@ -307,19 +307,22 @@ class ContourMeasurement:
         #: warm-start only from a previous estimate whose stds are at most this (degrees;
         #: the MPC's loop sets :data:`WARM_STD_DEG`, the paper's loops keep every warm start)
         self.warm_std_deg = math.inf
-        # the rendering stands in for the camera: its time is kept apart from the
-        # pipeline's (``details["frame_time_s"]``: extraction, fit, estimate)
-        self._render_s = 0.0
-        render = self.views.render
+        # the rendering and the visibility check stand in for the camera: their time is
+        # kept apart from the pipeline's (``details["frame_time_s"]``: extraction, fit,
+        # estimate)
+        self._camera_s = 0.0
+        for stage in ("render", "check", "sample"):
+            setattr(self.views, stage, self._camera_stage(getattr(self.views, stage)))
 
-        def timed_render(*args, **kw):
+    def _camera_stage(self, fn):
+        """``fn`` with its wall time added to the frame's camera time."""
+        def timed(*args, **kw):
             t = time.perf_counter()
             try:
-                return render(*args, **kw)
+                return fn(*args, **kw)
             finally:
-                self._render_s += time.perf_counter() - t
-
-        self.views.render = timed_render
+                self._camera_s += time.perf_counter() - t
+        return timed
 
     def _estimate(self, splines_a) -> Measurement:
         t0 = time.perf_counter()
@@ -348,9 +351,9 @@ class ContourMeasurement:
 
     def measure(self, pose: PlanarPose) -> Measurement:
         t0 = time.perf_counter()
-        self._render_s = 0.0
+        self._camera_s = 0.0
         meas = self._measure(pose)
-        meas.details["frame_time_s"] = time.perf_counter() - t0 - self._render_s
+        meas.details["frame_time_s"] = time.perf_counter() - t0 - self._camera_s
         return meas
 
     def estimate_horizon(self, pose: PlanarPose):

@@ -565,10 +565,14 @@ class ReferenceContours:
         The desired view's contour points, pixels (left to right for images).
     splines_d : list of ClosedBSpline
         Their B-splines.
-    render, extract, match, fit : callable
-        The stage functions (:func:`epiopt.rendering.render`,
+    render, check, sample, extract, match, fit : callable
+        The stage functions (:func:`epiopt.rendering.render`, the scene's
+        :meth:`~epiopt.scene.Scene.check_visible`, :func:`exact_points`,
         :func:`epiopt.imaging.extract_contours`, :func:`epiopt.imaging.match_contours`,
         :func:`fit_splines`); an instance may replace them, to time them for instance.
+        ``render``, ``check`` and ``sample`` (the exact contours) stand in for the camera
+        (``check``: the simulator's test that every object is in view, which a camera
+        answers by what it sees); the others are the robot's vision pipeline.
 
     Raises
     ------
@@ -588,18 +592,22 @@ class ReferenceContours:
         self.supersample, self.noise_sigma, self.rule = supersample, noise_sigma, rule
         self.rng = np.random.default_rng(seed)
         self.render, self.extract, self.match = render, extract_contours, match_contours
+        self.check, self.sample = self._check_visible, exact_points
         self.fit = (fit_splines if source == "exact"
                     else partial(fit_splines, noise_floor_px=EDGE_NOISE_PX))
         self.points_d = self._points(desired)
         self.splines_d = self.fit(self.points_d, self.n_ctrl, "desired")
 
+    def _check_visible(self, pose: PlanarPose) -> None:
+        self.scene.check_visible(pose)
+
     def _points(self, pose: PlanarPose) -> list[np.ndarray]:
         """The contour points of one view, in the order found (scene order if exact)."""
         if self.source == "exact":
-            return exact_points(self.scene, pose, self.n_points,
-                                check_visible=self.check_visibility)
+            return self.sample(self.scene, pose, self.n_points,
+                               check_visible=self.check_visibility)
         if self.check_visibility:
-            self.scene.check_visible(pose)
+            self.check(pose)
         seed = int(self.rng.integers(2**31))
         image = self.render(self.scene, pose, supersample=self.supersample,
                             noise_sigma=self.noise_sigma, seed=seed)

@@ -3,12 +3,17 @@ r"""Per-frame cost of the vision loop: a measurement whose pipeline stages are t
 :class:`TimedMeasurement` wraps a contour or image measurement
 (:class:`epiopt.measurement.ContourMeasurement`, :class:`~epiopt.measurement.ImageMeasurement`)
 and records, at every camera frame, the wall time of each stage of its two-view pipeline
-(:class:`epiopt.pipeline.ReferenceContours`: ``render``, ``extract``, ``match``, ``fit``;
-the estimator's ``solve`` as ``estimate``) and of the whole measurement. Given to
+(:class:`epiopt.pipeline.ReferenceContours`: ``render`` (with the exact contours'
+``sample``), the simulator's visibility ``check`` as ``visible``, ``extract``,
+``match``, ``fit``; the estimator's ``solve`` as ``estimate``) and of the whole
+measurement. Given to
 :func:`epiopt.simulation.simulate` as its ``measurement``, it times a closed-loop run;
 :func:`frame_costs` turns the records into per-frame costs, including the time the loop
-spends between two measurements (supervisor, control law, integration), and
-:func:`cost_statistics` summarises them.
+spends between two measurements (supervisor, control law, integration) and the
+``loop`` (the whole frame but the camera's stand-ins ``render`` and ``visible``), and
+:func:`cost_statistics` summarises them. (The robot's own time on a frame, its vision
+pipeline and its control's decision, is each frame's
+:attr:`epiopt.records.Frame.frame_time_s`.)
 
 A module of its own: timing wraps the measurement models from outside (it replaces
 their stage functions), so the models stay free of clocks.
@@ -30,17 +35,25 @@ import numpy as np
 
 from .measurement import Measurement, make_measurement
 
-__all__ = ["COSTS", "PIPELINE_STAGES", "STAGES", "TOTALS", "TimedMeasurement",
+__all__ = ["CAMERA_STAGES", "COSTS", "PIPELINE_STAGES", "STAGES", "TOTALS", "TimedMeasurement",
            "TimedStage", "cost_statistics", "frame_costs"]
 
 #: The timed stages of the pipeline: key -> attribute of the model's ``views``
-#: (``estimate`` is the estimator's ``solve``).
-PIPELINE_STAGES = ("render", "extract", "match", "fit", "estimate")
-#: The stages of a frame's cost: the pipeline, ``other`` (the rest of the measurement)
-#: and ``control`` (from the end of one measurement to the start of the next).
+#: (``estimate`` is the estimator's ``solve``; ``visible`` is ``views.check``, the
+#: simulator's visibility check, timed when the views have one; ``render`` includes
+#: ``views.sample``, the exact contours, when they have it).
+PIPELINE_STAGES = ("render", "visible", "extract", "match", "fit", "estimate")
+#: The stages that stand in for the camera (left out of ``loop``).
+CAMERA_STAGES = ("render", "visible")
+#: The stages of a frame's cost: the pipeline, ``other`` (the rest of the measurement:
+#: the contours' moments and extents, the verdict's bookkeeping) and ``control`` (from
+#: the end of one measurement to the start of the next).
 STAGES = (*PIPELINE_STAGES, "other", "control")
 #: The totals of a frame's cost (:func:`frame_costs`).
 TOTALS = ("total", "loop", "total_cpu")
+#: ``views`` attribute -> stage key of the timed stage functions (the first four required).
+_VIEW_STAGES = {"render": "render", "extract": "extract", "match": "match", "fit": "fit",
+                "check": "visible", "sample": "render"}
 #: Every key of :func:`frame_costs`.
 COSTS = (*STAGES, *TOTALS)
 
@@ -67,8 +80,9 @@ class TimedMeasurement:
     ----------
     model : ContourMeasurement or ImageMeasurement
         A model with the stage functions ``views.render``, ``views.extract``,
-        ``views.match``, ``views.fit`` and ``estimator.solve``; they are replaced by
-        timed wrappers (the model is changed in place).
+        ``views.match``, ``views.fit`` and ``estimator.solve`` (and, if it has them,
+        ``views.check`` and ``views.sample``); they are replaced by timed wrappers (the
+        model is changed in place).
     setup_s : float
         The time it took to build the model (desired view and NLP), seconds, if known.
 
@@ -90,11 +104,14 @@ class TimedMeasurement:
 
     def __init__(self, model, setup_s: float = math.nan) -> None:
         views = getattr(model, "views", None)
-        for attr in PIPELINE_STAGES[:-1]:
-            if not callable(getattr(views, attr, None)):
-                raise TypeError(f"{type(model).__name__} has no stage function "
-                                f"views.{attr} to time")
-            setattr(views, attr, TimedStage(getattr(views, attr), self, attr))
+        for k, (attr, key) in enumerate(_VIEW_STAGES.items()):
+            fn = getattr(views, attr, None)
+            if not callable(fn):
+                if k < 4:
+                    raise TypeError(f"{type(model).__name__} has no stage function "
+                                    f"views.{attr} to time")
+                continue
+            setattr(views, attr, TimedStage(fn, self, key))
         if not callable(getattr(getattr(model, "estimator", None), "solve", None)):
             raise TypeError(f"{type(model).__name__} has no estimator.solve to time")
         model.estimator.solve = TimedStage(model.estimator.solve, self, "estimate")
@@ -133,18 +150,20 @@ def frame_costs(frames: list[dict]) -> dict:
     Every frame but the last (``control`` and the totals need the next one). Keys
     (:data:`COSTS`): the stages, ``control`` (from the end of a measurement to the start
     of the next: supervisor, law, integration, recording), ``total`` (from one
-    measurement's start to the next), ``loop`` (``total`` without ``other``, which holds
-    the simulator's visibility check a robot does not run) and ``total_cpu`` (the process
-    CPU time of ``total``, less sensitive to other jobs on the machine).
+    measurement's start to the next), ``loop`` (``total`` without the camera's
+    stand-ins :data:`CAMERA_STAGES`, the rendering and the simulator's visibility check:
+    the vision pipeline, the control and the simulator's integration) and
+    ``total_cpu`` (the process CPU time of ``total``, less sensitive to other jobs on the
+    machine).
     """
     out = {k: [] for k in COSTS}
     for k in range(len(frames) - 1):
         f, nxt = frames[k], frames[k + 1]
         for key in STAGES[:-1]:
-            out[key].append(1e3 * f[key])
+            out[key].append(1e3 * f.get(key, 0.0))
         out["control"].append(1e3 * (nxt["start"] - f["end"]))
         out["total"].append(1e3 * (nxt["start"] - f["start"]))
-        out["loop"].append(out["total"][-1] - out["other"][-1])
+        out["loop"].append(out["total"][-1] - sum(out[c][-1] for c in CAMERA_STAGES))
         out["total_cpu"].append(1e3 * (nxt["start_cpu"] - f["start_cpu"]))
     return out
 

@@ -3,9 +3,14 @@
 The paper's two experiments (scenarios ``exp_circular_known`` and
 ``exp_general_motion``: 2.5 frames/s, the printed gains, rendered images) run with every
 frame's pipeline stages timed by :class:`epiopt.timing.TimedMeasurement` (render,
-extract, match, fit, estimate; ``other``: the rest of the measurement; ``control``:
-supervisor, law and integration; ``total``: one frame to the next; ``loop``: ``total``
-without ``other``; ``total_cpu``: its CPU time). The timed runs go one after the other
+the simulator's visibility check ``visible``, extract, match, fit, estimate; ``other``:
+the rest of the measurement; ``control``: supervisor, law and integration; ``total``: one
+frame to the next; ``loop``: ``total`` without the camera's stand-ins, ``render`` and
+``visible``; ``total_cpu``: its CPU time) and ``vision``, each frame's
+``frame_time_s``: the robot's own time on the frame, its vision pipeline (extraction,
+fit, estimate) and its controller's decision, without the camera's stand-ins or the
+simulator's integration. The speed issue's targets for ``vision`` on the general-motion
+experiment (median 5 ms, 95th percentile 10 ms) are reported as met or missed. The timed runs go one after the other
 in this process; the PI variants (integral gain of :func:`epiopt.stability.pi_gain`) use
 ``--jobs``. Median and 95th percentile per experiment and pooled, the load averages
 around the timed runs, and the final errors of the P and PI runs go to ``data.json``;
@@ -39,6 +44,11 @@ FIGURE = {"key": "bench_servo", "paper": False, "order": 90, "figures": [
 EXPERIMENTS = ("exp_circular_known", "exp_general_motion")
 TOL_POSITION_M, TOL_HEADING_DEG = 0.01, 0.5
 TARGET_MEDIAN_MS = 20.0
+#: The speed targets of the robot's vision frame on the general-motion experiment (ms):
+#: reported, not checked (wall-clock, and a target not yet met).
+VISION_TARGET_MS = {"median": 5.0, "p95": 10.0}
+#: The costs tabulated: the timed stages and totals, and each frame's ``frame_time_s``.
+TABLE_COSTS = (*COSTS, "vision")
 QUICK_DURATION_S = 20.0
 #: The keys of a run's result recorded per run.
 RUN_KEYS = ("position_error_m", "orientation_error_deg", "converged", "success",
@@ -61,8 +71,10 @@ def timed_run(item: dict) -> dict:
     t0 = time.perf_counter()
     res = simulate(scenario, measurement=model)
     wall = time.perf_counter() - t0
+    costs = frame_costs(model.frames)
+    costs["vision"] = [1e3 * f.frame_time_s for f in res.frames]
     return {**_summary(item, res.to_dict()), "wall_time_s": wall, "setup_s": model.setup_s,
-            "costs_ms": frame_costs(model.frames)}
+            "costs_ms": costs}
 
 
 def final_run(item: dict) -> dict:
@@ -89,15 +101,20 @@ def compute(args) -> dict:
     with executor_from(args) as ex:
         pi_runs = parallel_map(final_run, pi_items, executor=ex, progress=not args.quiet,
                                desc="bench_servo PI")
-    pooled = {k: [v for r in timed for v in r["costs_ms"][k]] for k in COSTS}
+    pooled = {k: [v for r in timed for v in r["costs_ms"][k]] for k in TABLE_COSTS}
     table = {"all": {k: cost_statistics(v) for k, v in pooled.items()}}
     for r in timed:
         table[r["scenario"]] = {k: cost_statistics(v) for k, v in r["costs_ms"].items()}
-    print_table({"per-frame cost (ms), median / p95": "{}", **{c: "{}" for c in COSTS}},
-                [[key] + [f"{row[c]['median']:.2f}/{row[c]['p95']:.1f}" for c in COSTS]
+    print_table({"per-frame cost (ms), median / p95": "{}", **{c: "{}" for c in TABLE_COSTS}},
+                [[key] + [f"{row[c]['median']:.2f}/{row[c]['p95']:.1f}" for c in TABLE_COSTS]
                  for key, row in table.items()])
     print(f"load averages (1, 5, 15 min) before the timed runs {load_before}, after "
           f"{load_after} on {os.cpu_count()} CPUs")
+    gm = table["exp_general_motion"]["vision"]
+    vision_met = {k: bool(gm[k] <= VISION_TARGET_MS[k]) for k in VISION_TARGET_MS}
+    print("vision frame (frame_time_s) on exp_general_motion: "
+          + ", ".join(f"{k} {gm[k]:.2f} ms (target {VISION_TARGET_MS[k]:g} ms, "
+                      f"{'met' if vision_met[k] else 'missed'})" for k in VISION_TARGET_MS))
     print("setup (desired view, NLP): "
           + ", ".join(f"{r['scenario']} {r['setup_s']:.2f} s" for r in timed))
     print_table({"run": "{}", "pos err (m)": "{:.3e}", "head err (deg)": "{:.3e}",
@@ -111,6 +128,8 @@ def compute(args) -> dict:
         "frame_costs_ms": {r["scenario"]: r["costs_ms"] for r in timed},
         "runs": [{k: v for k, v in r.items() if k != "costs_ms"} for r in timed] + pi_runs,
         "target_median_ms": TARGET_MEDIAN_MS,
+        "vision_target_ms": VISION_TARGET_MS,
+        "vision_met": vision_met,
         "tolerances": {"position_m": TOL_POSITION_M, "heading_deg": TOL_HEADING_DEG},
         "machine": {"cpus": os.cpu_count(), "load_average_before": load_before,
                     "load_average_after": load_after,
@@ -125,7 +144,7 @@ def plot(data: dict, out) -> None:
     names = [k for k in data["costs"] if k != "all"]
     x = np.arange(len(names))
     bottom = np.zeros(len(names))
-    labels = {"other": "other (simulator's visibility check)",
+    labels = {"visible": "visible (the simulator's visibility check)",
               "control": "control + integration"}
     for st in stages:
         h = np.array([data["costs"][n][st]["median"] for n in names])

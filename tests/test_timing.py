@@ -63,7 +63,8 @@ def test_frame_costs_from_hand_made_frames():
     np.testing.assert_allclose(c["fit"], 3.0)
     np.testing.assert_allclose(c["control"], 80.0)  # 0.1 s apart, 20 ms measuring
     np.testing.assert_allclose(c["total"], 100.0)
-    np.testing.assert_allclose(c["loop"], 99.5)
+    np.testing.assert_allclose(c["loop"], 99.0)  # without the render (the camera)
+    np.testing.assert_allclose(c["visible"], 0.0)  # not timed: none
     np.testing.assert_allclose(c["total_cpu"], 50.0)
 
 
@@ -83,8 +84,25 @@ def test_timed_contour_measurement_measures_as_the_untimed_one_and_times_a_run()
     got = timed.measure(pose)
     assert got.success and (got.rho_a, got.rho_d) == pytest.approx((ref.rho_a, ref.rho_d))
     assert timed.frames[0]["fit"] > 0 and timed.frames[0]["estimate"] > 0
-    assert timed.frames[0]["render"] == 0.0  # exact contours: nothing rendered
+    # exact contours: nothing rendered, the exact contours' sampling is the camera's part
+    assert timed.frames[0]["render"] > 0.0
     assert timed.setup_s > 0
     timed.frames.clear()
     res = simulate(scenario, measurement=timed)
     assert len(timed.frames) == len(res.frames)
+
+
+def test_the_vision_frame_leaves_out_the_camera_stand_ins():
+    """An image measurement's ``frame_time_s`` is its measurement time without the
+    rendering and the simulator's visibility check, each timed here as a stage."""
+    scenario = load_scenario("exp_general_motion")
+    timed = TimedMeasurement.for_scenario(scenario, "image")
+    for pose in (PlanarPose.from_degrees(0.6, -0.7, 140.0),
+                 PlanarPose.from_degrees(0.8, -0.6, 150.0)):
+        meas = timed.measure(pose)
+        f = timed.frames[-1]
+        assert meas.success and f["visible"] > 0.0 and f["render"] > 0.0
+        camera = f["render"] + f["visible"]
+        # the model's own clocks run inside the timed wrappers' (microseconds apart)
+        assert meas.details["frame_time_s"] == pytest.approx(f["measure"] - camera, abs=5e-4)
+        assert meas.details["frame_time_s"] < f["measure"] - 0.9 * camera
