@@ -2,19 +2,19 @@
 
 The paper's two experiments (scenarios ``exp_circular_known`` and
 ``exp_general_motion``: 2.5 frames/s, the printed gains, rendered images) run with every
-frame's pipeline stages timed by :class:`epiopt.timing.TimedMeasurement` (render,
-the simulator's visibility check ``visible``, extract, match, fit, estimate; ``other``:
-the rest of the measurement; ``control``: supervisor, law and integration; ``total``: one
+frame's pipeline stages timed by :class:`epiopt.timing.TimedMeasurement` (render, the
+simulator's visibility check ``visible``, extract, match, fit, estimate; ``other``: the
+rest of the measurement; ``control``: supervisor, law and integration; ``total``: one
 frame to the next; ``loop``: ``total`` without the camera's stand-ins, ``render`` and
-``visible``; ``total_cpu``: its CPU time) and ``vision``, each frame's
-``frame_time_s``: the robot's own time on the frame, its vision pipeline (extraction,
-fit, estimate) and its controller's decision, without the camera's stand-ins or the
-simulator's integration. The speed issue's targets for ``vision`` on the general-motion
-experiment (median 5 ms, 95th percentile 10 ms) are reported as met or missed. The timed runs go one after the other
-in this process; the PI variants (integral gain of :func:`epiopt.stability.pi_gain`) use
-``--jobs``. Median and 95th percentile per experiment and pooled, the load averages
-around the timed runs, and the final errors of the P and PI runs go to ``data.json``;
-``bench_servo.png`` draws the costs.
+``visible``; ``total_cpu``: its CPU time) and ``vision``, each frame's ``frame_time_s``:
+the robot's own time on the frame, its vision pipeline (extraction, fit, estimate) and
+its controller's decision, without the camera's stand-ins or the simulator's
+integration. The speed issue's targets for ``vision`` on the general-motion experiment
+(median 5 ms, 95th percentile 10 ms) are reported as met or missed. The timed runs go
+one after the other in this process; the PI variants (integral gain of
+:func:`epiopt.stability.pi_gain`) use ``--jobs``. Median and 95th percentile per
+experiment and pooled, the load averages around the timed runs, and the final errors of
+the P and PI runs go to ``data.json``; ``bench_servo.png`` draws the costs.
 
 Self-checks: every frame of the P runs measured and timed; full mode (``--quick`` runs
 20 s of each and checks only that): both P runs converged within 1 cm and 0.5 deg, and
