@@ -16,7 +16,9 @@ one after the other in this process; the PI variants (integral gain of
 experiment and pooled, the load averages around the timed runs, and the final errors of
 the P and PI runs go to ``data.json``; ``bench_servo.png`` draws the costs.
 
-Self-checks: every frame of the P runs measured and timed; full mode (``--quick`` runs
+Self-checks: every frame of the P runs measured and timed; the runs with the compiled
+solvers (full mode, timed after the others, where a C compiler is found) end where the
+uncompiled ones do, after as many frames (the same iterates); full mode (``--quick`` runs
 20 s of each and checks only that): both P runs converged within 1 cm and 0.5 deg, and
 the median per-frame cost of the whole loop is at most 20 ms (wall-clock: only reported
 under ``epiopt reproduce``, see _common.check_timing).
@@ -26,6 +28,7 @@ under ``epiopt reproduce``, see _common.check_timing).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import time
@@ -33,6 +36,7 @@ import time
 import numpy as np
 from _common import check, check_timing, executor_from, finite, plt, print_table, run, save_figure
 
+from epiopt.estimation.solvers import find_compiler
 from epiopt.parallel import parallel_map
 from epiopt.stability import pi_gain
 from epiopt.timing import COSTS, STAGES, TimedMeasurement, cost_statistics, frame_costs
@@ -47,6 +51,8 @@ TARGET_MEDIAN_MS = 20.0
 #: The speed targets of the robot's vision frame on the general-motion experiment (ms):
 #: reported, not checked (wall-clock, and a target not yet met).
 VISION_TARGET_MS = {"median": 5.0, "p95": 10.0}
+#: The table row of a run with the compiled solvers.
+COMPILED_ROW = "{} compiled"
 #: The costs tabulated: the timed stages and totals, and each frame's ``frame_time_s``.
 TABLE_COSTS = (*COSTS, "vision")
 QUICK_DURATION_S = 20.0
@@ -59,6 +65,20 @@ RUN_KEYS = ("position_error_m", "orientation_error_deg", "converged", "success",
 def _summary(item: dict, d: dict) -> dict:
     return {"scenario": item["scenario"], "law": item["law"],
             "lambda_i": item["overrides"].get("lambda_i", 0.0), **{k: d[k] for k in RUN_KEYS}}
+
+
+def _compiled(scenario) -> dict:
+    """The scenario's estimator table with the compiled solvers switched on."""
+    est = dict(scenario.params.estimator or {})
+    options = est.get("options") or {}
+    if not isinstance(options, dict):  # an EstimatorOptions
+        options = dataclasses.asdict(options)
+    return {**est, "options": {**options, "compiled": True}}
+
+
+def _row(run: dict) -> str:
+    """The table row of a timed run: its scenario, marked when its solvers were compiled."""
+    return COMPILED_ROW.format(run["scenario"]) if run.get("compiled") else run["scenario"]
 
 
 def timed_run(item: dict) -> dict:
@@ -94,6 +114,14 @@ def compute(args) -> dict:
     load_before = list(os.getloadavg())
     timed = [timed_run({"scenario": name, "law": "P", "overrides": dict(base)})
              for name in EXPERIMENTS]
+    # the same runs with the compiled solvers (epiopt.estimation.solvers), where there is
+    # a C compiler (full mode): their libraries are built (or loaded from the disk cache)
+    # at the first frame's solve, which is the first frame's cost
+    compiler = None if args.quick else find_compiler()
+    compiled = [] if compiler is None else [
+        {**timed_run({"scenario": name, "law": "P",
+                      "overrides": {**base, "estimator": _compiled(load_scenario(name))}}),
+         "compiled": True} for name in EXPERIMENTS]
     load_after = list(os.getloadavg())
     pi_items = [{"scenario": name, "law": "PI",
                  "overrides": {**base, "lambda_i": pi_gain(load_scenario(name))}}
@@ -103,18 +131,24 @@ def compute(args) -> dict:
                                desc="bench_servo PI")
     pooled = {k: [v for r in timed for v in r["costs_ms"][k]] for k in TABLE_COSTS}
     table = {"all": {k: cost_statistics(v) for k, v in pooled.items()}}
-    for r in timed:
-        table[r["scenario"]] = {k: cost_statistics(v) for k, v in r["costs_ms"].items()}
+    for r in [*timed, *compiled]:
+        table[_row(r)] = {k: cost_statistics(v) for k, v in r["costs_ms"].items()}
     print_table({"per-frame cost (ms), median / p95": "{}", **{c: "{}" for c in TABLE_COSTS}},
                 [[key] + [f"{row[c]['median']:.2f}/{row[c]['p95']:.1f}" for c in TABLE_COSTS]
                  for key, row in table.items()])
     print(f"load averages (1, 5, 15 min) before the timed runs {load_before}, after "
           f"{load_after} on {os.cpu_count()} CPUs")
-    gm = table["exp_general_motion"]["vision"]
-    vision_met = {k: bool(gm[k] <= VISION_TARGET_MS[k]) for k in VISION_TARGET_MS}
-    print("vision frame (frame_time_s) on exp_general_motion: "
-          + ", ".join(f"{k} {gm[k]:.2f} ms (target {VISION_TARGET_MS[k]:g} ms, "
-                      f"{'met' if vision_met[k] else 'missed'})" for k in VISION_TARGET_MS))
+    vision_met = {}
+    for row in ("exp_general_motion", COMPILED_ROW.format("exp_general_motion")):
+        if row not in table:
+            print(f"{row}: not run (--quick, or no C compiler found)")
+            continue
+        gm = table[row]["vision"]
+        vision_met[row] = {k: bool(gm[k] <= VISION_TARGET_MS[k]) for k in VISION_TARGET_MS}
+        print(f"vision frame (frame_time_s) on {row}: "
+              + ", ".join(f"{k} {gm[k]:.2f} ms (target {VISION_TARGET_MS[k]:g} ms, "
+                          f"{'met' if vision_met[row][k] else 'missed'})"
+                          for k in VISION_TARGET_MS))
     print("setup (desired view, NLP): "
           + ", ".join(f"{r['scenario']} {r['setup_s']:.2f} s" for r in timed))
     print_table({"run": "{}", "pos err (m)": "{:.3e}", "head err (deg)": "{:.3e}",
@@ -125,8 +159,10 @@ def compute(args) -> dict:
                   r["phase_switch_s"], r["failed_frames"]] for r in [*timed, *pi_runs]])
     return {
         "stages": list(STAGES), "costs": table,
-        "frame_costs_ms": {r["scenario"]: r["costs_ms"] for r in timed},
+        "frame_costs_ms": {_row(r): r["costs_ms"] for r in [*timed, *compiled]},
         "runs": [{k: v for k, v in r.items() if k != "costs_ms"} for r in timed] + pi_runs,
+        "compiled_runs": [{k: v for k, v in r.items() if k != "costs_ms"} for r in compiled],
+        "compiler": compiler,
         "target_median_ms": TARGET_MEDIAN_MS,
         "vision_target_ms": VISION_TARGET_MS,
         "vision_met": vision_met,
@@ -146,14 +182,16 @@ def plot(data: dict, out) -> None:
     bottom = np.zeros(len(names))
     labels = {"visible": "visible (the simulator's visibility check)",
               "control": "control + integration"}
-    for st in stages:
+    colours = plt.get_cmap("tab10").colors
+    for k, st in enumerate(stages):
         h = np.array([data["costs"][n][st]["median"] for n in names])
-        ax_bar.bar(x, h, 0.5, bottom=bottom, label=labels.get(st, st))
+        ax_bar.bar(x, h, 0.5, bottom=bottom, label=labels.get(st, st),
+                   color=colours[k % len(colours)])
         bottom += h
     ax_bar.plot(x, [data["costs"][n]["total"]["median"] for n in names], "k_", ms=30,
                 mew=2, label="median total")
     ax_bar.axhline(data["target_median_ms"], color="0.4", ls=":", lw=1)
-    ax_bar.set_xticks(x, [n.replace("exp_", "") for n in names])
+    ax_bar.set_xticks(x, [n.replace("exp_", "").replace(" ", "\n") for n in names])
     ax_bar.set_ylabel("median per-frame cost (ms)")
     ax_bar.set_title("Vision loop cost per frame, by stage (medians)")
     ax_bar.set_ylim(0, 1.6 * max(bottom.max(), data["target_median_ms"]))  # legend room
@@ -178,6 +216,16 @@ def checks(data: dict) -> None:
             continue
         check(r["success"] and r["failed_frames"] == 0,
               f"{r['scenario']} {r['law']}: {r['failed_frames']} failed frames ({r['reason']})")
+    by_name = {r["scenario"]: r for r in data["runs"] if r["law"] == "P"}
+    for r in data.get("compiled_runs", []):  # the same iterates (epiopt.estimation.solvers)
+        ref = by_name[r["scenario"]]
+        check(r["position_error_m"] == ref["position_error_m"]
+              and r["orientation_error_deg"] == ref["orientation_error_deg"]
+              and r["frames"] == ref["frames"],
+              f"{r['scenario']}: the compiled solvers' run ended elsewhere "
+              f"({r['position_error_m']:.6g} m, {r['orientation_error_deg']:.6g} deg) than "
+              f"the uncompiled one's ({ref['position_error_m']:.6g} m, "
+              f"{ref['orientation_error_deg']:.6g} deg)")
     if data["quick"]:
         return
     tol = data["tolerances"]
