@@ -10,7 +10,10 @@ frame to the next; ``loop``: ``total`` without the camera's stand-ins, ``render`
 the robot's own time on the frame, its vision pipeline (extraction, fit, estimate) and
 its controller's decision, without the camera's stand-ins or the simulator's
 integration. The speed issue's targets for ``vision`` on the general-motion experiment
-(median 5 ms, 95th percentile 10 ms) are reported as met or missed. The timed runs go
+(median 5 ms, 95th percentile 10 ms) are reported as met or missed. The machine's
+speed drifts between runs: full mode also runs REPEATS interleaved pairs of 100 s
+general-motion runs, uncompiled and compiled, and reports the spread of their vision
+medians and the compiled / uncompiled ratio pair by pair. The timed runs go
 one after the other in this process; the PI variants (integral gain of
 :func:`epiopt.stability.pi_gain`) use ``--jobs``. Median and 95th percentile per
 experiment and pooled, the load averages around the timed runs, and the final errors of
@@ -51,6 +54,10 @@ TARGET_MEDIAN_MS = 20.0
 #: The speed targets of the robot's vision frame on the general-motion experiment (ms):
 #: reported, not checked (wall-clock, and a target not yet met).
 VISION_TARGET_MS = {"median": 5.0, "p95": 10.0}
+#: Interleaved pairs (uncompiled, compiled) of general-motion runs of REPEAT_DURATION_S
+#: seconds, for the spread of the vision frame's median (full mode, with a C compiler).
+REPEATS = 4
+REPEAT_DURATION_S = 100.0
 #: The table row of a run with the compiled solvers.
 COMPILED_ROW = "{} compiled"
 #: The costs tabulated: the timed stages and totals, and each frame's ``frame_time_s``.
@@ -74,6 +81,23 @@ def _compiled(scenario) -> dict:
     if not isinstance(options, dict):  # an EstimatorOptions
         options = dataclasses.asdict(options)
     return {**est, "options": {**options, "compiled": True}}
+
+
+def _repeat_scenario(scenario, compiled: bool):
+    """A repeat run: the first REPEAT_DURATION_S of the scenario, solvers as asked."""
+    over = {"duration_s": REPEAT_DURATION_S}
+    if compiled:
+        over["estimator"] = _compiled(scenario)
+    return scenario.replace(**over)
+
+
+def vision_median(scenario) -> float:
+    """The median ``frame_time_s`` (ms) of a run of ``scenario``'s image loop, first frame
+    (the solvers' set-up) left out."""
+    from epiopt.simulation import simulate
+
+    res = simulate(scenario.replace(measurement="image"), quiet=True)
+    return float(np.median([1e3 * f.frame_time_s for f in res.frames[1:]]))
 
 
 def _row(run: dict) -> str:
@@ -122,6 +146,14 @@ def compute(args) -> dict:
         {**timed_run({"scenario": name, "law": "P",
                       "overrides": {**base, "estimator": _compiled(load_scenario(name))}}),
          "compiled": True} for name in EXPERIMENTS]
+    # the machine's speed drifts between runs: interleaved pairs (uncompiled, compiled) of
+    # shorter general-motion runs give the spread of the vision frame's median, and the
+    # compiled solvers' paired ratio
+    repeats = [] if compiler is None else [
+        {"pair": k, "compiled": comp,
+         "vision_median_ms": vision_median(_repeat_scenario(load_scenario(
+             "exp_general_motion"), comp))}
+        for k in range(REPEATS) for comp in (False, True)]
     load_after = list(os.getloadavg())
     pi_items = [{"scenario": name, "law": "PI",
                  "overrides": {**base, "lambda_i": pi_gain(load_scenario(name))}}
@@ -138,6 +170,15 @@ def compute(args) -> dict:
                  for key, row in table.items()])
     print(f"load averages (1, 5, 15 min) before the timed runs {load_before}, after "
           f"{load_after} on {os.cpu_count()} CPUs")
+    if repeats:
+        med = {c: [r["vision_median_ms"] for r in repeats if r["compiled"] == c]
+               for c in (False, True)}
+        ratio = [b / a for a, b in zip(med[False], med[True], strict=True)]
+        print(f"vision frame median over {REPEATS} interleaved pairs of {REPEAT_DURATION_S:g} s "
+              f"general-motion runs: uncompiled {min(med[False]):.2f}-{max(med[False]):.2f} ms "
+              f"(median {np.median(med[False]):.2f}), compiled {min(med[True]):.2f}-"
+              f"{max(med[True]):.2f} ms (median {np.median(med[True]):.2f}); compiled / "
+              f"uncompiled {min(ratio):.2f}-{max(ratio):.2f} (median {np.median(ratio):.2f})")
     vision_met = {}
     for row in ("exp_general_motion", COMPILED_ROW.format("exp_general_motion")):
         if row not in table:
@@ -163,6 +204,7 @@ def compute(args) -> dict:
         "runs": [{k: v for k, v in r.items() if k != "costs_ms"} for r in timed] + pi_runs,
         "compiled_runs": [{k: v for k, v in r.items() if k != "costs_ms"} for r in compiled],
         "compiler": compiler,
+        "repeats": repeats,
         "target_median_ms": TARGET_MEDIAN_MS,
         "vision_target_ms": VISION_TARGET_MS,
         "vision_met": vision_met,
