@@ -134,8 +134,9 @@ class Frame:
         when not tested).
     frame_time_s : float
         Wall time of the vision pipeline on this frame, seconds: extraction, fit,
-        estimate and the control's decision (the rendering, which stands in for the
-        camera, excluded); for the ideal measurements their computation and the decision.
+        estimate and the control's decision (the rendering and the simulator's visibility
+        check, or the exact contours' sampling, which stand in for the camera, excluded);
+        for the ideal measurements their computation and the decision.
     """
 
     index: int

@@ -459,7 +459,8 @@ def _sampled_loop(run: _Run, model: MeasurementModel, bar) -> StopKind | None:
             except _Stop:
                 rec.frames.append(_frame(k, t, s, meas, exact, run.supervisor.phase, False))
                 raise
-            # the vision pipeline's time on this frame (the rendering excluded) + the control's
+            # the vision pipeline's time on this frame (the camera's stand-ins excluded) +
+            # the control's
             frame_s = float(meas.details.get("frame_time_s", meas.time_s)) \
                 + time.perf_counter() - t_dec
             used = command is not None and command.phase != "probe"
