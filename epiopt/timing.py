@@ -1,18 +1,18 @@
 r"""Per-frame cost of the vision loop: a measurement whose pipeline stages are timed.
 
 :class:`TimedMeasurement` wraps a contour or image measurement
-(:class:`epiopt.measurement.ContourMeasurement`, :class:`~epiopt.measurement.ImageMeasurement`)
-and records, at every camera frame, the wall time of each stage of its two-view pipeline
+(:class:`epiopt.measurement.ContourMeasurement`,
+:class:`~epiopt.measurement.ImageMeasurement`) and records, at every camera frame, the
+wall time of each stage of its two-view pipeline
 (:class:`epiopt.pipeline.ReferenceContours`: ``render`` (with the exact contours'
 ``sample``), the simulator's visibility ``check`` as ``visible``, ``extract``,
 ``match``, ``fit``; the estimator's ``solve`` as ``estimate``) and of the whole
-measurement. Given to
-:func:`epiopt.simulation.simulate` as its ``measurement``, it times a closed-loop run;
-:func:`frame_costs` turns the records into per-frame costs, including the time the loop
-spends between two measurements (supervisor, control law, integration) and the
-``loop`` (the whole frame but the camera's stand-ins ``render`` and ``visible``), and
-:func:`cost_statistics` summarises them. (The robot's own time on a frame, its vision
-pipeline and its control's decision, is each frame's
+measurement. Given to :func:`epiopt.simulation.simulate` as its ``measurement``, it
+times a closed-loop run; :func:`frame_costs` turns the records into per-frame costs,
+including the time the loop spends between two measurements (supervisor, control law,
+integration) and the ``loop`` (the whole frame but the camera's stand-ins ``render`` and
+``visible``), and :func:`cost_statistics` summarises them. (The robot's own time on a
+frame, its vision pipeline and its control's decision, is each frame's
 :attr:`epiopt.records.Frame.frame_time_s`.)
 
 A module of its own: timing wraps the measurement models from outside (it replaces
