@@ -216,10 +216,17 @@ def parallel_map(
         executor = SerialExecutor()
     from tqdm.auto import tqdm
 
-    futures = [executor.submit(fn, item) for item in items]
-    index = {f: i for i, f in enumerate(futures)}
     results: list = [None] * len(items)
     with tqdm(total=len(items), desc=desc, disable=not progress, leave=False) as bar:
+        if isinstance(executor, SerialExecutor):
+            # its submit runs the call at once: one at a time, so that the bar moves
+            # while they run (submitting them all first ran every call before the bar)
+            for i, item in enumerate(items):
+                results[i] = executor.submit(fn, item).result()
+                bar.update(1)
+            return results
+        futures = [executor.submit(fn, item) for item in items]
+        index = {f: i for i, f in enumerate(futures)}
         try:
             for future in cf.as_completed(futures):
                 results[index[future]] = future.result()

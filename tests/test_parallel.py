@@ -152,3 +152,36 @@ def test_get_executor_checks_jobs_and_shuts_down():
         raise ZeroDivisionError  # an error in the block propagates after the shutdown
     with pytest.raises(RuntimeError):
         ex.submit(_square, 2)
+
+
+def test_a_serial_sweep_moves_its_progress_bar_between_the_calls(monkeypatch):
+    """With the serial executor (``--jobs 1``, or one core left to a script beside
+    another) each call is followed by its bar update: the bar moves while the sweep runs,
+    it does not wait for the last call (a whole study with a bar at 0 %)."""
+    import tqdm.auto
+
+    events = []
+
+    class Bar:
+        def __init__(self, *args, **kwargs):
+            events.append("bar")
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def update(self, n):
+            events.append("update")
+
+    def call(x):
+        events.append(f"call {x}")
+        return x * x
+
+    monkeypatch.setattr(tqdm.auto, "tqdm", Bar)
+    assert parallel_map(call, range(3), executor=SerialExecutor(), progress=True) == [0, 1, 4]
+    assert events == ["bar", "call 0", "update", "call 1", "update", "call 2", "update"]
+    events.clear()
+    with pytest.raises(ValueError, match="three"):  # the first failure ends the sweep
+        parallel_map(_fail_on_three, range(6), executor=SerialExecutor())
