@@ -51,9 +51,10 @@ CAMERA_STAGES = ("render", "visible")
 STAGES = (*PIPELINE_STAGES, "other", "control")
 #: The totals of a frame's cost (:func:`frame_costs`).
 TOTALS = ("total", "loop", "total_cpu")
-#: ``views`` attribute -> stage key of the timed stage functions (the first four required).
-_VIEW_STAGES = {"render": "render", "extract": "extract", "match": "match", "fit": "fit",
-                "check": "visible", "sample": "render"}
+#: The stage functions every timed model's ``views`` has (each timed under its name).
+_REQUIRED_VIEW_STAGES = ("render", "extract", "match", "fit")
+#: The stage functions timed when the views have them: ``views`` attribute -> stage key.
+_OPTIONAL_VIEW_STAGES = {"check": "visible", "sample": "render"}
 #: Every key of :func:`frame_costs`.
 COSTS = (*STAGES, *TOTALS)
 
@@ -104,14 +105,14 @@ class TimedMeasurement:
 
     def __init__(self, model, setup_s: float = math.nan) -> None:
         views = getattr(model, "views", None)
-        for k, (attr, key) in enumerate(_VIEW_STAGES.items()):
-            fn = getattr(views, attr, None)
-            if not callable(fn):
-                if k < 4:
-                    raise TypeError(f"{type(model).__name__} has no stage function "
-                                    f"views.{attr} to time")
-                continue
-            setattr(views, attr, TimedStage(fn, self, key))
+        for attr in _REQUIRED_VIEW_STAGES:
+            if not callable(getattr(views, attr, None)):
+                raise TypeError(f"{type(model).__name__} has no stage function "
+                                f"views.{attr} to time")
+        stages = {**{a: a for a in _REQUIRED_VIEW_STAGES}, **_OPTIONAL_VIEW_STAGES}
+        for attr, key in stages.items():
+            if callable(getattr(views, attr, None)):
+                setattr(views, attr, TimedStage(getattr(views, attr), self, key))
         if not callable(getattr(getattr(model, "estimator", None), "solve", None)):
             raise TypeError(f"{type(model).__name__} has no estimator.solve to time")
         model.estimator.solve = TimedStage(model.estimator.solve, self, "estimate")

@@ -91,13 +91,18 @@ def _repeat_scenario(scenario, compiled: bool):
     return scenario.replace(**over)
 
 
+def _vision_ms(res) -> list[float]:
+    """Each frame's ``frame_time_s`` of a run, milliseconds."""
+    return [1e3 * f.frame_time_s for f in res.frames]
+
+
 def vision_median(scenario) -> float:
     """The median ``frame_time_s`` (ms) of a run of ``scenario``'s image loop, first frame
     (the solvers' set-up) left out."""
     from epiopt.simulation import simulate
 
     res = simulate(scenario.replace(measurement="image"), quiet=True)
-    return float(np.median([1e3 * f.frame_time_s for f in res.frames[1:]]))
+    return float(np.median(_vision_ms(res)[1:]))
 
 
 def _row(run: dict) -> str:
@@ -116,7 +121,7 @@ def timed_run(item: dict) -> dict:
     res = simulate(scenario, measurement=model)
     wall = time.perf_counter() - t0
     costs = frame_costs(model.frames)
-    costs["vision"] = [1e3 * f.frame_time_s for f in res.frames]
+    costs["vision"] = _vision_ms(res)
     return {**_summary(item, res.to_dict()), "wall_time_s": wall, "setup_s": model.setup_s,
             "costs_ms": costs}
 
