@@ -356,6 +356,7 @@ class _Run:
         self.located_rows: np.ndarray | None = None  # ... the objects located from them
         self.mpc_margins: tuple | None = None  # their margins (far, near the goal), deg
         self.horizon: dict | None = None  # horizon = "estimate": the estimate's to_dict
+        self.column: dict | None = None  # principal_column = "estimate": the same
 
     # integrators and outputs ----------------------------------------
     def _smooth(self, continuous: bool) -> bool:

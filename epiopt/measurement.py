@@ -189,9 +189,11 @@ def _loop_options(options) -> EstimatorOptions:
     The loop acts on the best candidate of an ambiguous estimate, on a loosely determined
     one, on one that fits worse than the noise model allows (a wrong principal point) and
     on nearly identical views (the goal), as it did before the estimator judged its own
-    trust; the frame's ``details`` say so (``ambiguous``, ``std_deg``). A loop that
-    chooses among the candidates by the motion it commanded is future work (the tracking
-    of the roadmap).
+    trust; the frame's ``details`` say so (``ambiguous``, ``std_deg``). The tracked loop
+    (``[servo] tracking``, :mod:`epiopt.tracking`) judges them itself: it chooses among
+    the candidates by its prediction, weights each frame by its ``std_deg`` and rejects a
+    frame inconsistent with the track; the paper's loop (``tracking = "off"``) acts on
+    the best candidate, however loosely determined.
     """
     if options is None:
         options = EstimatorOptions()
@@ -244,7 +246,8 @@ class ContourMeasurement:
     and ``estimator.solve``, so that a caller can wrap them, for example to time them
     (``experiments/bench_servo.py``); ``principal_point`` is the one the pipeline
     assumes, ``(u0 + principal_point_error_px, v0 + principal_point_error_v_px)`` (its
-    ``v0`` replaced by :meth:`estimate_horizon`), and ``focal`` the focal lengths
+    ``v0`` replaced by :meth:`estimate_horizon`, its ``u0`` by
+    :meth:`estimate_principal_column`), and ``focal`` the focal lengths
     ``(fu, fv) (1 + focal_error)`` (the calibrated estimator's, the tracker's and the
     final approach's). Every frame whose contours were
     fitted has ``details["moments"]``, the objects' image moments ``[A px^2, u px, v px]``
@@ -286,6 +289,8 @@ class ContourMeasurement:
         self.focal = (cam.fu * (1.0 + float(focal_error)), cam.fv * (1.0 + float(focal_error)))
         #: the horizon row estimated by :meth:`estimate_horizon` (None: the given one)
         self.horizon = None
+        #: the column estimated by :meth:`estimate_principal_column` (None: the given one)
+        self.column = None
         try:
             self.views = ReferenceContours(scene, desired, source=self.source, n_ctrl=n_ctrl,
                                            n_points=n_points,
@@ -362,27 +367,48 @@ class ContourMeasurement:
         the focal length the robot assumes: the general variant leaves no redundancy for
         it with two objects) and use it from now on when it succeeds.
 
-        Returns the :class:`~epiopt.estimation.horizon.HorizonEstimate`, or a reason (str)
-        when the view has no usable contours."""
+        Returns the :class:`~epiopt.estimation.horizon.PrincipalEstimate`, or a reason
+        (str) when the view has no usable contours."""
         from .estimation.horizon import estimate_horizon
 
-        try:
-            splines_a = self.views.fit(self.views.points(pose), self.n_ctrl, "actual")
-        except EpioptError as exc:
-            return f"contours: {exc}"
         est = self.estimator
         if not est.calibrated:
             est = EpipoleEstimator(len(self.scene.objects), calibrated=True,
                                    n_ctrl=self.n_ctrl, options=est.options)
+        return self._estimate_coordinate(
+            pose, lambda sa: estimate_horizon(est, sa, self.splines_d, self.principal_point,
+                                              focal=self.focal[0]))
+
+    def estimate_principal_column(self, pose: PlanarPose):
+        """Estimate the principal column ``u0`` from the view at ``pose`` and the desired
+        view with the symmetric estimator
+        (:func:`epiopt.estimation.horizon.estimate_principal_column`: the views of a
+        circle about the objects) and use it from now on when it succeeds.
+
+        Returns the :class:`~epiopt.estimation.horizon.PrincipalEstimate`, or a reason
+        (str) when the view has no usable contours or the estimator is not symmetric."""
+        from .estimation.horizon import estimate_principal_column
+
+        return self._estimate_coordinate(
+            pose, lambda sa: estimate_principal_column(self.estimator, sa, self.splines_d,
+                                                       self.principal_point))
+
+    def _estimate_coordinate(self, pose: PlanarPose, estimate):
         try:
-            h = estimate_horizon(est, splines_a, self.splines_d, self.principal_point,
-                                 focal=self.focal[0])
+            splines_a = self.views.fit(self.views.points(pose), self.n_ctrl, "actual")
+        except EpioptError as exc:
+            return f"contours: {exc}"
+        try:
+            h = estimate(splines_a)
         except EpioptError as exc:
             return f"estimator: {exc}"
         if h.success:
-            self.horizon = h
-            self.principal_point = (self.principal_point[0], h.v0)
-            self.previous = None  # estimates at the old row are no warm start
+            u0, v0 = self.principal_point
+            if h.axis == "v":
+                self.horizon, self.principal_point = h, (u0, h.value)
+            else:
+                self.column, self.principal_point = h, (h.value, v0)
+            self.previous = None  # estimates at the old principal point are no warm start
         return h
 
     def _edges(self, pose: PlanarPose, points) -> list[list[float]]:

@@ -242,7 +242,10 @@ class ServoResult:
         standard deviations, frames used); None without tracking.
     horizon : dict or None
         ``horizon = "estimate"``: the horizon row estimated before the loop
-        (:meth:`epiopt.estimation.horizon.HorizonEstimate.to_dict`); None otherwise.
+        (:meth:`epiopt.estimation.horizon.PrincipalEstimate.to_dict`); None otherwise.
+    column : dict or None
+        ``principal_column = "estimate"``: the principal column estimated before the
+        loop, the same way; None otherwise.
     """
 
     times: np.ndarray
@@ -271,6 +274,7 @@ class ServoResult:
     wall_time_s: float = 0.0
     tracked_goal: dict | None = None
     horizon: dict | None = None
+    column: dict | None = None
 
     @property
     def final_pose(self) -> np.ndarray:
@@ -315,6 +319,8 @@ class ServoResult:
         }
         if self.horizon is not None:  # horizon = "estimate" only
             d["horizon"] = self.horizon
+        if self.column is not None:  # principal_column = "estimate" only
+            d["principal_column"] = self.column
         if trajectory:
             d["trajectory"] = {
                 "t": self.times.tolist(),

@@ -41,7 +41,8 @@ those of the field, collected in :data:`SERVO_KEYS`. Only the poses are required
 * the run: ``measurement``, ``frame_rate_hz``, ``duration_s``, ``output_rate_hz``,
   ``tol_position_m``, ``tol_heading_deg``, ``max_distance_m``, ``stop_on_converged``;
 * the sampled loop: ``latency_s``, ``pixel_noise_px``, ``principal_point_error_px``,
-  ``principal_point_error_v_px``, ``focal_error``, ``horizon``, ``seed``, ``on_failure``,
+  ``principal_point_error_v_px``, ``focal_error``, ``horizon``, ``principal_column``,
+  ``seed``, ``on_failure``,
   ``max_failed_frames``, ``check_visibility``, ``max_excursion_m``;
 * tracking (sampled loops): ``tracking``, ``tracker``, ``max_gated_frames``,
   ``probe_distance_m``, ``final_approach_m`` (and ``approach_gain``), ``final_cue``
@@ -183,6 +184,9 @@ class ServoParams:
     horizon: str = tables.param(
         "given", doc='the horizon row v0: "given" or "estimate" (from the first frame)',
         check=tables.choice(("given", "estimate")))
+    principal_column: str = tables.param(
+        "given", doc='the principal column u0: "given" or "estimate" (the symmetric estimator)',
+        check=tables.choice(("given", "estimate")))
     seed: int | None = tables.param(0, doc="seed of the measurement noise",
                                     check=tables.optional(tables.integer()))
     tol_position_m: float = tables.param(1e-3, doc="convergence tolerance on the position, m",
@@ -256,6 +260,11 @@ class ServoParams:
                 "[servo] tracking must be \"off\" with estimator = { symmetric = true }: the "
                 "symmetric estimator (Eq. (9)) assumes the camera on the circle through the "
                 "goal (p = 1), which the tracked loop's probing and final approach leave")
+        if self.principal_column == "estimate" and not self.estimator.get("symmetric"):
+            raise ScenarioError(
+                '[servo] principal_column = "estimate" needs estimator = { symmetric = true }: '
+                "only the symmetric variant (Eq. (9)) tells a shifted u0 from a yaw of the "
+                "camera (epiopt.estimation.horizon)")
         _check_unicycle(self)
         _check_final_cue(self)
         if self.controller == "mpc":

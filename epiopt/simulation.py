@@ -573,7 +573,9 @@ def simulate(scenario_or_params, measurement: str | MeasurementModel | None = No
                             'in a sampled loop (its last step needs the goal\'s depth)')
     run = _Run(scenario, options or IntegratorOptions(), sampled)
     if sampled and p.horizon == "estimate":
-        _estimate_horizon(run, model)
+        _estimate_principal(run, model, "v")
+    if sampled and p.principal_column == "estimate":
+        _estimate_principal(run, model, "u")
     run.moments = MomentsServo.for_model(model, run.camera, run.c.approach_gain) \
         if sampled and p.final_cue_in_use == "moments" and (
             p.final_cue or hasattr(model, "moments_d")) else None
@@ -632,26 +634,30 @@ def simulate_scenario(item: dict) -> dict:
     return out
 
 
-def _estimate_horizon(run: _Run, model) -> None:
-    """``horizon = "estimate"``: the horizon row from the first frame and the desired
-    view (:meth:`epiopt.measurement.ContourMeasurement.estimate_horizon`), before the
-    loop starts; the given row is kept, with an event, when it cannot be estimated."""
-    fn = getattr(model, "estimate_horizon", None)
+def _estimate_principal(run: _Run, model, axis: str) -> None:
+    """``horizon = "estimate"`` (``axis`` "v") or ``principal_column = "estimate"`` ("u"):
+    that coordinate of the principal point from the first frame and the desired view
+    (:meth:`epiopt.measurement.ContourMeasurement.estimate_horizon`,
+    :meth:`~epiopt.measurement.ContourMeasurement.estimate_principal_column`), before the
+    loop starts; the given one is kept, with an event, when it cannot be estimated."""
+    key, what, method = (("horizon", "the horizon row v0", "estimate_horizon") if axis == "v"
+                         else ("principal_column", "the principal column u0",
+                               "estimate_principal_column"))
+    fn = getattr(model, method, None)
     if fn is None:
-        raise ScenarioError('[servo] horizon = "estimate" needs the contours or image '
-                            "measurement (a model with estimate_horizon)")
+        raise ScenarioError(f'[servo] {key} = "estimate" needs the contours or image '
+                            f"measurement (a model with {method})")
     h = fn(run.p.initial)
     if isinstance(h, str):
-        run.rec.event(0.0, "horizon", f"the horizon row was not estimated ({h}); the "
-                      "given v0 is used")
+        run.rec.event(0.0, key, f"{what} was not estimated ({h}); the given one is used")
         return
-    run.horizon = h.to_dict()
+    setattr(run, "horizon" if axis == "v" else "column", h.to_dict())
     if h.success:
-        run.rec.event(0.0, "horizon", f"horizon row v0 = {h.v0:.2f} +- {h.std_px:.2f} px "
-                      f"from the first frame (given {h.v0_given:.2f} px)")
+        run.rec.event(0.0, key, f"{what} = {h.value:.2f} +- {h.std_px:.2f} px from the first "
+                      f"frame (given {h.given:.2f} px)")
     else:
-        run.rec.event(0.0, "horizon", f"the horizon row was not estimated ({h.reason}); "
-                      "the given v0 is used")
+        run.rec.event(0.0, key, f"{what} was not estimated ({h.reason}); the given one is "
+                      "used")
 
 
 def _finish(run: _Run, stop: _Stop | None, early: StopKind | None, loop: str,
@@ -717,4 +723,5 @@ def _finish(run: _Run, stop: _Stop | None, early: StopKind | None, loop: str,
         desired=desired, tolerances=tol, name=run.scenario.name, measurement=measurement,
         wall_time_s=wall,
         tracked_goal=run.track.tracker.goal().to_dict()
-        if run.track is not None and run.track.started else None, horizon=run.horizon)
+        if run.track is not None and run.track.started else None, horizon=run.horizon,
+        column=run.column)

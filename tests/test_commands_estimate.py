@@ -341,6 +341,45 @@ def test_the_horizon_row_is_estimated_from_the_command_line(tmp_path):
                angle_error_deg(without["rho_d"], rd, cam.fu)) > 3 * max(err, 0.3)
 
 
+def test_the_principal_column_is_estimated_from_the_command_line(tmp_path):
+    """The circular experiment's start and goal images (8-bit) with u0 given 5 px right:
+    --estimate-column finds the renderer's u0, and the estimate there is the one made at
+    the true u0; at the given one the symmetric fit fails its test. (Whether the
+    one-object estimate at the true u0 is right is the estimator's own matter: on these
+    8-bit images it is ambiguous, tests/test_horizon.py checks the column's effect against
+    the exact epipoles.)"""
+    import cv2
+
+    from epiopt.rendering import render
+    from epiopt.scene import load_scene
+
+    scene = load_scene("circular")
+    cam = scene.camera
+    for name, pose in (("a.png", (0.5, -math.sqrt(0.75), 120.0)), ("d.png", (1, 0, 180))):
+        img = render(scene, PlanarPose.from_degrees(*pose), dtype=np.uint8)
+        cv2.imwrite(str(tmp_path / name), img)
+
+    def cli(u0, *extra):
+        return run_cli("--images", str(tmp_path / "a.png"), str(tmp_path / "d.png"),
+                       "--principal-point", str(u0), str(cam.v0), "--symmetric", *extra)
+
+    d = json.loads(cli(cam.u0 + 5, "--estimate-column", "--json").stdout)
+    col = d["principal_column"]
+    assert col["success"] and col["u0_given"] == cam.u0 + 5 and abs(col["u0"] - cam.u0) < 0.1
+    assert col["std_px"] < 0.1 and d["principal_point"] == [col["u0"], cam.v0]
+    true_u0 = json.loads(cli(cam.u0, "--json").stdout)
+    assert d["rho_a"] == pytest.approx(true_u0["rho_a"], rel=0.01)
+    assert len(d["candidates"]) == len(true_u0["candidates"])
+    given = json.loads(cli(cam.u0 + 5, "--json").stdout)
+    assert "principal_column" not in given
+    assert not given["success"] and "exceeds" in given["reason"]
+    assert "principal column: u0 = " in cli(cam.u0 + 5, "--estimate-column").stdout
+    refused = run_cli("--images", str(tmp_path / "a.png"), str(tmp_path / "d.png"),
+                      "--principal-point", str(cam.u0), str(cam.v0), "--calibrated",
+                      "--focal", str(cam.fu), "--estimate-column")
+    assert refused.returncode == 2 and "--symmetric" in refused.stderr
+
+
 def test_the_horizon_row_needs_the_focal_length(tmp_path):
     import cv2
 

@@ -14,7 +14,7 @@ import pytest
 
 from epiopt.errors import EstimationError, ScenarioError
 from epiopt.estimation import EpipoleEstimator, EstimatorOptions
-from epiopt.estimation.horizon import estimate_horizon
+from epiopt.estimation.horizon import estimate_horizon, estimate_principal_column
 from epiopt.geometry import inverse_displacements
 from epiopt.measurement import ContourMeasurement
 from epiopt.pipeline import ReferenceContours
@@ -157,3 +157,68 @@ def test_a_focal_error_scales_what_the_robot_assumes():
     assert run.track.fu == pytest.approx(0.95 * sc.camera.fu)  # its GoalTracker's
     ideal = _Run(sc.replace(measurement="ideal-sampled"), IntegratorOptions(), sampled=True)
     assert ideal.camera == sc.camera  # the exact epipoles: no assumed camera
+
+
+# --- the principal column, on the circle (the symmetric variant) -------------------------
+
+@pytest.fixture(scope="module")
+def circle_frame():
+    """The circular experiment's first frame (60 deg on the circle) and desired view,
+    exact conic contours (24 control points: with the scenario's 12 the spline's own
+    error, 0.05 px, moves the column by 0.13 px)."""
+    sc = load_scenario("exp_circular_known")
+    views = ReferenceContours(sc.scene, sc.params.desired, source="exact", n_ctrl=24)
+    return sc, views.splines(sc.params.initial), views.splines_d
+
+
+@pytest.mark.parametrize("du", [5.0, -4.0])
+def test_the_principal_column_is_found_on_the_circle(circle_frame, du):
+    """A shifted u0 breaks the mirror symmetry of the two pencils that Eq. (9) assumes: at
+    the given column the symmetric estimate is degrees off (5 px: the wrong sign), at the
+    estimated one (the camera's own u0 within 0.01 px) as accurate as at the true one."""
+    sc, sa, sd = circle_frame
+    cam = sc.camera
+    u0, v0 = cam.principal_point
+    est = EpipoleEstimator(1, symmetric=True, n_ctrl=24, options=RELAXED)
+    assert max(_direction_errors(sc, est.solve(sa, sd, (u0 + du, v0)))) > 5.0
+    h = estimate_principal_column(EpipoleEstimator(1, symmetric=True, n_ctrl=24), sa, sd,
+                                  (u0 + du, v0))
+    assert h.success, h.reason
+    assert h.axis == "u" and h.u0_given == u0 + du and h.dof == 0
+    assert abs(h.u0 - u0) < 0.01 and abs(h.u0 - u0) < 3 * h.std_px
+    assert 0 < h.std_px < 0.05 and h.chi2 < h.chi2_given
+    assert max(_direction_errors(sc, est.solve(sa, sd, (h.u0, v0)))) < 0.05
+    d = h.to_dict()
+    assert d["axis"] == "u" and d["u0"] == h.u0 and "v0" not in d
+    assert len(d["profile_u0"]) == len(d["profile_chi2"]) == len(h.profile) > 10
+    with pytest.raises(AttributeError, match="u0, not v0"):
+        _ = h.v0
+
+
+def test_the_principal_column_needs_the_symmetric_variant(circle_frame):
+    """The general and calibrated variants take a shifted u0 for a yaw (see above)."""
+    sc, sa, sd = circle_frame
+    with pytest.raises(EstimationError, match="symmetric variant only"):
+        estimate_principal_column(EpipoleEstimator(1, calibrated=True, n_ctrl=12), sa, sd,
+                                  sc.camera.principal_point)
+    with pytest.raises(ScenarioError, match="principal_column"):
+        load_scenario("exp_general_motion").replace(principal_column="estimate")
+
+
+def test_the_loop_estimates_the_principal_column_before_its_first_frame():
+    """With u0 assumed 5 px right, the paper's circular loop at the given column turns
+    away from the goal (the first estimate has the wrong sign); with the column estimated
+    it turns toward it."""
+    sc = load_scenario("exp_circular_known").replace(
+        measurement="contours", principal_point_error_px=5.0, duration_s=4.0, n_ctrl=24)
+    given = simulate(sc, quiet=True)
+    res = simulate(sc.replace(principal_column="estimate"), quiet=True)
+    u0 = sc.camera.principal_point[0]
+    assert res.column is not None and res.column["success"]
+    assert res.column["u0_given"] == u0 + 5.0 and abs(res.column["u0"] - u0) < 0.01
+    assert res.to_dict()["principal_column"] == res.column
+    assert any(e["kind"] == "principal_column" and "from the first frame" in e["message"]
+               for e in res.events)
+    start = given.position_errors[0]
+    assert given.position_errors[-1] > start > res.position_errors[-1] + 0.01
+    assert "principal_column" not in given.to_dict()

@@ -127,7 +127,8 @@ def test_every_key_reaches_its_field():
         "measurement": "ideal-sampled", "frame_rate_hz": 7.5, "duration_s": 12,
         "output_rate_hz": 4.0, "latency_s": 0.1, "pixel_noise_px": 0.2,
         "principal_point_error_px": -1.5, "principal_point_error_v_px": 0.5,
-        "focal_error": 0.05, "horizon": "estimate", "seed": 7, "tol_position_m": 0.02,
+        "focal_error": 0.05, "horizon": "estimate", "principal_column": "estimate",
+        "seed": 7, "tol_position_m": 0.02,
         "tol_heading_deg": 0.3, "on_failure": "stop", "max_failed_frames": 2,
         "max_distance_m": 20.0, "check_visibility": False, "stop_on_converged": True,
         "n_ctrl": 9, "estimator": {"symmetric": True}, "render_supersample": 2,
@@ -148,7 +149,7 @@ def test_every_key_reaches_its_field():
     assert (c.v_max, c.omega_max, c.aligned_tol_px, c.approach_gain) == (0.3, 0.2, 0.05, 0.8)
     for key in ("measurement", "frame_rate_hz", "output_rate_hz", "latency_s",
                 "pixel_noise_px", "principal_point_error_px", "principal_point_error_v_px",
-                "focal_error", "horizon", "seed", "tol_position_m",
+                "focal_error", "horizon", "principal_column", "seed", "tol_position_m",
                 "tol_heading_deg", "on_failure", "max_failed_frames", "max_distance_m",
                 "check_visibility", "stop_on_converged", "n_ctrl", "estimator",
                 "render_supersample", "render_noise_sigma", "tracking", "tracker",

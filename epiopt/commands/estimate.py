@@ -18,7 +18,9 @@ general form). --calibrated uses the focal length (the scene's camera, or --foca
 for images). --noise adds Gaussian noise (pixels) to every contour point before the
 B-spline fit. --estimate-horizon first estimates the image row v0 of the horizon (where
 both epipoles lie) from the two views and uses it: a v0 off by 2 px moves the
-uncalibrated epipoles by degrees (the JSON's "horizon").
+uncalibrated epipoles by degrees (the JSON's "horizon"). --estimate-column, with
+--symmetric, estimates the principal column u0 the same way (views on a circle about the
+objects: a shifted u0 breaks their symmetry; the JSON's "principal_column").
 
 Output: a short summary, or with --json one JSON object (rho_a, rho_d in 1/pixel,
 m_a, m_s, e_a, e_d as pixel pairs or null at infinity, success, reason, time_s, and
@@ -156,6 +158,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="estimate the horizon row v0 from the two views first and use it "
                      "(epiopt.estimation.horizon: the calibrated variant at the focal length, "
                      "so it needs --focal with --images, and two objects or more)")
+    est.add_argument("--estimate-column", action="store_true",
+                     help="estimate the principal column u0 from the two views first and use "
+                     "it (epiopt.estimation.horizon: the symmetric variant, so it needs "
+                     "--symmetric or --method paper-eq9)")
     pri = parser.add_argument_group("priors and verdict (the same as epiopt.estimation.Prior)")
     pri.add_argument("--focal-range", nargs=2, type=_positive, metavar=("LO", "HI"),
                      help="the focal length lies in [LO, HI] pixels: minima implying another "
@@ -394,6 +400,21 @@ def _horizon(inputs: EstimateInputs, est):
                             focal=fu, image_shapes=inputs.image_shapes)
 
 
+def _column(inputs: EstimateInputs, est, principal_point):
+    """``--estimate-column``: the principal column from the two views (the symmetric
+    variant: ``est`` itself when it is the package's symmetric NLP)."""
+    from ..estimation import EpipoleEstimator, estimate_principal_column
+
+    if not getattr(est, "symmetric", False):
+        raise EstimationError("--estimate-column needs the symmetric variant: give "
+                              "--symmetric (or --method paper-eq9); the other variants take "
+                              "a shifted u0 for a yaw of the camera")
+    if est.method != "nlp":
+        est = EpipoleEstimator(len(inputs.splines_a), symmetric=True)
+    return estimate_principal_column(est, inputs.splines_a, inputs.splines_d, principal_point,
+                                     image_shapes=inputs.image_shapes)
+
+
 def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
     """Run one estimate from parsed options.
 
@@ -410,6 +431,9 @@ def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
     pp = inputs.principal_point
     if horizon is not None and horizon.success:
         pp = (pp[0], horizon.v0)
+    column = _column(inputs, est, pp) if args.estimate_column else None
+    if column is not None and column.success:
+        pp = (column.u0, pp[1])
     result = est.solve(inputs.splines_a, inputs.splines_d, pp,
                        focal=inputs.focal, image_shapes=inputs.image_shapes,
                        prior=_prior(args))
@@ -421,6 +445,8 @@ def estimate(args: argparse.Namespace) -> tuple[Any, EstimateInputs, dict]:
                         "n_objects": len(inputs.splines_a)}
     if horizon is not None:
         payload["horizon"] = horizon.to_dict()
+    if column is not None:
+        payload["principal_column"] = column.to_dict()
     if inputs.truth is not None:
         truth = dict(inputs.truth)
         fu = inputs.camera_fu
@@ -470,6 +496,12 @@ def format_summary(payload: dict) -> str:
                      f"(given {hz['v0_given']:.2f} px)" if hz["success"] else
                      f"  horizon row not estimated ({hz['reason']}); the given "
                      f"v0 = {hz['v0_given']:.2f} px is used")
+    col = payload.get("principal_column")
+    if col is not None:
+        lines.append(f"  principal column: u0 = {col['u0']:.2f} +- {col['std_px']:.2g} px, "
+                     f"estimated (given {col['u0_given']:.2f} px)" if col["success"] else
+                     f"  principal column not estimated ({col['reason']}); the given "
+                     f"u0 = {col['u0_given']:.2f} px is used")
     std = payload.get("std_deg") or [None, None]
     if std[0] is not None:
         lines.append(f"  uncertainty: baseline direction +- {num(std[0], '.3g')} deg (a), "

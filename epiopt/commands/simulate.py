@@ -37,7 +37,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object (the result summary)")
     parser.add_argument("--trajectory", action="store_true",
-                        help="with --json: include the sampled trajectory")
+                        help="with --json: include the sampled trajectory, the measurements "
+                             "and the frame log (each camera frame's estimate, its "
+                             "std_deg and frame_time_s)")
     parser.add_argument("--plot", metavar="OUT.png",
                         help="draw the trajectory (the format from the file extension: "
                         ".png, .pdf, .svg, ...)")

@@ -14,7 +14,9 @@ ambiguity flag).
                                and Eq. (11) forms in ``w`` (:mod:`~.paper`)
 :func:`grid_search`            the grid-search baseline on polygon contours (:mod:`~.grid`)
 :func:`estimate_horizon`       the horizon row ``v0`` from the two views, by profiling an
-                               estimator's residual over it (:mod:`~.horizon`)
+                               estimator's residual over it (:mod:`~.horizon`);
+                               :func:`estimate_principal_column` the column ``u0`` (the
+                               symmetric variant) the same way
 :class:`Prior`                 prior knowledge that chooses among ambiguous minima
 =============================  ========================================================
 
@@ -47,7 +49,7 @@ from __future__ import annotations
 
 from .estimator import METHODS, EpipoleEstimator
 from .grid import grid_search
-from .horizon import HorizonEstimate, estimate_horizon
+from .horizon import HorizonEstimate, PrincipalEstimate, estimate_horizon, estimate_principal_column
 from .inputs import MIN_OBJECTS, UNKNOWNS
 from .options import EstimatorOptions
 from .problem import BUILD_COUNTS
@@ -64,7 +66,9 @@ __all__ = [
     "HorizonEstimate",
     "Minimum",
     "Prior",
+    "PrincipalEstimate",
     "StartOutcome",
     "estimate_horizon",
+    "estimate_principal_column",
     "grid_search",
 ]
