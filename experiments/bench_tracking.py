@@ -11,20 +11,27 @@ random starts 0.4-1 m from the goal that see every object (``epiopt.servo_study`
   epipoles at the frames, to 1 cm and 0.5 deg;
 * ``ideal``: the tracked loop with its safe defaults, exact epipoles, to 1e-4 m and
   0.01 deg;
-* ``image``: the tracked loop, rendered images in the loop, to 1 cm and 0.5 deg.
+* ``image``: the tracked loop, rendered images in the loop, to 1 cm and 0.5 deg;
+* ``mpc``, ``mpc_image``: the same tracked loop with the MPC as its controller
+  (``controller = "mpc"``, :mod:`epiopt.mpc`, coasting on its plan over a failed frame as
+  in ``bench_mpc``), exact epipoles and rendered images, to 1 cm and 0.5 deg (added in
+  session 11, with their targets, before their first run; the paper's laws themselves
+  do not reach the goal from a third of these starts).
 
-Targets (fixed before the first run; reported, not asserted): ``ideal`` >= 98 % and
-``image`` >= 95 % converged, of all starts and of the starts where ``continuous``
-converges (what a sampled-data design can promise); every other run stops with a reason;
-every tracked run within its start distance + 0.2 m of the goal and within the velocity
-limits (these two are self-checks, with every run's reason non-empty). The set, the
-all-starts targets and the leash were fixed first; the ``continuous`` reference and the
-in-basin count were added after the first full run (which missed the all-starts targets,
-reported still), and the final-approach rules of the loop were tuned on runs of this set.
+Targets (fixed before the first run; reported, not asserted): ``ideal`` and ``mpc`` >=
+98 %, ``image`` and ``mpc_image`` >= 95 % converged, of all starts and of the starts
+where ``continuous`` converges (what a sampled-data design can promise); every other run
+stops with a reason; every tracked run within its start distance + 0.2 m of the goal and
+within the velocity limits (these two are self-checks, with every run's reason
+non-empty). The set, the all-starts targets and the leash were fixed first; the
+``continuous`` reference and the in-basin count were added after the first full run
+(which missed the all-starts targets, reported still), and the final-approach rules of
+the loop were tuned on runs of this set.
 Full mode:
 ``STARTS`` starts per scene (``IMAGE_STARTS`` with images); ``--starts 100
 --image-starts 100`` for the issue's full study (19 min with ``--jobs 2`` on a 2-core
-machine; the first starts of a longer set are the shorter set's); ``--quick``: 4 and 2.
+machine; the first starts of a longer set are the shorter set's; the MPC's image rows
+take ``STARTS``, their runs are short); ``--quick``: 4 and 2 (every image row).
 
     python experiments/bench_tracking.py [--out DIR] [--quick] [--jobs 2] [--starts N]
                                          [--image-starts N]
@@ -53,22 +60,28 @@ MODES = {"continuous": dict(PAPER_LOOP, measurement="ideal", stop_on_converged=T
          "paper": dict(PAPER_LOOP, measurement="ideal-sampled", stop_on_converged=True),
          "ideal": dict(TRACKED, measurement="ideal-sampled", tol_position_m=1e-4,
                        tol_heading_deg=0.01),
-         "image": dict(TRACKED, measurement="image")}
-TARGETS = {"ideal": 0.98, "image": 0.95}
+         "image": dict(TRACKED, measurement="image"),
+         "mpc": dict(TRACKED, controller="mpc", on_failure="coast",
+                     measurement="ideal-sampled", tol_position_m=0.01, tol_heading_deg=0.5),
+         "mpc_image": dict(TRACKED, controller="mpc", on_failure="coast", measurement="image",
+                           tol_position_m=0.01, tol_heading_deg=0.5)}
+TARGETS = {"ideal": 0.98, "image": 0.95, "mpc": 0.98, "mpc_image": 0.95}
 
 
 def compute(args) -> dict:
     n = 4 if args.quick else args.starts
     n_img = 2 if args.quick else args.image_starts
+    counts = {mode: n for mode in MODES}  # runs per mode and scene
+    counts.update(image=n_img, mpc_image=n_img if args.quick else n)
     desired = load_scenario(SCENARIO).params.desired
     out = {"scenes": {}, "targets": TARGETS, "leash_m": LEASH_M, "limits": SAMPLED_LIMITS,
            "seed": SEED}
     with executor_from(args) as ex:
         for i, scene in enumerate(SCENES):
-            starts = random_starts(load_scene(scene), desired, max(n, n_img), SEED + i)
+            starts = random_starts(load_scene(scene), desired, max(counts.values()), SEED + i)
             res = {}
             for mode, over in MODES.items():
-                k = n_img if mode == "image" else n
+                k = counts[mode]
                 runs = start_study(SCENARIO, starts[:k], scene=scene, overrides=over,
                                    executor=ex, quiet=args.quiet, desc=f"{scene} {mode}")
                 free = mode in ("paper", "continuous")
@@ -99,7 +112,8 @@ def compute(args) -> dict:
 
 def plot(data: dict, out) -> None:
     scenes = data["scenes"]
-    fig, axes = plt.subplots(len(scenes), 4, figsize=(16, 4.2 * len(scenes)),
+    n_modes = max(len(res) for res in scenes.values())
+    fig, axes = plt.subplots(len(scenes), n_modes, figsize=(4 * n_modes, 4.2 * len(scenes)),
                              constrained_layout=True, squeeze=False)
     for row, (scene, res) in zip(axes, scenes.items(), strict=True):
         for ax, (mode, r) in zip(row, res.items(), strict=True):
