@@ -14,9 +14,10 @@ random starts 0.4-1 m from the goal that see every object (``epiopt.servo_study`
 * ``image``: the tracked loop, rendered images in the loop, to 1 cm and 0.5 deg;
 * ``mpc``, ``mpc_image``: the same tracked loop with the MPC as its controller
   (``controller = "mpc"``, :mod:`epiopt.mpc`, coasting on its plan over a failed frame as
-  in ``bench_mpc``), exact epipoles and rendered images, to 1 cm and 0.5 deg (added in
-  session 11, with their targets, before their first run; the paper's laws themselves
-  do not reach the goal from a third of these starts).
+  in ``bench_mpc``), exact epipoles and rendered images, to 1 cm and 0.5 deg, from
+  ``MPC_STARTS`` starts per scene (the issue's 100; their runs are short) (added in
+  session 11, with their targets, before their first run, which had 30 starts; the
+  paper's laws themselves do not reach the goal from a third of these starts).
 
 Targets (fixed before the first run; reported, not asserted): ``ideal`` and ``mpc`` >=
 98 %, ``image`` and ``mpc_image`` >= 95 % converged, of all starts and of the starts
@@ -30,8 +31,8 @@ the loop were tuned on runs of this set.
 Full mode:
 ``STARTS`` starts per scene (``IMAGE_STARTS`` with images); ``--starts 100
 --image-starts 100`` for the issue's full study (19 min with ``--jobs 2`` on a 2-core
-machine; the first starts of a longer set are the shorter set's; the MPC's image rows
-take ``STARTS``, their runs are short); ``--quick``: 4 and 2 (every image row).
+machine; the first starts of a longer set are the shorter set's); ``--mpc-starts N``
+for the MPC's rows; ``--quick``: 4 and 2 (every image row).
 
     python experiments/bench_tracking.py [--out DIR] [--quick] [--jobs 2] [--starts N]
                                          [--image-starts N]
@@ -53,7 +54,7 @@ FIGURE = {"key": "bench_tracking", "paper": False, "order": 85, "figures": [
                        "epipoles and rendered images"]]}
 
 SCENARIO, SCENES, SEED = "exp_general_motion", ("default", "three"), 41001
-STARTS, IMAGE_STARTS, LEASH_M = 30, 10, 0.2
+STARTS, IMAGE_STARTS, MPC_STARTS, LEASH_M = 30, 10, 100, 0.2
 TRACKED = {"tracking": "predict", "on_failure": "stop", "v_max": None, "omega_max": None,
            "max_excursion_m": LEASH_M, "stop_on_converged": True}
 MODES = {"continuous": dict(PAPER_LOOP, measurement="ideal", stop_on_converged=True),
@@ -72,7 +73,8 @@ def compute(args) -> dict:
     n = 4 if args.quick else args.starts
     n_img = 2 if args.quick else args.image_starts
     counts = {mode: n for mode in MODES}  # runs per mode and scene
-    counts.update(image=n_img, mpc_image=n_img if args.quick else n)
+    counts.update(image=n_img, mpc=n if args.quick else args.mpc_starts,
+                  mpc_image=n_img if args.quick else args.mpc_starts)
     desired = load_scenario(SCENARIO).params.desired
     out = {"scenes": {}, "targets": TARGETS, "leash_m": LEASH_M, "limits": SAMPLED_LIMITS,
            "seed": SEED}
@@ -150,6 +152,9 @@ def options(parser) -> None:
                         help="starts per scene with exact epipoles (default: %(default)s)")
     parser.add_argument("--image-starts", type=int, default=IMAGE_STARTS, metavar="N",
                         help="starts per scene with images in the loop (default: %(default)s)")
+    parser.add_argument("--mpc-starts", type=int, default=MPC_STARTS, metavar="N",
+                        help="starts per scene of the MPC's rows, exact and with images "
+                        "(default: %(default)s)")
 
 
 if __name__ == "__main__":
