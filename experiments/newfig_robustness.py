@@ -27,7 +27,14 @@ desired view, and near the goal a noisy frame's heading error pushes it out) and
 horizon row estimated from the first frame (``horizon = "estimate"``,
 :mod:`epiopt.estimation.horizon`); the circular one with its scenario's loop (the
 symmetric estimator of Eq. (9) assumes the camera on the circle, which the tracked loop's
-probing leaves) and the given horizon row (one object: no redundant condition for it).
+probing leaves), the given horizon row (one object: no redundant condition for it) and
+the principal column estimated from the first frame (``principal_column = "estimate"``:
+on the circle a shifted ``u0`` breaks the symmetry Eq. (9) assumes; added in session 11,
+after the study's runs with the given column failed from ``u0`` errors of 3.9-5 px).
+The general experiment again with the MPC (``controller = "mpc"``,
+``exp_general_motion_mpc``: the same cells, seeds and principal-point directions, paired
+run by run; added in session 11, after ten of the tracked law's failed runs had been tried
+with it, six of which converged, and nothing tuned).
 Session 7's study ran the paper's loop (measurements held, no limits, the given
 principal point) with one run per cell: the general experiment failed in every cell
 with noise or a principal-point error (README).
@@ -63,7 +70,10 @@ FIGURE = {"key": "robustness", "paper": False, "order": 40, "figures": [
     ["robustness", "Monte Carlo of image noise, principal-point error, latency and "
                    "focal-length error: success rates and errors"]]}
 
-EXPERIMENTS = ("exp_general_motion", "exp_circular_known")
+EXPERIMENTS = ("exp_general_motion", "exp_circular_known", "exp_general_motion_mpc")
+#: an experiment that is another's scenario on another loop, run on that experiment's
+#: cells with the same seeds and principal-point directions (paired runs)
+PAIRED = {"exp_general_motion_mpc": "exp_general_motion"}
 NOISE = (0.0, 0.02, 0.04)
 PP_ERROR_PX = (0.0, 2.0, 5.0)
 LATENCY_S = 0.4  # one frame at 2.5 frames/s
@@ -79,8 +89,9 @@ LOOPS = {
     "exp_general_motion": {"tracking": "predict", "on_failure": "coast", "v_max": None,
                            "omega_max": None, "max_excursion_m": LEASH_M,
                            "horizon": "estimate"},
-    "exp_circular_known": {"horizon": "given"},
+    "exp_circular_known": {"horizon": "given", "principal_column": "estimate"},
 }
+LOOPS["exp_general_motion_mpc"] = dict(LOOPS["exp_general_motion"], controller="mpc")
 TARGET = 0.95
 
 
@@ -91,7 +102,7 @@ def run_one(item: dict) -> dict:
 
     e, a = item["pp_error_px"], item["pp_angle_rad"]
     du, dv = e * math.cos(a), e * math.sin(a)
-    over = dict(LOOPS[item["scenario"]], measurement="image",
+    over = dict(LOOPS[item["experiment"]], measurement="image",
                 stop_on_converged=True, render_noise_sigma=item["noise"], seed=item["seed"],
                 principal_point_error_px=du, principal_point_error_v_px=dv,
                 latency_s=item["latency_s"], focal_error=item["focal_error"],
@@ -119,9 +130,11 @@ def run_one(item: dict) -> dict:
               and d["orientation_error_deg"] <= tol["heading_deg"])
     hz = d.get("horizon") or {}
     v_err = (hz["v0"] - cam.principal_point[1]) if hz.get("success") else None
+    col = d.get("principal_column") or {}
+    u_err = (col["u0"] - cam.principal_point[0]) if col.get("success") else None
     start = float(res.position_errors[0])
     u = np.asarray(res.controls, dtype=float)
-    return {**{k: item[k] for k in ("scenario", "cell", "noise", "pp_error_px",
+    return {**{k: item[k] for k in ("experiment", "scenario", "cell", "noise", "pp_error_px",
                                     "pp_angle_rad", "latency_s", "focal_error",
                                     "calibrated", "seed", "run")},
             "pp_error_uv_px": [du, dv],
@@ -132,6 +145,7 @@ def run_one(item: dict) -> dict:
             "stop_time_s": d["stop_time_s"], "stop_kind": d["stop_kind"],
             "reason": d["reason"],
             "horizon_error_px": v_err, "horizon_std_px": hz.get("std_px"),
+            "column_error_px": u_err, "column_std_px": col.get("std_px"),
             "start_distance_m": start,
             "max_distance_m": float(np.max(res.position_errors)),
             "max_speed_m_s": float(np.max(np.hypot(u[:, 0], u[:, 1]))) if len(u) else 0.0,
@@ -145,32 +159,38 @@ def run_one(item: dict) -> dict:
 
 
 def cell_list(quick: bool) -> list[dict]:
-    """Every cell: ``kind`` "grid", "latency" or "focal" and its errors."""
+    """Every cell of the experiments that are not paired: ``kind`` "grid", "latency" or
+    "focal" and its errors (a paired experiment's cells are made by :func:`work_items`)."""
     noise = QUICK["noise"] if quick else NOISE
     pp = QUICK["pp"] if quick else PP_ERROR_PX
     out = []
     for name in EXPERIMENTS:  # the costlier experiment first: better load balance
+        if name in PAIRED:
+            continue
+        base = {"experiment": name, "scenario": name, "latency_s": 0.0, "focal_error": 0.0,
+                "calibrated": False}
         for s in noise:
             for e in pp:
-                out.append({"scenario": name, "kind": "grid", "noise": s, "pp_error_px": e,
-                            "latency_s": 0.0, "focal_error": 0.0, "calibrated": False})
+                out.append(dict(base, kind="grid", noise=s, pp_error_px=e))
         if quick:
             continue
         for s in (NOISE[0], NOISE[-1]):
             for e in (PP_ERROR_PX[0], PP_ERROR_PX[-1]):
-                out.append({"scenario": name, "kind": "latency", "noise": s,
-                            "pp_error_px": e, "latency_s": LATENCY_S, "focal_error": 0.0,
-                            "calibrated": False})
+                out.append(dict(base, kind="latency", noise=s, pp_error_px=e,
+                                latency_s=LATENCY_S))
         if name == "exp_general_motion":
             for fe in FOCAL_ERRORS:
-                out.append({"scenario": name, "kind": "focal", **FOCAL_CELL,
-                            "latency_s": 0.0, "focal_error": fe, "calibrated": True})
+                out.append(dict(base, kind="focal", **FOCAL_CELL, focal_error=fe,
+                                calibrated=True))
     for k, c in enumerate(out):
         c["cell"] = k
     return out
 
 
 def work_items(quick: bool, runs_per_cell: int) -> tuple[list[dict], list[dict]]:
+    """The cells and their runs. The seeds and directions are drawn cell after cell for
+    the experiments that are not paired; a paired experiment (``PAIRED``) then repeats
+    its partner's cells and runs on its own loop, with the same seeds and directions."""
     rng = np.random.default_rng(SEED)
     n = QUICK["runs"] if quick else runs_per_cell
     overrides = {"duration_s": QUICK["duration_s"]} if quick else {}
@@ -180,12 +200,21 @@ def work_items(quick: bool, runs_per_cell: int) -> tuple[list[dict], list[dict]]
         offset = float(rng.uniform(0.0, 2.0 * math.pi))
         c["runs"] = runs
         for k in range(runs):
-            items.append({**{key: c[key] for key in ("scenario", "cell", "noise",
-                                                     "pp_error_px", "latency_s",
+            items.append({**{key: c[key] for key in ("experiment", "scenario", "cell",
+                                                     "noise", "pp_error_px", "latency_s",
                                                      "focal_error", "calibrated")},
                           "pp_angle_rad": (offset + 2.0 * math.pi * k / runs) % (2 * math.pi),
                           "seed": int(rng.integers(2**31)), "run": k,
                           "overrides": overrides})
+    for name in EXPERIMENTS:
+        partner = PAIRED.get(name)
+        if partner is None:
+            continue
+        for c in [c for c in cells if c["experiment"] == partner]:
+            twin = dict(c, experiment=name, cell=len(cells))
+            cells.append(twin)
+            items += [dict(it, experiment=name, cell=twin["cell"]) for it in items
+                      if it["cell"] == c["cell"]]
     return cells, items
 
 
@@ -205,6 +234,7 @@ def summarise(cells: list[dict], runs: list[dict]) -> list[dict]:
                     "horizon_error_px_max": float(np.nanmax(hz)) if np.isfinite(hz).any()
                     else None,
                     "horizon_failed": int(np.sum(~np.isfinite(hz))),
+                    "column_error_px_max": _max_abs([r["column_error_px"] for r in rs]),
                     "m_s_error_deg_median": json_median(
                         [r["m_s_error_deg"]["median"] for r in rs]),
                     "failed_frames": int(sum(r["failed_frames"] for r in rs)),
@@ -212,6 +242,11 @@ def summarise(cells: list[dict], runs: list[dict]) -> list[dict]:
                     "max_excursion_m": float(max(r["max_distance_m"] - r["start_distance_m"]
                                                  for r in rs))})
     return out
+
+
+def _max_abs(values) -> float | None:
+    v = np.abs(finite(values))
+    return float(np.nanmax(v)) if np.isfinite(v).any() else None
 
 
 def json_median(values) -> float | None:
@@ -235,19 +270,22 @@ def compute(args) -> dict:
     table = summarise(cells, runs)
     print_table({"experiment": "{}", "cell": "{}", "noise": "{:.3f}", "pp px": "{:.1f}",
                  "runs": "{}", "success": "{:.2f}", "pos err m (med/max)": "{}",
-                 "head deg (med/max)": "{}", "|dv0| px max": "{}", "stopped": "{}"},
-                [[c["scenario"], label(c), c["noise"], c["pp_error_px"], c["runs"],
+                 "head deg (med/max)": "{}", "|dv0| px max": "{}", "|du0| px max": "{}",
+                 "stopped": "{}"},
+                [[c["experiment"], label(c), c["noise"], c["pp_error_px"], c["runs"],
                   c["success_rate"],
                   f"{c['position_error_m']['median']:.2e}/{c['position_error_m']['max']:.2e}",
                   f"{c['orientation_error_deg']['median']:.3f}/"
                   f"{c['orientation_error_deg']['max']:.3f}",
                   "-" if c["horizon_error_px_max"] is None
-                  else f"{c['horizon_error_px_max']:.2f}", c["stopped"]] for c in table])
+                  else f"{c['horizon_error_px_max']:.2f}",
+                  "-" if c["column_error_px_max"] is None
+                  else f"{c['column_error_px_max']:.2f}", c["stopped"]] for c in table])
     missed = [c for c in table if c["success_rate"] < TARGET]
     print(f"cells below the {TARGET:.0%} target: {len(missed)} of {len(table)}")
     for r in runs:
         if not r["success"]:
-            print(f"  not a success: {r['scenario']} cell {r['cell']} noise {r['noise']} pp "
+            print(f"  not a success: {r['experiment']} cell {r['cell']} noise {r['noise']} pp "
                   f"{r['pp_error_px']} px latency {r['latency_s']} s focal "
                   f"{r['focal_error']:+g} run {r['run']}: {r['reason']}")
     return {"runs": runs, "cells": table, "noise": list(QUICK["noise"] if args.quick else NOISE),
@@ -263,7 +301,7 @@ def compute(args) -> dict:
 def _rate_map(ax, data: dict, name: str, kind: str) -> None:
     noise, pp = data["noise"], data["pp_error_px"]
     cs = {(c["noise"], c["pp_error_px"]): c for c in data["cells"]
-          if c["scenario"] == name and c["kind"] == kind}
+          if c["experiment"] == name and c["kind"] == kind}
     rate = np.full((len(pp), len(noise)), np.nan)
     for i, e in enumerate(pp):
         for j, s in enumerate(noise):
@@ -291,15 +329,15 @@ def plot(data: dict, out) -> None:
         short = name.replace("exp_", "").replace("_", " ")
         ax = axes[row, 0]
         _rate_map(ax, data, name, "grid")
-        ax.set_title(f"{short}: success rate (final <= 1 cm, 0.5 deg), no latency",
+        ax.set_title(f"{short}: success (<= 1 cm, 0.5 deg), no latency",
                      fontsize=8)
         ax = axes[row, 1]
         _rate_map(ax, data, name, "latency")
-        ax.set_title(f"{short}: success rate, latency {data['latency_s']:g} s (one frame)"
+        ax.set_title(f"{short}: success, latency {data['latency_s']:g} s (one frame)"
                      + ("" if not any(c["kind"] == "latency" for c in data["cells"])
                         else ", at the corners"), fontsize=8)
         ax = axes[row, 2]
-        cells = [c for c in data["cells"] if c["scenario"] == name]
+        cells = [c for c in data["cells"] if c["experiment"] == name]
         for k, c in enumerate(cells):
             rs = [r for r in data["runs"] if r["cell"] == c["cell"]]
             ys = np.maximum(finite([r["orientation_error_deg"] for r in rs]), 1e-5)
@@ -317,29 +355,33 @@ def plot(data: dict, out) -> None:
         ax.set_title(f"{short}: final heading error, every run (x: not a success)",
                      fontsize=8)
         ax = axes[row, 3]
-        rs = [r for r in data["runs"] if r["scenario"] == name]
-        e = finite([r["horizon_error_px"] for r in rs])
-        given = finite([r["pp_error_uv_px"][1] for r in rs])
+        rs = [r for r in data["runs"] if r["experiment"] == name]
+        column = data["loops"][name].get("principal_column") == "estimate"
+        key, k, what = (("column_error_px", 0, "u0") if column else
+                        ("horizon_error_px", 1, "v0"))
+        e = finite([r.get(key) for r in rs])
+        given = finite([r["pp_error_uv_px"][k] for r in rs])
         ax.plot(given, e, "o", ms=3, mfc="none")
         ax.axhline(0.0, color="0.5", lw=0.8)
         if not np.isfinite(e).any():
             ax.text(0.5, 0.5, f"horizon = \"{LOOPS[name].get('horizon', 'given')}\": "
                     "the given row is used\n(one object: no spare condition to estimate it)",
                     transform=ax.transAxes, ha="center", va="center", fontsize=8)
-        ax.set_xlabel("error of the given v0 (px)")
-        ax.set_ylabel("error of the estimated v0 (px)")
-        ax.set_title(f"{short}: the horizon row estimated from the first frame", fontsize=8)
+        ax.set_xlabel(f"error of the given {what} (px)")
+        ax.set_ylabel(f"error of the estimated {what} (px)")
+        ax.set_title(f"{short}: the {'principal column' if column else 'horizon row'} "
+                     "estimated from the first frame", fontsize=8)
     save_figure(fig, out, "robustness")
 
 
 def checks(data: dict) -> None:
     for r in data["runs"]:
-        where = (f"run {r['scenario']} cell {r['cell']} noise {r['noise']} pp "
+        where = (f"run {r['experiment']} cell {r['cell']} noise {r['noise']} pp "
                  f"{r['pp_error_px']}")
         check(isinstance(r["reason"], str) and r["reason"] != "", f"{where}: no reason")
         check(r["position_error_m"] is not None and math.isfinite(r["position_error_m"]),
               f"{where}: non-finite final error ({r['reason']})")
-        if "max_excursion_m" in data["loops"][r["scenario"]]:  # the tracked loop's rules
+        if "max_excursion_m" in data["loops"][r["experiment"]]:  # the tracked loop's rules
             v_max, w_max = data["limits"]
             check(r["max_distance_m"] - r["start_distance_m"] <= data["leash_m"] + 1e-9,
                   f"{where}: beyond its start distance + {data['leash_m']} m")
@@ -351,7 +393,7 @@ def checks(data: dict) -> None:
     for c in data["cells"]:
         if c["noise"] == 0.0 and c["pp_error_px"] == 0.0:
             check(c["success_rate"] == 1.0,
-                  f"{c['scenario']} ({label(c)}), no pixel noise and no principal-point "
+                  f"{c['experiment']} ({label(c)}), no pixel noise and no principal-point "
                   "error: the run did not converge to 1 cm and 0.5 deg")
 
 
