@@ -24,8 +24,8 @@ to first order, a yaw of the camera on the robot, which two views of the same ob
 cannot tell from the motion.
 
 The symmetric variant (Eq. (9): both cameras on a circle about the point their optical
-axes meet at, ``rho_d = -rho_a``) does tell it: the two views are then mirror images of
-each other's epipolar pencils about the principal column (epipoles at ``u0 + w`` and
+axes meet at, ``rho_d = -rho_a``) does tell it: the two views' epipolar pencils are
+then mirror images of each other about the principal column (epipoles at ``u0 + w`` and
 ``u0 - w``, corresponding epipolar lines of opposite slopes), so a shifted ``u0`` breaks
 the symmetry the fit assumes. :func:`estimate_principal_column` profiles the symmetric
 fit's residual over ``u0`` as :func:`estimate_horizon` does over ``v0``. With one object
@@ -33,8 +33,9 @@ the symmetric fit has one redundant condition and the column takes it: the colum
 the root of an exactly determined system (its ``chi2`` about 0, no test of the fit
 left), found in the search window about the given column; its standard deviation comes
 from the profile's curvature as for the row. On the paper's circular experiment
-(``tests/test_horizon.py``) a ``u0`` 5 px off turns the symmetric estimate of the start
-(60 deg) to the wrong sign; from the column estimated there it is 0.1 deg off.
+(``tests/test_horizon.py``, exact contours) a ``u0`` 5 px off turns the symmetric
+estimate of the start (60 deg) to the wrong sign; at the column estimated there it is
+within 0.05 deg of the truth.
 """
 
 from __future__ import annotations
