@@ -490,18 +490,14 @@ def format_summary(payload: dict) -> str:
         lines.append("  implied focal length: "
                      + ("undetermined" if f is None else "imaginary (no real camera fits)"
                         if f < 0 else f"{f:.4g} px"))
-    hz = payload.get("horizon")
-    if hz is not None:
-        lines.append(f"  horizon row: v0 = {hz['v0']:.2f} +- {hz['std_px']:.2g} px, estimated "
-                     f"(given {hz['v0_given']:.2f} px)" if hz["success"] else
-                     f"  horizon row not estimated ({hz['reason']}); the given "
-                     f"v0 = {hz['v0_given']:.2f} px is used")
-    col = payload.get("principal_column")
-    if col is not None:
-        lines.append(f"  principal column: u0 = {col['u0']:.2f} +- {col['std_px']:.2g} px, "
-                     f"estimated (given {col['u0_given']:.2f} px)" if col["success"] else
-                     f"  principal column not estimated ({col['reason']}); the given "
-                     f"u0 = {col['u0_given']:.2f} px is used")
+    for key, what, x in (("horizon", "horizon row", "v0"),
+                         ("principal_column", "principal column", "u0")):
+        est = payload.get(key)
+        if est is not None:
+            lines.append(f"  {what}: {x} = {est[x]:.2f} +- {est['std_px']:.2g} px, estimated "
+                         f"(given {est[x + '_given']:.2f} px)" if est["success"] else
+                         f"  {what} not estimated ({est['reason']}); the given "
+                         f"{x} = {est[x + '_given']:.2f} px is used")
     std = payload.get("std_deg") or [None, None]
     if std[0] is not None:
         lines.append(f"  uncertainty: baseline direction +- {num(std[0], '.3g')} deg (a), "
